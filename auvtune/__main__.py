@@ -1,0 +1,5 @@
+"""Allow ``python -m auvtune``."""
+
+from auvtune.cli import main
+
+main()

@@ -1,0 +1,349 @@
+"""Vehicle files: load, validate and hold every coefficient of the model.
+
+A vehicle file is TOML. Each coefficient is an inline table
+``key = { value = ..., unit = "...", source = "..." }``; the schema below names every
+key, its unit and the range it must lie in. Unknown keys, missing keys, another unit or a
+non-physical value are :class:`~auvtune.errors.ConfigError` naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ConfigDict, ValidationError
+
+from auvtune.errors import ConfigError
+
+__all__ = [
+    "Vehicle",
+    "Environment",
+    "Hull",
+    "CaudalFin",
+    "PectoralFin",
+    "DorsalFin",
+    "Theodorsen",
+    "default_vehicle_path",
+    "load_vehicle",
+]
+
+_POSITIVE = "positive"
+_NONNEGATIVE = "nonnegative"
+_NONPOSITIVE = "nonpositive"
+_ANY = "any"
+
+
+def _coef(unit: str, rule: str = _ANY) -> Any:
+    """A dataclass field carrying its unit and admissible range as metadata."""
+    return field(metadata={"unit": unit, "rule": rule})
+
+
+@dataclass(frozen=True)
+class Environment:
+    """Water and cruise condition."""
+
+    water_density: float = _coef("kg/m^3", _POSITIVE)
+    gravity: float = _coef("m/s^2", _POSITIVE)
+    cruise_speed: float = _coef("m/s", _POSITIVE)
+
+
+@dataclass(frozen=True)
+class Hull:
+    """Gertler-hull rigid body, added mass, damping (SNAME symbols, SI units)."""
+
+    length: float = _coef("m", _POSITIVE)
+    diameter: float = _coef("m", _POSITIVE)
+    mass: float = _coef("kg", _POSITIVE)
+    I_x: float = _coef("kg*m^2", _POSITIVE)
+    I_y: float = _coef("kg*m^2", _POSITIVE)
+    I_z: float = _coef("kg*m^2", _POSITIVE)
+    x_g: float = _coef("m")
+    y_g: float = _coef("m")
+    z_g: float = _coef("m")
+    z_gb: float = _coef("m", _NONNEGATIVE)
+    x_gb: float = _coef("m")
+    X_udot: float = _coef("kg", _NONPOSITIVE)
+    Y_vdot: float = _coef("kg", _NONPOSITIVE)
+    Z_wdot: float = _coef("kg", _NONPOSITIVE)
+    K_pdot: float = _coef("kg*m^2", _NONPOSITIVE)
+    M_qdot: float = _coef("kg*m^2", _NONPOSITIVE)
+    N_rdot: float = _coef("kg*m^2", _NONPOSITIVE)
+    Y_rdot: float = _coef("kg*m")
+    N_vdot: float = _coef("kg*m")
+    Z_qdot: float = _coef("kg*m")
+    M_wdot: float = _coef("kg*m")
+    bare_hull_drag: float = _coef("N", _POSITIVE)
+    X_u: float = _coef("kg/s", _NONPOSITIVE)
+    K_p: float = _coef("N*m*s/rad", _NONPOSITIVE)
+    Y_v: float = _coef("kg/s", _NONPOSITIVE)
+    Y_r: float = _coef("kg*m/s")
+    N_v: float = _coef("kg*m/s")
+    N_r: float = _coef("kg*m^2/s", _NONPOSITIVE)
+    Z_w: float = _coef("kg/s", _NONPOSITIVE)
+    Z_q: float = _coef("kg*m/s")
+    M_w: float = _coef("kg*m/s")
+    M_q: float = _coef("kg*m^2/s", _NONPOSITIVE)
+    wall_thickness: float = _coef("m", _POSITIVE)
+    wave_roll_gain: float = _coef("N*m", _NONNEGATIVE)
+    wave_pitch_gain: float = _coef("N*m", _NONNEGATIVE)
+
+
+@dataclass(frozen=True)
+class CaudalFin:
+    """Caudal flapping foil (paper Table 4, Eqs. 16-36)."""
+
+    chord: float = _coef("m", _POSITIVE)
+    span: float = _coef("m", _POSITIVE)
+    max_thickness: float = _coef("m", _POSITIVE)
+    area: float = _coef("m^2", _POSITIVE)
+    max_frequency: float = _coef("Hz", _POSITIVE)
+    mass: float = _coef("kg", _POSITIVE)
+    inertia: float = _coef("kg*m^2", _POSITIVE)
+    pivot_offset: float = _coef("m")
+    max_force: float = _coef("N", _POSITIVE)
+    max_torque: float = _coef("N*m", _POSITIVE)
+    thrust_gain: float = _coef("N/m", _POSITIVE)
+    roll_moment_gain: float = _coef("N*m/rad", _POSITIVE)
+    roll_amplitude: float = _coef("rad", _NONNEGATIVE)
+    poles: tuple[complex, ...] = _coef("1/s", "poles")
+
+    @property
+    def half_chord(self) -> float:
+        """Half chord a [m], the length scale of Theodorsen's theory."""
+        return self.chord / 2
+
+
+@dataclass(frozen=True)
+class PectoralFin:
+    """Pectoral fins, heave-pitch actuation (paper Table 6, Eqs. 41-44)."""
+
+    chord: float = _coef("m", _POSITIVE)
+    span: float = _coef("m", _POSITIVE)
+    max_thickness: float = _coef("m", _POSITIVE)
+    max_frequency: float = _coef("Hz", _POSITIVE)
+    max_force: float = _coef("N", _POSITIVE)
+    max_moment: float = _coef("N*m", _POSITIVE)
+    heave_amplitude: float = _coef("m", _NONNEGATIVE)
+    pitch_amplitude: float = _coef("rad", _NONNEGATIVE)
+    phase: float = _coef("rad")
+
+    @property
+    def half_chord(self) -> float:
+        """Half chord a [m]."""
+        return self.chord / 2
+
+
+@dataclass(frozen=True)
+class DorsalFin:
+    """Dorsal fins, sway-yaw actuation (paper Table 5 is missing; Eqs. 37-40)."""
+
+    chord: float = _coef("m", _POSITIVE)
+    span: float = _coef("m", _POSITIVE)
+    max_thickness: float = _coef("m", _POSITIVE)
+    max_frequency: float = _coef("Hz", _POSITIVE)
+    max_force: float = _coef("N", _POSITIVE)
+    max_moment: float = _coef("N*m", _POSITIVE)
+    sway_amplitude: float = _coef("m", _NONNEGATIVE)
+    yaw_amplitude: float = _coef("rad", _NONNEGATIVE)
+    phase: float = _coef("rad")
+
+
+@dataclass(frozen=True)
+class Theodorsen:
+    """Rational approximation of Theodorsen's function in the reduced variable s a / U (Eq. 20)."""
+
+    approximation: str = _coef("-", "text")
+    a3: float = _coef("-")
+    a2: float = _coef("-")
+    a1: float = _coef("-")
+    a0: float = _coef("-")
+    b2: float = _coef("-", _POSITIVE)
+    b1: float = _coef("-", _POSITIVE)
+    b0: float = _coef("-", _POSITIVE)
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """Every coefficient of the model, validated. Build one with :func:`load_vehicle`."""
+
+    name: str
+    environment: Environment
+    hull: Hull
+    caudal_fin: CaudalFin
+    pectoral_fin: PectoralFin
+    dorsal_fin: DorsalFin
+    theodorsen: Theodorsen
+    sources: dict[str, str] = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def weight(self) -> float:
+        """Weight W = m g [N] (neutrally buoyant: W = B)."""
+        return self.hull.mass * self.environment.gravity
+
+    def with_overrides(self, overrides: dict[str, float]) -> Vehicle:
+        """Return a copy with single coefficients replaced, keys as ``"section.key"``.
+
+        Raises
+        ------
+        ConfigError
+            If a key does not exist or the value breaks its range.
+        """
+        vehicle = self
+        for dotted, value in overrides.items():
+            section_name, _, key = dotted.partition(".")
+            section = getattr(vehicle, section_name, None) if section_name in _SECTIONS else None
+            names = {f.name: f for f in dataclasses.fields(section)} if section else {}
+            if key not in names:
+                raise ConfigError(
+                    f"unknown vehicle coefficient {dotted!r}: expected 'section.key', "
+                    f"sections {', '.join(_SECTIONS)}"
+                )
+            checked = _check_value(names[key], value, f"override {dotted}")
+            vehicle = dataclasses.replace(
+                vehicle, **{section_name: dataclasses.replace(section, **{key: checked})}
+            )
+        return vehicle
+
+
+_SECTIONS: dict[str, type] = {
+    "environment": Environment,
+    "hull": Hull,
+    "caudal_fin": CaudalFin,
+    "pectoral_fin": PectoralFin,
+    "dorsal_fin": DorsalFin,
+    "theodorsen": Theodorsen,
+}
+
+
+class _Entry(BaseModel):
+    """One coefficient as written in the file."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+    value: float | int | str | list[list[float | int]]
+    unit: str
+    source: str
+
+
+def default_vehicle_path() -> Path:
+    """Path of the shipped default vehicle, ``configs/vehicles/baauv.toml``."""
+    return Path(str(resources.files("auvtune").joinpath("vehicles", "baauv.toml")))
+
+
+def _check_value(spec: dataclasses.Field, value: Any, where: str) -> Any:
+    rule = spec.metadata["rule"]
+    if rule == "text":
+        if not isinstance(value, str) or not value:
+            raise ConfigError(f"{where}: expected a non-empty string, got {value!r}")
+        return value
+    if rule == "poles":
+        if not isinstance(value, list | tuple) or not value:
+            raise ConfigError(f"{where}: expected a list of [re, im] pairs")
+        poles = []
+        for pair in value:
+            if isinstance(pair, complex):
+                poles.append(pair)
+                continue
+            if not isinstance(pair, list | tuple) or len(pair) != 2:
+                raise ConfigError(f"{where}: expected a list of [re, im] pairs, got {pair!r}")
+            poles.append(complex(float(pair[0]), float(pair[1])))
+        if any(not (math.isfinite(p.real) and math.isfinite(p.imag)) for p in poles):
+            raise ConfigError(f"{where}: poles must be finite")
+        return tuple(poles)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ConfigError(f"{where}: expected a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f"{where}: expected a finite number, got {value!r}")
+    if rule == _POSITIVE and value <= 0:
+        raise ConfigError(f"{where}: must be > 0 {spec.metadata['unit']}, got {value:g}")
+    if rule == _NONNEGATIVE and value < 0:
+        raise ConfigError(f"{where}: must be >= 0 {spec.metadata['unit']}, got {value:g}")
+    if rule == _NONPOSITIVE and value > 0:
+        raise ConfigError(
+            f"{where}: must be <= 0 {spec.metadata['unit']} (SNAME sign convention), got {value:g}"
+        )
+    return value
+
+
+def _parse_section(cls: type, raw: Any, path: Path, name: str, sources: dict[str, str]) -> Any:
+    if not isinstance(raw, dict):
+        raise ConfigError(f"vehicle file {path}: [{name}] must be a table")
+    specs = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(raw) - set(specs))
+    if unknown:
+        raise ConfigError(
+            f"vehicle file {path}: unknown key '{name}.{unknown[0]}' (expected one of: "
+            f"{', '.join(specs)})"
+        )
+    missing = [key for key in specs if key not in raw]
+    if missing:
+        raise ConfigError(f"vehicle file {path}: missing key '{name}.{missing[0]}'")
+    values = {}
+    for key, spec in specs.items():
+        where = f"vehicle file {path}: key '{name}.{key}'"
+        try:
+            entry = _Entry.model_validate(raw[key])
+        except ValidationError:
+            raise ConfigError(
+                f"{where}: expected {{ value = ..., unit = \"{spec.metadata['unit']}\", "
+                f"source = \"...\" }}"
+            ) from None
+        if entry.unit != spec.metadata["unit"]:
+            raise ConfigError(
+                f"{where}: unit must be \"{spec.metadata['unit']}\", got \"{entry.unit}\""
+            )
+        if not entry.source.strip():
+            raise ConfigError(f"{where}: source must name where the value comes from")
+        values[key] = _check_value(spec, entry.value, where)
+        sources[f"{name}.{key}"] = entry.source
+    return cls(**values)
+
+
+def load_vehicle(path: str | Path | None = None) -> Vehicle:
+    """Load and validate a vehicle file.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        TOML vehicle file; the shipped ``baauv.toml`` when omitted.
+
+    Returns
+    -------
+    Vehicle
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing, is not TOML, or any key is unknown, missing, in another
+        unit or out of range. The message names the file and the key.
+    """
+    path = Path(path) if path is not None else default_vehicle_path()
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"vehicle file {path}: not found") from None
+    except OSError as exc:
+        raise ConfigError(f"vehicle file {path}: cannot be read ({exc.strerror})") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"vehicle file {path}: not valid TOML ({exc})") from None
+    unknown = sorted(set(raw) - set(_SECTIONS) - {"name"})
+    if unknown:
+        raise ConfigError(
+            f"vehicle file {path}: unknown key '{unknown[0]}' (expected sections: "
+            f"name, {', '.join(_SECTIONS)})"
+        )
+    for name in _SECTIONS:
+        if name not in raw:
+            raise ConfigError(f"vehicle file {path}: missing section [{name}]")
+    sources: dict[str, str] = {}
+    sections = {
+        name: _parse_section(cls, raw[name], path, name, sources) for name, cls in _SECTIONS.items()
+    }
+    return Vehicle(name=str(raw.get("name", path.stem)), sources=sources, **sections)
