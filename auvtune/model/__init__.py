@@ -10,7 +10,12 @@ Conventions (all modules of this package)
 - Every builder returns a python-control ``StateSpace`` with named states, inputs, outputs.
 """
 
-from auvtune.model.caudal import PolePlacement, caudal_fin, place_caudal_poles, stabilised_caudal_fin
+from auvtune.model.caudal import (
+    PolePlacement,
+    caudal_fin,
+    place_caudal_poles,
+    stabilised_caudal_fin,
+)
 from auvtune.model.coupled import coupled_system, subsystems
 from auvtune.model.dorsal import dorsal_fin
 from auvtune.model.hull import hull_surge_roll

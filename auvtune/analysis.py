@@ -1,0 +1,260 @@
+"""Stability analysis (paper Sec. 4): poles, controllability, margins, pole placement, Lyapunov."""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import asdict, dataclass, field
+
+import control as ct
+import numpy as np
+import scipy.linalg
+
+from auvtune.model import coupled_system, place_caudal_poles, subsystems
+from auvtune.model.caudal import PolePlacement
+from auvtune.theodorsen import approximation_error
+from auvtune.vehicle import Vehicle
+
+__all__ = [
+    "ChannelMargin",
+    "SystemReport",
+    "LyapunovCertificate",
+    "AnalysisReport",
+    "analyze",
+    "channel_margins",
+    "controllability_rank",
+    "lyapunov_certificate",
+    "reduced_frequency_max",
+]
+
+
+@dataclass(frozen=True)
+class ChannelMargin:
+    """Classical margins of one input-to-output channel (``None`` where not defined)."""
+
+    input: str
+    output: str
+    gain_margin_db: float | None
+    phase_margin_deg: float | None
+    phase_crossover_rad_s: float | None
+    gain_crossover_rad_s: float | None
+
+
+@dataclass(frozen=True)
+class LyapunovCertificate:
+    """Solution of A^T P + P A = -Q with Q = I (Eqs. 55-56), where A is Hurwitz."""
+
+    hurwitz: bool
+    p_min_eigenvalue: float | None
+    p_max_eigenvalue: float | None
+    residual: float | None
+    note: str
+
+
+@dataclass(frozen=True)
+class SystemReport:
+    """What Sec. 4 asks of one (sub)system."""
+
+    name: str
+    n_states: int
+    states: list[str]
+    inputs: list[str]
+    outputs: list[str]
+    poles: list[complex]
+    asymptotically_stable: bool
+    controllability_rank: int
+    margins: list[ChannelMargin]
+    lyapunov: LyapunovCertificate | None = None
+
+
+@dataclass(frozen=True)
+class AnalysisReport:
+    """The whole analysis of one vehicle."""
+
+    vehicle: str
+    systems: dict[str, SystemReport]
+    caudal_transfer_matrix: list[dict]
+    pole_placement: PolePlacement
+    theodorsen: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict: complex numbers as ``[re, im]``, snake_case keys."""
+        systems = {}
+        for name, rep in self.systems.items():
+            entry = asdict(rep)
+            entry["poles"] = _complex_list(rep.poles)
+            if name == "caudal":
+                entry["pole_placement"] = {
+                    "target_poles": _complex_list(self.pole_placement.target_poles),
+                    "gain": self.pole_placement.gain.tolist(),
+                    "closed_loop_poles": _complex_list(self.pole_placement.closed_loop_poles),
+                    "reference_gain": self.pole_placement.reference_gain.tolist(),
+                }
+                entry["transfer_matrix"] = self.caudal_transfer_matrix
+            systems[name] = entry
+        return {"vehicle": self.vehicle, "systems": systems, "theodorsen": self.theodorsen}
+
+
+def _complex_list(values) -> list[list[float]]:
+    ordered = np.sort_complex(np.asarray(values, dtype=complex))
+    return [[float(v.real), float(v.imag)] for v in ordered]
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
+
+
+def channel_margins(system: ct.StateSpace) -> list[ChannelMargin]:
+    """Gain and phase margins of every input-to-output channel, as loop transfer functions.
+
+    Each channel ``G_ij`` is read as the loop gain of a unity negative-feedback loop closed
+    around it (python-control ``stability_margins``). Margins that do not exist (no phase or
+    gain crossover) are ``None``.
+    """
+    result = []
+    for j, inp in enumerate(system.input_labels):
+        for i, out in enumerate(system.output_labels):
+            channel = ct.ss(system.A, system.B[:, [j]], system.C[[i], :], system.D[[i], [j]])
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                gm, pm, _, wpc, wgc, _ = ct.stability_margins(channel)
+            result.append(
+                ChannelMargin(
+                    input=inp,
+                    output=out,
+                    gain_margin_db=_finite(20 * np.log10(gm)) if gm and gm > 0 else None,
+                    phase_margin_deg=_finite(pm),
+                    phase_crossover_rad_s=_finite(wpc),
+                    gain_crossover_rad_s=_finite(wgc),
+                )
+            )
+    return result
+
+
+def controllability_rank(a: np.ndarray, b: np.ndarray, rtol: float = 1e-10) -> int:
+    """Dimension of the controllable subspace, by an orthogonal (block Arnoldi) Krylov basis.
+
+    The textbook matrix ``[B, AB, ..., A^(n-1) B]`` (Eq. 49) spans the same subspace, but its
+    columns grow like ``|A|^k``; with the caudal fin's fast modes its numerical rank is
+    wrong for the 15-state coupled system. A is balanced first, and each new Krylov block
+    is orthogonalised against the basis before its rank is taken.
+    """
+    n = a.shape[0]
+    a_bal, scale = scipy.linalg.matrix_balance(a, permute=False, separate=True)
+    t = scale[0]
+    b_bal = b / t[:, None]
+    norm_a = max(np.linalg.norm(a_bal, 2), 1.0)
+    u, s, _ = np.linalg.svd(b_bal, full_matrices=False)
+    block = u[:, s > rtol * max(s.max(initial=0.0), 1e-300)]
+    basis = block
+    while 0 < block.shape[1] and basis.shape[1] < n:
+        w = a_bal @ block / norm_a
+        for _ in range(2):  # re-orthogonalise: classical Gram-Schmidt twice is stable
+            w -= basis @ (basis.T @ w)
+        u, s, _ = np.linalg.svd(w, full_matrices=False)
+        block = u[:, s > rtol * np.sqrt(n)]
+        basis = np.hstack([basis, block])
+    return int(basis.shape[1])
+
+
+def lyapunov_certificate(a: np.ndarray) -> LyapunovCertificate:
+    """Solve A^T P + P A = -I where A is Hurwitz; otherwise say that no certificate exists."""
+    eig = np.linalg.eigvals(a)
+    worst = float(np.max(eig.real))
+    if worst >= -1e-9:
+        return LyapunovCertificate(
+            hurwitz=False,
+            p_min_eigenvalue=None,
+            p_max_eigenvalue=None,
+            residual=None,
+            note=f"A is not Hurwitz (largest real part {worst:.3g} 1/s): no P > 0 exists",
+        )
+    q = np.eye(a.shape[0])
+    p = scipy.linalg.solve_continuous_lyapunov(a.T, -q)
+    p = (p + p.T) / 2
+    p_eig = np.linalg.eigvalsh(p)
+    residual = float(np.max(np.abs(a.T @ p + p @ a + q)))
+    return LyapunovCertificate(
+        hurwitz=True,
+        p_min_eigenvalue=float(p_eig[0]),
+        p_max_eigenvalue=float(p_eig[-1]),
+        residual=residual,
+        note="P = P^T > 0: asymptotically stable (Theorem 1)" if p_eig[0] > 0 else "P not > 0",
+    )
+
+
+def _report(name: str, system: ct.StateSpace, with_lyapunov: bool = False) -> SystemReport:
+    poles = np.linalg.eigvals(system.A)
+    return SystemReport(
+        name=name,
+        n_states=system.nstates,
+        states=list(system.state_labels),
+        inputs=list(system.input_labels),
+        outputs=list(system.output_labels),
+        poles=[complex(p) for p in np.sort_complex(poles)],
+        asymptotically_stable=bool(np.all(poles.real < -1e-9)),
+        controllability_rank=controllability_rank(system.A, system.B),
+        margins=channel_margins(system),
+        lyapunov=lyapunov_certificate(system.A) if with_lyapunov else None,
+    )
+
+
+def reduced_frequency_max(vehicle: Vehicle) -> float:
+    """Largest reduced frequency k = 2 pi f_max a / U of the caudal and pectoral fins."""
+    speed = vehicle.environment.cruise_speed
+    fins = (vehicle.caudal_fin, vehicle.pectoral_fin)
+    return max(2 * np.pi * fin.max_frequency * fin.half_chord / speed for fin in fins)
+
+
+def _transfer_matrix(system: ct.StateSpace) -> list[dict]:
+    tf = ct.ss2tf(system)
+
+    def cleaned(coefficients) -> list[float]:
+        # ss2tf leaves round-off (1e-14 against 1e6) where exact cancellation gives zero
+        c = np.atleast_1d(np.asarray(coefficients, dtype=float))
+        return np.where(np.abs(c) < 1e-9 * np.abs(c).max(initial=0.0), 0.0, c).tolist()
+
+    rows = []
+    for i, out in enumerate(system.output_labels):
+        for j, inp in enumerate(system.input_labels):
+            rows.append(
+                {
+                    "input": inp,
+                    "output": out,
+                    "num": cleaned(tf.num[i][j]),
+                    "den": cleaned(tf.den[i][j]),
+                }
+            )
+    return rows
+
+
+def analyze(vehicle: Vehicle, poles: tuple[complex, ...] | None = None) -> AnalysisReport:
+    """Run the Sec. 4 analysis on every subsystem and on the coupled system.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    poles : sequence of complex, optional
+        Caudal-fin pole-placement targets [1/s]; the vehicle file's by default.
+    """
+    placement = place_caudal_poles(vehicle, poles)
+    systems = {name: _report(name, sys) for name, sys in subsystems(vehicle).items()}
+    systems["coupled"] = _report("coupled", coupled_system(vehicle), with_lyapunov=True)
+    systems["coupled_stabilised"] = _report(
+        "coupled_stabilised",
+        coupled_system(vehicle, stabilised=True, placement=placement),
+        with_lyapunov=True,
+    )
+    k_max = reduced_frequency_max(vehicle)
+    worst, at_k = approximation_error(vehicle.theodorsen, k_max)
+    return AnalysisReport(
+        vehicle=vehicle.name,
+        systems=systems,
+        caudal_transfer_matrix=_transfer_matrix(subsystems(vehicle)["caudal"]),
+        pole_placement=placement,
+        theodorsen={
+            "approximation": vehicle.theodorsen.approximation,
+            "k_max": k_max,
+            "max_abs_error": worst,
+            "at_k": at_k,
+        },
+    )

@@ -1,0 +1,291 @@
+"""auvtune's command line: thin typer wrappers over the core. Only this module prints or exits."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from auvtune.errors import AuvtuneError, ConfigError
+
+__all__ = ["app", "main"]
+
+app = typer.Typer(
+    name="auvtune",
+    help="Tune PID loops of a biomimetic AUV with a genetic algorithm; analyse its model.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+)
+
+VehicleOption = Annotated[
+    Path | None,
+    typer.Option("--vehicle", help="Vehicle TOML file (default: the shipped baauv.toml)."),
+]
+JsonOption = Annotated[bool, typer.Option("--json", help="Print a machine-readable JSON report.")]
+ForceOption = Annotated[bool, typer.Option("--force", help="Replace an existing output folder.")]
+
+
+def _console() -> Console:
+    return Console(file=sys.stdout, highlight=False, soft_wrap=True)
+
+
+def _vehicle(path: Path | None):
+    from auvtune.vehicle import load_vehicle
+
+    return load_vehicle(path)
+
+
+def parse_poles(text: str) -> tuple[complex, ...]:
+    """Parse ``"-1,-2,-3+4j,-3-4j"`` into complex poles [1/s]."""
+    try:
+        poles = tuple(complex(item.strip().replace(" ", "")) for item in text.split(","))
+    except ValueError:
+        raise ConfigError(
+            f"--poles {text!r}: expected comma-separated numbers such as -40,-20+20j,-20-20j"
+        ) from None
+    return poles
+
+
+def _fmt(value, digits: int = 4) -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, complex):
+        if abs(value.imag) < 1e-12:
+            return f"{value.real:.{digits}g}"
+        return f"{value.real:.{digits}g}{value.imag:+.{digits}g}j"
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+@app.command()
+def analyze(
+    vehicle: VehicleOption = None,
+    poles: Annotated[
+        str | None,
+        typer.Option(help="Caudal pole-placement targets [1/s], e.g. -40,-20+20j,-20-20j,..."),
+    ] = None,
+    json_out: JsonOption = False,
+    plots: Annotated[
+        Path | None, typer.Option(help="Write Bode plots (PNG) into this new folder.")
+    ] = None,
+    force: ForceOption = False,
+) -> None:
+    """Stability analysis of every subsystem and the coupled system.
+
+    Poles, controllability rank, margins per channel, the caudal fin's transfer matrix and
+    pole placement, the Lyapunov certificate and the Theodorsen approximation error
+    (paper Sec. 4)."""
+    from auvtune.analysis import analyze as run_analysis
+
+    model = _vehicle(vehicle)
+    report = run_analysis(model, parse_poles(poles) if poles else None)
+    if plots is not None:
+        _write_bode_plots(model, report, plots, force)
+    if json_out:
+        print(json.dumps(report.to_dict(), indent=2))
+        return
+    _print_analysis(report)
+    if plots is not None:
+        _console().print(f"Bode plots written to {plots}")
+
+
+def _write_bode_plots(model, report, folder: Path, force: bool) -> None:
+    from auvtune.model import caudal_fin, coupled_system
+    from auvtune.plots import bode_png
+    from auvtune.results import run_folder
+
+    caudal = caudal_fin(model)
+    coupled = coupled_system(model, stabilised=True, placement=report.pole_placement)
+    with run_folder(folder, force=force) as staging:
+        bode_png(
+            caudal,
+            [(i, o) for i in caudal.input_labels for o in caudal.output_labels],
+            staging / "caudal_bode.png",
+            "Caudal fin MIMO Bode (paper Fig. 9)",
+        )
+        bode_png(
+            coupled,
+            [("F_a_cmd", "u"), ("tau_a_cmd", "phi"), ("tau_Y", "v"), ("tau_N", "r"),
+             ("tau_Z", "w"), ("tau_M", "theta")],
+            staging / "coupled_bode.png",
+            "Coupled biomimetic AUV, stabilised caudal fin (paper Fig. 12)",
+        )
+
+
+def _print_analysis(report) -> None:
+    console = _console()
+    table = Table(title=f"Stability analysis: {report.vehicle}")
+    for column in ("system", "states", "inputs", "outputs", "stable", "ctrb rank"):
+        table.add_column(column)
+    for name, rep in report.systems.items():
+        table.add_row(
+            name,
+            str(rep.n_states),
+            ", ".join(rep.inputs),
+            ", ".join(rep.outputs),
+            "yes" if rep.asymptotically_stable else "no",
+            f"{rep.controllability_rank}/{rep.n_states}",
+        )
+    console.print(table)
+    console.print("[bold]Poles [1/s][/bold]")
+    for name, rep in report.systems.items():
+        console.print(f"  {name}: " + ", ".join(_fmt(p, 4) for p in rep.poles))
+
+    pp = report.pole_placement
+    console.print("\n[bold]Caudal fin pole placement (Sec. 4.2.1)[/bold]")
+    console.print("target poles:      " + ", ".join(_fmt(complex(p), 4) for p in pp.target_poles))
+    console.print(
+        "closed-loop poles: "
+        + ", ".join(_fmt(complex(p), 4) for p in np.sort_complex(pp.closed_loop_poles))
+    )
+    console.print("gain K (rows F_a, tau_a):")
+    for row in pp.gain:
+        console.print("  [" + ", ".join(f"{v:.4g}" for v in row) + "]")
+
+    console.print("\n[bold]Caudal fin transfer matrix G(s) (Eq. 48)[/bold]")
+    for entry in report.caudal_transfer_matrix:
+        num = " ".join(f"{c:+.4g}" for c in entry["num"])
+        den = " ".join(f"{c:+.4g}" for c in entry["den"])
+        console.print(f"  {entry['input']} → {entry['output']}: num [{num}] / den [{den}]")
+
+    margins = Table(title="Margins per channel (caudal fin and stabilised coupled system)")
+    for column in ("system", "input → output", "GM [dB]", "PM [deg]", "w_pc [rad/s]",
+                   "w_gc [rad/s]"):
+        margins.add_column(column)
+    for name in ("caudal", "coupled_stabilised"):
+        for m in report.systems[name].margins:
+            if name == "coupled_stabilised" and (m.input, m.output) not in _MAIN_CHANNELS:
+                continue
+            margins.add_row(name, f"{m.input} → {m.output}", _fmt(m.gain_margin_db),
+                            _fmt(m.phase_margin_deg), _fmt(m.phase_crossover_rad_s),
+                            _fmt(m.gain_crossover_rad_s))
+    console.print(margins)
+
+    console.print("\n[bold]Lyapunov certificate (Eqs. 55-56, Q = I)[/bold]")
+    for name in ("coupled", "coupled_stabilised"):
+        lyap = report.systems[name].lyapunov
+        detail = f"min eig(P) = {lyap.p_min_eigenvalue:.4g}; " if lyap.hurwitz else ""
+        console.print(f"  {name}: {detail}{lyap.note}")
+    th = report.theodorsen
+    console.print(
+        f"\nTheodorsen approximation '{th['approximation']}': worst |C_approx - C| = "
+        f"{th['max_abs_error']:.4f} at k = {th['at_k']:.3f} over 0 < k <= {th['k_max']:.3f}"
+    )
+
+
+_MAIN_CHANNELS = {
+    ("F_a_cmd", "u"), ("tau_a_cmd", "phi"), ("tau_Y", "v"), ("tau_N", "r"), ("tau_Z", "w"),
+    ("tau_M", "theta"),
+}
+
+
+@app.command()
+def model(
+    out: Annotated[Path, typer.Option(help="New folder for the matrices (CSV).")],
+    vehicle: VehicleOption = None,
+    force: ForceOption = False,
+) -> None:
+    """Write A, B, C, D of every subsystem and the coupled system to CSV.
+
+    Rows and columns carry the signal names."""
+    from auvtune.model import coupled_system, subsystems
+    from auvtune.results import run_folder, state_space_frames, write_csv
+
+    model_ = _vehicle(vehicle)
+    systems = subsystems(model_)
+    systems["coupled"] = coupled_system(model_)
+    systems["coupled_stabilised"] = coupled_system(model_, stabilised=True)
+    with run_folder(out, force=force) as staging:
+        for name, system in systems.items():
+            for matrix, frame in state_space_frames(system).items():
+                write_csv(staging / f"{name}_{matrix}.csv", frame, index=True)
+    _console().print(f"wrote {4 * len(systems)} matrices of {len(systems)} systems to {out}")
+
+
+@app.command()
+def stress(
+    depth: Annotated[float, typer.Option(help="Depth below the surface [m].")] = 40.0,
+    speed: Annotated[
+        float | None, typer.Option(help="Vehicle speed [m/s] (default: cruise speed).")
+    ] = None,
+    material: Annotated[
+        str, typer.Option(help="aluminium or titanium (allowable stress ranges).")
+    ] = "aluminium",
+    current: Annotated[float, typer.Option(help="Current speed added to the vehicle's [m/s].")] = 0.0,
+    vehicle: VehicleOption = None,
+    json_out: JsonOption = False,
+) -> None:
+    """Stress of hull and fins at a depth and speed, against a material's allowable stress.
+
+    Static and dynamic pressure, per-part stress, total and margin (paper Sec. 5)."""
+    from dataclasses import asdict
+
+    from auvtune.stress import PAPER_STRESS_MPA, assess_stress
+
+    report = assess_stress(
+        _vehicle(vehicle), depth=depth, speed=speed, current=current, material=material
+    )
+    if json_out:
+        data = asdict(report)
+        data["paper_stress_mpa"] = PAPER_STRESS_MPA
+        print(json.dumps(data, indent=2))
+        return
+    console = _console()
+    console.print(
+        f"depth {report.depth_m:g} m, flow speed {report.speed_m_s:g} m/s: static pressure "
+        f"{report.static_pressure_pa / 1e6:.4g} MPa, dynamic pressure "
+        f"{report.dynamic_pressure_pa / 1e3:.4g} kPa"
+    )
+    table = Table(title=f"Stress, {report.material.name}")
+    for column in ("part", "auvtune [MPa]", "paper [MPa]"):
+        table.add_column(column, justify="right")
+    for part, value in report.part_stress_mpa.items():
+        table.add_row(part, f"{value:.3f}", f"{PAPER_STRESS_MPA[part]:.2f}")
+    table.add_row("total", f"{report.total_mpa:.3f}", f"{PAPER_STRESS_MPA['total']:.2f}")
+    console.print(table)
+    verdict = "within" if report.within_allowable else "EXCEEDS"
+    console.print(
+        f"allowable {report.material.allowable_min_mpa:g}-{report.material.allowable_max_mpa:g} "
+        f"MPa: total {verdict} the lower bound, margin {report.margin_mpa:.1f} MPa, "
+        f"safety factor {report.safety_factor:.2f}"
+    )
+
+
+# typer re-exports click's BadParameter; its base is the UsageError that option parsing raises
+# (click's own class or the copy newer typer releases vendor).
+_USAGE_ERROR = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
+
+
+def _error(message: str) -> None:
+    print(f"error: {message}", file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point: runs the app and turns known errors into one line and an exit code.
+
+    Exit codes: 0 success, 1 an auvtune error (bad file, bad value, existing output),
+    2 a command-line usage error, 130 interrupted.
+    """
+    command = typer.main.get_command(app)
+    try:
+        code = command.main(args=argv, prog_name="auvtune", standalone_mode=False)
+    except _USAGE_ERROR as exc:
+        message = exc.format_message().strip().replace("\n", " ")
+        _error(f"{message} (see 'auvtune --help')")
+        sys.exit(2)
+    except KeyboardInterrupt:
+        _error("interrupted")
+        sys.exit(130)
+    except AuvtuneError as exc:
+        _error(str(exc))
+        sys.exit(1)
+    sys.exit(code if isinstance(code, int) else 0)

@@ -1,0 +1,100 @@
+"""Figures as PNG (matplotlib, imported lazily with the non-interactive Agg backend)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import control as ct
+import numpy as np
+import pandas as pd
+
+__all__ = ["bode_png", "response_png", "convergence_png"]
+
+_UNITS = {
+    "F_a": "N", "tau_a": "N·m", "F_a_cmd": "N", "tau_a_cmd": "N·m", "tau_X": "N",
+    "tau_K": "N·m", "tau_Y": "N", "tau_N": "N·m", "tau_Z": "N", "tau_M": "N·m",
+    "u": "m/s", "v": "m/s", "w": "m/s", "p": "rad/s", "q": "rad/s", "r": "rad/s",
+    "phi": "rad", "theta": "rad",
+}
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def bode_png(
+    system: ct.StateSpace,
+    channels: list[tuple[str, str]],
+    path: Path,
+    title: str,
+    omega: np.ndarray | None = None,
+) -> None:
+    """Bode magnitude and phase of the given (input, output) channels, one column each."""
+    plt = _pyplot()
+    omega = np.logspace(-3, 3, 600) if omega is None else omega
+    fig, axes = plt.subplots(2, len(channels), figsize=(3.4 * len(channels), 5.5), squeeze=False)
+    for col, (inp, out) in enumerate(channels):
+        j = system.input_labels.index(inp)
+        i = system.output_labels.index(out)
+        channel = ct.ss(system.A, system.B[:, [j]], system.C[[i], :], system.D[[i], [j]])
+        response = channel(1j * omega)
+        mag = 20 * np.log10(np.maximum(np.abs(response).ravel(), 1e-300))
+        phase = np.degrees(np.unwrap(np.angle(response).ravel()))
+        axes[0, col].semilogx(omega, mag)
+        axes[0, col].set_title(f"{inp} → {out}", fontsize=9)
+        unit = f"dB ({_UNITS.get(out, '-')}/{_UNITS.get(inp, '-')})"
+        axes[0, col].set_ylabel(f"magnitude [{unit}]" if col == 0 else unit, fontsize=8)
+        axes[1, col].semilogx(omega, phase)
+        axes[1, col].set_xlabel("frequency [rad/s]", fontsize=8)
+        if col == 0:
+            axes[1, col].set_ylabel("phase [deg]", fontsize=8)
+        for ax in axes[:, col]:
+            ax.grid(True, which="both", alpha=0.3)
+            ax.tick_params(labelsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def response_png(response: pd.DataFrame, path: Path, title: str, output_label: str) -> None:
+    """Time responses, one panel per scenario, one line per gain source."""
+    plt = _pyplot()
+    scenarios = list(dict.fromkeys(response["scenario"]))
+    fig, axes = plt.subplots(len(scenarios), 1, figsize=(9, 2.6 * len(scenarios)), squeeze=False)
+    for ax, scenario in zip(axes[:, 0], scenarios, strict=True):
+        part = response[response["scenario"] == scenario]
+        first = part[part["source"] == part["source"].iloc[0]]
+        ax.plot(first["time_s"], first["reference"], "k--", lw=1, label="reference")
+        for source, group in part.groupby("source", sort=False):
+            ax.plot(group["time_s"], group["output"], lw=1.2, label=source)
+        ax.set_title(scenario, fontsize=9)
+        ax.set_ylabel(output_label, fontsize=8)
+        ax.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[0, 0].legend(fontsize=8, loc="best")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def convergence_png(log: pd.DataFrame, path: Path, title: str, cost_label: str) -> None:
+    """Best and mean cost per generation (log scale)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.semilogy(log["generation"], log["best"], "o-", label="best")
+    ax.semilogy(log["generation"], log["mean"], "s--", label="mean", alpha=0.7)
+    ax.set_xlabel("generation")
+    ax.set_ylabel(cost_label)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
