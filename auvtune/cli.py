@@ -220,7 +220,9 @@ def stress(
     material: Annotated[
         str, typer.Option(help="aluminium or titanium (allowable stress ranges).")
     ] = "aluminium",
-    current: Annotated[float, typer.Option(help="Current speed added to the vehicle's [m/s].")] = 0.0,
+    current: Annotated[
+        float, typer.Option(help="Current speed added to the vehicle's [m/s].")
+    ] = 0.0,
     vehicle: VehicleOption = None,
     json_out: JsonOption = False,
 ) -> None:

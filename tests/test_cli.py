@@ -1,0 +1,91 @@
+"""The command line as a user meets it: help, reports, files, one-line errors."""
+
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+
+from auvtune.cli import app
+
+COMMANDS = [c.name or c.callback.__name__ for c in app.registered_commands]
+
+
+def test_commands_registered():
+    assert {"analyze", "model", "stress"} <= set(COMMANDS)
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_command_has_help(run_cli, command):
+    code, out, _ = run_cli(command, "--help")
+    assert code == 0
+    assert "Usage:" in out and "--help" in out
+
+
+def test_analyze_json(run_cli):
+    code, out, _ = run_cli("analyze", "--json")
+    assert code == 0
+    data = json.loads(out)
+    assert data["systems"]["caudal"]["controllability_rank"] == 7
+    assert data["theodorsen"]["max_abs_error"] < 0.025
+
+
+def test_analyze_poles_option(run_cli):
+    code, out, _ = run_cli("analyze", "--json", "--poles", "-9,-8,-7,-6,-5,-4+1j,-4-1j")
+    assert code == 0
+    placed = json.loads(out)["systems"]["caudal"]["pole_placement"]["closed_loop_poles"]
+    assert sorted(round(re, 6) for re, _ in placed) == [-9, -8, -7, -6, -5, -4, -4]
+
+
+def test_analyze_plots(run_cli, tmp_path):
+    code, _, _ = run_cli("analyze", "--plots", str(tmp_path / "plots"))
+    assert code == 0
+    for name in ("caudal_bode.png", "coupled_bode.png"):
+        assert (tmp_path / "plots" / name).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_model_export(run_cli, tmp_path):
+    out = tmp_path / "matrices"
+    code, _, _ = run_cli("model", "--out", str(out))
+    assert code == 0
+    a = pd.read_csv(out / "caudal_A.csv", index_col=0)
+    assert list(a.index) == ["Z", "alpha", "Z_dot", "alpha_dot", "phi_1", "phi_2", "phi_3"]
+    assert list(a.columns) == list(a.index)
+    b = pd.read_csv(out / "coupled_B.csv", index_col=0)
+    assert b.shape == (15, 9) and "u_c" in b.columns
+    # never silently overwritten
+    code, _, err = run_cli("model", "--out", str(out))
+    assert code == 1
+    assert err.strip() == f"error: {out} already exists: choose another --out or pass --force"
+    assert run_cli("model", "--out", str(out), "--force")[0] == 0
+
+
+def test_stress_report(run_cli):
+    code, out, _ = run_cli("stress", "--json", "--depth", "40")
+    assert code == 0
+    data = json.loads(out)
+    assert data["static_pressure_pa"] == pytest.approx(392400.0)
+    assert data["paper_stress_mpa"]["total"] == 52.08
+
+
+@pytest.mark.parametrize(
+    "args, code, message",
+    [
+        (["stress", "--depth", "-5"], 1, "error: depth must be a number >= 0 m, got -5"),
+        (["stress", "--material", "wood"], 1,
+         "error: unknown material 'wood': expected one of aluminium, titanium"),
+        (["stress", "--depth", "abc"], 2, "error: Invalid value for '--depth'"),
+        (["analyze", "--vehicle", "missing.toml"], 1, "error: vehicle file missing.toml: not found"),
+        (["analyze", "--poles", "a,b"], 1,
+         "error: --poles 'a,b': expected comma-separated numbers such as -40,-20+20j,-20-20j"),
+        (["analyze", "--poles", "-1,-2"], 1, "error: pole placement needs 7 poles, got 2"),
+        (["analyze", "--bogus"], 2, "error: No such option: --bogus"),
+    ],
+)
+def test_bad_arguments(run_cli, args, code, message):
+    got, out, err = run_cli(*args)
+    assert got == code
+    assert err.startswith(message)
+    assert len(err.strip().splitlines()) == 1
+    assert "Traceback" not in err + out
