@@ -1,0 +1,71 @@
+"""Integral costs of the tracking error, and the finite penalty for diverging candidates.
+
+For the error e(t) = r(t) - y(t) sampled at t_k = k dt over the horizon T (rectangle rule):
+
+.. math::
+
+    IAE = \\sum |e_k| dt,\\quad ISE = \\sum e_k^2 dt,\\quad
+    ITAE = \\sum t_k |e_k| dt,\\quad ITSE = \\sum t_k e_k^2 dt
+
+A candidate whose error leaves the bound ``|e| <= E`` (or whose state overflows) has
+diverged. Every other candidate's cost is at most the cost of ``|e| = E`` over the whole
+horizon (``bound``), so the penalty ``bound * (2 - t_div / T)`` is finite, worse than any
+non-diverged candidate, and still prefers candidates that diverge later.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from auvtune.errors import ConfigError
+
+__all__ = ["COSTS", "COMBINE", "combine_costs", "cost_bound", "integral_costs", "penalised"]
+
+COSTS = ("itae", "iae", "ise", "itse")
+COMBINE = ("mean", "max")
+
+
+def integral_costs(error: np.ndarray, time: np.ndarray) -> dict[str, np.ndarray]:
+    """All four costs of error histories ``(..., T)`` on the grid ``time`` (T,)."""
+    dt = float(time[1] - time[0])
+    abs_e = np.abs(error)
+    sq_e = error * error
+    return {
+        "iae": abs_e.sum(axis=-1) * dt,
+        "ise": sq_e.sum(axis=-1) * dt,
+        "itae": abs_e @ time * dt,
+        "itse": sq_e @ time * dt,
+    }
+
+
+def cost_bound(cost: str, error_bound: float, horizon: float) -> float:
+    """Largest cost a candidate with ``|e| <= error_bound`` over ``horizon`` [s] can have."""
+    return {
+        "iae": error_bound * horizon,
+        "ise": error_bound**2 * horizon,
+        "itae": error_bound * horizon**2 / 2,
+        "itse": error_bound**2 * horizon**2 / 2,
+    }[cost]
+
+
+def penalised(
+    value: np.ndarray,
+    diverged: np.ndarray,
+    divergence_time: np.ndarray,
+    cost: str,
+    error_bound: float,
+    horizon: float,
+) -> np.ndarray:
+    """Replace the cost of diverged runs by the finite penalty described above."""
+    bound = cost_bound(cost, error_bound, horizon)
+    penalty = bound * (2.0 - np.clip(divergence_time, 0.0, horizon) / horizon)
+    return np.where(diverged, penalty, value)
+
+
+def combine_costs(per_scenario: np.ndarray, how: str) -> np.ndarray:
+    """Combine ``(P, S)`` costs over scenarios: ``mean`` or worst case ``max``."""
+    if how == "mean":
+        return per_scenario.mean(axis=-1)
+    if how == "max":
+        return per_scenario.max(axis=-1)
+    raise ConfigError(f"--combine {how!r}: expected one of {', '.join(COMBINE)}")

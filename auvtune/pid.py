@@ -1,0 +1,84 @@
+"""PID controller in parallel form with a first-order derivative filter.
+
+.. math::
+
+    C(s) = K_p + \\frac{K_i}{s} + \\frac{K_d N s}{s + N}
+
+with N the derivative-filter bandwidth [rad/s]. Sampled at dt with a zero-order hold on the
+error: the integrator is the forward-rectangle sum and the filter is discretised exactly.
+Saturation clips the output to +-limit; anti-windup is conditional integration (clamping):
+the integrator stops while the output is saturated and the error drives it further out.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+
+from auvtune.errors import ConfigError
+
+__all__ = ["PIDGains", "parse_gains", "pid_transfer_function", "discrete_pid"]
+
+
+@dataclass(frozen=True)
+class PIDGains:
+    """Gains Kp [u/y], Ki [u/(y*s)], Kd [u*s/y], in the loop's actuator and output units."""
+
+    kp: float
+    ki: float
+    kd: float
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "ki", "kd"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0:
+                raise ConfigError(f"gain {name} must be a finite number >= 0, got {value!r}")
+
+    def as_array(self) -> np.ndarray:
+        """``[kp, ki, kd]``."""
+        return np.array([self.kp, self.ki, self.kd])
+
+
+def parse_gains(text: str) -> PIDGains:
+    """Parse ``"KP,KI,KD"``, e.g. ``"2.8879,3.0501,10.0419"``."""
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        if len(parts) != 3:
+            raise ValueError
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise ConfigError(
+            f"--gains {text!r}: expected three numbers KP,KI,KD such as 2.89,3.05,10.04"
+        ) from None
+    return PIDGains(*values)
+
+
+def pid_transfer_function(gains: PIDGains, filter_bandwidth: float) -> ct.TransferFunction:
+    """The continuous PID C(s) (for margins)."""
+    n = filter_bandwidth
+    # Kp + Ki/s + Kd N s/(s+N) over the common denominator s (s + N)
+    num = [gains.kp + gains.kd * n, gains.kp * n + gains.ki, gains.ki * n]
+    return ct.tf(num, [1.0, n, 0.0])
+
+
+def discrete_pid(gains: PIDGains, filter_bandwidth: float, dt: float) -> ct.StateSpace:
+    """The sampled PID without saturation as a discrete ``StateSpace`` (input e, output u).
+
+    States: integral of the error and the derivative filter's state.
+    """
+    a = math.exp(-filter_bandwidth * dt)
+    kdn = gains.kd * filter_bandwidth
+    return ct.ss(
+        [[1.0, 0.0], [0.0, a]],
+        [[dt], [1.0 - a]],
+        [[gains.ki, -kdn]],
+        [[gains.kp + kdn]],
+        dt,
+        inputs=["e"],
+        outputs=["u"],
+        states=["integral", "filter"],
+        name="pid",
+    )

@@ -1,0 +1,171 @@
+"""The genetic algorithm (DEAP): bounded SBX crossover, polynomial mutation, tournament
+selection, elitism through a hall of fame. DEAP is imported only here.
+
+Each generation's new individuals are evaluated in one batch call, so the whole
+population is simulated together (:mod:`auvtune.simulate`). DEAP's operators draw from
+Python's ``random`` module; :func:`run_ga` seeds it from ``seed`` and restores the caller's
+state afterwards, so a run leaves no global trace and the same seed gives the same result.
+"""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from deap import base, tools
+
+from auvtune.errors import ConfigError
+
+__all__ = ["GASettings", "GAResult", "run_ga"]
+
+
+class _FitnessMin(base.Fitness):
+    weights = (-1.0,)
+
+
+class _Individual(list):
+    """A gain vector with its fitness (defined here rather than through deap.creator)."""
+
+    def __init__(self, values):
+        super().__init__(values)
+        self.fitness = _FitnessMin()
+
+
+@dataclass(frozen=True)
+class GASettings:
+    """GA parameters.
+
+    Attributes
+    ----------
+    population : int
+        Individuals per generation (>= 4).
+    generations : int
+        Generations after the initial one (>= 1).
+    crossover_prob, mutation_prob : float
+        Probabilities of SBX crossover per pair and polynomial mutation per individual.
+    eta_crossover, eta_mutation : float
+        Distribution indices of SBX and polynomial mutation (Deb).
+    tournament : int
+        Tournament size of selection.
+    elite : int
+        Best individuals carried unchanged into the next generation.
+    """
+
+    population: int = 40
+    generations: int = 25
+    crossover_prob: float = 0.9
+    mutation_prob: float = 0.4
+    eta_crossover: float = 15.0
+    eta_mutation: float = 20.0
+    tournament: int = 3
+    elite: int = 2
+
+    def __post_init__(self) -> None:
+        if self.population < 4:
+            raise ConfigError(f"--population must be >= 4, got {self.population}")
+        if self.generations < 1:
+            raise ConfigError(f"--generations must be >= 1, got {self.generations}")
+        if not 0 <= self.elite < self.population:
+            raise ConfigError(f"elite must be in [0, population), got {self.elite}")
+
+
+@dataclass(frozen=True)
+class GAResult:
+    """Best gains, their cost, the per-generation log and the number of evaluations."""
+
+    best: np.ndarray
+    best_cost: float
+    log: list[dict]
+    evaluations: int
+
+
+def run_ga(
+    evaluate: Callable[[np.ndarray], np.ndarray],
+    bounds: np.ndarray,
+    settings: GASettings,
+    seed: int,
+    *,
+    initial: list[np.ndarray] = (),
+    on_generation: Callable[[dict], None] | None = None,
+) -> GAResult:
+    """Minimise ``evaluate`` over the box ``bounds``.
+
+    Parameters
+    ----------
+    evaluate : callable
+        Maps a ``(P, d)`` array of candidates to their ``(P,)`` finite costs.
+    bounds : (d, 2) ndarray
+        Lower and upper bound of each variable.
+    settings : GASettings
+    seed : int
+    initial : list of ndarray
+        Individuals placed in the initial population (clipped into the bounds).
+    on_generation : callable, optional
+        Called with each generation's log record.
+    """
+    bounds = np.asarray(bounds, dtype=float)
+    low, up = bounds[:, 0].tolist(), bounds[:, 1].tolist()
+    saved_state = random.getstate()
+    random.seed(seed)
+    try:
+        toolbox = base.Toolbox()
+        toolbox.register("mate", tools.cxSimulatedBinaryBounded, eta=settings.eta_crossover,
+                         low=low, up=up)
+        toolbox.register("mutate", tools.mutPolynomialBounded, eta=settings.eta_mutation,
+                         low=low, up=up, indpb=1.0 / len(low))
+        toolbox.register("select", tools.selTournament, tournsize=settings.tournament)
+
+        population = [_Individual(np.clip(ind, bounds[:, 0], bounds[:, 1]).tolist())
+                      for ind in initial][: settings.population]
+        while len(population) < settings.population:
+            population.append(_Individual([random.uniform(lo, hi) for lo, hi in zip(low, up,
+                                                                                    strict=True)]))
+        hall = tools.HallOfFame(max(settings.elite, 1))
+        log: list[dict] = []
+        evaluations = 0
+
+        def assess(individuals) -> int:
+            pending = [ind for ind in individuals if not ind.fitness.valid]
+            if pending:
+                costs = np.asarray(evaluate(np.array(pending, dtype=float)), dtype=float)
+                for ind, cost in zip(pending, costs, strict=True):
+                    ind.fitness.values = (float(cost),)
+            return len(pending)
+
+        def record(generation: int, count: int) -> None:
+            costs = np.array([ind.fitness.values[0] for ind in population])
+            entry = {"generation": generation, "evaluations": count, "best": float(costs.min()),
+                     "mean": float(costs.mean()), "std": float(costs.std()),
+                     "worst": float(costs.max())}
+            log.append(entry)
+            if on_generation is not None:
+                on_generation(entry)
+
+        evaluations += (count := assess(population))
+        hall.update(population)
+        record(0, count)
+        for generation in range(1, settings.generations + 1):
+            offspring = [toolbox.clone(ind) for ind in toolbox.select(population, len(population))]
+            for first, second in zip(offspring[::2], offspring[1::2], strict=False):
+                if random.random() < settings.crossover_prob:
+                    toolbox.mate(first, second)
+                    del first.fitness.values, second.fitness.values
+            for ind in offspring:
+                if random.random() < settings.mutation_prob:
+                    toolbox.mutate(ind)
+                    del ind.fitness.values
+            evaluations += (count := assess(offspring))
+            if settings.elite:
+                offspring.sort(key=lambda ind: ind.fitness.values[0])
+                offspring[-settings.elite:] = [toolbox.clone(ind)
+                                               for ind in hall[: settings.elite]]
+            population = offspring
+            hall.update(population)
+            record(generation, count)
+        best = hall[0]
+        return GAResult(best=np.array(best, dtype=float), best_cost=best.fitness.values[0],
+                        log=log, evaluations=evaluations)
+    finally:
+        random.setstate(saved_state)
