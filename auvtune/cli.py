@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import json
 import sys
 from pathlib import Path
@@ -34,7 +35,9 @@ ForceOption = Annotated[bool, typer.Option("--force", help="Replace an existing 
 
 
 def _console() -> Console:
-    return Console(file=sys.stdout, highlight=False, soft_wrap=True)
+    # wide tables stay readable when the output goes to a file or a pipe
+    width = None if sys.stdout.isatty() else 180
+    return Console(file=sys.stdout, highlight=False, soft_wrap=True, width=width)
 
 
 def _vehicle(path: Path | None):
@@ -260,6 +263,176 @@ def stress(
         f"MPa: total {verdict} the lower bound, margin {report.margin_mpa:.1f} MPa, "
         f"safety factor {report.safety_factor:.2f}"
     )
+
+
+
+def _tuning_options(loop: str | None):
+    """Build a tuning command for ``loop`` (``None``: the loop is an argument, for simulate)."""
+
+    def command(
+        current: Annotated[str | None, typer.Option(
+            help="Current speed [m/s] stepping in at --current-time: 2, or a range 0.1-4 "
+                 "evaluated at --current-levels speeds (velocity loop).")] = None,
+        current_levels: Annotated[int, typer.Option(
+            help="Evenly spaced speeds across a --current range.")] = 5,
+        current_time: Annotated[float, typer.Option(help="Time of the current step [s].")] = 150.0,
+        combine: Annotated[str, typer.Option(
+            help="Combine scenario costs: mean, or max (worst case).")] = "mean",
+        wave: Annotated[bool, typer.Option(
+            "--wave", help="Second-order wave disturbance on roll/pitch (Eq. 46).")] = False,
+        omega0: Annotated[float, typer.Option(help="Wave dominant frequency [rad/s].")] = 0.7302,
+        wave_intensity: Annotated[float, typer.Option(help="Wave intensity sigma.")] = 1639.98,
+        wave_damping: Annotated[float, typer.Option(help="Wave damping ratio lambda.")] = 0.1,
+        wave_height: Annotated[float, typer.Option(help="Wave height [m] (recorded).")] = 4.1,
+        wave_form: Annotated[str, typer.Option(
+            help="fossen (K_w s numerator) or paper (Eq. 46 as printed).")] = "fossen",
+        wave_realisations: Annotated[int, typer.Option(
+            help="Independent wave records, one scenario each.")] = 1,
+        reference: Annotated[float | None, typer.Option(
+            help="Reference step [m/s or rad] (default: cruise speed; 0 rad with --wave, "
+                 "5 deg without).")] = None,
+        seed: Annotated[int, typer.Option(help="Seed of the GA and the wave noise.")] = 0,
+        population: Annotated[int, typer.Option(help="GA population size.")] = 40,
+        generations: Annotated[int, typer.Option(help="GA generations.")] = 25,
+        bounds: Annotated[str | None, typer.Option(
+            help="Gain bounds LOW:HIGH for kp,ki,kd, e.g. 0:100,0:20,0:50 "
+                 "(default: 0 to 4x the baseline or paper gains).")] = None,
+        cost: Annotated[str, typer.Option(help="itae, iae, ise or itse.")] = "itae",
+        horizon: Annotated[float, typer.Option(help="Simulated time [s].")] = 300.0,
+        dt: Annotated[float, typer.Option(help="Sample time [s].")] = 0.05,
+        filter_bandwidth: Annotated[float, typer.Option(
+            "--filter", help="Derivative filter bandwidth N [rad/s].")] = 20.0,
+        no_saturation: Annotated[bool, typer.Option(
+            "--no-saturation", help="Linear loop: no actuator limit.")] = False,
+        gains: Annotated[list[str] | None, typer.Option(
+            help="Gains KP,KI,KD to evaluate beside the others (repeatable).")] = None,
+        vehicle: VehicleOption = None,
+        out: Annotated[Path | None, typer.Option(
+            help="New run folder (default: results/LOOP-TIME-seedN).")] = None,
+        force: ForceOption = False,
+        no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip PNG plots.")] = False,
+        loop_name: str = "",
+    ) -> None:
+        options = {k: v for k, v in locals().items() if k not in ("loop_name", "loop")}
+        _run_tuning(loop or loop_name, optimise=loop is not None, **options)
+
+    # loop_name is the LOOP argument of simulate only; the tuning commands fix the loop
+    signature = inspect.signature(command)
+    params = [p for p in signature.parameters.values() if p.name != "loop_name"]
+    if loop is None:
+        argument = inspect.Parameter(
+            "loop_name", inspect.Parameter.POSITIONAL_OR_KEYWORD,
+            annotation=Annotated[str, typer.Argument(metavar="LOOP",
+                                                     help="velocity, roll or pitch.")])
+        params.insert(0, argument)
+    command.__signature__ = signature.replace(parameters=params)
+    return command
+
+
+def _run_tuning(loop: str, *, optimise: bool, **options) -> None:
+    import time as clock
+
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from auvtune.disturbances import WaveSpec
+    from auvtune.pid import parse_gains
+    from auvtune.run import RunSettings, parse_bounds, tune, write_run
+    from auvtune.scenario import ScenarioSpec, parse_current
+    from auvtune.tuning import GASettings
+    from auvtune.vehicle import default_vehicle_path
+
+    user_gains = [parse_gains(text) for text in options["gains"] or []]
+    if not optimise and not user_gains:
+        raise ConfigError("simulate needs --gains KP,KI,KD")
+    wave = None
+    if options["wave"]:
+        wave = WaveSpec(omega0=options["omega0"], intensity=options["wave_intensity"],
+                        damping_ratio=options["wave_damping"], form=options["wave_form"],
+                        height=options["wave_height"])
+    currents = (parse_current(options["current"], options["current_levels"])
+                if options["current"] is not None else ())
+    settings = RunSettings(
+        loop=loop,
+        scenario=ScenarioSpec(horizon=options["horizon"], dt=options["dt"],
+                              reference=options["reference"], currents=currents,
+                              current_time=options["current_time"], wave=wave,
+                              wave_realisations=options["wave_realisations"]),
+        ga=GASettings(population=options["population"], generations=options["generations"]),
+        cost=options["cost"], combine=options["combine"],
+        filter_bandwidth=options["filter_bandwidth"], saturate=not options["no_saturation"],
+        seed=options["seed"],
+        bounds=parse_bounds(options["bounds"]) if options["bounds"] else None,
+    )
+    vehicle_path = options["vehicle"] or default_vehicle_path()
+    vehicle = _vehicle(vehicle_path)
+    out = options["out"]
+    if out is None:
+        stamp = clock.strftime("%Y%m%d-%H%M%S")
+        out = Path("results") / f"{loop}-{stamp}-seed{settings.seed}"
+    if out.exists() and not options["force"]:
+        raise AuvtuneError(f"{out} already exists: choose another --out or pass --force")
+    console = _console()
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                  TextColumn("{task.completed}/{task.total}"), TextColumn("{task.fields[info]}"),
+                  TimeElapsedColumn(), console=console, disable=not optimise) as progress:
+        task = progress.add_task(f"tuning {loop}", total=settings.ga.generations + 1, info="")
+        started = clock.perf_counter()
+        evaluated = [0]
+
+        def on_generation(entry: dict) -> None:
+            evaluated[0] += entry["evaluations"]
+            rate = evaluated[0] / max(clock.perf_counter() - started, 1e-9)
+            progress.update(task, advance=1, info=f"best {entry['best']:.4g}  mean "
+                            f"{entry['mean']:.3g}  {rate:.0f} eval/s")
+
+        result = tune(vehicle, settings, user_gains=user_gains, optimise=optimise,
+                      on_generation=on_generation)
+    write_run(result, out, force=options["force"], command_line=["auvtune", *sys.argv[1:]],
+              vehicle_path=str(vehicle_path), plots=not options["no_plots"])
+    _print_gains(result, console)
+    console.print(f"{result.elapsed_s:.1f} s, {result.evaluations} evaluations; "
+                  f"results in {out}")
+
+
+def _print_gains(result, console: Console) -> None:
+    unit = result.loop.units[result.loop.output]
+    table = Table(title=f"{result.loop.name} loop, scenarios: {', '.join(result.scenarios.names)}")
+    columns = [("source", "source", "s"), ("kp", "Kp", ".4g"), ("ki", "Ki", ".4g"),
+               ("kd", "Kd", ".4g"), ("cost", result.settings.cost.upper(), ".4g"),
+               ("itae", "ITAE", ".4g"), ("overshoot_pct", "overshoot [%]", ".3g"),
+               ("rise_time_s", "rise [s]", ".3g"), ("settling_time_s", "settling [s]", ".3g"),
+               ("steady_state_error", f"ss error [{unit}]", ".2g"),
+               ("peak_control", "peak u", ".3g"), ("saturation_time_s", "sat [s]", ".3g"),
+               ("gain_margin_db", "GM [dB]", ".3g"), ("phase_margin_deg", "PM [deg]", ".3g")]
+    for _, title, _ in columns:
+        table.add_column(title, justify="right")
+    for row in result.gains.to_dict("records"):
+        cells = []
+        for key, _, fmt in columns:
+            value = row[key]
+            missing = isinstance(value, float) and np.isnan(value)
+            cells.append("—" if missing else format(value, fmt))
+        table.add_row(*cells)
+    console.print(table)
+
+
+for _loop, _doc in (
+    ("velocity", "Tune the surge-velocity PID on the caudal force command (paper Sec. 6.1)."),
+    ("roll", "Tune the roll-angle PID on the caudal torque command (paper Sec. 6.2)."),
+    ("pitch", "Tune the pitch-angle PID on the pectoral pitch moment (paper Sec. 6.2)."),
+):
+    _command = _tuning_options(_loop)
+    _command.__doc__ = _doc + (
+        "\n\nRuns a DEAP genetic algorithm against ITAE (or --cost) on the scenarios, then "
+        "writes gains.csv, response.csv, ga_log.csv, run.json and plots to a new run folder.")
+    app.command(name=_loop)(_command)
+
+_simulate = _tuning_options(None)
+_simulate.__doc__ = (
+    "Evaluate given gains (--gains KP,KI,KD) on a loop's scenarios, without the GA.\n\n"
+    "The baseline and the paper's gains are evaluated beside them; the same files as a "
+    "tuning run are written.")
+app.command(name="simulate")(_simulate)
 
 
 # typer re-exports click's BadParameter; its base is the UsageError that option parsing raises

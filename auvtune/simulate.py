@@ -170,7 +170,8 @@ def simulate_batch(
                     y[new] = 0.0
                     integral[new] = 0.0
                     filt[new] = 0.0
-    error = np.where(np.isfinite(error), error, bound).T
+    # a diverged run's error is held at the bound: its cost stays finite (and is penalised)
+    error = np.clip(np.where(np.isfinite(error), error, bound), -bound, bound).T
     costs = {
         name: value.reshape(n_cand, n_scen) for name, value in integral_costs(error, time).items()
     }

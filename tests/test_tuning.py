@@ -1,0 +1,227 @@
+"""Disturbances, batched evaluation, cost, GA and tuning runs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+import scipy.signal
+
+from auvtune.cost import cost_bound, integral_costs, penalised
+from auvtune.disturbances import WaveSpec, wave_filter, wave_realisation
+from auvtune.loops import build_loop
+from auvtune.reference import reference_costs
+from auvtune.run import GA_LOG_COLUMNS, GAINS_COLUMNS, RESPONSE_COLUMNS, RunSettings, tune
+from auvtune.scenario import ScenarioSpec, build_scenarios, parse_current
+from auvtune.simulate import DiscreteLoop, Scenarios, discretise, simulate_batch
+from auvtune.tuning import GASettings, run_ga
+
+SMALL_GA = GASettings(population=12, generations=4)
+
+
+def test_ga_finds_known_optimum():
+    """Shifted sphere, optimum at (1.5, -2, 0.7) with value 0 (DEAP benchmarks style)."""
+    optimum = np.array([1.5, -2.0, 0.7])
+    result = run_ga(lambda x: ((x - optimum) ** 2).sum(axis=1), np.array([[-5.0, 5.0]] * 3),
+                    GASettings(population=40, generations=60), seed=3)
+    assert result.best == pytest.approx(optimum, rel=0.01)
+    assert result.best_cost < 1e-3
+
+
+def test_ga_same_seed_same_result_and_no_global_trace():
+    import random
+
+    random.seed(123)
+    before = random.random()
+    random.seed(123)
+    f = lambda x: np.abs(x - 1).sum(axis=1)  # noqa: E731
+    a = run_ga(f, np.array([[0.0, 3.0]] * 3), SMALL_GA, seed=7)
+    b = run_ga(f, np.array([[0.0, 3.0]] * 3), SMALL_GA, seed=7)
+    assert np.array_equal(a.best, b.best) and a.log == b.log
+    assert random.random() == before  # the caller's random state is restored
+
+
+def test_itae_of_first_order_loop_matches_closed_form():
+    """Integrator plant K/s under P control: e(t) = exp(-K Kp t), ITAE = 1 / (K Kp)^2.
+
+    Sampling at dt makes the discrete loop's ITAE (1 - c dt) / c^2 (c = K Kp), so the
+    tolerance is the relative sampling effect c dt.
+    """
+    gain, kp, dt = 2.0, 0.5, 0.001
+    model = DiscreteLoop(ad=np.array([[1.0]]), bu=np.array([gain * dt]), bd=np.array([0.0]),
+                         c=np.array([1.0]), dt=dt, limit=1e9)
+    time = np.arange(int(20 / dt)) * dt
+    scenarios = Scenarios(time=time, reference=np.ones((1, time.size)),
+                          disturbance=np.zeros((1, time.size)), names=["step"], error_bound=1e3)
+    result = simulate_batch(model, np.array([[kp, 0.0, 0.0]]), scenarios, filter_bandwidth=10.0)
+    c = gain * kp
+    assert result.costs["itae"][0, 0] == pytest.approx(1 / c**2, rel=2 * c * dt)
+    assert result.costs["iae"][0, 0] == pytest.approx(1 / c, rel=2 * c * dt)
+
+
+def test_integral_costs_of_exponential():
+    # e = exp(-t/tau): IAE = tau, ISE = tau/2, ITAE = tau^2, ITSE = tau^2/4 (textbook integrals)
+    tau, dt = 2.0, 1e-4
+    t = np.arange(int(40 / dt)) * dt
+    costs = integral_costs(np.exp(-t / tau), t)
+    assert costs["iae"] == pytest.approx(tau, rel=1e-3)
+    assert costs["ise"] == pytest.approx(tau / 2, rel=1e-3)
+    assert costs["itae"] == pytest.approx(tau**2, rel=1e-3)
+    assert costs["itse"] == pytest.approx(tau**2 / 4, rel=1e-3)
+
+
+def test_penalty_is_finite_and_worse_than_bounded_runs():
+    bound = cost_bound("itae", 1e3, 100.0)
+    costs = penalised(np.array([10.0, np.nan]), np.array([False, True]), np.array([100.0, 30.0]),
+                      "itae", 1e3, 100.0)
+    assert np.isfinite(costs).all() and costs[1] > bound >= costs[0]
+
+
+@pytest.fixture(scope="module")
+def velocity_case(vehicle):
+    loop = build_loop(vehicle, "velocity")
+    spec = ScenarioSpec(horizon=60.0, currents=parse_current("0.1-4", 3), current_time=30.0)
+    scenarios = build_scenarios(loop, spec, vehicle.environment.cruise_speed,
+                                np.random.default_rng(0))
+    return loop, discretise(loop, spec.dt), scenarios
+
+
+def test_batched_matches_reference_evaluator(velocity_case):
+    _, model, scenarios = velocity_case
+    gains = np.random.default_rng(5).uniform([0, 0, 0], [80, 20, 20], size=(4, 3))
+    batched = simulate_batch(model, gains, scenarios, filter_bandwidth=20.0, saturate=False)
+    reference = reference_costs(model, gains, scenarios, filter_bandwidth=20.0)
+    for name in ("itae", "iae", "ise", "itse"):
+        assert batched.costs[name] == pytest.approx(reference[name], rel=1e-8)
+
+
+def test_unstable_candidate_gets_finite_penalty(velocity_case):
+    _, model, scenarios = velocity_case
+    # negative-feedback sign flipped through a huge derivative gain with a fast filter: diverges
+    result = simulate_batch(model, np.array([[1e6, 1e6, 1e6], [20.0, 2.0, 1.0]]), scenarios,
+                            filter_bandwidth=1e3, saturate=False)
+    assert result.diverged[0].all() and not result.diverged[1].any()
+    assert all(np.isfinite(v).all() for v in result.costs.values())
+
+
+def test_wave_spectrum_matches_filter():
+    """Welch estimate of a long record against the one-sided |h(j w)|^2 (x2 for one side)."""
+    spec = WaveSpec()
+    dt = 0.1
+    time = np.arange(200_000) * dt
+    record = wave_realisation(spec, time, np.random.default_rng(1))
+    freq, psd = scipy.signal.welch(record, fs=1 / dt, nperseg=4096)
+    omega = 2 * np.pi * freq
+    h = wave_filter(spec)(1j * omega)
+    expected = 2 * np.abs(np.asarray(h).ravel()) ** 2
+    band = (omega > 0.4) & (omega < 1.2)  # around omega0 = 0.73 rad/s
+    ratio = psd[band] / expected[band]
+    assert np.median(ratio) == pytest.approx(1.0, abs=0.1)
+    assert np.all(np.abs(ratio - 1) < 0.5)
+
+
+def test_paper_wave_form_has_no_zero_at_origin():
+    fossen = wave_filter(WaveSpec(form="fossen"))
+    paper = wave_filter(WaveSpec(form="paper"))
+    assert abs(np.asarray(fossen(1e-6j)).item()) < 1e-3
+    assert abs(np.asarray(paper(0j)).item()) == pytest.approx(WaveSpec().gain / 0.7302**2)
+
+
+@pytest.mark.parametrize(
+    "text, levels, message",
+    [
+        ("4-0.1", 5, "--current '4-0.1': LOW must be below HIGH, e.g. 0.1-4"),
+        ("abc", 5, "--current 'abc': expected a speed in m/s such as 2 or a range LOW-HIGH such as 0.1-4"),
+        ("1-2-3", 5, "--current '1-2-3': expected a speed in m/s such as 2 or a range LOW-HIGH such as 0.1-4"),
+        ("0.1-4", 0, "--current-levels must be >= 1, got 0"),
+    ],
+)
+def test_bad_current(text, levels, message):
+    from auvtune.errors import ConfigError
+
+    with pytest.raises(ConfigError) as info:
+        parse_current(text, levels)
+    assert str(info.value) == message
+
+
+def test_current_levels():
+    assert parse_current("0.1-4", 5) == pytest.approx((0.1, 1.075, 2.05, 3.025, 4.0))
+    assert parse_current("2", 5) == (2.0,)
+
+
+@pytest.mark.parametrize("loop, scenario", [
+    ("velocity", ScenarioSpec(horizon=80.0, currents=(1.0, 3.0), current_time=40.0)),
+    ("roll", ScenarioSpec(horizon=60.0, wave=WaveSpec())),
+    ("pitch", ScenarioSpec(horizon=60.0, wave=WaveSpec())),
+])
+def test_ga_no_worse_than_baseline_and_paper(vehicle, loop, scenario):
+    result = tune(vehicle, RunSettings(loop=loop, scenario=scenario, ga=SMALL_GA, seed=1))
+    cost = result.gains.set_index("source")["cost"]
+    assert cost["ga"] <= cost["baseline"]
+    assert cost["ga"] <= cost["paper"]
+    assert list(result.gains.columns) == GAINS_COLUMNS
+    assert list(result.response.columns) == RESPONSE_COLUMNS
+    assert list(result.ga_log.columns) == GA_LOG_COLUMNS
+    assert set(result.response["source"]) == {"ga", "baseline", "paper", "open_loop"}
+
+
+def test_same_seed_identical_gains_csv(vehicle, tmp_path):
+    from auvtune.run import write_run
+
+    settings = RunSettings(loop="pitch", scenario=ScenarioSpec(horizon=40.0, wave=WaveSpec()),
+                           ga=SMALL_GA, seed=11)
+    for name in ("a", "b"):
+        write_run(tune(vehicle, settings), tmp_path / name, force=False, command_line=[],
+                  vehicle_path="default", plots=False)
+    assert (tmp_path / "a" / "gains.csv").read_bytes() == (tmp_path / "b" / "gains.csv").read_bytes()
+    other = RunSettings(loop="pitch", scenario=settings.scenario, ga=SMALL_GA, seed=12)
+    write_run(tune(vehicle, other), tmp_path / "c", force=False, command_line=[],
+              vehicle_path="default", plots=False)
+    assert (tmp_path / "c" / "gains.csv").read_bytes() != (tmp_path / "a" / "gains.csv").read_bytes()
+
+
+def test_cli_tuning_run_writes_documented_files(run_cli, tmp_path):
+    out = tmp_path / "run"
+    code, stdout, err = run_cli("velocity", "--current", "0.5-2", "--current-levels", "2",
+                                "--horizon", "60", "--current-time", "30", "--population", "8",
+                                "--generations", "2", "--out", str(out))
+    assert code == 0, err
+    for name in ("gains.csv", "response.csv", "ga_log.csv", "run.json", "response.png",
+                 "convergence.png"):
+        assert (out / name).exists()
+    gains = pd.read_csv(out / "gains.csv")
+    assert list(gains["source"]) == ["ga", "baseline", "paper"]
+    import json
+
+    manifest = json.loads((out / "run.json").read_text())
+    assert manifest["seed"] == 0 and "deap" in manifest["versions"]
+    assert manifest["settings"]["scenario"]["currents"] == [0.5, 2.0]
+
+
+def test_cli_simulate_paper_gains(run_cli, tmp_path):
+    out = tmp_path / "sim"
+    code, _, err = run_cli("simulate", "roll", "--wave", "--gains", "78.35,0.249,131.53",
+                           "--horizon", "40", "--out", str(out), "--no-plots")
+    assert code == 0, err
+    gains = pd.read_csv(out / "gains.csv")
+    assert list(gains["source"]) == ["baseline", "paper", "user"]
+    assert gains.loc[2, "kp"] == 78.35
+
+
+@pytest.mark.parametrize("args, message", [
+    (["velocity", "--current", "4-0.1"], "error: --current '4-0.1': LOW must be below HIGH"),
+    (["velocity", "--current", "abc"], "error: --current 'abc': expected a speed"),
+    (["velocity", "--population", "0"], "error: --population must be >= 4, got 0"),
+    (["simulate", "pitch", "--wave", "--gains", "1,2"], "error: --gains '1,2': expected three numbers"),
+    (["simulate", "pitch", "--wave", "--gains", "nan,1,2"], "error: gain kp must be a finite number >= 0"),
+    (["roll", "--current", "1"], "error: --current applies to the velocity loop"),
+    (["velocity", "--cost", "foo"], "error: --cost 'foo': expected one of itae, iae, ise, itse"),
+    (["velocity", "--bounds", "1:0,0:1,0:1"], "error: --bounds '1:0,0:1,0:1': need 0 <= LOW < HIGH"),
+    (["simulate", "yaw", "--gains", "1,2,3"], "error: unknown loop 'yaw': expected one of velocity, roll, pitch"),
+])
+def test_bad_tuning_options_write_nothing(run_cli, tmp_path, args, message):
+    out = tmp_path / "never"
+    code, stdout, err = run_cli(*args, "--out", str(out))
+    assert code == 1
+    assert err.startswith(message) and len(err.strip().splitlines()) == 1
+    assert not out.exists()
