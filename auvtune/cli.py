@@ -397,8 +397,9 @@ def _run_tuning(loop: str, *, optimise: bool, **options) -> None:
 def _print_gains(result, console: Console) -> None:
     unit = result.loop.units[result.loop.output]
     table = Table(title=f"{result.loop.name} loop, scenarios: {', '.join(result.scenarios.names)}")
+    cost_label = f"{result.settings.cost.upper()}, {result.settings.combine}"
     columns = [("source", "source", "s"), ("kp", "Kp", ".4g"), ("ki", "Ki", ".4g"),
-               ("kd", "Kd", ".4g"), ("cost", result.settings.cost.upper(), ".4g"),
+               ("kd", "Kd", ".4g"), ("cost", f"cost ({cost_label})", ".4g"),
                ("itae", "ITAE", ".4g"), ("overshoot_pct", "overshoot [%]", ".3g"),
                ("rise_time_s", "rise [s]", ".3g"), ("settling_time_s", "settling [s]", ".3g"),
                ("steady_state_error", f"ss error [{unit}]", ".2g"),
