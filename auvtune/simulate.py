@@ -1,9 +1,10 @@
 """Batched closed-loop simulation: every candidate of a population on every scenario at once.
 
-This is the GA's hot path. The loop plant is discretised once (exact zero-order hold); the
-states of all ``P`` candidates times ``S`` scenarios are one ``(P*S, n)`` array stepped
-together, with the sampled PID of :mod:`auvtune.pid` (saturation and clamping anti-windup
-optional). No python-control call happens inside the time loop.
+This is the GA's hot path. The loop plant is discretised once (exact zero-order hold); all
+``P`` candidates times ``S`` scenarios are stepped with the sampled PID of
+:mod:`auvtune.pid` (saturation and clamping anti-windup optional) by one compiled kernel
+(numba), which accumulates the four integral costs as it goes, so no history is stored
+unless asked for. No python-control call happens inside the time loop.
 """
 
 from __future__ import annotations
@@ -13,11 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from numba import njit
 
-from auvtune.cost import integral_costs
 from auvtune.loops import LoopPlant
 
 __all__ = ["DiscreteLoop", "Scenarios", "BatchResult", "discretise", "simulate_batch"]
+
+_COST_ORDER = ("iae", "ise", "itae", "itse")
 
 # |e| beyond this multiple of the scenario's scale counts as divergence (see auvtune.cost)
 ERROR_BOUND_FACTOR = 1e3
@@ -85,6 +88,75 @@ def discretise(loop: LoopPlant, dt: float) -> DiscreteLoop:
     )
 
 
+@njit(cache=True)
+def _simulate_rows(ad, bu, bd, c, kp, ki, kdn, decay, dt, limit, saturate, reference,
+                   disturbance, n_scen, bound, record, costs, diverged, divergence_step,
+                   outputs, controls):  # pragma: no cover - compiled by numba
+    """Step every (candidate, scenario) row through the horizon; row = cand * n_scen + s.
+
+    Accumulates IAE, ISE, ITAE, ITSE (rectangle rule, :mod:`auvtune.cost`) in ``costs``.
+    After divergence the error is held at ``bound`` for the rest of the horizon.
+    """
+    rows = kp.size
+    n = ad.shape[0]
+    steps = reference.shape[1]
+    for row in range(rows):
+        s = row % n_scen
+        x = np.zeros(n)
+        x_next = np.zeros(n)
+        y = 0.0
+        integral = 0.0
+        filt = 0.0
+        iae = ise = itae = itse = 0.0
+        for k in range(steps):
+            t = k * dt
+            e = reference[s, k] - y
+            if not (abs(e) <= bound):  # also catches NaN and inf
+                diverged[row] = True
+                divergence_step[row] = k
+                for j in range(k, steps):
+                    tj = j * dt
+                    iae += bound * dt
+                    ise += bound * bound * dt
+                    itae += tj * bound * dt
+                    itse += tj * bound * bound * dt
+                    if record:
+                        outputs[row, j] = np.nan
+                        controls[row, j] = np.nan
+                break
+            u = kp[row] * e + ki[row] * integral + kdn[row] * (e - filt)
+            if saturate:
+                u_sat = min(max(u, -limit), limit)
+                # clamping: integrate unless saturated with the error pushing further out
+                if u_sat == u or e * u < 0.0:
+                    integral += e * dt
+                u = u_sat
+            else:
+                integral += e * dt
+            filt = decay * filt + (1.0 - decay) * e
+            ae = abs(e)
+            iae += ae * dt
+            ise += e * e * dt
+            itae += t * ae * dt
+            itse += t * e * e * dt
+            if record:
+                outputs[row, k] = y
+                controls[row, k] = u
+            d = disturbance[s, k]
+            y = 0.0
+            for i in range(n):
+                acc = bu[i] * u + bd[i] * d
+                for j in range(n):
+                    acc += ad[i, j] * x[j]
+                x_next[i] = acc
+                y += c[i] * acc
+            x, x_next = x_next, x
+        costs[row, 0] = iae
+        costs[row, 1] = ise
+        costs[row, 2] = itae
+        costs[row, 3] = itse
+
+
 def simulate_batch(
     model: DiscreteLoop,
     gains: np.ndarray,
@@ -107,79 +179,32 @@ def simulate_batch(
     saturate : bool
         Clip the actuator at +-limit with clamping anti-windup; off gives the linear loop.
     record : bool
-        Keep the output and control histories ``(P, S, T)``.
+        Keep the output and control histories ``(P, S, T)`` (NaN after divergence).
     """
     gains = np.atleast_2d(np.asarray(gains, dtype=float))
     n_cand, n_scen = gains.shape[0], scenarios.reference.shape[0]
-    time, dt = scenarios.time, model.dt
-    steps = time.size
+    steps = scenarios.time.size
     rows = n_cand * n_scen
-    kp = np.repeat(gains[:, 0], n_scen)
-    ki = np.repeat(gains[:, 1], n_scen)
-    kdn = np.repeat(gains[:, 2] * filter_bandwidth, n_scen)
-    decay = math.exp(-filter_bandwidth * dt)
-    # time-major (T, rows) so each step reads and writes contiguous rows; row = cand * S + s
-    reference = np.ascontiguousarray(np.tile(scenarios.reference.T, (1, n_cand)))
-    disturbance = np.ascontiguousarray(np.tile(scenarios.disturbance.T, (1, n_cand)))
-    n = model.ad.shape[0]
-    limit = model.limit
-    # One matmul per step: z = [x, u, d] times [[Ad^T | Ad^T c], [bu | bu.c], [bd | bd.c]]
-    # gives the next state and the next output together.
-    step_matrix = np.vstack([model.ad.T, model.bu, model.bd])
-    step_matrix = np.column_stack([step_matrix, step_matrix @ model.c])
-    z = np.zeros((rows, n + 2))
-    advanced = np.zeros((rows, n + 1))
-    y = np.zeros(rows)
-    integral = np.zeros(rows)
-    filt = np.zeros(rows)
-    error = np.empty((steps, rows))
-    controls = np.empty((steps, rows)) if record else None
-    outputs = np.empty((steps, rows)) if record else None
-    diverged = np.zeros(rows, dtype=bool)
-    divergence_step = np.full(rows, steps)
-    bound = scenarios.error_bound
-    with np.errstate(over="ignore", invalid="ignore"):
-        for k in range(steps):
-            e = reference[k] - y
-            u = kp * e + ki * integral + kdn * (e - filt)
-            if saturate:
-                u_sat = np.minimum(np.maximum(u, -limit), limit)
-                # clamping: integrate unless saturated with the error pushing further out
-                integrate = (u == u_sat) | (e * u < 0)
-                integral += np.where(integrate, e * dt, 0.0)
-                u = u_sat
-            else:
-                integral += e * dt
-            filt = decay * filt + (1.0 - decay) * e
-            error[k] = e
-            if record:
-                outputs[k] = y
-                controls[k] = u
-            z[:, n] = u
-            z[:, n + 1] = disturbance[k]
-            np.matmul(z, step_matrix, out=advanced)
-            z[:, :n] = advanced[:, :n]
-            y = advanced[:, n].copy()
-            if k % 25 == 24 or k == steps - 1:
-                bad = ~np.isfinite(e) | (np.abs(e) > bound)
-                new = bad & ~diverged
-                if new.any():
-                    divergence_step[new] = k
-                    diverged |= new
-                    z[new] = 0.0  # keep the numbers finite; the run is already penalised
-                    y[new] = 0.0
-                    integral[new] = 0.0
-                    filt[new] = 0.0
-    # a diverged run's error is held at the bound: its cost stays finite (and is penalised)
-    error = np.clip(np.where(np.isfinite(error), error, bound), -bound, bound).T
-    costs = {
-        name: value.reshape(n_cand, n_scen) for name, value in integral_costs(error, time).items()
-    }
+    costs = np.zeros((rows, 4))
+    diverged = np.zeros(rows, dtype=np.bool_)
+    divergence_step = np.full(rows, steps, dtype=np.int64)
+    shape_rec = (rows, steps) if record else (1, 1)
+    outputs = np.zeros(shape_rec)
+    controls = np.zeros(shape_rec)
+    _simulate_rows(
+        np.ascontiguousarray(model.ad), model.bu, model.bd, model.c,
+        np.repeat(gains[:, 0], n_scen), np.repeat(gains[:, 1], n_scen),
+        np.repeat(gains[:, 2] * filter_bandwidth, n_scen),
+        math.exp(-filter_bandwidth * model.dt), model.dt, model.limit, saturate,
+        np.ascontiguousarray(scenarios.reference), np.ascontiguousarray(scenarios.disturbance),
+        n_scen, scenarios.error_bound, record, costs, diverged, divergence_step, outputs,
+        controls,
+    )
     shape = (n_cand, n_scen)
     return BatchResult(
-        costs=costs,
+        costs={name: costs[:, i].reshape(shape) for i, name in enumerate(_COST_ORDER)},
         diverged=diverged.reshape(shape),
-        divergence_time=(divergence_step * dt).reshape(shape),
-        outputs=outputs.T.reshape(n_cand, n_scen, steps) if record else None,
-        controls=controls.T.reshape(n_cand, n_scen, steps) if record else None,
+        divergence_time=(divergence_step * model.dt).reshape(shape),
+        outputs=outputs.reshape(n_cand, n_scen, steps) if record else None,
+        controls=controls.reshape(n_cand, n_scen, steps) if record else None,
     )

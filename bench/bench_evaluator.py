@@ -33,6 +33,10 @@ def main() -> None:
     model = discretise(loop, spec.dt)
     gains = np.random.default_rng(1).uniform([0, 0, 0], [100, 30, 30], size=(args.population, 3))
 
+    # the compiled kernel loads (or compiles) once per process: time it apart
+    start = time.perf_counter()
+    simulate_batch(model, gains[:1], scenarios, filter_bandwidth=20.0, saturate=False)
+    warmup_s = time.perf_counter() - start
     start = time.perf_counter()
     batched = simulate_batch(model, gains, scenarios, filter_bandwidth=20.0, saturate=False)
     batched_s = time.perf_counter() - start
@@ -49,6 +53,7 @@ def main() -> None:
     print(f"batched:   {batched_rate:10.1f} evaluations/s ({args.population} candidates)")
     print(f"reference: {reference_rate:10.2f} evaluations/s ({len(sample)} candidates)")
     print(f"ratio:     {batched_rate / reference_rate:10.1f}")
+    print(f"kernel warm-up (compile or cache load, once per process): {warmup_s:.2f} s")
     print(f"max relative ITAE difference: {diff:.2e}")
 
 
