@@ -270,6 +270,11 @@ def _tuning_options(loop: str | None):
     """Build a tuning command for ``loop`` (``None``: the loop is an argument, for simulate)."""
 
     def command(
+        ctx: typer.Context,
+        config: Annotated[Path | None, typer.Option(
+            help="Run config TOML; options given here override it.")] = None,
+        resume: Annotated[Path | None, typer.Option(
+            help="Continue the interrupted run in this folder from its checkpoint.")] = None,
         current: Annotated[str | None, typer.Option(
             help="Current speed [m/s] stepping in at --current-time: 2, or a range 0.1-4 "
                  "evaluated at --current-levels speeds (velocity loop).")] = None,
@@ -313,8 +318,14 @@ def _tuning_options(loop: str | None):
         no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip PNG plots.")] = False,
         loop_name: str = "",
     ) -> None:
-        options = {k: v for k, v in locals().items() if k not in ("loop_name", "loop")}
-        _run_tuning(loop or loop_name, optimise=loop is not None, **options)
+        given = {k: v for k, v in locals().items()
+                 if k not in ("ctx", "loop_name", "loop", "config", "resume", "out", "force",
+                              "no_plots")}
+        explicit = {k: v for k, v in given.items() if _from_command_line(ctx, k)}
+        if explicit.get("vehicle") is not None:
+            explicit["vehicle"] = str(explicit["vehicle"])
+        _run_tuning(loop or loop_name, optimise=loop is not None, explicit=explicit,
+                    config=config, resume=resume, out=out, force=force, plots=not no_plots)
 
     # loop_name is the LOOP argument of simulate only; the tuning commands fix the loop
     signature = inspect.signature(command)
@@ -324,74 +335,72 @@ def _tuning_options(loop: str | None):
             "loop_name", inspect.Parameter.POSITIONAL_OR_KEYWORD,
             annotation=Annotated[str, typer.Argument(metavar="LOOP",
                                                      help="velocity, roll or pitch.")])
-        params.insert(0, argument)
+        params.insert(1, argument)
     command.__signature__ = signature.replace(parameters=params)
     return command
 
 
-def _run_tuning(loop: str, *, optimise: bool, **options) -> None:
+def _from_command_line(ctx: typer.Context, name: str) -> bool:
+    source = ctx.get_parameter_source(name)
+    return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")
+
+
+def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | None,
+                resume: Path | None, out: Path | None, force: bool, plots: bool) -> None:
     import time as clock
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from auvtune.disturbances import WaveSpec
-    from auvtune.pid import parse_gains
-    from auvtune.run import RunSettings, parse_bounds, tune, write_run
-    from auvtune.scenario import ScenarioSpec, parse_current
-    from auvtune.tuning import GASettings
-    from auvtune.vehicle import default_vehicle_path
+    from auvtune.config import DEFAULT_OPTIONS, load_run_config, run_settings
+    from auvtune.runner import execute_run
 
-    user_gains = [parse_gains(text) for text in options["gains"] or []]
-    if not optimise and not user_gains:
-        raise ConfigError("simulate needs --gains KP,KI,KD")
-    wave = None
-    if options["wave"]:
-        wave = WaveSpec(omega0=options["omega0"], intensity=options["wave_intensity"],
-                        damping_ratio=options["wave_damping"], form=options["wave_form"],
-                        height=options["wave_height"])
-    currents = (parse_current(options["current"], options["current_levels"])
-                if options["current"] is not None else ())
-    settings = RunSettings(
-        loop=loop,
-        scenario=ScenarioSpec(horizon=options["horizon"], dt=options["dt"],
-                              reference=options["reference"], currents=currents,
-                              current_time=options["current_time"], wave=wave,
-                              wave_realisations=options["wave_realisations"]),
-        ga=GASettings(population=options["population"], generations=options["generations"]),
-        cost=options["cost"], combine=options["combine"],
-        filter_bandwidth=options["filter_bandwidth"], saturate=not options["no_saturation"],
-        seed=options["seed"],
-        bounds=parse_bounds(options["bounds"]) if options["bounds"] else None,
-    )
-    vehicle_path = options["vehicle"] or default_vehicle_path()
-    vehicle = _vehicle(vehicle_path)
-    out = options["out"]
-    if out is None:
-        stamp = clock.strftime("%Y%m%d-%H%M%S")
-        out = Path("results") / f"{loop}-{stamp}-seed{settings.seed}"
-    if out.exists() and not options["force"]:
-        raise AuvtuneError(f"{out} already exists: choose another --out or pass --force")
+    if resume is not None:
+        if config is not None or explicit:
+            raise ConfigError("--resume continues a run with its recorded options: give no others")
+        options, folder = None, resume
+        generations = None
+    else:
+        options = dict(DEFAULT_OPTIONS)
+        if config is not None:
+            options.update(load_run_config(config))
+        options.update(explicit)
+        if options.get("loop") not in (None, loop) and optimise:
+            raise ConfigError(f"config file {config}: loop {options['loop']!r} does not match "
+                              f"'auvtune {loop}'")
+        options["loop"] = loop
+        if not optimise and not options["gains"]:
+            raise ConfigError("simulate needs --gains KP,KI,KD")
+        settings = run_settings(options)  # validate before anything is created
+        generations = settings.ga.generations
+        folder = out
+        if folder is None:
+            stamp = clock.strftime("%Y%m%d-%H%M%S")
+            folder = Path("results") / f"{loop}-{stamp}-seed{settings.seed}"
+        if folder.exists() and not force:
+            raise AuvtuneError(f"{folder} already exists: choose another --out or pass --force")
+        _vehicle(options["vehicle"]).with_overrides(options["vehicle_overrides"])
     console = _console()
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                   TextColumn("{task.completed}/{task.total}"), TextColumn("{task.fields[info]}"),
                   TimeElapsedColumn(), console=console, disable=not optimise) as progress:
-        task = progress.add_task(f"tuning {loop}", total=settings.ga.generations + 1, info="")
+        task = progress.add_task(f"tuning {loop or 'resumed run'}",
+                                 total=None if generations is None else generations + 1, info="")
         started = clock.perf_counter()
         evaluated = [0]
 
         def on_generation(entry: dict) -> None:
             evaluated[0] += entry["evaluations"]
             rate = evaluated[0] / max(clock.perf_counter() - started, 1e-9)
-            progress.update(task, advance=1, info=f"best {entry['best']:.4g}  mean "
-                            f"{entry['mean']:.3g}  {rate:.0f} eval/s")
+            progress.update(task, completed=entry["generation"] + 1,
+                            info=f"best {entry['best']:.4g}  mean {entry['mean']:.3g}  "
+                                 f"{rate:.0f} eval/s")
 
-        result = tune(vehicle, settings, user_gains=user_gains, optimise=optimise,
-                      on_generation=on_generation)
-    write_run(result, out, force=options["force"], command_line=["auvtune", *sys.argv[1:]],
-              vehicle_path=str(vehicle_path), plots=not options["no_plots"])
+        result = execute_run(options, folder, force=force, resume=resume is not None,
+                             optimise=optimise, command_line=["auvtune", *sys.argv[1:]],
+                             plots=plots, on_generation=on_generation)
     _print_gains(result, console)
     console.print(f"{result.elapsed_s:.1f} s, {result.evaluations} evaluations; "
-                  f"results in {out}")
+                  f"results in {folder}")
 
 
 def _print_gains(result, console: Console) -> None:

@@ -21,7 +21,7 @@ from auvtune.errors import ConfigError
 from auvtune.loops import LoopPlant, build_loop
 from auvtune.metrics import step_metrics
 from auvtune.pid import PIDGains, pid_transfer_function
-from auvtune.results import run_folder, write_csv, write_json
+from auvtune.results import write_csv, write_json
 from auvtune.scenario import ScenarioSpec, build_scenarios
 from auvtune.simulate import DiscreteLoop, Scenarios, discretise, simulate_batch
 from auvtune.tuning import GASettings, run_ga
@@ -134,6 +134,8 @@ def tune(
     user_gains: list[PIDGains] = (),
     optimise: bool = True,
     on_generation: Callable[[dict], None] | None = None,
+    checkpoint: Callable[[dict], None] | None = None,
+    resume: dict | None = None,
 ) -> RunResult:
     """Tune (or only evaluate) one loop.
 
@@ -148,6 +150,9 @@ def tune(
         evaluated (``auvtune simulate``).
     on_generation : callable, optional
         Progress callback with each generation's log record.
+    checkpoint, resume :
+        Passed to :func:`auvtune.tuning.run_ga`: the GA's state after every generation, and
+        a state to continue from.
     """
     started = clock.perf_counter()
     loop = build_loop(vehicle, settings.loop)
@@ -169,7 +174,7 @@ def tune(
             return combine_costs(evaluate(candidates)[1][settings.cost], settings.combine)
 
         ga = run_ga(fitness, bounds, settings.ga, settings.seed, initial=[baseline.as_array()],
-                    on_generation=on_generation)
+                    on_generation=on_generation, checkpoint=checkpoint, resume=resume)
         gain_sets["ga"] = PIDGains(*ga.best)
         log, evaluations = ga.log, ga.evaluations
     gain_sets["baseline"] = baseline
@@ -255,31 +260,34 @@ def _versions() -> dict[str, str]:
     return versions
 
 
-def write_run(result: RunResult, out: Path, *, force: bool, command_line: list[str],
-              vehicle_path: str, plots: bool = True) -> Path:
-    """Write gains.csv, response.csv, ga_log.csv, run.json and PNG plots atomically."""
-    settings = result.settings
-    with run_folder(out, force=force) as staging:
-        write_csv(staging / "gains.csv", result.gains)
-        write_csv(staging / "response.csv", result.response)
-        write_csv(staging / "ga_log.csv", result.ga_log)
-        resolved = asdict(settings)
-        resolved["bounds"] = result.bounds.tolist()
-        resolved["scenario"]["names"] = result.scenarios.names
-        write_json(staging / "run.json", {
-            "settings": resolved, "seed": settings.seed, "vehicle": vehicle_path,
-            "versions": _versions(), "elapsed_s": result.elapsed_s,
-            "evaluations": result.evaluations, "command_line": command_line,
-            "units": result.loop.units,
-        })
-        if plots:
-            from auvtune.plots import convergence_png, response_png
+def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehicle_path: str,
+              options: dict | None = None, plots: bool = True) -> Path:
+    """Write gains.csv, response.csv, ga_log.csv, plots, then run.json, each atomically.
 
-            unit = result.loop.units[result.loop.output]
-            response_png(result.response, staging / "response.png",
-                         f"{result.loop.name} loop: {result.loop.output} response",
-                         f"{result.loop.output} [{unit}]")
-            if not result.ga_log.empty:
-                convergence_png(result.ga_log, staging / "convergence.png",
-                                f"GA convergence ({result.loop.name})", settings.cost.upper())
-    return out
+    ``run.json`` comes last: a folder that has it holds a complete run.
+    """
+    settings = result.settings
+    folder.mkdir(parents=True, exist_ok=True)
+    write_csv(folder / "gains.csv", result.gains)
+    write_csv(folder / "response.csv", result.response)
+    write_csv(folder / "ga_log.csv", result.ga_log)
+    if plots:
+        from auvtune.plots import convergence_png, response_png
+
+        unit = result.loop.units[result.loop.output]
+        response_png(result.response, folder / "response.png",
+                     f"{result.loop.name} loop: {result.loop.output} response",
+                     f"{result.loop.output} [{unit}]")
+        if not result.ga_log.empty:
+            convergence_png(result.ga_log, folder / "convergence.png",
+                            f"GA convergence ({result.loop.name})", settings.cost.upper())
+    resolved = asdict(settings)
+    resolved["bounds"] = result.bounds.tolist()
+    resolved["scenario"]["names"] = result.scenarios.names
+    write_json(folder / "run.json", {
+        "settings": resolved, "options": options, "seed": settings.seed,
+        "vehicle": vehicle_path, "versions": _versions(), "elapsed_s": result.elapsed_s,
+        "evaluations": result.evaluations, "command_line": command_line,
+        "units": result.loop.units,
+    })
+    return folder

@@ -81,6 +81,20 @@ class GAResult:
     evaluations: int
 
 
+def _individuals(rows: list) -> list[_Individual]:
+    """Individuals from ``[gene, ..., cost]`` rows of a checkpoint."""
+    out = []
+    for row in rows:
+        ind = _Individual(row[:-1])
+        ind.fitness.values = (row[-1],)
+        out.append(ind)
+    return out
+
+
+def _rows(individuals) -> list[list[float]]:
+    return [[*map(float, ind), float(ind.fitness.values[0])] for ind in individuals]
+
+
 def run_ga(
     evaluate: Callable[[np.ndarray], np.ndarray],
     bounds: np.ndarray,
@@ -89,6 +103,8 @@ def run_ga(
     *,
     initial: list[np.ndarray] = (),
     on_generation: Callable[[dict], None] | None = None,
+    checkpoint: Callable[[dict], None] | None = None,
+    resume: dict | None = None,
 ) -> GAResult:
     """Minimise ``evaluate`` over the box ``bounds``.
 
@@ -104,6 +120,12 @@ def run_ga(
         Individuals placed in the initial population (clipped into the bounds).
     on_generation : callable, optional
         Called with each generation's log record.
+    checkpoint : callable, optional
+        Called after each generation with the GA's whole state as a JSON-ready dict
+        (population, hall of fame, log, evaluations, ``random`` state).
+    resume : dict, optional
+        A state given to ``checkpoint`` earlier: the run continues from it and reaches
+        exactly the result of an uninterrupted run.
     """
     bounds = np.asarray(bounds, dtype=float)
     low, up = bounds[:, 0].tolist(), bounds[:, 1].tolist()
@@ -117,11 +139,6 @@ def run_ga(
                          low=low, up=up, indpb=1.0 / len(low))
         toolbox.register("select", tools.selTournament, tournsize=settings.tournament)
 
-        population = [_Individual(np.clip(ind, bounds[:, 0], bounds[:, 1]).tolist())
-                      for ind in initial][: settings.population]
-        while len(population) < settings.population:
-            population.append(_Individual([random.uniform(lo, hi) for lo, hi in zip(low, up,
-                                                                                    strict=True)]))
         hall = tools.HallOfFame(max(settings.elite, 1))
         log: list[dict] = []
         evaluations = 0
@@ -143,10 +160,34 @@ def run_ga(
             if on_generation is not None:
                 on_generation(entry)
 
-        evaluations += (count := assess(population))
-        hall.update(population)
-        record(0, count)
-        for generation in range(1, settings.generations + 1):
+        def save(generation: int) -> None:
+            if checkpoint is not None:
+                version, internal, gauss = random.getstate()
+                checkpoint({"generation": generation, "population": _rows(population),
+                            "hall_of_fame": _rows(hall), "log": log,
+                            "evaluations": evaluations,
+                            "random_state": [version, list(internal), gauss]})
+
+        if resume is None:
+            population = [_Individual(np.clip(ind, bounds[:, 0], bounds[:, 1]).tolist())
+                          for ind in initial][: settings.population]
+            while len(population) < settings.population:
+                population.append(_Individual(
+                    [random.uniform(lo, hi) for lo, hi in zip(low, up, strict=True)]))
+            evaluations += (count := assess(population))
+            hall.update(population)
+            record(0, count)
+            save(0)
+            first = 1
+        else:
+            population = _individuals(resume["population"])
+            hall.update(_individuals(resume["hall_of_fame"]))
+            log.extend(resume["log"])
+            evaluations = int(resume["evaluations"])
+            version, internal, gauss = resume["random_state"]
+            random.setstate((version, tuple(internal), gauss))
+            first = int(resume["generation"]) + 1
+        for generation in range(first, settings.generations + 1):
             offspring = [toolbox.clone(ind) for ind in toolbox.select(population, len(population))]
             for first, second in zip(offspring[::2], offspring[1::2], strict=False):
                 if random.random() < settings.crossover_prob:
@@ -164,6 +205,7 @@ def run_ga(
             population = offspring
             hall.update(population)
             record(generation, count)
+            save(generation)
         best = hall[0]
         return GAResult(best=np.array(best, dtype=float), best_cost=best.fitness.values[0],
                         log=log, evaluations=evaluations)

@@ -171,11 +171,11 @@ def test_same_seed_identical_gains_csv(vehicle, tmp_path):
     settings = RunSettings(loop="pitch", scenario=ScenarioSpec(horizon=40.0, wave=WaveSpec()),
                            ga=SMALL_GA, seed=11)
     for name in ("a", "b"):
-        write_run(tune(vehicle, settings), tmp_path / name, force=False, command_line=[],
+        write_run(tune(vehicle, settings), tmp_path / name, command_line=[],
                   vehicle_path="default", plots=False)
     assert (tmp_path / "a" / "gains.csv").read_bytes() == (tmp_path / "b" / "gains.csv").read_bytes()
     other = RunSettings(loop="pitch", scenario=settings.scenario, ga=SMALL_GA, seed=12)
-    write_run(tune(vehicle, other), tmp_path / "c", force=False, command_line=[],
+    write_run(tune(vehicle, other), tmp_path / "c", command_line=[],
               vehicle_path="default", plots=False)
     assert (tmp_path / "c" / "gains.csv").read_bytes() != (tmp_path / "a" / "gains.csv").read_bytes()
 

@@ -1,0 +1,301 @@
+"""Run and batch config files (TOML): schema, validation, and the options they resolve to.
+
+A run's settings pass through one flat dict of *options*, keyed like the command-line
+options (``current``, ``population``, ``wave_damping``, ...). Defaults, then a config file,
+then the options given on the command line fill it in that order; :func:`run_settings`
+turns it into a validated :class:`~auvtune.run.RunSettings`. Config files are data: they
+are parsed as TOML and validated, never executed.
+"""
+
+from __future__ import annotations
+
+import itertools
+import tomllib
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from auvtune.disturbances import WaveSpec
+from auvtune.errors import ConfigError
+from auvtune.run import RunSettings, parse_bounds
+from auvtune.scenario import ScenarioSpec, parse_current
+from auvtune.tuning import GASettings
+
+__all__ = [
+    "DEFAULT_OPTIONS",
+    "BatchRun",
+    "load_batch",
+    "load_run_config",
+    "run_settings",
+]
+
+DEFAULT_OPTIONS: dict[str, Any] = {
+    "loop": None,
+    "current": None,
+    "current_levels": 5,
+    "current_time": 150.0,
+    "combine": "mean",
+    "wave": False,
+    "omega0": 0.7302,
+    "wave_intensity": 1639.98,
+    "wave_damping": 0.1,
+    "wave_height": 4.1,
+    "wave_form": "fossen",
+    "wave_realisations": 1,
+    "reference": None,
+    "seed": 0,
+    "population": 40,
+    "generations": 25,
+    "bounds": None,
+    "cost": "itae",
+    "horizon": 300.0,
+    "dt": 0.05,
+    "filter_bandwidth": 20.0,
+    "no_saturation": False,
+    "vehicle": None,
+    "vehicle_overrides": {},
+    "gains": [],
+}
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+
+class _Scenario(_Strict):
+    current: str | float | None = None
+    current_levels: int = Field(default=5, ge=1)
+    current_time: float = Field(default=150.0, ge=0)
+    reference: float | None = None
+    horizon: float = Field(default=300.0, gt=0)
+    dt: float = Field(default=0.05, gt=0)
+    wave: bool = False
+    wave_realisations: int = Field(default=1, ge=1)
+    omega0: float = Field(default=0.7302, gt=0)
+    wave_intensity: float = Field(default=1639.98, gt=0)
+    wave_damping: float = Field(default=0.1, gt=0)
+    wave_height: float = Field(default=4.1, gt=0)
+    wave_form: Literal["fossen", "paper"] = "fossen"
+
+
+class _GA(_Strict):
+    population: int = Field(default=40, ge=4)
+    generations: int = Field(default=25, ge=1)
+    bounds: list[list[float]] | None = Field(default=None, min_length=3, max_length=3)
+
+
+class _Controller(_Strict):
+    filter_bandwidth: float = Field(default=20.0, gt=0)
+    saturate: bool = True
+
+
+class _RunConfig(_Strict):
+    loop: Literal["velocity", "roll", "pitch"] | None = None
+    seed: int = Field(default=0, ge=0)
+    cost: Literal["itae", "iae", "ise", "itse"] = "itae"
+    combine: Literal["mean", "max"] = "mean"
+    vehicle: str | None = None
+    scenario: _Scenario = Field(default_factory=_Scenario)
+    ga: _GA = Field(default_factory=_GA)
+    controller: _Controller = Field(default_factory=_Controller)
+    vehicle_overrides: dict[str, float] = Field(default_factory=dict)
+    gains: list[str] = Field(default_factory=list)
+
+
+def _read_toml(path: Path, what: str) -> dict:
+    try:
+        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{what} {path}: not found") from None
+    except OSError as exc:
+        raise ConfigError(f"{what} {path}: cannot be read ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{what} {path}: not valid TOML ({exc})") from None
+
+
+def _explain(exc: ValidationError, path: Path, what: str, prefix: str = "") -> ConfigError:
+    error = exc.errors()[0]
+    key = ".".join(str(part) for part in error["loc"])
+    message = error["msg"]
+    if error["type"] == "extra_forbidden":
+        message = "unknown key"
+    elif error["type"] == "literal_error":
+        message = f"expected {error['ctx']['expected']}"
+    return ConfigError(f"{what} {path}: key '{prefix}{key}': {message}")
+
+
+def _flatten(config: _RunConfig, base: Path, given: dict) -> dict[str, Any]:
+    """Flat options from a validated config, only for the keys the file sets."""
+    flat: dict[str, Any] = {}
+    for key in ("loop", "seed", "cost", "combine", "gains"):
+        if key in given:
+            flat[key] = getattr(config, key)
+    if "vehicle" in given and config.vehicle is not None:
+        vehicle = Path(config.vehicle)
+        flat["vehicle"] = str(vehicle if vehicle.is_absolute() else base / vehicle)
+    for section in ("scenario", "ga", "controller"):
+        for key in given.get(section, {}):
+            value = getattr(getattr(config, section), key)
+            if section == "controller" and key == "saturate":
+                flat["no_saturation"] = not value
+            elif key == "current" and value is not None:
+                flat["current"] = str(value)
+            elif key == "bounds" and value is not None:
+                flat["bounds"] = ",".join(f"{lo:g}:{hi:g}" for lo, hi in value)
+            else:
+                flat[key] = value
+    if "vehicle_overrides" in given:
+        flat["vehicle_overrides"] = dict(config.vehicle_overrides)
+    return flat
+
+
+def _validate(raw: dict, path: Path, what: str, prefix: str = "") -> dict[str, Any]:
+    try:
+        config = _RunConfig.model_validate(raw)
+    except ValidationError as exc:
+        raise _explain(exc, path, what, prefix) from None
+    return _flatten(config, Path(path).parent, raw)
+
+
+def load_run_config(path: str | Path) -> dict[str, Any]:
+    """Options set by a run config file (only those it sets).
+
+    Raises
+    ------
+    ConfigError
+        For a missing file, invalid TOML, an unknown key, a wrong type or an out-of-range
+        value; the message names the file and the key.
+    """
+    path = Path(path)
+    return _validate(_read_toml(path, "config file"), path, "config file")
+
+
+def run_settings(options: dict[str, Any]) -> RunSettings:
+    """Validated run settings from a complete options dict (see :data:`DEFAULT_OPTIONS`)."""
+    if options.get("loop") is None:
+        raise ConfigError("no loop given: expected velocity, roll or pitch")
+    wave = None
+    if options["wave"]:
+        wave = WaveSpec(omega0=options["omega0"], intensity=options["wave_intensity"],
+                        damping_ratio=options["wave_damping"], form=options["wave_form"],
+                        height=options["wave_height"])
+    currents = (parse_current(str(options["current"]), options["current_levels"])
+                if options["current"] is not None else ())
+    return RunSettings(
+        loop=options["loop"],
+        scenario=ScenarioSpec(horizon=options["horizon"], dt=options["dt"],
+                              reference=options["reference"], currents=currents,
+                              current_time=options["current_time"], wave=wave,
+                              wave_realisations=options["wave_realisations"]),
+        ga=GASettings(population=options["population"], generations=options["generations"]),
+        cost=options["cost"],
+        combine=options["combine"],
+        filter_bandwidth=options["filter_bandwidth"],
+        saturate=not options["no_saturation"],
+        seed=options["seed"],
+        bounds=parse_bounds(options["bounds"]) if options["bounds"] else None,
+    )
+
+
+# --------------------------------------------------------------------------- batches
+
+DISTURBANCES = ("none", "current", "wave")
+
+
+class _Matrix(_Strict):
+    loop: list[Literal["velocity", "roll", "pitch"]] = Field(min_length=1)
+    disturbance: list[Literal["none", "current", "wave"]] = Field(default=["none"], min_length=1)
+    seed: list[int] = Field(default=[0], min_length=1)
+    vehicle_overrides: list[dict[str, float]] = Field(default=[{}], min_length=1)
+
+
+class BatchRun(BaseModel):
+    """One resolved run of a batch: its name and complete options."""
+
+    model_config = ConfigDict(frozen=True)
+    name: str
+    disturbance: str
+    options: dict[str, Any]
+
+
+def _disturbance_options(kind: str, options: dict[str, Any]) -> dict[str, Any]:
+    out = dict(options)
+    if kind == "none":
+        out["current"], out["wave"] = None, False
+    elif kind == "current":
+        out["current"] = out["current"] if out["current"] is not None else "0.1-4"
+        out["wave"] = False
+    else:
+        out["current"], out["wave"] = None, True
+    return out
+
+
+def _disturbance_of(options: dict[str, Any]) -> str:
+    if options.get("current") is not None:
+        return "current"
+    return "wave" if options.get("wave") else "none"
+
+
+def load_batch(path: str | Path) -> list[BatchRun]:
+    """Expand a batch file into its runs, all validated before anything runs.
+
+    The file has optional ``[defaults]`` (a run config), any number of ``[[run]]`` tables
+    (a run config with a ``name``) and ``[[matrix]]`` tables (``loop``, ``disturbance`` among
+    none/current/wave, ``seed``, ``vehicle_overrides``: lists whose product is run).
+    A current only applies to the velocity loop and waves only to roll and pitch; the
+    matrix leaves out the combinations that mean nothing.
+
+    Raises
+    ------
+    ConfigError
+        For any bad entry (naming the file and the key), or a batch with no runs.
+    """
+    path = Path(path)
+    raw = _read_toml(path, "batch file")
+    unknown = sorted(set(raw) - {"defaults", "run", "matrix"})
+    if unknown:
+        raise ConfigError(f"batch file {path}: unknown key '{unknown[0]}' (expected defaults, "
+                          "run, matrix)")
+    base = dict(DEFAULT_OPTIONS)
+    base.update(_validate(raw.get("defaults", {}), path, "batch file", "defaults."))
+    runs: list[BatchRun] = []
+    for index, entry in enumerate(raw.get("run", [])):
+        if not isinstance(entry, dict):
+            raise ConfigError(f"batch file {path}: key 'run.{index}': expected a table")
+        entry = dict(entry)
+        name = entry.pop("name", None)
+        options = {**base, **_validate(entry, path, "batch file", f"run.{index}.")}
+        if options["loop"] is None:
+            raise ConfigError(f"batch file {path}: key 'run.{index}.loop': missing")
+        name = name or f"{options['loop']}-{_disturbance_of(options)}-seed{options['seed']}"
+        runs.append(BatchRun(name=str(name), disturbance=_disturbance_of(options),
+                             options=options))
+    for index, entry in enumerate(raw.get("matrix", [])):
+        try:
+            matrix = _Matrix.model_validate(entry)
+        except ValidationError as exc:
+            raise _explain(exc, path, "batch file", f"matrix.{index}.") from None
+        product = itertools.product(matrix.loop, matrix.disturbance, matrix.seed,
+                                    enumerate(matrix.vehicle_overrides))
+        for loop, kind, seed, (variant, overrides) in product:
+            meaningless = (kind == "current") != (loop == "velocity") and kind != "none"
+            if meaningless:  # a current makes no rotation; the surge model has no wave input
+                continue
+            options = _disturbance_options(kind, {**base, "loop": loop, "seed": seed})
+            options["vehicle_overrides"] = {**base["vehicle_overrides"], **overrides}
+            suffix = f"-v{variant}" if len(matrix.vehicle_overrides) > 1 else ""
+            runs.append(BatchRun(name=f"{loop}-{kind}-seed{seed}{suffix}", disturbance=kind,
+                                 options=options))
+    if not runs:
+        raise ConfigError(f"batch file {path}: no runs (add [[run]] or [[matrix]] tables)")
+    names = [run.name for run in runs]
+    duplicate = next((n for n in names if names.count(n) > 1), None)
+    if duplicate:
+        raise ConfigError(f"batch file {path}: two runs are named {duplicate!r}")
+    for run in runs:  # validate every run before any starts
+        try:
+            run_settings(run.options)
+        except ConfigError as exc:
+            raise ConfigError(f"batch file {path}: run {run.name!r}: {exc}") from None
+    return runs
