@@ -445,6 +445,110 @@ _simulate.__doc__ = (
 app.command(name="simulate")(_simulate)
 
 
+@app.command()
+def batch(
+    file: Annotated[Path, typer.Argument(help="Batch TOML file (see README).")],
+    out: Annotated[Path | None, typer.Option(
+        help="Batch folder (default: results/batch-NAME).")] = None,
+    workers: Annotated[int | None, typer.Option(
+        help="Local worker processes (default: the number of cores).")] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        help="Address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786.")] = None,
+    resume: Annotated[bool, typer.Option(
+        "--resume", help="Skip finished runs and continue interrupted ones.")] = False,
+    force: ForceOption = False,
+) -> None:
+    """Run every entry of a batch file, each in its own run folder, and write summary.csv.
+
+    Entries are validated before any starts; a failing run is recorded and the others go
+    on. The exit code is 1 if any run failed."""
+    import os
+
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from auvtune.batch import run_batch
+    from auvtune.config import load_batch
+
+    runs = load_batch(file)
+    folder = out or Path("results") / f"batch-{file.stem}"
+    console = _console()
+    count = workers if workers is not None else (os.cpu_count() or 1)
+    where = f"Dask scheduler {scheduler}" if scheduler else f"{count} local worker(s)"
+    console.print(f"{len(runs)} runs from {file} on {where} into {folder}")
+    with Progress(TextColumn("[bold]batch"), BarColumn(), TextColumn("{task.completed}/"
+                  "{task.total}"), TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
+                  console=console) as progress:
+        task = progress.add_task("batch", total=len(runs), info="")
+
+        def on_done(row: dict) -> None:
+            progress.update(task, advance=1, info=f"{row['run']}: {row['status']}")
+
+        summary = run_batch(runs, folder, workers=count, scheduler=scheduler, resume=resume,
+                            force=force, on_done=on_done)
+    table = Table(title=f"batch {file.name}: {folder / 'summary.csv'}")
+    for column in ("run", "status", "kp", "ki", "kd", "cost", "elapsed [s]", "error"):
+        table.add_column(column)
+    for row in summary.to_dict("records"):
+        table.add_row(row["run"], row["status"],
+                      *(_fmt(row[k]) if row["status"] != "failed" else "—"
+                        for k in ("kp", "ki", "kd", "cost")),
+                      f"{row['elapsed_s']:.1f}", row["error"] or "")
+    console.print(table)
+    failed = int((summary["status"] == "failed").sum())
+    if failed:
+        raise AuvtuneError(f"{failed} of {len(runs)} runs failed (see {folder / 'summary.csv'})")
+
+
+@app.command()
+def robust(
+    run_dir: Annotated[Path, typer.Argument(metavar="RUNDIR", help="A finished run folder.")],
+    samples: Annotated[int, typer.Option(help="Perturbed vehicles to evaluate.")] = 100,
+    spread: Annotated[str, typer.Option(
+        help="Coefficient spread: each factor uniform in [1-s, 1+s], e.g. 20%.")] = "20%",
+    seed: Annotated[int, typer.Option(help="Seed of the perturbations.")] = 0,
+    source: Annotated[str, typer.Option(help="Gain set of gains.csv to assess.")] = "ga",
+    out: Annotated[Path | None, typer.Option(
+        help="New folder for the results (default: RUNDIR/robust).")] = None,
+    force: ForceOption = False,
+) -> None:
+    """Evaluate a run's gains on vehicles with perturbed hydrodynamic and fin coefficients.
+
+    Reports the fraction that stay stable, the cost's median, 95th percentile and worst case,
+    and the coefficients that hurt most; writes robust.csv, sensitivity.csv, summary.json
+    and robust.png."""
+    from auvtune.plots import robustness_png
+    from auvtune.results import run_folder, write_csv, write_json
+    from auvtune.robust import assess_robustness, parse_spread
+
+    fraction = parse_spread(spread)
+    folder = out or run_dir / "robust"
+    if folder.exists() and not force:
+        raise AuvtuneError(f"{folder} already exists: choose another --out or pass --force")
+    report = assess_robustness(run_dir, samples=samples, spread=fraction, seed=seed,
+                               source=source)
+    summary = report.summary
+    with run_folder(folder, force=force) as staging:
+        write_csv(staging / "robust.csv", report.samples)
+        write_csv(staging / "sensitivity.csv", report.sensitivity)
+        write_json(staging / "summary.json", summary)
+        robustness_png(report.samples, report.sensitivity, staging / "robust.png",
+                       f"{samples} vehicles, spread ±{fraction:.0%}",
+                       summary["cost_name"].upper())
+    console = _console()
+    console.print(
+        f"{samples} vehicles, coefficients within ±{fraction:.0%}: "
+        f"{summary['stable_fraction']:.0%} stable; {summary['cost_name'].upper()} nominal "
+        f"{summary['nominal_cost']:.4g}, median {summary['cost_median']:.4g}, "
+        f"95th percentile {summary['cost_p95']:.4g}, worst {summary['cost_worst']:.4g}")
+    table = Table(title="coefficients that hurt most")
+    table.add_column("coefficient")
+    table.add_column("Spearman rho", justify="right")
+    for row in report.sensitivity.head(8).to_dict("records"):
+        table.add_row(row["coefficient"], f"{row['spearman_rho']:+.3f}")
+    console.print(table)
+    console.print(f"results in {folder}")
+
+
 # typer re-exports click's BadParameter; its base is the UsageError that option parsing raises
 # (click's own class or the copy newer typer releases vendor).
 _USAGE_ERROR = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")

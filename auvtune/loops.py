@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import control as ct
 
 from auvtune.errors import ConfigError
-from auvtune.model import hull_surge_roll, pectoral_fin, stabilised_caudal_fin
+from auvtune.model import PolePlacement, hull_surge_roll, pectoral_fin, stabilised_caudal_fin
 from auvtune.pid import PIDGains
 from auvtune.vehicle import Vehicle
 
@@ -69,8 +69,11 @@ class LoopPlant:
         return PAPER_GAINS.get((self.name, disturbed)) or PAPER_GAINS.get((self.name, True))
 
 
-def build_loop(vehicle: Vehicle, loop: str) -> LoopPlant:
+def build_loop(vehicle: Vehicle, loop: str, placement: PolePlacement | None = None) -> LoopPlant:
     """Assemble the plant of one loop from the plant factory.
+
+    ``placement`` fixes the caudal fin's inner loop (for example the nominal vehicle's when
+    the coefficients are perturbed); by default it is placed for ``vehicle``.
 
     Raises
     ------
@@ -78,12 +81,12 @@ def build_loop(vehicle: Vehicle, loop: str) -> LoopPlant:
         If ``loop`` is not one of :data:`LOOPS`.
     """
     if loop == "velocity":
-        parts = [stabilised_caudal_fin(vehicle), hull_surge_roll(vehicle)]
+        parts = [stabilised_caudal_fin(vehicle, placement), hull_surge_roll(vehicle)]
         names = ("F_a_cmd", "u_c", "u")
         limit, gain = vehicle.caudal_fin.max_force, 1.0
         units = {"F_a_cmd": "N", "u": "m/s", "u_c": "m/s"}
     elif loop == "roll":
-        parts = [stabilised_caudal_fin(vehicle), hull_surge_roll(vehicle)]
+        parts = [stabilised_caudal_fin(vehicle, placement), hull_surge_roll(vehicle)]
         names = ("tau_a_cmd", "K_wave", "phi")
         limit, gain = vehicle.caudal_fin.max_torque, vehicle.hull.wave_roll_gain
         units = {"tau_a_cmd": "N*m", "phi": "rad", "K_wave": "N*m"}

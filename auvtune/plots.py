@@ -8,7 +8,7 @@ import control as ct
 import numpy as np
 import pandas as pd
 
-__all__ = ["bode_png", "response_png", "convergence_png"]
+__all__ = ["bode_png", "convergence_png", "response_png", "robustness_png"]
 
 _UNITS = {
     "F_a": "N", "tau_a": "N·m", "F_a_cmd": "N", "tau_a_cmd": "N·m", "tau_X": "N",
@@ -95,6 +95,28 @@ def convergence_png(log: pd.DataFrame, path: Path, title: str, cost_label: str) 
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def robustness_png(samples: pd.DataFrame, sensitivity: pd.DataFrame, path: Path,
+                   title: str, cost_label: str) -> None:
+    """Cost distribution over the perturbed vehicles and the coefficients that hurt most."""
+    plt = _pyplot()
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
+    left.hist(samples["cost"], bins=min(30, max(5, len(samples) // 3)))
+    left.set_xlabel(cost_label)
+    left.set_ylabel("samples")
+    left.set_title("cost over perturbed vehicles", fontsize=9)
+    top = sensitivity.head(10).iloc[::-1]
+    right.barh(top["coefficient"], top["spearman_rho"])
+    right.set_xlabel("Spearman rank correlation with cost [-]")
+    right.set_title("coefficients that hurt most", fontsize=9)
+    right.tick_params(labelsize=7)
+    for ax in (left, right):
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
