@@ -3,22 +3,45 @@ selection, elitism through a hall of fame. DEAP is imported only here.
 
 Each generation's new individuals are evaluated in one batch call, so the whole
 population is simulated together (:mod:`auvtune.simulate`). DEAP's operators draw from
-Python's ``random`` module; :func:`run_ga` seeds it from ``seed`` and restores the caller's
-state afterwards, so a run leaves no global trace and the same seed gives the same result.
+the global ``random`` module, which other threads of the process (a Dask worker's, say)
+draw from too; a run therefore owns a private ``random.Random(seed)`` and lends it to
+DEAP's operator modules only while it selects and varies, under a lock (DEAP issue #75).
+The same seed gives the same result wherever it runs, and the global state is untouched.
 """
 
 from __future__ import annotations
 
 import random
+import threading
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
 from deap import base, tools
+from deap.tools import crossover, mutation, selection
 
 from auvtune.errors import ConfigError
 
 __all__ = ["GASettings", "GAResult", "run_ga"]
+
+
+_OPERATOR_MODULES = (crossover, mutation, selection)
+_OPERATOR_LOCK = threading.Lock()
+
+
+@contextmanager
+def _operators_drawing_from(rng: random.Random):
+    """Make DEAP's operators draw from ``rng`` (one GA at a time per process)."""
+    with _OPERATOR_LOCK:
+        saved = [module.random for module in _OPERATOR_MODULES]
+        for module in _OPERATOR_MODULES:
+            module.random = rng
+        try:
+            yield
+        finally:
+            for module, original in zip(_OPERATOR_MODULES, saved, strict=True):
+                module.random = original
 
 
 class _FitnessMin(base.Fitness):
@@ -129,85 +152,83 @@ def run_ga(
     """
     bounds = np.asarray(bounds, dtype=float)
     low, up = bounds[:, 0].tolist(), bounds[:, 1].tolist()
-    saved_state = random.getstate()
-    random.seed(seed)
-    try:
-        toolbox = base.Toolbox()
-        toolbox.register("mate", tools.cxSimulatedBinaryBounded, eta=settings.eta_crossover,
-                         low=low, up=up)
-        toolbox.register("mutate", tools.mutPolynomialBounded, eta=settings.eta_mutation,
-                         low=low, up=up, indpb=1.0 / len(low))
-        toolbox.register("select", tools.selTournament, tournsize=settings.tournament)
+    rng = random.Random(seed)
+    toolbox = base.Toolbox()
+    toolbox.register("mate", tools.cxSimulatedBinaryBounded, eta=settings.eta_crossover,
+                     low=low, up=up)
+    toolbox.register("mutate", tools.mutPolynomialBounded, eta=settings.eta_mutation,
+                     low=low, up=up, indpb=1.0 / len(low))
+    toolbox.register("select", tools.selTournament, tournsize=settings.tournament)
 
-        hall = tools.HallOfFame(max(settings.elite, 1))
-        log: list[dict] = []
-        evaluations = 0
+    hall = tools.HallOfFame(max(settings.elite, 1))
+    log: list[dict] = []
+    evaluations = 0
 
-        def assess(individuals) -> int:
-            pending = [ind for ind in individuals if not ind.fitness.valid]
-            if pending:
-                costs = np.asarray(evaluate(np.array(pending, dtype=float)), dtype=float)
-                for ind, cost in zip(pending, costs, strict=True):
-                    ind.fitness.values = (float(cost),)
-            return len(pending)
+    def assess(individuals) -> int:
+        pending = [ind for ind in individuals if not ind.fitness.valid]
+        if pending:
+            costs = np.asarray(evaluate(np.array(pending, dtype=float)), dtype=float)
+            for ind, cost in zip(pending, costs, strict=True):
+                ind.fitness.values = (float(cost),)
+        return len(pending)
 
-        def record(generation: int, count: int) -> None:
-            costs = np.array([ind.fitness.values[0] for ind in population])
-            entry = {"generation": generation, "evaluations": count, "best": float(costs.min()),
-                     "mean": float(costs.mean()), "std": float(costs.std()),
-                     "worst": float(costs.max())}
-            log.append(entry)
-            if on_generation is not None:
-                on_generation(entry)
+    def record(generation: int, count: int) -> None:
+        costs = np.array([ind.fitness.values[0] for ind in population])
+        entry = {"generation": generation, "evaluations": count, "best": float(costs.min()),
+                 "mean": float(costs.mean()), "std": float(costs.std()),
+                 "worst": float(costs.max())}
+        log.append(entry)
+        if on_generation is not None:
+            on_generation(entry)
 
-        def save(generation: int) -> None:
-            if checkpoint is not None:
-                version, internal, gauss = random.getstate()
-                checkpoint({"generation": generation, "population": _rows(population),
-                            "hall_of_fame": _rows(hall), "log": log,
-                            "evaluations": evaluations,
-                            "random_state": [version, list(internal), gauss]})
+    def save(generation: int) -> None:
+        if checkpoint is not None:
+            version, internal, gauss = rng.getstate()
+            checkpoint({"generation": generation, "population": _rows(population),
+                        "hall_of_fame": _rows(hall), "log": log,
+                        "evaluations": evaluations,
+                        "random_state": [version, list(internal), gauss]})
 
-        if resume is None:
-            population = [_Individual(np.clip(ind, bounds[:, 0], bounds[:, 1]).tolist())
-                          for ind in initial][: settings.population]
-            while len(population) < settings.population:
-                population.append(_Individual(
-                    [random.uniform(lo, hi) for lo, hi in zip(low, up, strict=True)]))
-            evaluations += (count := assess(population))
-            hall.update(population)
-            record(0, count)
-            save(0)
-            first = 1
-        else:
-            population = _individuals(resume["population"])
-            hall.update(_individuals(resume["hall_of_fame"]))
-            log.extend(resume["log"])
-            evaluations = int(resume["evaluations"])
-            version, internal, gauss = resume["random_state"]
-            random.setstate((version, tuple(internal), gauss))
-            first = int(resume["generation"]) + 1
-        for generation in range(first, settings.generations + 1):
-            offspring = [toolbox.clone(ind) for ind in toolbox.select(population, len(population))]
+    if resume is None:
+        population = [_Individual(np.clip(ind, bounds[:, 0], bounds[:, 1]).tolist())
+                      for ind in initial][: settings.population]
+        while len(population) < settings.population:
+            population.append(_Individual(
+                [rng.uniform(lo, hi) for lo, hi in zip(low, up, strict=True)]))
+        evaluations += (count := assess(population))
+        hall.update(population)
+        record(0, count)
+        save(0)
+        first = 1
+    else:
+        population = _individuals(resume["population"])
+        hall.update(_individuals(resume["hall_of_fame"]))
+        log.extend(resume["log"])
+        evaluations = int(resume["evaluations"])
+        version, internal, gauss = resume["random_state"]
+        rng.setstate((version, tuple(internal), gauss))
+        first = int(resume["generation"]) + 1
+    for generation in range(first, settings.generations + 1):
+        with _operators_drawing_from(rng):
+            offspring = [toolbox.clone(ind)
+                         for ind in toolbox.select(population, len(population))]
             for first, second in zip(offspring[::2], offspring[1::2], strict=False):
-                if random.random() < settings.crossover_prob:
+                if rng.random() < settings.crossover_prob:
                     toolbox.mate(first, second)
                     del first.fitness.values, second.fitness.values
             for ind in offspring:
-                if random.random() < settings.mutation_prob:
+                if rng.random() < settings.mutation_prob:
                     toolbox.mutate(ind)
                     del ind.fitness.values
-            evaluations += (count := assess(offspring))
-            if settings.elite:
-                offspring.sort(key=lambda ind: ind.fitness.values[0])
-                offspring[-settings.elite:] = [toolbox.clone(ind)
-                                               for ind in hall[: settings.elite]]
-            population = offspring
-            hall.update(population)
-            record(generation, count)
-            save(generation)
-        best = hall[0]
-        return GAResult(best=np.array(best, dtype=float), best_cost=best.fitness.values[0],
-                        log=log, evaluations=evaluations)
-    finally:
-        random.setstate(saved_state)
+        evaluations += (count := assess(offspring))
+        if settings.elite:
+            offspring.sort(key=lambda ind: ind.fitness.values[0])
+            offspring[-settings.elite:] = [toolbox.clone(ind)
+                                           for ind in hall[: settings.elite]]
+        population = offspring
+        hall.update(population)
+        record(generation, count)
+        save(generation)
+    best = hall[0]
+    return GAResult(best=np.array(best, dtype=float), best_cost=best.fitness.values[0],
+                    log=log, evaluations=evaluations)

@@ -1,0 +1,226 @@
+"""Config files, batches (local and Dask), checkpoints and resume, robustness."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from auvtune.batch import SUMMARY_COLUMNS, run_batch
+from auvtune.config import load_batch, load_run_config
+from auvtune.errors import ConfigError
+
+REPO = Path(__file__).resolve().parents[1]
+
+SMALL_BATCH = """
+[defaults.scenario]
+horizon = 40.0
+current = "0.5-2"
+current_levels = 2
+current_time = 20.0
+
+[defaults.ga]
+population = 8
+generations = 2
+
+[[matrix]]
+loop = ["velocity", "pitch"]
+disturbance = ["current", "wave"]
+seed = [0, 1]
+"""
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_paper_batch_expands_to_the_four_cases():
+    runs = load_batch(REPO / "configs" / "batch" / "paper.toml")
+    by_name = {run.name: run for run in runs}
+    assert len(runs) == 12  # 4 cases x 3 seeds
+    assert by_name["velocity-none-seed0"].options["current"] is None
+    assert by_name["velocity-current-seed1"].options["current"] == "0.1-4"
+    assert by_name["velocity-current-seed1"].options["current_time"] == 150.0
+    assert by_name["roll-wave-seed2"].options["wave"] is True
+    assert {run.options["loop"] for run in runs} == {"velocity", "roll", "pitch"}
+
+
+def test_run_config_and_command_line_override(run_cli, tmp_path):
+    config = _write(tmp_path / "run.toml", """
+seed = 4
+[scenario]
+horizon = 40.0
+wave = true
+[ga]
+population = 6
+generations = 3
+""")
+    out = tmp_path / "run"
+    code, _, err = run_cli("pitch", "--config", str(config), "--generations", "1",
+                           "--out", str(out), "--no-plots")
+    assert code == 0, err
+    options = json.loads((out / "run.json").read_text())["options"]
+    assert options["seed"] == 4 and options["population"] == 6  # from the file
+    assert options["generations"] == 1  # the command line wins
+    assert len(pd.read_csv(out / "ga_log.csv")) == 2
+
+
+@pytest.mark.parametrize("text, message", [
+    ("populaton = 3", "key 'populaton': unknown key"),
+    ("[ga]\npopulation = 'many'", "key 'ga.population': Input should be a valid integer"),
+    ("[ga]\npopulation = 2", "key 'ga.population': Input should be greater than or equal to 4"),
+    ("[scenario]\nwave_form = 'sine'", "key 'scenario.wave_form': expected 'fossen' or 'paper'"),
+    ("[scenario]\ndt = -0.1", "key 'scenario.dt': Input should be greater than 0"),
+    ("[vehicle_overrides]\n'hull.X_u' = 'big'", "key 'vehicle_overrides.hull.X_u': Input should be a valid number"),
+    ("loop = ", "not valid TOML"),
+])
+def test_bad_run_config(tmp_path, text, message):
+    path = _write(tmp_path / "bad.toml", text)
+    with pytest.raises(ConfigError) as info:
+        load_run_config(path)
+    assert str(info.value).startswith(f"config file {path}: ")
+    assert message in str(info.value)
+
+
+def test_bad_config_on_the_command_line_writes_nothing(run_cli, tmp_path):
+    out = tmp_path / "never"
+    code, _, err = run_cli("velocity", "--config", str(tmp_path / "missing.toml"),
+                           "--out", str(out))
+    assert code == 1 and err.strip() == f"error: config file {tmp_path / 'missing.toml'}: not found"
+    overrides = _write(tmp_path / "o.toml", "[vehicle_overrides]\n'hull.nope' = 1.0\n")
+    code, _, err = run_cli("velocity", "--config", str(overrides), "--out", str(out))
+    assert code == 1 and "unknown vehicle coefficient 'hull.nope'" in err
+    assert not out.exists()
+
+
+def test_batch_with_a_bad_entry_does_not_start(run_cli, tmp_path):
+    bad = _write(tmp_path / "bad.toml", SMALL_BATCH + "\n[[matrix]]\nloop = ['yaw']\n")
+    out = tmp_path / "batch"
+    code, _, err = run_cli("batch", str(bad), "--out", str(out))
+    assert code == 1
+    assert err.startswith(f"error: batch file {bad}: key 'matrix.1.loop.0': expected")
+    assert not out.exists()
+
+
+def test_batch_with_a_broken_run_finishes_the_others(run_cli, tmp_path):
+    # validates, but fails when it runs: a roll loop with no waves and a zero reference
+    broken = SMALL_BATCH + '\n[[run]]\nname = "broken"\nloop = "roll"\n' \
+        'scenario = { current = "0" }\n'
+    path = _write(tmp_path / "b.toml", broken)
+    out = tmp_path / "batch"
+    code, _, err = run_cli("batch", str(path), "--out", str(out), "--workers", "1")
+    assert code == 1 and err.startswith("error: 1 of 5 runs failed")
+    summary = pd.read_csv(out / "summary.csv")
+    assert list(summary.columns) == SUMMARY_COLUMNS
+    assert (summary["status"] == "ok").sum() == 4
+    failed = summary[summary["status"] == "failed"].iloc[0]
+    assert failed["run"] == "broken" and "current" in failed["error"]
+    assert (out / "pitch-wave-seed1" / "gains.csv").exists()
+
+
+def _ga_gains(summary: pd.DataFrame) -> pd.DataFrame:
+    return summary.set_index("run")[["kp", "ki", "kd", "cost"]].sort_index()
+
+
+def test_batch_identical_on_one_two_workers_and_dask(tmp_path):
+    from distributed import LocalCluster
+
+    runs = load_batch(_write(tmp_path / "b.toml", SMALL_BATCH))
+    one = run_batch(runs, tmp_path / "one", workers=1)
+    two = run_batch(runs, tmp_path / "two", workers=2)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        dask = run_batch(runs, tmp_path / "dask", scheduler=cluster.scheduler_address)
+    assert (one["status"] == "ok").all()
+    pd.testing.assert_frame_equal(_ga_gains(one), _ga_gains(two))
+    pd.testing.assert_frame_equal(_ga_gains(one), _ga_gains(dask))
+    for run in runs:
+        first = (tmp_path / "one" / run.name / "gains.csv").read_bytes()
+        assert first == (tmp_path / "dask" / run.name / "gains.csv").read_bytes()
+
+
+def test_batch_resume_skips_finished_runs(tmp_path):
+    runs = load_batch(_write(tmp_path / "b.toml", SMALL_BATCH))
+    first = run_batch(runs, tmp_path / "batch", workers=1)
+    again = run_batch(runs, tmp_path / "batch", workers=1, resume=True)
+    assert (again["status"] == "done").all()
+    pd.testing.assert_frame_equal(_ga_gains(first), _ga_gains(again))
+
+
+TUNE_ARGS = ["pitch", "--wave", "--wave-realisations", "4", "--dt", "0.01",
+             "--population", "40", "--generations", "40", "--seed", "3", "--no-plots"]
+
+
+def _auvtune(*args: str) -> list[str]:
+    return [sys.executable, "-m", "auvtune", *args]
+
+
+def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
+    killed = tmp_path / "killed"
+    process = subprocess.Popen(_auvtune(*TUNE_ARGS, "--out", str(killed)),
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    checkpoint = killed / "checkpoint.json"
+    deadline = time.monotonic() + 120
+    generation = -1
+    while time.monotonic() < deadline and process.poll() is None:
+        try:
+            generation = json.loads(checkpoint.read_text())["ga"]["generation"]
+        except (FileNotFoundError, json.JSONDecodeError, KeyError):
+            generation = -1
+        if generation >= 3:
+            break
+        time.sleep(0.05)
+    assert process.poll() is None, "the run finished before it could be interrupted"
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    assert not (killed / "gains.csv").exists() and checkpoint.exists()
+    assert not [p for p in killed.iterdir() if p.name.endswith(".tmp")]
+    resumed = subprocess.run(_auvtune("pitch", "--resume", str(killed)), capture_output=True,
+                             text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    whole = tmp_path / "whole"
+    subprocess.run(_auvtune(*TUNE_ARGS, "--out", str(whole)), check=True, timeout=300,
+                   capture_output=True)
+    for name in ("gains.csv", "ga_log.csv"):
+        assert (killed / name).read_bytes() == (whole / name).read_bytes()
+    assert not checkpoint.exists()
+
+
+def test_existing_run_folder_is_not_overwritten(run_cli, tmp_path):
+    out = tmp_path / "run"
+    args = ["pitch", "--wave", "--horizon", "30", "--population", "4", "--generations", "1",
+            "--no-plots", "--out", str(out)]
+    assert run_cli(*args)[0] == 0
+    before = (out / "gains.csv").read_bytes()
+    code, _, err = run_cli(*args)
+    assert code == 1 and "already exists" in err
+    assert (out / "gains.csv").read_bytes() == before
+    assert run_cli(*args, "--force", "--seed", "5")[0] == 0
+    assert (out / "gains.csv").read_bytes() != before
+
+
+def test_robustness(run_cli, tmp_path):
+    out = tmp_path / "run"
+    assert run_cli("velocity", "--current", "1", "--horizon", "40", "--current-time", "20",
+                   "--population", "6", "--generations", "2", "--no-plots",
+                   "--out", str(out))[0] == 0
+    code, stdout, err = run_cli("robust", str(out), "--samples", "6", "--spread", "1%")
+    assert code == 0, err
+    summary = json.loads((out / "robust" / "summary.json").read_text())
+    # at +-1 % every sample stays stable and the cost stays near the nominal
+    assert summary["stable_fraction"] == 1.0
+    assert summary["cost_worst"] == pytest.approx(summary["nominal_cost"], rel=0.1)
+    samples = pd.read_csv(out / "robust" / "robust.csv")
+    assert len(samples) == 6 and samples["hull.X_u"].between(0.99, 1.01).all()
+    assert (out / "robust" / "robust.png").exists()
+    code, _, err = run_cli("robust", str(out), "--samples", "6", "--spread", "150%",
+                           "--out", str(tmp_path / "r2"))
+    assert code == 1 and err.startswith("error: --spread '150%': must lie between 0 and 100 %")
