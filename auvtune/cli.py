@@ -399,6 +399,15 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
                              optimise=optimise, command_line=["auvtune", *sys.argv[1:]],
                              plots=plots, on_generation=on_generation)
     _print_gains(result, console)
+    if "ga" in result.gain_sets:
+        best = result.gain_sets["ga"].as_array()
+        upper = result.bounds[:, 1]
+        pinned = [name for name, value, high in zip(("kp", "ki", "kd"), best, upper, strict=True)
+                  if value >= high * (1 - 1e-3)]
+        if pinned:
+            console.print(f"note: GA gains at their upper bound: {', '.join(pinned)} (bounds "
+                          f"{', '.join(f'{h:.4g}' for h in upper)}); widen --bounds to search "
+                          "further")
     console.print(f"{result.elapsed_s:.1f} s, {result.evaluations} evaluations; "
                   f"results in {folder}")
 
