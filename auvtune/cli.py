@@ -395,9 +395,16 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
                             info=f"best {entry['best']:.4g}  mean {entry['mean']:.3g}  "
                                  f"{rate:.0f} eval/s")
 
-        result = execute_run(options, folder, force=force, resume=resume is not None,
-                             optimise=optimise, command_line=["auvtune", *sys.argv[1:]],
-                             plots=plots, on_generation=on_generation)
+        try:
+            result = execute_run(options, folder, force=force, resume=resume is not None,
+                                 optimise=optimise, command_line=["auvtune", *sys.argv[1:]],
+                                 plots=plots, on_generation=on_generation,
+                                 loop=loop if optimise else None)
+        except KeyboardInterrupt:
+            if (folder / "checkpoint.json").exists():
+                raise AuvtuneError(f"interrupted: continue with 'auvtune {loop or 'LOOP'} "
+                                   f"--resume {folder}'") from None
+            raise
     _print_gains(result, console)
     if "ga" in result.gain_sets:
         best = result.gain_sets["ga"].as_array()

@@ -243,8 +243,8 @@ def load_batch(path: str | Path) -> list[BatchRun]:
     The file has optional ``[defaults]`` (a run config), any number of ``[[run]]`` tables
     (a run config with a ``name``) and ``[[matrix]]`` tables (``loop``, ``disturbance`` among
     none/current/wave, ``seed``, ``vehicle_overrides``: lists whose product is run).
-    A current only applies to the velocity loop and waves only to roll and pitch; the
-    matrix leaves out the combinations that mean nothing.
+    A current only applies to the velocity loop (it makes no rotation); the matrix leaves
+    out roll and pitch with a current.
 
     Raises
     ------
@@ -279,8 +279,7 @@ def load_batch(path: str | Path) -> list[BatchRun]:
         product = itertools.product(matrix.loop, matrix.disturbance, matrix.seed,
                                     enumerate(matrix.vehicle_overrides))
         for loop, kind, seed, (variant, overrides) in product:
-            meaningless = (kind == "current") != (loop == "velocity") and kind != "none"
-            if meaningless:  # a current makes no rotation; the surge model has no wave input
+            if kind == "current" and loop != "velocity":  # a current makes no rotation
                 continue
             options = _disturbance_options(kind, {**base, "loop": loop, "seed": seed})
             options["vehicle_overrides"] = {**base["vehicle_overrides"], **overrides}
@@ -293,9 +292,16 @@ def load_batch(path: str | Path) -> list[BatchRun]:
     duplicate = next((n for n in names if names.count(n) > 1), None)
     if duplicate:
         raise ConfigError(f"batch file {path}: two runs are named {duplicate!r}")
-    for run in runs:  # validate every run before any starts
+    from auvtune.runner import load_vehicle_for
+
+    checked: set[str] = set()
+    for run in runs:  # validate every run, and every vehicle it names, before any starts
         try:
             run_settings(run.options)
+            key = repr((run.options["vehicle"], sorted(run.options["vehicle_overrides"].items())))
+            if key not in checked:
+                load_vehicle_for(run.options)
+                checked.add(key)
         except ConfigError as exc:
             raise ConfigError(f"batch file {path}: run {run.name!r}: {exc}") from None
     return runs

@@ -51,8 +51,10 @@ class LoopPlant:
         Actuator saturation, +-limit in the command's unit.
     command, output, disturbance : str
         Signal names; ``units`` maps each to its unit.
-    disturbance_gain : float
-        Disturbance input per unit of the wave filter's output [N*m] (waves) or 1 (current).
+    wave_gain : float
+        Disturbance input per unit of the wave filter's output: a moment [N*m] for roll and
+        pitch; for the velocity loop the current speed [m/s] whose drag equals the wave surge
+        force, ``wave_surge_gain / -X_u`` (exact: both enter the surge equation alone).
     """
 
     name: str
@@ -62,7 +64,7 @@ class LoopPlant:
     output: str
     disturbance: str
     units: dict[str, str]
-    disturbance_gain: float
+    wave_gain: float
 
     def paper_gains(self, disturbed: bool) -> PIDGains | None:
         """The paper's gains for this loop and case, where it gives them."""
@@ -83,7 +85,9 @@ def build_loop(vehicle: Vehicle, loop: str, placement: PolePlacement | None = No
     if loop == "velocity":
         parts = [stabilised_caudal_fin(vehicle, placement), hull_surge_roll(vehicle)]
         names = ("F_a_cmd", "u_c", "u")
-        limit, gain = vehicle.caudal_fin.max_force, 1.0
+        limit = vehicle.caudal_fin.max_force
+        # X_u (u - u_c) + X_wave = X_u (u - u_c - X_wave / -X_u): a surge force as a current
+        gain = vehicle.hull.wave_surge_gain / -vehicle.hull.X_u if vehicle.hull.X_u else 0.0
         units = {"F_a_cmd": "N", "u": "m/s", "u_c": "m/s"}
     elif loop == "roll":
         parts = [stabilised_caudal_fin(vehicle, placement), hull_surge_roll(vehicle)]
@@ -115,5 +119,5 @@ def build_loop(vehicle: Vehicle, loop: str, placement: PolePlacement | None = No
         output=output,
         disturbance=disturbance,
         units=units,
-        disturbance_gain=gain,
+        wave_gain=gain,
     )

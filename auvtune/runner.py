@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from auvtune.config import DEFAULT_OPTIONS, run_settings
-from auvtune.errors import ResultsError
+from auvtune.errors import ConfigError, ResultsError
 from auvtune.pid import parse_gains
 from auvtune.results import write_json
 from auvtune.run import RunResult, tune, write_run
@@ -48,6 +48,7 @@ def execute_run(
     command_line: list[str] = (),
     plots: bool = True,
     on_generation: Callable[[dict], None] | None = None,
+    loop: str | None = None,
 ) -> RunResult:
     """Run (or resume) one tuning run into ``folder``.
 
@@ -61,6 +62,8 @@ def execute_run(
         Replace an existing folder once the new run is complete.
     resume : bool
         Continue the interrupted run in ``folder`` from its checkpoint.
+    loop : str, optional
+        With ``resume``: the loop the caller expects the checkpoint to hold.
 
     Raises
     ------
@@ -80,6 +83,9 @@ def execute_run(
             raise ResultsError(f"{folder} has no {CHECKPOINT}: nothing to resume")
         saved = json.loads(path.read_text(encoding="utf-8"))
         options, state = saved["options"], saved["ga"]
+        if loop is not None and options["loop"] != loop:
+            raise ConfigError(f"{folder} holds a {options['loop']} run, not {loop}: resume it "
+                              f"with 'auvtune {options['loop']} --resume {folder}'")
     elif folder.exists():
         if not force:
             raise ResultsError(f"{folder} already exists: choose another --out or pass --force")

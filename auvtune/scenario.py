@@ -63,7 +63,7 @@ class ScenarioSpec:
     current_time : float
         Time of the current step [s] (paper: 150 s).
     wave : WaveSpec or None
-        Waves on roll/pitch.
+        Waves (a moment on roll and pitch, a surge force on velocity).
     wave_realisations : int
         Independent wave records, one scenario each.
     """
@@ -103,36 +103,34 @@ class ScenarioSpec:
 def build_scenarios(
     loop: LoopPlant, spec: ScenarioSpec, cruise_speed: float, rng: np.random.Generator
 ) -> Scenarios:
-    """The run's scenarios: one per current level or wave realisation (or one plain step).
+    """The run's scenarios: one per current level, per wave record, or per pair of both.
 
     Raises
     ------
     ConfigError
-        For a current on roll/pitch (the current makes no rotation, paper Sec. 7.2), waves on
-        the velocity loop (the linear surge model has no wave input), or a roll/pitch run
-        with neither waves nor a reference step.
+        For a current on roll/pitch (the current makes no rotation, paper Sec. 7.2), or a
+        roll/pitch run with neither waves nor a reference step.
     """
     steps = int(round(spec.horizon / spec.dt))
     time = np.arange(steps) * spec.dt
     reference = spec.reference_for(loop, cruise_speed)
     if spec.currents and loop.name != "velocity":
         raise ConfigError("--current applies to the velocity loop: a current makes no rotation")
-    if spec.wave is not None and loop.name == "velocity":
-        raise ConfigError("--wave applies to roll and pitch: the surge model has no wave input")
+    if spec.wave is not None and loop.name == "velocity" and loop.wave_gain == 0.0:
+        raise ConfigError("--wave on the velocity loop needs hull.X_u < 0 and "
+                          "hull.wave_surge_gain > 0 in the vehicle file")
     if loop.name != "velocity" and spec.wave is None and reference == 0.0:
         raise ConfigError("nothing to tune: give --wave or a non-zero --reference")
-    names, disturbances = [], []
-    if spec.currents:
-        for speed in spec.currents:
-            names.append(f"current {speed:.3g} m/s at {spec.current_time:g} s")
-            disturbances.append(current_step(time, speed, spec.current_time))
-    elif spec.wave is not None:
-        for index in range(spec.wave_realisations):
-            names.append(f"waves #{index + 1}")
-            disturbances.append(loop.disturbance_gain * wave_realisation(spec.wave, time, rng))
+    currents = [(f"current {speed:.3g} m/s at {spec.current_time:g} s",
+                 current_step(time, speed, spec.current_time)) for speed in spec.currents]
+    waves = [(f"waves #{index + 1}", loop.wave_gain * wave_realisation(spec.wave, time, rng))
+             for index in range(spec.wave_realisations)] if spec.wave is not None else []
+    if currents and waves:  # every current level meets every wave record
+        pairs = [(f"{c_name}, {w_name}", c + w) for c_name, c in currents for w_name, w in waves]
     else:
-        names.append("step")
-        disturbances.append(np.zeros(steps))
+        pairs = currents or waves or [("step", np.zeros(steps))]
+    names = [name for name, _ in pairs]
+    disturbances = [signal for _, signal in pairs]
     n = len(names)
     return Scenarios(
         time=time,

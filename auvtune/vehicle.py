@@ -89,6 +89,7 @@ class Hull:
     M_w: float = _coef("kg*m/s")
     M_q: float = _coef("kg*m^2/s", _NONPOSITIVE)
     wall_thickness: float = _coef("m", _POSITIVE)
+    wave_surge_gain: float = _coef("N", _NONNEGATIVE)
     wave_roll_gain: float = _coef("N*m", _NONNEGATIVE)
     wave_pitch_gain: float = _coef("N*m", _NONNEGATIVE)
 

@@ -117,10 +117,10 @@ def test_batch_with_a_broken_run_finishes_the_others(run_cli, tmp_path):
     path = _write(tmp_path / "b.toml", broken)
     out = tmp_path / "batch"
     code, _, err = run_cli("batch", str(path), "--out", str(out), "--workers", "1")
-    assert code == 1 and err.startswith("error: 1 of 5 runs failed")
+    assert code == 1 and err.startswith("error: 1 of 7 runs failed")
     summary = pd.read_csv(out / "summary.csv")
     assert list(summary.columns) == SUMMARY_COLUMNS
-    assert (summary["status"] == "ok").sum() == 4
+    assert (summary["status"] == "ok").sum() == 6
     failed = summary[summary["status"] == "failed"].iloc[0]
     assert failed["run"] == "broken" and "current" in failed["error"]
     assert (out / "pitch-wave-seed1" / "gains.csv").exists()
@@ -192,6 +192,31 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
     for name in ("gains.csv", "ga_log.csv"):
         assert (killed / name).read_bytes() == (whole / name).read_bytes()
     assert not checkpoint.exists()
+
+
+def test_resume_checks_the_loop(run_cli, tmp_path):
+    from auvtune.results import write_json
+
+    folder = tmp_path / "pitch-run"
+    folder.mkdir()
+    write_json(folder / "checkpoint.json", {"options": {"loop": "pitch"}, "ga": {}})
+    code, _, err = run_cli("velocity", "--resume", str(folder))
+    assert code == 1
+    assert err.strip() == (f"error: {folder} holds a pitch run, not velocity: resume it with "
+                           f"'auvtune pitch --resume {folder}'")
+    code, _, err = run_cli("pitch", "--resume", str(tmp_path / "none"))
+    assert code == 1 and "has no checkpoint.json: nothing to resume" in err
+
+
+def test_batch_with_a_bad_vehicle_override_does_not_start(run_cli, tmp_path):
+    bad = _write(tmp_path / "bad.toml", SMALL_BATCH.replace(
+        "seed = [0, 1]", "seed = [0]\nvehicle_overrides = [{}, { 'hull.mass' = -3.0 }]"))
+    out = tmp_path / "batch"
+    code, _, err = run_cli("batch", str(bad), "--out", str(out))
+    assert code == 1
+    assert err.startswith(f"error: batch file {bad}: run 'velocity-current-seed0-v1': "
+                          "override hull.mass: must be > 0 kg, got -3")
+    assert not out.exists()
 
 
 def test_existing_run_folder_is_not_overwritten(run_cli, tmp_path):

@@ -165,6 +165,21 @@ def test_ga_no_worse_than_baseline_and_paper(vehicle, loop, scenario):
     assert set(result.response["source"]) == {"ga", "baseline", "paper", "open_loop"}
 
 
+def test_velocity_with_current_and_waves(vehicle):
+    loop = build_loop(vehicle, "velocity")
+    spec = ScenarioSpec(horizon=60.0, currents=(0.5, 2.0), current_time=30.0, wave=WaveSpec(),
+                        wave_realisations=2)
+    scenarios = build_scenarios(loop, spec, vehicle.environment.cruise_speed,
+                                np.random.default_rng(0))
+    assert scenarios.names[1] == "current 0.5 m/s at 30 s, waves #2"
+    assert len(scenarios.names) == 4
+    # the wave part is the surge force as an equivalent current: gain / -X_u [m/s per unit]
+    assert loop.wave_gain == pytest.approx(vehicle.hull.wave_surge_gain / -vehicle.hull.X_u)
+    before_step = scenarios.disturbance[:, : int(30.0 / spec.dt)]
+    assert before_step.std(axis=1).min() > 0
+    assert not np.array_equal(scenarios.disturbance[0], scenarios.disturbance[1])
+
+
 def test_same_seed_identical_gains_csv(vehicle, tmp_path):
     from auvtune.run import write_run
 
