@@ -328,7 +328,7 @@ def _tuning_options(loop: str | None):
                     config=config, resume=resume, out=out, force=force, plots=not no_plots)
 
     # loop_name is the LOOP argument of simulate only; the tuning commands fix the loop
-    signature = inspect.signature(command)
+    signature = inspect.signature(command, eval_str=True)  # typer reads Annotated metadata
     params = [p for p in signature.parameters.values() if p.name != "loop_name"]
     if loop is None:
         argument = inspect.Parameter(

@@ -23,6 +23,16 @@ def test_every_command_has_help(run_cli, command):
     assert "Usage:" in out and "--help" in out
 
 
+def test_every_option_explains_itself():
+    import typer
+
+    group = typer.main.get_command(app)
+    for name, command in group.commands.items():
+        assert command.help, name
+        for param in command.params:
+            assert getattr(param, "help", None), f"{name} {param.name} has no help"
+
+
 def test_analyze_json(run_cli):
     code, out, _ = run_cli("analyze", "--json")
     assert code == 0

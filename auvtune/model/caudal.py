@@ -22,6 +22,7 @@ where ``C{.}`` is the Theodorsen filter of :mod:`auvtune.theodorsen`.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import control as ct
@@ -148,10 +149,18 @@ def place_caudal_poles(vehicle: Vehicle, poles: tuple[complex, ...] | None = Non
     if not conj_ok:
         raise ModelError("complex pole placement targets must come in conjugate pairs")
     try:
-        gain = np.asarray(ct.place(plant.A, plant.B, target))
+        with warnings.catch_warnings():
+            # the YT iteration may stop short of its tolerance; what counts is checked below
+            warnings.simplefilter("ignore", UserWarning)
+            gain = np.asarray(ct.place(plant.A, plant.B, target))
     except (ValueError, np.linalg.LinAlgError) as exc:
         raise ModelError(f"pole placement failed: {exc}") from None
     a_cl = plant.A - plant.B @ gain
+    reached = np.sort_complex(np.linalg.eigvals(a_cl))
+    miss = np.max(np.abs(reached - np.sort_complex(target)) / np.maximum(np.abs(target), 1.0))
+    if miss > 1e-4:
+        raise ModelError(f"pole placement missed its targets (relative error {miss:.2g}): "
+                         "choose distinct poles")
     dc = plant.C @ np.linalg.solve(-a_cl, plant.B)
     fin = vehicle.caudal_fin
     wanted = np.diag(
