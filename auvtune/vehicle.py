@@ -120,8 +120,8 @@ class CaudalFin:
 
 
 @dataclass(frozen=True)
-class PectoralFin:
-    """Pectoral fins, heave-pitch actuation (paper Table 6, Eqs. 41-44)."""
+class _SideFin:
+    """Geometry and actuator limits shared by the pectoral and dorsal fins."""
 
     chord: float = _coef("m", _POSITIVE)
     span: float = _coef("m", _POSITIVE)
@@ -129,9 +129,6 @@ class PectoralFin:
     max_frequency: float = _coef("Hz", _POSITIVE)
     max_force: float = _coef("N", _POSITIVE)
     max_moment: float = _coef("N*m", _POSITIVE)
-    heave_amplitude: float = _coef("m", _NONNEGATIVE)
-    pitch_amplitude: float = _coef("rad", _NONNEGATIVE)
-    phase: float = _coef("rad")
 
     @property
     def half_chord(self) -> float:
@@ -140,15 +137,18 @@ class PectoralFin:
 
 
 @dataclass(frozen=True)
-class DorsalFin:
+class PectoralFin(_SideFin):
+    """Pectoral fins, heave-pitch actuation (paper Table 6, Eqs. 41-44)."""
+
+    heave_amplitude: float = _coef("m", _NONNEGATIVE)
+    pitch_amplitude: float = _coef("rad", _NONNEGATIVE)
+    phase: float = _coef("rad")
+
+
+@dataclass(frozen=True)
+class DorsalFin(_SideFin):
     """Dorsal fins, sway-yaw actuation (paper Table 5 is missing; Eqs. 37-40)."""
 
-    chord: float = _coef("m", _POSITIVE)
-    span: float = _coef("m", _POSITIVE)
-    max_thickness: float = _coef("m", _POSITIVE)
-    max_frequency: float = _coef("Hz", _POSITIVE)
-    max_force: float = _coef("N", _POSITIVE)
-    max_moment: float = _coef("N*m", _POSITIVE)
     sway_amplitude: float = _coef("m", _NONNEGATIVE)
     yaw_amplitude: float = _coef("rad", _NONNEGATIVE)
     phase: float = _coef("rad")
