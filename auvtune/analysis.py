@@ -9,6 +9,7 @@ import control as ct
 import numpy as np
 import scipy.linalg
 
+from auvtune.linalg import controllable_basis
 from auvtune.model import coupled_system, place_caudal_poles, subsystems
 from auvtune.model.caudal import PolePlacement
 from auvtune.theodorsen import approximation_error
@@ -130,30 +131,9 @@ def channel_margins(system: ct.StateSpace) -> list[ChannelMargin]:
     return result
 
 
-def controllability_rank(a: np.ndarray, b: np.ndarray, rtol: float = 1e-10) -> int:
-    """Dimension of the controllable subspace, by an orthogonal (block Arnoldi) Krylov basis.
-
-    The textbook matrix ``[B, AB, ..., A^(n-1) B]`` (Eq. 49) spans the same subspace, but its
-    columns grow like ``|A|^k``; with the caudal fin's fast modes its numerical rank is
-    wrong for the 15-state coupled system. A is balanced first, and each new Krylov block
-    is orthogonalised against the basis before its rank is taken.
-    """
-    n = a.shape[0]
-    a_bal, scale = scipy.linalg.matrix_balance(a, permute=False, separate=True)
-    t = scale[0]
-    b_bal = b / t[:, None]
-    norm_a = max(np.linalg.norm(a_bal, 2), 1.0)
-    u, s, _ = np.linalg.svd(b_bal, full_matrices=False)
-    block = u[:, s > rtol * max(s.max(initial=0.0), 1e-300)]
-    basis = block
-    while 0 < block.shape[1] and basis.shape[1] < n:
-        w = a_bal @ block / norm_a
-        for _ in range(2):  # re-orthogonalise: classical Gram-Schmidt twice is stable
-            w -= basis @ (basis.T @ w)
-        u, s, _ = np.linalg.svd(w, full_matrices=False)
-        block = u[:, s > rtol * np.sqrt(n)]
-        basis = np.hstack([basis, block])
-    return int(basis.shape[1])
+def controllability_rank(a: np.ndarray, b: np.ndarray) -> int:
+    """Dimension of the controllable subspace (see :func:`auvtune.linalg.controllable_basis`)."""
+    return int(controllable_basis(a, b).shape[1])
 
 
 def lyapunov_certificate(a: np.ndarray) -> LyapunovCertificate:

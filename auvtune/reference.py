@@ -1,9 +1,10 @@
 """A plain reference evaluator: each candidate's closed loop built with python-control.
 
 It builds the same sampled loop as :func:`auvtune.simulate.simulate_batch` (ZOH plant,
-sampled PID, no saturation) one candidate at a time with ``interconnect`` and simulates it
-with ``forced_response``. Slow by design; tests and ``bench/`` compare the batched
-evaluator against it.
+sampled PID, no saturation) one candidate at a time, from the loop's continuous plant
+with python-control alone (``c2d``, ``interconnect``, ``forced_response``), so that it
+shares none of the batched evaluator's reduction, discretisation or stepping. Slow by
+design; tests and ``bench/`` compare the batched evaluator against it.
 """
 
 from __future__ import annotations
@@ -12,40 +13,33 @@ import control as ct
 import numpy as np
 
 from auvtune.cost import integral_costs
+from auvtune.loops import LoopPlant
 from auvtune.pid import PIDGains, discrete_pid
-from auvtune.simulate import DiscreteLoop, Scenarios
+from auvtune.simulate import Scenarios
 
 __all__ = ["reference_costs"]
 
 
 def reference_costs(
-    model: DiscreteLoop, gains: np.ndarray, scenarios: Scenarios, *, filter_bandwidth: float
+    loop: LoopPlant, dt: float, gains: np.ndarray, scenarios: Scenarios, *,
+    filter_bandwidth: float,
 ) -> dict[str, np.ndarray]:
     """Costs ``(P, S)`` of the linear (unsaturated) loops, candidate by candidate."""
     gains = np.atleast_2d(gains)
-    n = model.ad.shape[0]
-    plant = ct.ss(
-        model.ad,
-        np.column_stack([model.bu, model.bd]),
-        model.c[None, :],
-        np.zeros((1, 2)),
-        model.dt,
-        inputs=["u", "d"],
-        outputs=["y"],
-        states=n,
-        name="plant",
-    )
-    junction = ct.summing_junction(inputs=["r", "-y"], output="e", dt=model.dt)
+    plant = ct.c2d(ct.ss(loop.plant.A, loop.plant.B, loop.plant.C, loop.plant.D), dt, "zoh")
+    plant = ct.ss(plant.A, plant.B, plant.C, plant.D, dt, inputs=["u", "d"], outputs=["y"],
+                  name="plant")
+    junction = ct.summing_junction(inputs=["r", "-y"], output="e", dt=dt)
     out: dict[str, list] = {}
     for row in gains:
-        pid = discrete_pid(PIDGains(*row), filter_bandwidth, model.dt)
-        loop = ct.interconnect(
-            [plant, pid, junction], inplist=["r", "d"], outlist=["y", "e"], dt=model.dt
+        pid = discrete_pid(PIDGains(*row), filter_bandwidth, dt)
+        closed = ct.interconnect(
+            [plant, pid, junction], inplist=["r", "d"], outlist=["y", "e"], dt=dt
         )
         per_scenario: dict[str, list] = {}
         for s in range(scenarios.reference.shape[0]):
             signals = np.vstack([scenarios.reference[s], scenarios.disturbance[s]])
-            response = ct.forced_response(loop, scenarios.time, signals)
+            response = ct.forced_response(closed, scenarios.time, signals)
             error = np.asarray(response.outputs)[1]
             for name, value in integral_costs(error, scenarios.time).items():
                 per_scenario.setdefault(name, []).append(float(value))

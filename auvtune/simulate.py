@@ -16,6 +16,7 @@ import numpy as np
 import scipy.linalg
 from numba import njit
 
+from auvtune.linalg import minimal_realisation
 from auvtune.loops import LoopPlant
 
 __all__ = ["DiscreteLoop", "Scenarios", "BatchResult", "discretise", "simulate_batch"]
@@ -28,7 +29,11 @@ ERROR_BOUND_FACTOR = 1e3
 
 @dataclass(frozen=True)
 class DiscreteLoop:
-    """Zero-order-hold discretisation of a loop plant: x+ = Ad x + bu u + bd d, y = c x."""
+    """Zero-order-hold discretisation of a loop plant: x+ = Ad x + bu u + bd d, y = c x.
+
+    ``first_column[i]`` is the first non-zero column of row i of ``ad``: the matrix is in
+    real Schur form (quasi upper triangular), so the kernel skips the zeros below it.
+    """
 
     ad: np.ndarray
     bu: np.ndarray
@@ -36,6 +41,7 @@ class DiscreteLoop:
     c: np.ndarray
     dt: float
     limit: float
+    first_column: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -71,27 +77,37 @@ class BatchResult:
 
 
 def discretise(loop: LoopPlant, dt: float) -> DiscreteLoop:
-    """Exact zero-order-hold discretisation of the loop plant (one matrix exponential)."""
-    a, b, c = loop.plant.A, loop.plant.B, loop.plant.C
+    """Exact zero-order-hold discretisation of the loop plant, in few and cheap states.
+
+    The plant is first reduced to its minimal realisation (the velocity loop's roll states,
+    for one, do not reach its output), discretised with one matrix exponential, and put in
+    real Schur form by an orthogonal change of state: the same input-output map with about
+    half the multiplications per step.
+    """
+    a, b, c = minimal_realisation(loop.plant.A, loop.plant.B, loop.plant.C)
     n, m = b.shape
     block = np.zeros((n + m, n + m))
     block[:n, :n] = a
     block[:n, n:] = b
     phi = scipy.linalg.expm(block * dt)
+    schur, z = scipy.linalg.schur(phi[:n, :n], output="real")
+    schur = np.triu(schur, -1)  # rounding below the quasi-triangle is exactly zero now
+    first = np.array([i - 1 if i > 0 and schur[i, i - 1] != 0.0 else i for i in range(n)])
     return DiscreteLoop(
-        ad=phi[:n, :n],
-        bu=phi[:n, n].copy(),
-        bd=phi[:n, n + 1].copy(),
-        c=np.asarray(c[0]).copy(),
+        ad=np.ascontiguousarray(schur),
+        bu=z.T @ phi[:n, n],
+        bd=z.T @ phi[:n, n + 1],
+        c=z.T @ np.asarray(c[0]),
         dt=dt,
         limit=loop.limit,
+        first_column=first.astype(np.int64),
     )
 
 
 @njit(cache=True)
-def _simulate_rows(ad, bu, bd, c, kp, ki, kdn, decay, dt, limit, saturate, reference,
-                   disturbance, n_scen, bound, record, costs, diverged, divergence_step,
-                   outputs, controls):  # pragma: no cover - compiled by numba
+def _simulate_rows(ad, first_column, bu, bd, c, kp, ki, kdn, decay, dt, limit, saturate,
+                   reference, disturbance, n_scen, bound, record, costs, diverged,
+                   divergence_step, outputs, controls):  # pragma: no cover - compiled by numba
     """Step every (candidate, scenario) row through the horizon; row = cand * n_scen + s.
 
     Accumulates IAE, ISE, ITAE, ITSE (rectangle rule, :mod:`auvtune.cost`) in ``costs``.
@@ -146,7 +162,7 @@ def _simulate_rows(ad, bu, bd, c, kp, ki, kdn, decay, dt, limit, saturate, refer
             y = 0.0
             for i in range(n):
                 acc = bu[i] * u + bd[i] * d
-                for j in range(n):
+                for j in range(first_column[i], n):
                     acc += ad[i, j] * x[j]
                 x_next[i] = acc
                 y += c[i] * acc
@@ -192,7 +208,7 @@ def simulate_batch(
     outputs = np.zeros(shape_rec)
     controls = np.zeros(shape_rec)
     _simulate_rows(
-        np.ascontiguousarray(model.ad), model.bu, model.bd, model.c,
+        np.ascontiguousarray(model.ad), model.first_column, model.bu, model.bd, model.c,
         np.repeat(gains[:, 0], n_scen), np.repeat(gains[:, 1], n_scen),
         np.repeat(gains[:, 2] * filter_bandwidth, n_scen),
         math.exp(-filter_bandwidth * model.dt), model.dt, model.limit, saturate,

@@ -42,14 +42,15 @@ def main() -> None:
     batched_s = time.perf_counter() - start
     sample = gains[: args.reference_sample]
     start = time.perf_counter()
-    reference = reference_costs(model, sample, scenarios, filter_bandwidth=20.0)
+    reference = reference_costs(loop, spec.dt, sample, scenarios, filter_bandwidth=20.0)
     reference_s = time.perf_counter() - start
 
     batched_rate = args.population / batched_s
     reference_rate = len(sample) / reference_s
     diff = np.max(np.abs(batched.costs["itae"][: len(sample)] - reference["itae"])
                   / np.abs(reference["itae"]))
-    print(f"scenarios: {len(scenarios.names)} current levels, {scenarios.time.size} steps each")
+    print(f"scenarios: {len(scenarios.names)} current levels, {scenarios.time.size} steps each;"
+          f" plant {loop.plant.nstates} states, {model.ad.shape[0]} after reduction")
     print(f"batched:   {batched_rate:10.1f} evaluations/s ({args.population} candidates)")
     print(f"reference: {reference_rate:10.2f} evaluations/s ({len(sample)} candidates)")
     print(f"ratio:     {batched_rate / reference_rate:10.1f}")

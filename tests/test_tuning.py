@@ -49,7 +49,7 @@ def test_itae_of_first_order_loop_matches_closed_form():
     """
     gain, kp, dt = 2.0, 0.5, 0.001
     model = DiscreteLoop(ad=np.array([[1.0]]), bu=np.array([gain * dt]), bd=np.array([0.0]),
-                         c=np.array([1.0]), dt=dt, limit=1e9)
+                         c=np.array([1.0]), dt=dt, limit=1e9, first_column=np.array([0]))
     time = np.arange(int(20 / dt)) * dt
     scenarios = Scenarios(time=time, reference=np.ones((1, time.size)),
                           disturbance=np.zeros((1, time.size)), names=["step"], error_bound=1e3)
@@ -87,10 +87,10 @@ def velocity_case(vehicle):
 
 
 def test_batched_matches_reference_evaluator(velocity_case):
-    _, model, scenarios = velocity_case
+    loop, model, scenarios = velocity_case
     gains = np.random.default_rng(5).uniform([0, 0, 0], [80, 20, 20], size=(4, 3))
     batched = simulate_batch(model, gains, scenarios, filter_bandwidth=20.0, saturate=False)
-    reference = reference_costs(model, gains, scenarios, filter_bandwidth=20.0)
+    reference = reference_costs(loop, model.dt, gains, scenarios, filter_bandwidth=20.0)
     for name in ("itae", "iae", "ise", "itse"):
         assert batched.costs[name] == pytest.approx(reference[name], rel=1e-8)
 
