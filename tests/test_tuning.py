@@ -240,3 +240,25 @@ def test_bad_tuning_options_write_nothing(run_cli, tmp_path, args, message):
     assert code == 1
     assert err.startswith(message) and len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_minimal_realisation_keeps_the_input_output_map(vehicle):
+    from auvtune.linalg import minimal_realisation
+
+    loop = build_loop(vehicle, "velocity")
+    a, b, c = minimal_realisation(loop.plant.A, loop.plant.B, loop.plant.C)
+    # the hull's roll rate and angle never reach the surge speed: 10 -> 8 states
+    assert (loop.plant.nstates, a.shape[0]) == (10, 8)
+    for omega in (1e-3, 0.2, 3.0, 40.0):
+        s = 1j * omega
+        full = loop.plant.C @ np.linalg.solve(s * np.eye(10) - loop.plant.A, loop.plant.B)
+        reduced = c @ np.linalg.solve(s * np.eye(8) - a, b)
+        assert reduced == pytest.approx(full, rel=1e-9)
+
+
+def test_discretised_loop_is_quasi_triangular(velocity_case):
+    _, model, _ = velocity_case
+    below = np.tril(model.ad, -2)
+    assert np.all(below == 0.0)
+    for i, first in enumerate(model.first_column):
+        assert np.all(model.ad[i, :first] == 0.0)
