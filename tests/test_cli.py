@@ -99,3 +99,26 @@ def test_bad_arguments(run_cli, args, code, message):
     assert err.startswith(message)
     assert len(err.strip().splitlines()) == 1
     assert "Traceback" not in err + out
+
+
+def test_atomic_write_leaves_nothing_on_failure(tmp_path, monkeypatch):
+    import os
+
+    from auvtune.results import run_folder, write_text
+
+    target = tmp_path / "out.csv"
+    write_text(target, "old\n")
+
+    def broken_replace(src, dst):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "replace", broken_replace)
+    with pytest.raises(OSError):
+        write_text(target, "new\n")
+    assert target.read_text() == "old\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.csv"]
+    monkeypatch.undo()
+    with pytest.raises(RuntimeError), run_folder(tmp_path / "run") as staging:
+        write_text(staging / "half.csv", "a\n")
+        raise RuntimeError("interrupted")
+    assert [p.name for p in tmp_path.iterdir()] == ["out.csv"]
