@@ -13,6 +13,8 @@ Rivera, Morari & Skogestad (1986) for that model with closed-loop time constant
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import control as ct
 import numpy as np
 
@@ -23,13 +25,12 @@ from auvtune.pid import PIDGains
 __all__ = ["FirstOrderFit", "fit_first_order", "imc_baseline"]
 
 
-class FirstOrderFit(tuple):
-    """(gain K, time constant tau [s], dead time theta [s])."""
+class FirstOrderFit(NamedTuple):
+    """First-order-plus-dead-time model of a loop plant."""
 
-    __slots__ = ()
-
-    def __new__(cls, gain: float, tau: float, theta: float):
-        return super().__new__(cls, (gain, tau, theta))
+    gain: float  # K [output unit per actuator unit]
+    tau: float  # time constant [s]
+    theta: float  # dead time [s]
 
 
 def fit_first_order(loop: LoopPlant) -> FirstOrderFit:

@@ -117,8 +117,7 @@ def _write_bode_plots(model, report, folder: Path, force: bool) -> None:
         )
         bode_png(
             coupled,
-            [("F_a_cmd", "u"), ("tau_a_cmd", "phi"), ("tau_Y", "v"), ("tau_N", "r"),
-             ("tau_Z", "w"), ("tau_M", "theta")],
+            list(_MAIN_CHANNELS),
             staging / "coupled_bode.png",
             "Coupled biomimetic AUV, stabilised caudal fin (paper Fig. 12)",
         )
@@ -185,10 +184,11 @@ def _print_analysis(report) -> None:
     )
 
 
-_MAIN_CHANNELS = {
+# each actuator's own channel in the stabilised coupled system (Bode plot and margins)
+_MAIN_CHANNELS = (
     ("F_a_cmd", "u"), ("tau_a_cmd", "phi"), ("tau_Y", "v"), ("tau_N", "r"), ("tau_Z", "w"),
     ("tau_M", "theta"),
-}
+)
 
 
 @app.command()
@@ -376,8 +376,6 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
         if folder is None:
             stamp = clock.strftime("%Y%m%d-%H%M%S")
             folder = Path("results") / f"{loop}-{stamp}-seed{settings.seed}"
-        if folder.exists() and not force:
-            raise AuvtuneError(f"{folder} already exists: choose another --out or pass --force")
         _vehicle(options["vehicle"]).with_overrides(options["vehicle_overrides"])
     console = _console()
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
