@@ -23,14 +23,15 @@ import pandas as pd
 import scipy.stats
 
 from auvtune.config import run_settings
-from auvtune.cost import combine_costs, penalised
+from auvtune.cost import combine_costs
 from auvtune.errors import ConfigError, ResultsError
 from auvtune.loops import build_loop
 from auvtune.model import place_caudal_poles
 from auvtune.pid import PIDGains, pid_transfer_function
+from auvtune.run import make_evaluator
 from auvtune.runner import is_complete, load_vehicle_for
 from auvtune.scenario import build_scenarios
-from auvtune.simulate import discretise, simulate_batch
+from auvtune.simulate import discretise
 
 __all__ = ["PERTURBED", "RobustnessReport", "assess_robustness", "parse_spread"]
 
@@ -93,15 +94,10 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
     scenarios = build_scenarios(nominal_loop, settings.scenario,
                                 nominal.environment.cruise_speed,
                                 np.random.default_rng(settings.seed))
-    horizon = scenarios.time[-1] + settings.scenario.dt
 
     def evaluate(loop) -> tuple[float, bool]:
-        model = discretise(loop, settings.scenario.dt)
-        result = simulate_batch(model, gains.as_array()[None, :], scenarios,
-                                filter_bandwidth=settings.filter_bandwidth,
-                                saturate=settings.saturate)
-        cost = penalised(result.costs[settings.cost], result.diverged, result.divergence_time,
-                         settings.cost, scenarios.error_bound, horizon)
+        simulate = make_evaluator(discretise(loop, settings.scenario.dt), scenarios, settings)
+        cost = simulate(gains.as_array()[None, :])[1][settings.cost]
         closed = ct.feedback(ct.series(ct.ss(pid_transfer_function(
             gains, settings.filter_bandwidth)), loop.plant[0, 0]), 1)
         stable = bool(np.all(np.linalg.eigvals(closed.A).real < 0))

@@ -28,7 +28,7 @@ from auvtune.tuning import GASettings, run_ga
 from auvtune.vehicle import Vehicle
 
 __all__ = ["RunSettings", "RunResult", "GAINS_COLUMNS", "RESPONSE_COLUMNS", "GA_LOG_COLUMNS",
-           "default_bounds", "parse_bounds", "tune", "write_run"]
+           "default_bounds", "make_evaluator", "parse_bounds", "tune", "write_run"]
 
 GAINS_COLUMNS = [
     "loop", "source", "kp", "ki", "kd", "cost", "cost_name", "itae", "iae", "ise", "itse",
@@ -102,7 +102,8 @@ def default_bounds(baseline: PIDGains, paper: PIDGains | None) -> np.ndarray:
     return np.column_stack([np.zeros(3), 4.0 * np.maximum(reference, 1e-3)])
 
 
-def _evaluator(model: DiscreteLoop, scenarios: Scenarios, settings: RunSettings):
+def make_evaluator(model: DiscreteLoop, scenarios: Scenarios, settings: RunSettings):
+    """``evaluate(gains, record=False) -> (BatchResult, penalised costs by name)``."""
     horizon = scenarios.time[-1] + model.dt
 
     def evaluate(gains: np.ndarray, record: bool = False):
@@ -159,7 +160,7 @@ def tune(
     rng = np.random.default_rng(settings.seed)
     scenarios = build_scenarios(loop, settings.scenario, vehicle.environment.cruise_speed, rng)
     model = discretise(loop, settings.scenario.dt)
-    evaluate = _evaluator(model, scenarios, settings)
+    evaluate = make_evaluator(model, scenarios, settings)
     disturbed = bool(settings.scenario.currents) or settings.scenario.wave is not None
     baseline = imc_baseline(loop)
     paper = loop.paper_gains(disturbed)
