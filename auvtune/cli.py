@@ -303,6 +303,9 @@ def _tuning_options(loop: str | None):
             help="Gain bounds LOW:HIGH for kp,ki,kd, e.g. 0:100,0:20,0:50 "
                  "(default: 0 to 4x the baseline or paper gains).")] = None,
         cost: Annotated[str, typer.Option(help="itae, iae, ise or itse.")] = "itae",
+        effort_weight: Annotated[float, typer.Option(
+            help="Add this weight times the actuator command's total variation to the cost "
+                 "(a penalty on chatter).")] = 0.0,
         horizon: Annotated[float, typer.Option(help="Simulated time [s].")] = 300.0,
         dt: Annotated[float, typer.Option(help="Sample time [s].")] = 0.05,
         filter_bandwidth: Annotated[float, typer.Option(

@@ -56,6 +56,7 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "vehicle": None,
     "vehicle_overrides": {},
     "gains": [],
+    "effort_weight": 0.0,
 }
 
 
@@ -95,6 +96,7 @@ class _RunConfig(_Strict):
     seed: int = Field(default=0, ge=0)
     cost: Literal["itae", "iae", "ise", "itse"] = "itae"
     combine: Literal["mean", "max"] = "mean"
+    effort_weight: float = Field(default=0.0, ge=0)
     vehicle: str | None = None
     scenario: _Scenario = Field(default_factory=_Scenario)
     ga: _GA = Field(default_factory=_GA)
@@ -128,7 +130,7 @@ def _explain(exc: ValidationError, path: Path, what: str, prefix: str = "") -> C
 def _flatten(config: _RunConfig, base: Path, given: dict) -> dict[str, Any]:
     """Flat options from a validated config, only for the keys the file sets."""
     flat: dict[str, Any] = {}
-    for key in ("loop", "seed", "cost", "combine", "gains"):
+    for key in ("loop", "seed", "cost", "combine", "gains", "effort_weight"):
         if key in given:
             flat[key] = getattr(config, key)
     if "vehicle" in given and config.vehicle is not None:
@@ -195,6 +197,7 @@ def run_settings(options: dict[str, Any]) -> RunSettings:
         saturate=not options["no_saturation"],
         seed=options["seed"],
         bounds=parse_bounds(options["bounds"]) if options["bounds"] else None,
+        effort_weight=options["effort_weight"],
     )
 
 

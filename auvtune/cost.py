@@ -55,9 +55,13 @@ def penalised(
     cost: str,
     error_bound: float,
     horizon: float,
+    extra_bound: float = 0.0,
 ) -> np.ndarray:
-    """Replace the cost of diverged runs by the finite penalty described above."""
-    bound = cost_bound(cost, error_bound, horizon)
+    """Replace the cost of diverged runs by the finite penalty described above.
+
+    ``extra_bound`` bounds any term added to the cost (the weighted control effort).
+    """
+    bound = cost_bound(cost, error_bound, horizon) + extra_bound
     penalty = bound * (2.0 - np.clip(divergence_time, 0.0, horizon) / horizon)
     return np.where(diverged, penalty, value)
 

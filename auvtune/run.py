@@ -32,8 +32,9 @@ __all__ = ["RunSettings", "RunResult", "GAINS_COLUMNS", "RESPONSE_COLUMNS", "GA_
 
 GAINS_COLUMNS = [
     "loop", "source", "kp", "ki", "kd", "cost", "cost_name", "itae", "iae", "ise", "itse",
-    "overshoot_pct", "rise_time_s", "settling_time_s", "steady_state_error", "peak_control",
-    "saturation_time_s", "gain_margin_db", "phase_margin_deg", "diverged", "seed",
+    "control_tv", "overshoot_pct", "rise_time_s", "settling_time_s", "steady_state_error",
+    "peak_control", "saturation_time_s", "gain_margin_db", "phase_margin_deg", "diverged",
+    "seed",
 ]
 RESPONSE_COLUMNS = ["time_s", "source", "scenario", "reference", "output", "control",
                     "disturbance"]
@@ -53,12 +54,15 @@ class RunSettings:
     saturate: bool = True
     seed: int = 0
     bounds: tuple[tuple[float, float], ...] | None = None
+    effort_weight: float = 0.0
 
     def __post_init__(self) -> None:
         if self.cost not in COSTS:
             raise ConfigError(f"--cost {self.cost!r}: expected one of {', '.join(COSTS)}")
         if self.combine not in ("mean", "max"):
             raise ConfigError(f"--combine {self.combine!r}: expected mean or max")
+        if not (math.isfinite(self.effort_weight) and self.effort_weight >= 0):
+            raise ConfigError(f"--effort-weight must be >= 0, got {self.effort_weight:g}")
         if not (math.isfinite(self.filter_bandwidth) and self.filter_bandwidth > 0):
             raise ConfigError(f"--filter must be > 0 rad/s, got {self.filter_bandwidth:g}")
 
@@ -103,15 +107,26 @@ def default_bounds(baseline: PIDGains, paper: PIDGains | None) -> np.ndarray:
 
 
 def make_evaluator(model: DiscreteLoop, scenarios: Scenarios, settings: RunSettings):
-    """``evaluate(gains, record=False) -> (BatchResult, penalised costs by name)``."""
+    """``evaluate(gains, record=False) -> (BatchResult, costs by name)``.
+
+    Each integral cost ``J`` becomes ``J + effort_weight * TV(u)`` (the actuator command's
+    total variation, a penalty on chatter), then diverged runs get the finite penalty of
+    :func:`auvtune.cost.penalised`. With saturation, ``TV <= 2 limit steps``, which is
+    added to the penalty's bound so that it stays worse than every bounded run.
+    """
     horizon = scenarios.time[-1] + model.dt
+    weight = settings.effort_weight
+    tv_bound = 2 * model.limit * scenarios.time.size if settings.saturate else 0.0
 
     def evaluate(gains: np.ndarray, record: bool = False):
         result = simulate_batch(model, gains, scenarios, filter_bandwidth=settings.filter_bandwidth,
                                 saturate=settings.saturate, record=record)
-        costs = {name: penalised(value, result.diverged, result.divergence_time, name,
-                                 scenarios.error_bound, horizon)
-                 for name, value in result.costs.items()}
+        tv = result.costs["control_tv"]
+        costs = {name: penalised(result.costs[name] + weight * tv, result.diverged,
+                                 result.divergence_time, name, scenarios.error_bound, horizon,
+                                 extra_bound=weight * tv_bound)
+                 for name in COSTS}
+        costs["control_tv"] = tv
         return result, costs
 
     return evaluate
@@ -200,7 +215,8 @@ def tune(
         row = {"loop": loop.name, "source": source, "kp": gains.kp, "ki": gains.ki,
                "kd": gains.kd, "cost_name": settings.cost,
                "cost": float(combine_costs(costs[settings.cost][i:i + 1], settings.combine)[0]),
-               **{name: float(costs[name][i].mean()) for name in COSTS}, **worst,
+               **{name: float(result.costs[name][i].mean()) for name in (*COSTS, "control_tv")},
+               **worst,
                "gain_margin_db": gm_db, "phase_margin_deg": pm,
                "diverged": bool(result.diverged[i].any()), "seed": settings.seed}
         rows.append(row)

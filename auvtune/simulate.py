@@ -21,7 +21,7 @@ from auvtune.loops import LoopPlant
 
 __all__ = ["DiscreteLoop", "Scenarios", "BatchResult", "discretise", "simulate_batch"]
 
-_COST_ORDER = ("iae", "ise", "itae", "itse")
+_COST_ORDER = ("iae", "ise", "itae", "itse", "control_tv")
 
 # |e| beyond this multiple of the scenario's scale counts as divergence (see auvtune.cost)
 ERROR_BOUND_FACTOR = 1e3
@@ -67,7 +67,11 @@ class Scenarios:
 
 @dataclass(frozen=True)
 class BatchResult:
-    """Costs ``(P, S)`` of every candidate on every scenario, and optional trajectories."""
+    """Costs ``(P, S)`` of every candidate on every scenario, and optional trajectories.
+
+    ``costs`` holds ``iae, ise, itae, itse`` and ``control_tv``, the total variation of the
+    actuator command [actuator unit].
+    """
 
     costs: dict[str, np.ndarray]
     diverged: np.ndarray
@@ -110,7 +114,8 @@ def _simulate_rows(ad, first_column, bu, bd, c, kp, ki, kdn, decay, dt, limit, s
                    divergence_step, outputs, controls):  # pragma: no cover - compiled by numba
     """Step every (candidate, scenario) row through the horizon; row = cand * n_scen + s.
 
-    Accumulates IAE, ISE, ITAE, ITSE (rectangle rule, :mod:`auvtune.cost`) in ``costs``.
+    Accumulates IAE, ISE, ITAE, ITSE (rectangle rule, :mod:`auvtune.cost`) and the total
+    variation of the actuator command, sum |u_k - u_(k-1)|, in ``costs``.
     After divergence the error is held at ``bound`` for the rest of the horizon.
     """
     rows = kp.size
@@ -123,7 +128,8 @@ def _simulate_rows(ad, first_column, bu, bd, c, kp, ki, kdn, decay, dt, limit, s
         y = 0.0
         integral = 0.0
         filt = 0.0
-        iae = ise = itae = itse = 0.0
+        iae = ise = itae = itse = total_variation = 0.0
+        u_previous = 0.0
         for k in range(steps):
             t = k * dt
             e = reference[s, k] - y
@@ -155,6 +161,9 @@ def _simulate_rows(ad, first_column, bu, bd, c, kp, ki, kdn, decay, dt, limit, s
             ise += e * e * dt
             itae += t * ae * dt
             itse += t * e * e * dt
+            if k > 0:
+                total_variation += abs(u - u_previous)
+            u_previous = u
             if record:
                 outputs[row, k] = y
                 controls[row, k] = u
@@ -171,6 +180,7 @@ def _simulate_rows(ad, first_column, bu, bd, c, kp, ki, kdn, decay, dt, limit, s
         costs[row, 1] = ise
         costs[row, 2] = itae
         costs[row, 3] = itse
+        costs[row, 4] = total_variation
 
 
 def simulate_batch(
@@ -201,7 +211,7 @@ def simulate_batch(
     n_cand, n_scen = gains.shape[0], scenarios.reference.shape[0]
     steps = scenarios.time.size
     rows = n_cand * n_scen
-    costs = np.zeros((rows, 4))
+    costs = np.zeros((rows, len(_COST_ORDER)))
     diverged = np.zeros(rows, dtype=np.bool_)
     divergence_step = np.full(rows, steps, dtype=np.int64)
     shape_rec = (rows, steps) if record else (1, 1)

@@ -57,6 +57,9 @@ def test_itae_of_first_order_loop_matches_closed_form():
     c = gain * kp
     assert result.costs["itae"][0, 0] == pytest.approx(1 / c**2, rel=2 * c * dt)
     assert result.costs["iae"][0, 0] == pytest.approx(1 / c, rel=2 * c * dt)
+    # u_k = kp e_k with e_k = (1 - c dt)^k falling monotonically: TV = kp (e_0 - e_last)
+    e_last = (1 - c * dt) ** (time.size - 1)
+    assert result.costs["control_tv"][0, 0] == pytest.approx(kp * (1 - e_last), rel=1e-9)
 
 
 def test_integral_costs_of_exponential():
@@ -178,6 +181,16 @@ def test_velocity_with_current_and_waves(vehicle):
     before_step = scenarios.disturbance[:, : int(30.0 / spec.dt)]
     assert before_step.std(axis=1).min() > 0
     assert not np.array_equal(scenarios.disturbance[0], scenarios.disturbance[1])
+
+
+def test_effort_weight_adds_the_control_variation(vehicle):
+    scenario = ScenarioSpec(horizon=40.0, wave=WaveSpec())
+    result = tune(vehicle, RunSettings(loop="pitch", scenario=scenario, ga=SMALL_GA,
+                                       effort_weight=2.0))
+    for row in result.gains.to_dict("records"):
+        assert row["cost"] == pytest.approx(row["itae"] + 2.0 * row["control_tv"], rel=1e-12)
+    with pytest.raises(Exception, match="--effort-weight must be >= 0"):
+        RunSettings(loop="pitch", effort_weight=-1.0)
 
 
 def test_same_seed_identical_gains_csv(vehicle, tmp_path):
