@@ -430,6 +430,7 @@ def _print_gains(result, console: Console) -> None:
                ("rise_time_s", "rise [s]", ".3g"), ("settling_time_s", "settling [s]", ".3g"),
                ("steady_state_error", f"ss error [{unit}]", ".2g"),
                ("peak_control", "peak u", ".3g"), ("saturation_time_s", "sat [s]", ".3g"),
+               ("control_tv", "TV(u)", ".3g"),
                ("gain_margin_db", "GM [dB]", ".3g"), ("phase_margin_deg", "PM [deg]", ".3g")]
     for _, title, _ in columns:
         table.add_column(title, justify="right")
