@@ -535,13 +535,12 @@ def robust(
     and the coefficients that hurt most; writes robust.csv, sensitivity.csv, summary.json
     and robust.png."""
     from auvtune.plots import robustness_png
-    from auvtune.results import run_folder, write_csv, write_json
+    from auvtune.results import refuse_existing, run_folder, write_csv, write_json
     from auvtune.robust import assess_robustness, parse_spread
 
     fraction = parse_spread(spread)
     folder = out or run_dir / "robust"
-    if folder.exists() and not force:
-        raise AuvtuneError(f"{folder} already exists: choose another --out or pass --force")
+    refuse_existing(folder, force=force)  # before the Monte Carlo, not after it
     report = assess_robustness(run_dir, samples=samples, spread=fraction, seed=seed,
                                source=source)
     summary = report.summary

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import control as ct
 import numpy as np
-import scipy.linalg
+import scipy.signal
 
 from auvtune.errors import ConfigError
 
@@ -79,20 +79,9 @@ def wave_realisation(spec: WaveSpec, time: np.ndarray, rng: np.random.Generator)
     """
     dt = float(time[1] - time[0])
     system = wave_filter(spec)
-    n = system.nstates
-    block = np.zeros((n + 1, n + 1))
-    block[:n, :n] = system.A
-    block[:n, n:] = system.B
-    phi = scipy.linalg.expm(block * dt)
-    ad, bd = phi[:n, :n], phi[:n, n]
-    c, d = system.C[0], float(system.D[0, 0])
+    discrete = scipy.signal.cont2discrete((system.A, system.B, system.C, system.D), dt, "zoh")
     noise = rng.standard_normal(time.size) / math.sqrt(dt)
-    x = np.zeros(n)
-    out = np.empty(time.size)
-    for k, w in enumerate(noise):
-        out[k] = c @ x + d * w
-        x = ad @ x + bd * w
-    return out
+    return scipy.signal.dlsim(discrete, noise)[1][:, 0]
 
 
 def current_step(time: np.ndarray, speed: float, step_time: float) -> np.ndarray:

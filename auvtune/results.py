@@ -14,7 +14,8 @@ import pandas as pd
 
 from auvtune.errors import ResultsError
 
-__all__ = ["run_folder", "state_space_frames", "write_csv", "write_json", "write_text"]
+__all__ = ["move_into_place", "refuse_existing", "run_folder", "state_space_frames",
+           "write_csv", "write_json", "write_text"]
 
 
 def write_text(path: Path, text: str) -> None:
@@ -43,6 +44,30 @@ def write_json(path: Path, data: object) -> None:
     write_text(path, json.dumps(data, indent=2, sort_keys=True, default=str) + "\n")
 
 
+def refuse_existing(path: Path, *, force: bool = False) -> None:
+    """Raise unless ``path`` is new or ``force`` allows replacing it.
+
+    Raises
+    ------
+    ResultsError
+        If ``path`` exists and ``force`` is false.
+    """
+    if Path(path).exists() and not force:
+        raise ResultsError(f"{path} already exists: choose another --out or pass --force")
+
+
+def move_into_place(staging: Path, path: Path) -> None:
+    """Rename a complete ``staging`` folder to ``path``, replacing an existing one last."""
+    if path.exists():
+        old = path.with_name(f".{path.name}.old")
+        shutil.rmtree(old, ignore_errors=True)
+        os.replace(path, old)
+        os.replace(staging, path)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(staging, path)
+
+
 @contextmanager
 def run_folder(path: Path, *, force: bool = False) -> Iterator[Path]:
     """Fill a run folder in a staging directory, then move it into place in one rename.
@@ -66,8 +91,7 @@ def run_folder(path: Path, *, force: bool = False) -> Iterator[Path]:
         If ``path`` exists and ``force`` is false, or it cannot be created.
     """
     path = Path(path)
-    if path.exists() and not force:
-        raise ResultsError(f"{path} already exists: choose another --out or pass --force")
+    refuse_existing(path, force=force)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
@@ -76,14 +100,7 @@ def run_folder(path: Path, *, force: bool = False) -> Iterator[Path]:
         raise ResultsError(f"cannot create {path}: {exc.strerror}") from None
     try:
         yield staging
-        if path.exists():
-            old = path.with_name(f".{path.name}.old")
-            shutil.rmtree(old, ignore_errors=True)
-            os.replace(path, old)
-            os.replace(staging, path)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(staging, path)
+        move_into_place(staging, path)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise

@@ -14,9 +14,10 @@ from pathlib import Path
 import control as ct
 import numpy as np
 import pandas as pd
+import scipy.signal
 
 from auvtune.baseline import imc_baseline
-from auvtune.cost import COSTS, combine_costs, penalised
+from auvtune.cost import COMBINE, COSTS, combine_costs, penalised
 from auvtune.errors import ConfigError
 from auvtune.loops import LoopPlant, build_loop
 from auvtune.metrics import step_metrics
@@ -59,8 +60,8 @@ class RunSettings:
     def __post_init__(self) -> None:
         if self.cost not in COSTS:
             raise ConfigError(f"--cost {self.cost!r}: expected one of {', '.join(COSTS)}")
-        if self.combine not in ("mean", "max"):
-            raise ConfigError(f"--combine {self.combine!r}: expected mean or max")
+        if self.combine not in COMBINE:
+            raise ConfigError(f"--combine {self.combine!r}: expected one of {', '.join(COMBINE)}")
         if not (math.isfinite(self.effort_weight) and self.effort_weight >= 0):
             raise ConfigError(f"--effort-weight must be >= 0, got {self.effort_weight:g}")
         if not (math.isfinite(self.filter_bandwidth) and self.filter_bandwidth > 0):
@@ -241,13 +242,12 @@ def _open_loop(loop: LoopPlant, model: DiscreteLoop, scenarios: Scenarios):
     """Command held at the value that gives the reference in steady state (clipped)."""
     dc = float(ct.dcgain(loop.plant[0, 0]))
     command = float(np.clip(scenarios.reference[0, 0] / dc, -loop.limit, loop.limit))
-    n = model.ad.shape[0]
+    system = (model.ad, np.column_stack([model.bu, model.bd]), model.c[None, :],
+              np.zeros((1, 2)), model.dt)
     outputs = np.empty(scenarios.reference.shape)
-    for s in range(outputs.shape[0]):
-        x = np.zeros(n)
-        for k in range(scenarios.time.size):
-            outputs[s, k] = model.c @ x
-            x = model.ad @ x + model.bu * command + model.bd * scenarios.disturbance[s, k]
+    for s, disturbance in enumerate(scenarios.disturbance):
+        inputs = np.column_stack([np.full(disturbance.size, command), disturbance])
+        outputs[s] = scipy.signal.dlsim(system, inputs)[1][:, 0]
     return outputs, np.full(scenarios.reference.shape, command)
 
 

@@ -18,7 +18,7 @@ from typing import Any
 from auvtune.config import DEFAULT_OPTIONS, run_settings
 from auvtune.errors import ConfigError, ResultsError
 from auvtune.pid import parse_gains
-from auvtune.results import write_json
+from auvtune.results import move_into_place, refuse_existing, write_json
 from auvtune.run import RunResult, tune, write_run
 from auvtune.vehicle import Vehicle, default_vehicle_path, load_vehicle
 
@@ -74,7 +74,7 @@ def execute_run(
     """
     folder = Path(folder)
     state = None
-    old = None
+    replacing = False
     if resume:
         if is_complete(folder):
             raise ResultsError(f"{folder} holds a finished run: nothing to resume")
@@ -86,17 +86,16 @@ def execute_run(
         if loop is not None and options["loop"] != loop:
             raise ConfigError(f"{folder} holds a {options['loop']} run, not {loop}: resume it "
                               f"with 'auvtune {options['loop']} --resume {folder}'")
-    elif folder.exists():
-        if not force:
-            raise ResultsError(f"{folder} already exists: choose another --out or pass --force")
-        old = folder.with_name(f".{folder.name}.replaced")
-        shutil.rmtree(old, ignore_errors=True)
+    else:
+        refuse_existing(folder, force=force)
+        replacing = folder.exists()
     options = {**DEFAULT_OPTIONS, **(options or {})}
     settings = run_settings(options)
     vehicle = load_vehicle_for(options)
     user_gains = [parse_gains(text) for text in options.get("gains") or []]
-    staging = folder if old is None else folder.with_name(f".{folder.name}.new")
-    if old is not None:
+    # a replaced folder stays intact until the new run is complete
+    staging = folder.with_name(f".{folder.name}.new") if replacing else folder
+    if replacing:
         shutil.rmtree(staging, ignore_errors=True)
     try:
         staging.mkdir(parents=True, exist_ok=resume)
@@ -119,8 +118,6 @@ def execute_run(
             shutil.rmtree(staging, ignore_errors=True)
         raise
     (staging / CHECKPOINT).unlink(missing_ok=True)
-    if old is not None:
-        folder.rename(old)
-        staging.rename(folder)
-        shutil.rmtree(old, ignore_errors=True)
+    if replacing:
+        move_into_place(staging, folder)
     return result

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.signal
 from numba import njit
 
 from auvtune.linalg import minimal_realisation
@@ -89,22 +90,18 @@ def discretise(loop: LoopPlant, dt: float) -> DiscreteLoop:
     half the multiplications per step.
     """
     a, b, c = minimal_realisation(loop.plant.A, loop.plant.B, loop.plant.C)
-    n, m = b.shape
-    block = np.zeros((n + m, n + m))
-    block[:n, :n] = a
-    block[:n, n:] = b
-    phi = scipy.linalg.expm(block * dt)
-    schur, z = scipy.linalg.schur(phi[:n, :n], output="real")
+    a_d, b_d, *_ = scipy.signal.cont2discrete((a, b, c, np.zeros((1, 2))), dt, "zoh")
+    schur, z = scipy.linalg.schur(a_d, output="real")
     schur = np.triu(schur, -1)  # rounding below the quasi-triangle is exactly zero now
-    first = np.array([i - 1 if i > 0 and schur[i, i - 1] != 0.0 else i for i in range(n)])
+    first = [i - 1 if i > 0 and schur[i, i - 1] != 0.0 else i for i in range(len(schur))]
     return DiscreteLoop(
         ad=np.ascontiguousarray(schur),
-        bu=z.T @ phi[:n, n],
-        bd=z.T @ phi[:n, n + 1],
+        bu=z.T @ b_d[:, 0],
+        bd=z.T @ b_d[:, 1],
         c=z.T @ np.asarray(c[0]),
         dt=dt,
         limit=loop.limit,
-        first_column=first.astype(np.int64),
+        first_column=np.array(first, dtype=np.int64),
     )
 
 
