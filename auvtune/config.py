@@ -203,8 +203,6 @@ def run_settings(options: dict[str, Any]) -> RunSettings:
 
 # --------------------------------------------------------------------------- batches
 
-DISTURBANCES = ("none", "current", "wave")
-
 
 class _Matrix(_Strict):
     loop: list[Literal["velocity", "roll", "pitch"]] = Field(min_length=1)
