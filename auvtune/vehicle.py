@@ -38,9 +38,12 @@ _NONPOSITIVE = "nonpositive"
 _ANY = "any"
 
 
-def _coef(unit: str, rule: str = _ANY) -> Any:
-    """A dataclass field carrying its unit and admissible range as metadata."""
-    return field(metadata={"unit": unit, "rule": rule})
+def _coef(unit: str, rule: str = _ANY, default: Any = dataclasses.MISSING) -> Any:
+    """A dataclass field carrying its unit and admissible range as metadata.
+
+    A field with a ``default`` is optional in a vehicle file (its source is then "default").
+    """
+    return field(default=default, metadata={"unit": unit, "rule": rule})
 
 
 @dataclass(frozen=True)
@@ -92,6 +95,16 @@ class Hull:
     wave_surge_gain: float = _coef("N", _NONNEGATIVE)
     wave_roll_gain: float = _coef("N*m", _NONNEGATIVE)
     wave_pitch_gain: float = _coef("N*m", _NONNEGATIVE)
+    # Quadratic (cross-flow) drag of the nonlinear model (auvtune.model.nonlinear); zero
+    # leaves the axis linear. The surge drag is split so that it equals X_u U at cruise.
+    X_u_abs_u: float = _coef("kg/m", _NONPOSITIVE, 0.0)
+    Y_v_abs_v: float = _coef("kg/m", _NONPOSITIVE, 0.0)
+    Z_w_abs_w: float = _coef("kg/m", _NONPOSITIVE, 0.0)
+    K_p_abs_p: float = _coef("kg*m^2/rad^2", _NONPOSITIVE, 0.0)
+    M_q_abs_q: float = _coef("kg*m^2/rad^2", _NONPOSITIVE, 0.0)
+    N_r_abs_r: float = _coef("kg*m^2/rad^2", _NONPOSITIVE, 0.0)
+    # Fraction of the added-mass Munk moments in pitch and yaw the nonlinear model keeps
+    munk_factor: float = _coef("-", _NONNEGATIVE, 1.0)
 
 
 @dataclass(frozen=True)
@@ -112,6 +125,12 @@ class CaudalFin:
     roll_moment_gain: float = _coef("N*m/rad", _POSITIVE)
     roll_amplitude: float = _coef("rad", _NONNEGATIVE)
     poles: tuple[complex, ...] = _coef("1/s", "poles")
+    # Output limits of the nonlinear model (auvtune.model.nonlinear): thrust in
+    # [min_thrust, max_thrust], roll moment within +-max_roll_moment. The defaults leave the
+    # output unlimited and reversible, as in the linear model.
+    max_thrust: float = _coef("N", _POSITIVE, math.inf)
+    min_thrust: float = _coef("N", _ANY, -math.inf)
+    max_roll_moment: float = _coef("N*m", _POSITIVE, math.inf)
 
     @property
     def half_chord(self) -> float:
@@ -281,12 +300,17 @@ def _parse_section(cls: type, raw: Any, path: Path, name: str, sources: dict[str
             f"vehicle file {path}: unknown key '{name}.{unknown[0]}' (expected one of: "
             f"{', '.join(specs)})"
         )
-    missing = [key for key in specs if key not in raw]
+    missing = [key for key, spec in specs.items()
+               if key not in raw and spec.default is dataclasses.MISSING]
     if missing:
         raise ConfigError(f"vehicle file {path}: missing key '{name}.{missing[0]}'")
     values = {}
     for key, spec in specs.items():
         where = f"vehicle file {path}: key '{name}.{key}'"
+        if key not in raw:
+            values[key] = spec.default
+            sources[f"{name}.{key}"] = "default"
+            continue
         try:
             entry = _Entry.model_validate(raw[key])
         except ValidationError:

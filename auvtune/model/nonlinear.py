@@ -1,0 +1,444 @@
+"""Nonlinear 6-DOF model of the vehicle in Fossen's vector form, from the same vehicle file.
+
+.. math::
+
+    M \\dot\\nu + C_{RB}(\\nu)\\nu + C_A(\\nu_r)\\nu_r - D_L \\nu_r - D_Q |\\nu_r| \\nu_r
+        - g(\\eta) = \\tau, \\qquad \\dot\\eta = J(\\eta)\\nu, \\qquad
+    \\dot x_f = (A_f - B_f K) x_f + B_f N [F_{a,cmd}, \\tau_{a,cmd}]^T
+
+(Fossen 2011, *Handbook of Marine Craft Hydrodynamics and Motion Control*, Eqs. 7.190,
+3.57-3.60 and 6.43; SNAME signs: ``D_L`` and ``D_Q`` hold the coefficients <= 0).
+
+Symbols
+-------
+nu = [u, v, w, p, q, r] : body velocities [m/s, rad/s]; nu_r = nu - R^T v_c, the velocity
+    relative to an irrotational current v_c given in the NED frame [m/s].
+eta = [x, y, z, phi, theta, psi] : NED position [m] and Euler angles (zyx) [rad].
+x_f : the caudal fin's seven states (:mod:`auvtune.model.caudal`), closed by its
+    pole-placement loop (Sec. 4.2.1) as in the linear loops.
+M = M_RB + M_A : rigid-body inertia about the body origin with the centre of gravity at
+    r_g (inertias I_x, I_y, I_z of the vehicle file taken about the origin, as the linear
+    models do) plus the added mass of the vehicle file.
+C_RB, C_A : Coriolis-centripetal forces in Kirchhoff's form ``[w x p1, w x p2 + v x p1]``
+    with ``p = M nu`` (Fossen Thm. 3.2 and Eq. 6.43); C_A acting on nu_r gives the Munk
+    moment by itself.
+g(eta) : weight W at r_g and buoyancy B = W at r_b = r_g - [x_gb, 0, z_gb] (Fossen Eq. 4.6).
+tau : caudal thrust tau_X = thrust_gain Z clipped to [min_thrust, max_thrust] and roll moment
+    tau_K = roll_moment_gain alpha clipped to +-max_roll_moment, both at the body origin;
+    dorsal tau_Y, tau_N and pectoral tau_Z, tau_M as commanded; external (wave) forces.
+
+Damping: the linear coefficients of the vehicle file plus the quadratic ones
+(``X_u_abs_u`` ...). In surge the two are split so that the drag at cruise speed U is the
+linear model's: ``X(u_r) = (X_u - X_u|u| U) u_r + X_u|u| |u_r| u_r`` (so ``X(U) = X_u U``);
+the other axes are at rest at the cruise trim, where the quadratic terms have zero slope.
+
+The state vector is :data:`STATES` (19), the inputs :data:`INPUTS` (6). The right-hand side
+is compiled (numba) for one state vector; :func:`derivatives` is its Python entry.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+from numba import njit
+
+from auvtune.errors import ModelError
+from auvtune.model.caudal import CAUDAL_STATES, PolePlacement, stabilised_caudal_fin
+from auvtune.vehicle import Vehicle
+
+__all__ = ["STATES", "INPUTS", "NonlinearModel", "nonlinear_model", "derivatives",
+           "kinetic_energy", "trim", "linearise", "fin_forces"]
+
+STATES = ["u", "v", "w", "p", "q", "r", "x", "y", "z", "phi", "theta", "psi", *CAUDAL_STATES]
+INPUTS = ["F_a_cmd", "tau_a_cmd", "tau_Y", "tau_N", "tau_Z", "tau_M"]
+
+
+@dataclass(frozen=True)
+class NonlinearModel:
+    """Matrices and limits of the nonlinear model (SI units, body axes at the origin).
+
+    Attributes
+    ----------
+    rigid_mass, added_mass : (6, 6) ndarray
+        M_RB and M_A [kg, kg*m, kg*m^2].
+    mass_inverse : (6, 6) ndarray
+        (M_RB + M_A)^-1.
+    coriolis_added_mass : (6, 6) ndarray
+        Symmetric part of M_A, from which C_A is formed (Fossen Eq. 6.43 assumes M_A = M_A^T).
+    munk_factor : float
+        Fraction of C_A's Munk-moment entries kept (``hull.munk_factor``): 1 is Fossen's
+        C_A in full, 0 drops the Munk moments in pitch and yaw and their skew-symmetric
+        partners, as PythonVehicleSimulator's REMUS 100 and the linear model do.
+    linear_damping : (6, 6) ndarray
+        D_L, SNAME signs (force = D_L nu_r) [kg/s, kg*m/s, kg*m^2/s].
+    quadratic_damping : (6,) ndarray
+        D_Q diagonal (force = D_Q |nu_r| nu_r) [kg/m, kg*m^2/rad^2].
+    r_g, r_b : (3,) ndarray
+        Centres of gravity and buoyancy from the origin [m].
+    weight, buoyancy : float
+        W and B [N].
+    fin_a, fin_b, fin_c : ndarray
+        The caudal fin closed by pole placement: (7, 7), (7, 2) from the commands, (2, 7)
+        to the unclipped thrust and roll moment.
+    fin_limits : (4,) ndarray
+        ``[min_thrust, max_thrust, -max_roll_moment, max_roll_moment]`` [N, N, N*m, N*m].
+    cruise_speed : float
+        U [m/s], the speed the fin model and the linear loops are built at.
+    """
+
+    rigid_mass: np.ndarray
+    added_mass: np.ndarray
+    mass_inverse: np.ndarray
+    coriolis_added_mass: np.ndarray
+    munk_factor: float
+    linear_damping: np.ndarray
+    quadratic_damping: np.ndarray
+    r_g: np.ndarray
+    r_b: np.ndarray
+    weight: float
+    buoyancy: float
+    fin_a: np.ndarray
+    fin_b: np.ndarray
+    fin_c: np.ndarray
+    fin_limits: np.ndarray
+    cruise_speed: float
+
+    def arrays(self) -> tuple:
+        """The arguments of the compiled right-hand side, in its order."""
+        return (self.mass_inverse, self.rigid_mass, self.coriolis_added_mass, self.munk_factor,
+                _MUNK_ENTRIES, self.linear_damping, self.quadratic_damping, self.r_g, self.r_b,
+                self.weight, self.buoyancy, self.fin_a, self.fin_b, self.fin_c, self.fin_limits)
+
+
+def _skew(a: np.ndarray) -> np.ndarray:
+    """S(a) with S(a) b = a x b (Fossen Eq. 2.10)."""
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def nonlinear_model(vehicle: Vehicle, placement: PolePlacement | None = None) -> NonlinearModel:
+    """Build the nonlinear model of ``vehicle``.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    placement : PolePlacement, optional
+        The caudal fin's inner loop; placed for ``vehicle`` by default (as the linear loops).
+
+    Raises
+    ------
+    ModelError
+        If the quadratic surge drag is so large that the linear remainder
+        ``X_u - X_u|u| U`` would push the vehicle forward (> 0).
+    """
+    h = vehicle.hull
+    speed = vehicle.environment.cruise_speed
+    m = h.mass
+    r_g = np.array([h.x_g, h.y_g, h.z_g])
+    rigid = np.zeros((6, 6))
+    rigid[:3, :3] = m * np.eye(3)
+    rigid[:3, 3:] = -m * _skew(r_g)
+    rigid[3:, :3] = m * _skew(r_g)
+    rigid[3:, 3:] = np.diag([h.I_x, h.I_y, h.I_z])
+    added = -np.array([
+        [h.X_udot, 0, 0, 0, 0, 0],
+        [0, h.Y_vdot, 0, 0, 0, h.Y_rdot],
+        [0, 0, h.Z_wdot, 0, h.Z_qdot, 0],
+        [0, 0, 0, h.K_pdot, 0, 0],
+        [0, 0, h.M_wdot, 0, h.M_qdot, 0],
+        [0, h.N_vdot, 0, 0, 0, h.N_rdot],
+    ], dtype=float)
+    surge_linear = h.X_u - h.X_u_abs_u * speed
+    if surge_linear > 0:
+        raise ModelError(
+            f"hull.X_u_abs_u = {h.X_u_abs_u:g} kg/m is below X_u / U = {h.X_u / speed:g} kg/m: "
+            "the linear remainder of the surge drag would be a thrust")
+    damping = np.array([
+        [surge_linear, 0, 0, 0, 0, 0],
+        [0, h.Y_v, 0, 0, 0, h.Y_r],
+        [0, 0, h.Z_w, 0, h.Z_q, 0],
+        [0, 0, 0, h.K_p, 0, 0],
+        [0, 0, h.M_w, 0, h.M_q, 0],
+        [0, h.N_v, 0, 0, 0, h.N_r],
+    ], dtype=float)
+    quadratic = np.array([h.X_u_abs_u, h.Y_v_abs_v, h.Z_w_abs_w, h.K_p_abs_p, h.M_q_abs_q,
+                          h.N_r_abs_r])
+    fin = stabilised_caudal_fin(vehicle, placement)
+    c = vehicle.caudal_fin
+    return NonlinearModel(
+        rigid_mass=rigid,
+        added_mass=added,
+        mass_inverse=np.linalg.inv(rigid + added),
+        coriolis_added_mass=(added + added.T) / 2,
+        munk_factor=h.munk_factor,
+        linear_damping=damping,
+        quadratic_damping=quadratic,
+        r_g=r_g,
+        r_b=r_g - np.array([h.x_gb, 0.0, h.z_gb]),
+        weight=vehicle.weight,
+        buoyancy=vehicle.weight,  # neutrally buoyant, as the linear model (Vehicle.weight)
+        fin_a=np.ascontiguousarray(fin.A),
+        fin_b=np.ascontiguousarray(fin.B),
+        fin_c=np.ascontiguousarray(fin.C),
+        fin_limits=np.array([c.min_thrust, c.max_thrust, -c.max_roll_moment,
+                             c.max_roll_moment]),
+        cruise_speed=speed,
+    )
+
+
+@njit(cache=True)
+def _cross(a0, a1, a2, b0, b1, b2):  # pragma: no cover - compiled by numba
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@njit(cache=True)
+def _coriolis(mass, nu, out):  # pragma: no cover - compiled by numba
+    """out = C(nu) nu in Kirchhoff's form for the symmetric inertia ``mass``."""
+    p = np.zeros(6)
+    for i in range(6):
+        acc = 0.0
+        for j in range(6):
+            acc += mass[i, j] * nu[j]
+        p[i] = acc
+    f0, f1, f2 = _cross(nu[3], nu[4], nu[5], p[0], p[1], p[2])
+    m0, m1, m2 = _cross(nu[3], nu[4], nu[5], p[3], p[4], p[5])
+    n0, n1, n2 = _cross(nu[0], nu[1], nu[2], p[0], p[1], p[2])
+    out[0], out[1], out[2] = f0, f1, f2
+    out[3], out[4], out[5] = m0 + n0, m1 + n1, m2 + n2
+
+
+# the added-mass Coriolis entries of the Munk moments in pitch and yaw and their skew-symmetric
+# partners (PythonVehicleSimulator's remus100 zeroes exactly these); scaled by munk_factor
+_MUNK_ENTRIES = np.array([[4, 0], [0, 4], [4, 2], [2, 4], [5, 0], [0, 5], [5, 1], [1, 5]])
+
+
+@njit(cache=True)
+def _added_mass_coriolis(mass, nu, munk, entries, out):  # pragma: no cover - numba
+    """out = C_A(nu) nu with C_A = [[0, -S(a)], [-S(a), -S(b)]], a, b = M_A nu (Fossen Eq.
+    6.43), its Munk entries scaled by ``munk``; C_A stays skew-symmetric for every ``munk``."""
+    p = np.zeros(6)
+    for i in range(6):
+        acc = 0.0
+        for j in range(6):
+            acc += mass[i, j] * nu[j]
+        p[i] = acc
+    c = np.zeros((6, 6))
+    for block_row, block_col, o in ((0, 3, 0), (3, 0, 0), (3, 3, 3)):
+        a0, a1, a2 = p[o], p[o + 1], p[o + 2]
+        # -S(a) = [[0, a2, -a1], [-a2, 0, a0], [a1, -a0, 0]]
+        c[block_row, block_col + 1] = a2
+        c[block_row, block_col + 2] = -a1
+        c[block_row + 1, block_col] = -a2
+        c[block_row + 1, block_col + 2] = a0
+        c[block_row + 2, block_col] = a1
+        c[block_row + 2, block_col + 1] = -a0
+    for k in range(entries.shape[0]):
+        c[entries[k, 0], entries[k, 1]] *= munk
+    for i in range(6):
+        acc = 0.0
+        for j in range(6):
+            acc += c[i, j] * nu[j]
+        out[i] = acc
+
+
+@njit(cache=True)
+def _rhs(x, inputs, current, external, minv, m_rb, m_a, munk, entries, d_lin, d_quad, r_g, r_b,
+         weight, buoyancy, fin_a, fin_b, fin_c, limits, out):  # pragma: no cover - numba
+    """Time derivative of one state vector ``x`` (19,) into ``out``; returns the fin's
+    unclipped thrust demand [N]."""
+    phi, theta, psi = x[9], x[10], x[11]
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
+    rot = np.empty((3, 3))  # body to NED, R_zyx (Fossen Eq. 2.18)
+    rot[0, 0] = cp * ct
+    rot[0, 1] = -sp * cf + cp * st * sf
+    rot[0, 2] = sp * sf + cp * cf * st
+    rot[1, 0] = sp * ct
+    rot[1, 1] = cp * cf + sf * st * sp
+    rot[1, 2] = -cp * sf + st * sp * cf
+    rot[2, 0] = -st
+    rot[2, 1] = ct * sf
+    rot[2, 2] = ct * cf
+    nu = x[:6]
+    nu_r = nu.copy()
+    for i in range(3):
+        nu_r[i] -= rot[0, i] * current[0] + rot[1, i] * current[1] + rot[2, i] * current[2]
+    fin = x[12:19]
+    demand = 0.0
+    moment = 0.0
+    for j in range(7):
+        demand += fin_c[0, j] * fin[j]
+        moment += fin_c[1, j] * fin[j]
+    thrust = min(max(demand, limits[0]), limits[1])
+    moment = min(max(moment, limits[2]), limits[3])
+    force = np.empty(6)
+    for i in range(6):
+        force[i] = external[i]
+    force[0] += thrust
+    force[1] += inputs[2]
+    force[2] += inputs[4]
+    force[3] += moment
+    force[4] += inputs[5]
+    force[5] += inputs[3]
+    c_rb = np.empty(6)
+    c_a = np.empty(6)
+    _coriolis(m_rb, nu, c_rb)
+    _added_mass_coriolis(m_a, nu_r, munk, entries, c_a)
+    for i in range(6):
+        acc = d_quad[i] * abs(nu_r[i]) * nu_r[i] - c_rb[i] - c_a[i]
+        for j in range(6):
+            acc += d_lin[i, j] * nu_r[j]
+        force[i] += acc
+    # restoring: weight W down at r_g, buoyancy B up at r_b, in body axes (Fossen Eq. 4.6)
+    e0, e1, e2 = rot[2, 0], rot[2, 1], rot[2, 2]  # R^T [0, 0, 1]
+    net = weight - buoyancy
+    force[0] += net * e0
+    force[1] += net * e1
+    force[2] += net * e2
+    g0, g1, g2 = _cross(r_g[0], r_g[1], r_g[2], weight * e0, weight * e1, weight * e2)
+    b0, b1, b2 = _cross(r_b[0], r_b[1], r_b[2], -buoyancy * e0, -buoyancy * e1,
+                        -buoyancy * e2)
+    force[3] += g0 + b0
+    force[4] += g1 + b1
+    force[5] += g2 + b2
+    for i in range(6):
+        acc = 0.0
+        for j in range(6):
+            acc += minv[i, j] * force[j]
+        out[i] = acc
+    for i in range(3):  # position rate, R nu_1
+        out[6 + i] = rot[i, 0] * nu[0] + rot[i, 1] * nu[1] + rot[i, 2] * nu[2]
+    p, q, r = nu[3], nu[4], nu[5]  # Euler-angle rates, T(Theta) nu_2 (Fossen Eq. 2.29)
+    out[9] = p + (sf * q + cf * r) * st / ct
+    out[10] = cf * q - sf * r
+    out[11] = (sf * q + cf * r) / ct
+    for i in range(7):
+        acc = fin_b[i, 0] * inputs[0] + fin_b[i, 1] * inputs[1]
+        for j in range(7):
+            acc += fin_a[i, j] * fin[j]
+        out[12 + i] = acc
+    return demand
+
+
+def derivatives(model: NonlinearModel, state: np.ndarray, inputs: np.ndarray,
+                current: np.ndarray | None = None,
+                external: np.ndarray | None = None) -> np.ndarray:
+    """Time derivative of the state.
+
+    Parameters
+    ----------
+    model : NonlinearModel
+    state : (19,) ndarray
+        :data:`STATES`.
+    inputs : (6,) ndarray
+        :data:`INPUTS` [N, N*m].
+    current : (3,) ndarray, optional
+        Current velocity in the NED frame [m/s]; none by default.
+    external : (6,) ndarray, optional
+        Further body forces and moments, e.g. waves [N, N*m].
+    """
+    out = np.empty(len(STATES))
+    current = np.zeros(3) if current is None else np.asarray(current, dtype=float)
+    external = np.zeros(6) if external is None else np.asarray(external, dtype=float)
+    _rhs(np.asarray(state, dtype=float), np.asarray(inputs, dtype=float), current, external,
+         *model.arrays(), out)
+    return out
+
+
+def fin_forces(model: NonlinearModel, fin_states: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Unclipped and clipped thrust [N] and roll moment [N*m] of fin states ``(..., 7)``."""
+    demand = fin_states @ model.fin_c.T
+    lim = model.fin_limits
+    return (demand[..., 0], np.clip(demand[..., 0], lim[0], lim[1]), demand[..., 1],
+            np.clip(demand[..., 1], lim[2], lim[3]))
+
+
+def kinetic_energy(model: NonlinearModel, state: np.ndarray) -> np.ndarray:
+    """Kinetic energy of the vehicle and the water it carries, ``nu^T M nu / 2`` [J].
+
+    Uses the symmetric part of M_A, the inertia the Coriolis forces are formed from.
+    """
+    nu = np.asarray(state)[..., :6]
+    mass = model.rigid_mass + model.coriolis_added_mass
+    return 0.5 * np.einsum("...i,ij,...j->...", nu, mass, nu)
+
+
+def trim(model: NonlinearModel, speed: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Steady straight flight at ``speed`` (cruise by default), no current.
+
+    Solves the 15 steady-state equations (nu, roll and pitch, fin states) for the force
+    command, the other velocities, roll, pitch and the fin states; position and heading
+    stay zero, the torque command and the side fins zero.
+
+    Returns
+    -------
+    state : (19,) ndarray
+    inputs : (6,) ndarray
+
+    Raises
+    ------
+    ModelError
+        If no trim is found (e.g. the thrust it needs is beyond the fin's limits).
+    """
+    speed = model.cruise_speed if speed is None else float(speed)
+    free = [1, 2, 3, 4, 5, 9, 10, *range(12, 19)]
+    rows = [0, 1, 2, 3, 4, 5, 9, 10, *range(12, 19)]
+
+    def unpack(z):
+        state = np.zeros(len(STATES))
+        state[0] = speed
+        state[free] = z[1:]
+        inputs = np.zeros(len(INPUTS))
+        inputs[0] = z[0]
+        return state, inputs
+
+    def residual(z):
+        state, inputs = unpack(z)
+        return derivatives(model, state, inputs)[rows]
+
+    # initial guess: the fin's DC gain against the drag with every other motion at rest
+    dc = model.fin_c @ np.linalg.solve(-model.fin_a, model.fin_b)
+    drag = model.linear_damping[0, 0] * speed + model.quadratic_damping[0] * speed**2
+    command = -drag / dc[0, 0]
+    guess = np.zeros(len(free) + 1)
+    guess[0] = command
+    guess[-7:] = np.linalg.solve(-model.fin_a, model.fin_b @ np.array([command, 0.0]))
+    solution = scipy.optimize.root(residual, guess, method="hybr", options={"xtol": 1e-13})
+    state, inputs = unpack(solution.x)
+    scale = max(1.0, abs(drag))
+    if not solution.success or np.max(np.abs(residual(solution.x))) > 1e-8 * scale:
+        raise ModelError(f"no trim at {speed:g} m/s: {solution.message}")
+    demand = float(model.fin_c[0] @ state[12:])
+    low, high = model.fin_limits[:2]
+    if not low <= demand <= high:
+        raise ModelError(f"trim at {speed:g} m/s needs {demand:.4g} N of thrust, outside the "
+                         f"fin's [{low:g}, {high:g}] N")
+    return state, inputs
+
+
+def linearise(model: NonlinearModel, state: np.ndarray, inputs: np.ndarray,
+              step: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
+    """Jacobians ``A = df/dx`` (19, 19) and ``B = df/du`` (19, 6) by central differences.
+
+    ``step`` is relative to ``max(1, |x_i|)``. The quadratic drag terms ``c |v| v`` have a
+    central difference of ``c h`` at ``v = 0`` instead of 0, an error of order ``step``.
+    """
+    state = np.asarray(state, dtype=float)
+    inputs = np.asarray(inputs, dtype=float)
+
+    def jacobian(point, evaluate):
+        columns = []
+        for i in range(point.size):
+            h = step * max(1.0, abs(point[i]))
+            up, down = point.copy(), point.copy()
+            up[i] += h
+            down[i] -= h
+            columns.append((evaluate(up) - evaluate(down)) / (2 * h))
+        return np.column_stack(columns)
+
+    a = jacobian(state, lambda x: derivatives(model, x, inputs))
+    b = jacobian(inputs, lambda u: derivatives(model, state, u))
+    return a, b
