@@ -566,6 +566,58 @@ def robust(
     console.print(f"results in {folder}")
 
 
+@app.command()
+def validate(
+    run_dir: Annotated[Path, typer.Argument(metavar="RUNDIR", help="A finished run folder.")],
+    current: Annotated[str | None, typer.Option(
+        help="Replace the run's current: a speed [m/s] such as 2, or a range 0.1-4.")] = None,
+    wave: Annotated[bool, typer.Option(
+        "--wave", help="Add the run's wave disturbance (seeded as the run).")] = False,
+    reference: Annotated[float | None, typer.Option(
+        help="Replace the run's reference step [m/s or rad].")] = None,
+    out: Annotated[Path | None, typer.Option(
+        help="New folder for the results (default: RUNDIR/validate).")] = None,
+    force: ForceOption = False,
+) -> None:
+    """Replay every gain set of a run on the nonlinear 6-DOF model and compare.
+
+    Same sampled PID, saturation, inner loop and scenarios as the linear evaluation; writes
+    validate.csv (linear and nonlinear metrics, their differences and where they disagree),
+    response_nonlinear.csv and validate.png."""
+    from auvtune.plots import validation_png
+    from auvtune.results import refuse_existing, run_folder, write_csv
+    from auvtune.validate import ITAE_THRESHOLD, OUTPUT_THRESHOLD, validate_run
+
+    folder = out or run_dir / "validate"
+    refuse_existing(folder, force=force)  # before the simulation, not after it
+    overrides = {key: value for key, value in
+                 (("current", current), ("reference", reference)) if value is not None}
+    if wave:
+        overrides["wave"] = True
+    result = validate_run(run_dir, overrides)
+    with run_folder(folder, force=force) as staging:
+        write_csv(staging / "validate.csv", result.table)
+        write_csv(staging / "response_nonlinear.csv", result.response)
+        validation_png(result.response, staging / "validate.png",
+                       f"{result.loop} loop: nonlinear (solid) and linear (dashed)",
+                       f"output [{result.output_unit}]")
+    console = _console()
+    table = Table(title=f"{result.loop} loop: linear vs nonlinear 6-DOF "
+                        f"(disagree: ITAE beyond {ITAE_THRESHOLD:.0%} or outputs beyond "
+                        f"{OUTPUT_THRESHOLD:.0%} of scale)")
+    for column in ("source", "scenario", "ITAE linear", "ITAE nonlinear", "overshoot lin/nl [%]",
+                   "verdict"):
+        table.add_column(column)
+    for row in result.table.to_dict("records"):
+        table.add_row(row["source"], row["scenario"], _fmt(row["linear_itae"]),
+                      _fmt(row["nonlinear_itae"]),
+                      f"{_fmt(row['linear_overshoot_pct'], 3)} / "
+                      f"{_fmt(row['nonlinear_overshoot_pct'], 3)}",
+                      row["disagreement"])
+    console.print(table)
+    console.print(f"{result.elapsed_s:.1f} s; results in {folder}")
+
+
 # typer re-exports click's BadParameter; its base is the UsageError that option parsing raises
 # (click's own class or the copy newer typer releases vendor).
 _USAGE_ERROR = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")

@@ -8,7 +8,7 @@ import control as ct
 import numpy as np
 import pandas as pd
 
-__all__ = ["bode_png", "convergence_png", "response_png", "robustness_png"]
+__all__ = ["bode_png", "convergence_png", "response_png", "robustness_png", "validation_png"]
 
 _UNITS = {
     "F_a": "N", "tau_a": "N·m", "F_a_cmd": "N", "tau_a_cmd": "N·m", "tau_X": "N",
@@ -116,6 +116,32 @@ def robustness_png(samples: pd.DataFrame, sensitivity: pd.DataFrame, path: Path,
     right.tick_params(labelsize=7)
     for ax in (left, right):
         ax.grid(True, alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def validation_png(response: pd.DataFrame, path: Path, title: str, output_label: str) -> None:
+    """Nonlinear (solid) over linear (dashed) responses, one panel per scenario, one colour
+    per gain source."""
+    plt = _pyplot()
+    scenarios = list(dict.fromkeys(response["scenario"]))
+    fig, axes = plt.subplots(len(scenarios), 1, figsize=(9, 2.6 * len(scenarios)), squeeze=False)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for ax, scenario in zip(axes[:, 0], scenarios, strict=True):
+        part = response[response["scenario"] == scenario]
+        for index, (source, group) in enumerate(part.groupby("source", sort=False)):
+            colour = colours[index % len(colours)]
+            ax.plot(group["time_s"], group["output"], color=colour, lw=1.2,
+                    label=f"{source} nonlinear")
+            ax.plot(group["time_s"], group["output_linear"], color=colour, lw=1, ls="--",
+                    label=f"{source} linear")
+        ax.set_title(scenario, fontsize=9)
+        ax.set_ylabel(output_label, fontsize=8)
+        ax.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[0, 0].legend(fontsize=7, loc="best", ncol=2)
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
