@@ -1,0 +1,117 @@
+"""Replay on the nonlinear model: small-signal agreement with the linear loop, the
+`validate` command's files, determinism, and the causes it names."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from auvtune.baseline import imc_baseline
+from auvtune.loops import build_loop
+from auvtune.model.nonlinear import nonlinear_model, trim
+from auvtune.scenario import DEFAULT_ATTITUDE_STEP
+from auvtune.simulate import Scenarios, discretise, simulate_batch
+from auvtune.validate import VALIDATE_COLUMNS, NonlinearScenarios, simulate_nonlinear
+
+DT, HORIZON, BANDWIDTH = 0.05, 30.0, 20.0
+
+
+def _step(time, value):
+    return Scenarios(time=time, reference=np.full((1, time.size), value),
+                     disturbance=np.zeros((1, time.size)), names=["step"], error_bound=1e3)
+
+
+@pytest.mark.parametrize("loop_name", ["velocity", "roll", "pitch"])
+def test_small_signal_step_agrees_with_the_linear_loop(vehicle, loop_name):
+    """A 1 % step about the cruise trim (1 % of U; 1 % of the 5 deg attitude step): the
+    nonlinear loop and the linear evaluator agree to 1 % of the step. The velocity loop's
+    linear plant takes the drag's tangent at cruise, X_u + X_u|u| U, the one documented
+    difference of the linearisation (docs/model.md)."""
+    model = nonlinear_model(vehicle)
+    state, held = trim(model)
+    speed = vehicle.environment.cruise_speed
+    linear_vehicle = vehicle
+    if loop_name == "velocity":
+        h = vehicle.hull
+        linear_vehicle = vehicle.with_overrides({"hull.X_u": h.X_u + h.X_u_abs_u * speed})
+        step, operating, bias = 0.01 * speed, speed, held[0]
+    else:
+        step, operating, bias = 0.01 * DEFAULT_ATTITUDE_STEP, 0.0, 0.0
+    loop = build_loop(linear_vehicle, loop_name)
+    gains = imc_baseline(loop).as_array()[None, :]
+    time = np.arange(round(HORIZON / DT)) * DT
+    linear = simulate_batch(discretise(loop, DT), gains, _step(time, step),
+                            filter_bandwidth=BANDWIDTH, record=True)
+    scenarios = NonlinearScenarios(linear=_step(time, operating + step),
+                                   current=np.zeros((1, time.size)),
+                                   wave=np.zeros((1, time.size)), current_time=None)
+    nonlinear = simulate_nonlinear(model, loop_name, gains, scenarios,
+                                   filter_bandwidth=BANDWIDTH, limit=loop.limit,
+                                   initial=(state, held), bias=bias)
+    deviation = nonlinear.outputs[0, 0] - operating
+    assert np.max(np.abs(linear.outputs[0, 0])) > 0.5 * step  # the step is followed
+    assert np.max(np.abs(deviation - linear.outputs[0, 0])) < 0.01 * step
+
+
+@pytest.fixture(scope="module")
+def pitch_run(tmp_path_factory):
+    """A short pitch run with waves (baseline, paper and one user gain set)."""
+    from auvtune.cli import main
+
+    folder = tmp_path_factory.mktemp("runs") / "pitch"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["simulate", "pitch", "--wave", "--gains", "11.789,4.04,23.83", "--horizon", "20",
+              "--no-plots", "--seed", "3", "--out", str(folder)])
+    assert exit_info.value.code == 0
+    return folder
+
+
+def test_validate_writes_its_files_and_is_reproducible(pitch_run, tmp_path, run_cli):
+    first, second = tmp_path / "a", tmp_path / "b"
+    code, out, err = run_cli("validate", str(pitch_run), "--out", str(first))
+    assert code == 0, err
+    assert "linear vs nonlinear" in out
+    code, _, err = run_cli("validate", str(pitch_run), "--out", str(second))
+    assert code == 0, err
+    assert sorted(p.name for p in first.iterdir()) == ["response_nonlinear.csv",
+                                                        "validate.csv", "validate.png"]
+    assert (first / "validate.csv").read_bytes() == (second / "validate.csv").read_bytes()
+    table = pd.read_csv(first / "validate.csv")
+    assert list(table.columns) == VALIDATE_COLUMNS
+    assert set(table["source"]) == {"baseline", "paper", "user"}
+    assert (table["diff_itae"] == table["nonlinear_itae"] - table["linear_itae"]).all()
+    # an existing result is not replaced without --force
+    code, out, err = run_cli("validate", str(pitch_run), "--out", str(first))
+    assert code == 1 and "already exists" in err and out == ""
+
+
+def test_validate_refuses_bad_input(pitch_run, tmp_path, run_cli):
+    code, _, err = run_cli("validate", str(tmp_path / "missing"))
+    assert code == 1 and "holds no finished run" in err
+    # the run's 20 s horizon ends before its 150 s current step
+    code, out, err = run_cli("validate", str(pitch_run), "--current", "2", "--out",
+                             str(tmp_path / "x"))
+    assert code == 1 and err == "error: --current-time must lie in [0, horizon), got 150 s\n"
+    assert out == "" and not (tmp_path / "x").exists()
+
+
+def test_a_current_from_astern_beyond_cruise_speed_needs_reverse_thrust(tmp_path, run_cli):
+    """The linear loop holds 2.57 m/s in a 4 m/s current from astern by commanding negative
+    thrust; the fin cannot reverse, so the nonlinear vehicle drifts faster and validate
+    says why."""
+    run = tmp_path / "velocity"
+    code, _, err = run_cli("simulate", "velocity", "--gains", "5.789,0.161,17.516",
+                           "--current", "4", "--current-time", "10", "--horizon", "40",
+                           "--no-plots", "--out", str(run))
+    assert code == 0, err
+    code, _, err = run_cli("validate", str(run))
+    assert code == 0, err
+    table = pd.read_csv(run / "validate" / "validate.csv")
+    assert (table["min_thrust_demand"] < 0).all()
+    assert table["disagreement"].str.contains("cannot reverse").all()
+    response = pd.read_csv(run / "validate" / "response_nonlinear.csv")
+    end = response[response["time_s"] == response["time_s"].max()]
+    assert (end["output"] > end["reference"] + 0.1).all()
+    baseline = end[end["source"] == "baseline"].iloc[0]  # the fastest of the three gain sets
+    assert abs(baseline["output_linear"] - baseline["reference"]) < 0.1
