@@ -22,9 +22,10 @@ A gain set and scenario *disagree* when the nonlinear ITAE differs from the line
 more than :data:`ITAE_THRESHOLD` (relative), or the outputs differ somewhere by more than
 :data:`OUTPUT_THRESHOLD` of the response's scale (|reference|, or the linear response's
 peak when the reference is zero). Causes found in the nonlinear run are named: divergence,
-saturation, thrust clipped at the fin's limits (e.g. a demand for reverse thrust), large
+saturation, thrust clipped at the fin's limits (e.g. a demand for reverse thrust), the fin's
+roll moment capped, large
 angles (beyond :data:`LARGE_ANGLE_DEG`), and the model difference of the loop (quadratic
-drag in surge).
+drag in surge; for roll and pitch the cause is not isolated further).
 """
 
 from __future__ import annotations
@@ -73,8 +74,8 @@ _METRICS = ("itae", "overshoot_pct", "settling_time_s", "recovery_time_s", "peak
 VALIDATE_COLUMNS = [
     "loop", "source", "scenario", "kp", "ki", "kd",
     *[f"{kind}_{name}" for name in _METRICS for kind in ("linear", "nonlinear", "diff")],
-    "max_output_diff", "thrust_clipped_s", "min_thrust_demand", "max_roll_deg",
-    "max_pitch_deg", "nonlinear_diverged", "disagreement", "seed",
+    "max_output_diff", "thrust_clipped_s", "roll_moment_capped_s", "min_thrust_demand",
+    "max_roll_deg", "max_pitch_deg", "nonlinear_diverged", "disagreement", "seed",
 ]
 RESPONSE_COLUMNS = ["time_s", "source", "scenario", "reference", "output", "control",
                     "output_linear", "control_linear", "thrust", "phi", "theta"]
@@ -110,12 +111,14 @@ class NonlinearScenarios:
 
 @dataclass(frozen=True)
 class NonlinearResult:
-    """Histories ``(P, S, T)`` of the nonlinear loop: output, command, fin thrust demand
-    (unclipped) [N], roll and pitch [rad]; ``diverged`` ``(P, S)``."""
+    """Histories ``(P, S, T)`` of the nonlinear loop: output, command, the fin's thrust [N]
+    and roll-moment [N*m] demands (before clipping), roll and pitch [rad]; ``diverged``
+    ``(P, S)``."""
 
     outputs: np.ndarray
     controls: np.ndarray
     thrust_demand: np.ndarray
+    roll_moment_demand: np.ndarray
     roll: np.ndarray
     pitch: np.ndarray
     diverged: np.ndarray
@@ -158,7 +161,7 @@ def nonlinear_scenarios(loop: LoopPlant, settings: RunSettings, cruise_speed: fl
 def _closed_loop(x0, held, command_index, output_index, wave_index, bias, kp, ki, kdn, decay,
                  dt, substeps, limit, saturate, reference, current, wave, n_scen, bound,
                  minv, m_rb, m_a, munk, entries, d_lin, d_quad, r_g, r_b, weight, buoyancy,
-                 fin_a, fin_b, fin_c, limits, outputs, controls, thrust, roll, pitch,
+                 fin_a, fin_b, fin_c, limits, outputs, controls, thrust, moment, roll, pitch,
                  diverged):  # pragma: no cover - compiled by numba
     """Sampled PID on the nonlinear plant, RK4 between samples; row = cand * n_scen + s."""
     rows = kp.size
@@ -187,6 +190,7 @@ def _closed_loop(x0, held, command_index, output_index, wave_index, bias, kp, ki
                     outputs[row, j] = np.nan
                     controls[row, j] = np.nan
                     thrust[row, j] = np.nan
+                    moment[row, j] = np.nan
                     roll[row, j] = np.nan
                     pitch[row, j] = np.nan
                 break
@@ -205,11 +209,14 @@ def _closed_loop(x0, held, command_index, output_index, wave_index, bias, kp, ki
             vc[0] = current[s, k]
             ext[wave_index] = wave[s, k]
             demand = 0.0
+            roll_demand = 0.0
             for j in range(7):
                 demand += fin_c[0, j] * x[12 + j]
+                roll_demand += fin_c[1, j] * x[12 + j]
             outputs[row, k] = y
             controls[row, k] = u
             thrust[row, k] = demand
+            moment[row, k] = roll_demand
             roll[row, k] = x[9]
             pitch[row, k] = x[10]
             for _ in range(substeps):
@@ -294,7 +301,7 @@ def simulate_nonlinear(
     n_cand, n_scen = gains.shape[0], linear.reference.shape[0]
     steps = linear.time.size
     rows = n_cand * n_scen
-    histories = [np.empty((rows, steps)) for _ in range(5)]
+    histories = [np.empty((rows, steps)) for _ in range(6)]
     diverged = np.zeros(rows, dtype=np.bool_)
     _closed_loop(
         x0, held, command, output, wave_index, float(bias), np.repeat(gains[:, 0], n_scen),
@@ -304,9 +311,10 @@ def simulate_nonlinear(
         np.ascontiguousarray(scenarios.wave), n_scen, linear.error_bound, *model.arrays(),
         *histories, diverged)
     shape = (n_cand, n_scen, steps)
-    outputs, controls, thrust, roll, pitch = (a.reshape(shape) for a in histories)
-    return NonlinearResult(outputs=outputs, controls=controls, thrust_demand=thrust, roll=roll,
-                           pitch=pitch, diverged=diverged.reshape(n_cand, n_scen))
+    outputs, controls, thrust, moment, roll, pitch = (a.reshape(shape) for a in histories)
+    return NonlinearResult(outputs=outputs, controls=controls, thrust_demand=thrust,
+                           roll_moment_demand=moment, roll=roll, pitch=pitch,
+                           diverged=diverged.reshape(n_cand, n_scen))
 
 
 @dataclass
@@ -371,12 +379,18 @@ def _disagreement(loop, linear, nonlinear, output_diff, scale, diverged, extra, 
                       f"{low:g} N (the fin cannot reverse) for {extra['clipped_low_s']:.3g} s")
     if extra["clipped_high_s"] > 0:
         causes.append(f"thrust capped at {high:g} N for {extra['clipped_high_s']:.3g} s")
+    if extra["moment_capped_s"] > 0:
+        causes.append(f"fin roll moment capped at ±{model.fin_limits[3]:g} N*m for "
+                      f"{extra['moment_capped_s']:.3g} s")
     if max(extra["max_roll_deg"], extra["max_pitch_deg"]) > LARGE_ANGLE_DEG:
         causes.append(f"large angles (roll {extra['max_roll_deg']:.3g} deg, pitch "
                       f"{extra['max_pitch_deg']:.3g} deg)")
     if loop == "velocity":
         causes.append("quadratic surge drag (its slope at cruise is twice the linear secant)")
-    return "disagree: " + "; ".join(reasons) + " — " + ("; ".join(causes) or "cause unknown")
+    else:
+        causes.append("not isolated: the nonlinear model adds quadratic damping, "
+                      "trigonometric restoring and 6-DOF coupling")
+    return "disagree: " + "; ".join(reasons) + " — " + "; ".join(causes)
 
 
 def validate_run(run_dir: Path, overrides: dict | None = None) -> Validation:
@@ -440,10 +454,12 @@ def validate_run(run_dir: Path, overrides: dict | None = None) -> Validation:
             diverged = bool(nonlinear.diverged[i, s])
             demand = nonlinear.thrust_demand[i, s]
             finite = np.isfinite(demand)
+            moment = np.abs(nonlinear.roll_moment_demand[i, s][finite])
             extra = {
                 "min_thrust_demand": float(np.min(demand[finite])) if finite.any() else math.nan,
                 "clipped_low_s": float(np.count_nonzero(demand[finite] < low) * dt),
                 "clipped_high_s": float(np.count_nonzero(demand[finite] > high) * dt),
+                "moment_capped_s": float(np.count_nonzero(moment > model.fin_limits[3]) * dt),
                 "max_roll_deg": float(np.degrees(np.nanmax(np.abs(nonlinear.roll[i, s])))),
                 "max_pitch_deg": float(np.degrees(np.nanmax(np.abs(nonlinear.pitch[i, s])))),
             }
@@ -459,6 +475,7 @@ def validate_run(run_dir: Path, overrides: dict | None = None) -> Validation:
             row.update({
                 "max_output_diff": output_diff,
                 "thrust_clipped_s": extra["clipped_low_s"] + extra["clipped_high_s"],
+                "roll_moment_capped_s": extra["moment_capped_s"],
                 "min_thrust_demand": extra["min_thrust_demand"],
                 "max_roll_deg": extra["max_roll_deg"], "max_pitch_deg": extra["max_pitch_deg"],
                 "nonlinear_diverged": diverged,
