@@ -42,7 +42,7 @@ from numba import njit
 from auvtune.config import DEFAULT_OPTIONS, run_settings
 from auvtune.cost import integral_costs
 from auvtune.disturbances import current_step, wave_realisation
-from auvtune.errors import ConfigError, ResultsError
+from auvtune.errors import ConfigError, ModelError, ResultsError
 from auvtune.loops import LoopPlant, build_loop
 from auvtune.metrics import step_metrics
 from auvtune.model.caudal import place_caudal_poles
@@ -135,6 +135,8 @@ def nonlinear_scenarios(loop: LoopPlant, settings: RunSettings, cruise_speed: fl
     ------
     ConfigError
         As :func:`auvtune.scenario.build_scenarios`.
+    ModelError
+        If current and waves do not add up to the linear scenarios' disturbance.
     """
     spec = settings.scenario
     linear = build_scenarios(loop, spec, cruise_speed, np.random.default_rng(settings.seed))
@@ -152,7 +154,8 @@ def nonlinear_scenarios(loop: LoopPlant, settings: RunSettings, cruise_speed: fl
     wave = np.vstack([w for _, w in pairs])
     rebuilt = current + loop.wave_gain * wave
     if not np.allclose(rebuilt, linear.disturbance, rtol=0, atol=1e-12):
-        raise AssertionError("the split scenarios do not add up to the linear ones")
+        raise ModelError("cannot split the run's disturbance into current and waves: "
+                         "auvtune.scenario builds them differently from auvtune.validate")
     return NonlinearScenarios(linear=linear, current=current, wave=wave_force_gain * wave,
                               current_time=spec.current_time if spec.currents else None)
 

@@ -126,8 +126,11 @@ def test_trim_needs_the_thrust_the_drag_implies(vehicle):
     assert np.max(np.abs(derivatives(model, slow_state, _)[:6])) < 1e-9
 
 
-def _coasting(vehicle, horizon=20.0):
-    """Free motion from a state with every velocity non-zero, no inputs, no current."""
+def _coasting(vehicle, horizon=20.0, with_potential=False):
+    """Free motion from a state with every velocity non-zero, no inputs, no current; the
+    kinetic energy, or with ``with_potential`` the kinetic plus the potential energy of
+    weight and buoyancy, ``-W z_gb cos(phi) cos(theta)`` for W = B and x_gb = 0 (the centre
+    of gravity z_gb below the centre of buoyancy)."""
     model = nonlinear_model(vehicle)
     state = np.zeros(len(STATES))
     state[:6] = [1.5, 0.3, -0.2, 0.8, 0.4, -0.5]
@@ -138,7 +141,11 @@ def _coasting(vehicle, horizon=20.0):
                                          atol=1e-12, dense_output=False,
                                          t_eval=np.linspace(0.0, horizon, 201))
     assert solution.success
-    return kinetic_energy(model, solution.y.T)
+    energy = kinetic_energy(model, solution.y.T)
+    if with_potential:
+        phi, theta = solution.y[9], solution.y[10]
+        energy = energy - vehicle.weight * vehicle.hull.z_gb * np.cos(phi) * np.cos(theta)
+    return energy
 
 
 @pytest.mark.parametrize("munk", [0.0, 1.0])
@@ -155,6 +162,17 @@ def test_kinetic_energy_does_not_increase_with_damping(vehicle):
     energy = _coasting(vehicle.with_overrides({"hull.z_gb": 0.0}))
     assert np.all(np.diff(energy) <= 1e-10 * energy[0])
     assert energy[-1] < 0.5 * energy[0]
+
+
+def test_total_energy_with_restoring(vehicle):
+    """Weight and buoyancy are conservative: kinetic plus potential energy is conserved
+    without damping and does not increase with it."""
+    assert vehicle.hull.x_gb == 0.0
+    free = vehicle.with_overrides({f"hull.{k}": 0.0 for k in DAMPING})
+    energy = _coasting(free, with_potential=True)
+    assert np.max(np.abs(energy - energy[0])) < 1e-8 * abs(energy[0])
+    damped = _coasting(vehicle, with_potential=True)
+    assert np.all(np.diff(damped) <= 1e-10 * abs(damped[0]))
 
 
 def test_quadratic_drag_entries_recomputed(vehicle):
