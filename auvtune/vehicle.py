@@ -41,9 +41,12 @@ _ANY = "any"
 def _coef(unit: str, rule: str = _ANY, default: Any = dataclasses.MISSING) -> Any:
     """A dataclass field carrying its unit and admissible range as metadata.
 
-    A field with a ``default`` is optional in a vehicle file (its source is then "default").
+    A field with a ``default`` is optional in a vehicle file (its source is then "default");
+    it is keyword-only, so required fields may still follow it in the class.
     """
-    return field(default=default, metadata={"unit": unit, "rule": rule})
+    if default is dataclasses.MISSING:
+        return field(metadata={"unit": unit, "rule": rule})
+    return field(default=default, kw_only=True, metadata={"unit": unit, "rule": rule})
 
 
 @dataclass(frozen=True)
