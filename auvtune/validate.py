@@ -6,7 +6,7 @@ derivative filter, saturation at the loop's limit with clamping anti-windup), th
 held over each sample, the caudal fin closed by the same pole-placement loop, and the same
 scenarios (reference, current steps, seeded waves). Between samples the plant is integrated
 by fixed-step RK4 with ``substeps`` steps per sample, chosen so that ``h |lambda| <= 0.5``
-for the fastest fin pole.
+for the fastest fin pole; every gain set and scenario runs in one compiled (numba) kernel.
 
 Loops on the nonlinear model
 ----------------------------
@@ -406,6 +406,12 @@ def validate_run(run_dir: Path, overrides: dict | None = None) -> Validation:
     overrides : dict, optional
         Scenario options replacing the run's (``current``, ``wave``, ``reference`` and the
         other keys of :data:`auvtune.config.DEFAULT_OPTIONS`).
+
+    Returns
+    -------
+    Validation
+        ``table`` with :data:`VALIDATE_COLUMNS`, one row per gain set and scenario;
+        ``response`` with the histories of both loops (``RESPONSE_COLUMNS``).
 
     Raises
     ------
