@@ -88,7 +88,7 @@ def test_no_coupling_between_the_linear_subsystems_at_trim(linearised):
 
 def test_full_added_mass_coriolis_gives_the_munk_moment(vehicle):
     """With munk_factor = 1, C_A(nu) nu linearised about u = U adds (derived by hand from
-    Fossen 2011 Eq. 6.43 for a diagonal M_A): heave Z_q += -X_udot U, pitch
+    Fossen 2011 Ch. 6's C_A for a diagonal M_A): heave Z_q += -X_udot U, pitch
     M_w += (X_udot - Z_wdot) U (the Munk moment), sway Y_r += X_udot U, yaw
     N_v += (Y_vdot - X_udot) U."""
     full = vehicle.with_overrides({"hull.munk_factor": 1.0})
@@ -150,7 +150,7 @@ def _coasting(vehicle, horizon=20.0, with_potential=False):
 
 @pytest.mark.parametrize("munk", [0.0, 1.0])
 def test_kinetic_energy_is_conserved_without_damping(vehicle, munk):
-    """C_RB and C_A are skew-symmetric, so nu^T C nu = 0 (Fossen 2011 Property 6.2): without
+    """C_RB and C_A are skew-symmetric, so nu^T C nu = 0 (Fossen 2011 Ch. 3, 6): without
     damping and restoring (z_gb = 0 puts B at G) the kinetic energy stays constant."""
     free = vehicle.with_overrides({**{f"hull.{k}": 0.0 for k in DAMPING}, "hull.z_gb": 0.0,
                                    "hull.munk_factor": munk})
@@ -176,7 +176,7 @@ def test_total_energy_with_restoring(vehicle):
 
 
 def test_quadratic_drag_entries_recomputed(vehicle):
-    """Strip-theory cross-flow drag of the prolate spheroid (Prestero 2001 Sec. 3.3) with
+    """Strip-theory cross-flow drag of the prolate spheroid (Prestero 2001) with
     Hoerner's c_dc = 1.1, and the surge drag from the paper's CFD drag."""
     h, rho = vehicle.hull, vehicle.environment.water_density
     length, diameter, c_dc = h.length, h.diameter, 1.1

@@ -6,8 +6,10 @@
         - g(\\eta) = \\tau, \\qquad \\dot\\eta = J(\\eta)\\nu, \\qquad
     \\dot x_f = (A_f - B_f K) x_f + B_f N [F_{a,cmd}, \\tau_{a,cmd}]^T
 
-(Fossen 2011, *Handbook of Marine Craft Hydrodynamics and Motion Control*, Eqs. 7.190,
-3.57-3.60 and 6.43; SNAME signs: ``D_L`` and ``D_Q`` hold the coefficients <= 0).
+(Fossen 2011, *Handbook of Marine Craft Hydrodynamics and Motion Control*: Ch. 2
+kinematics, Ch. 3 rigid-body kinetics, Ch. 4 restoring forces, Ch. 6 added mass and its
+Coriolis matrix, Ch. 7 the underwater-vehicle model, Ch. 8 currents; SNAME signs: ``D_L``
+and ``D_Q`` hold the coefficients <= 0).
 
 Symbols
 -------
@@ -19,10 +21,11 @@ x_f : the caudal fin's seven states (:mod:`auvtune.model.caudal`), closed by its
 M = M_RB + M_A : rigid-body inertia about the body origin with the centre of gravity at
     r_g (inertias I_x, I_y, I_z of the vehicle file taken about the origin, as the linear
     models do) plus the added mass of the vehicle file.
-C_RB, C_A : Coriolis-centripetal forces in Kirchhoff's form ``[w x p1, w x p2 + v x p1]``
-    with ``p = M nu`` (Fossen Thm. 3.2 and Eq. 6.43); C_A acting on nu_r gives the Munk
-    moment by itself.
-g(eta) : weight W at r_g and buoyancy B = W at r_b = r_g - [x_gb, 0, z_gb] (Fossen Eq. 4.6).
+C_RB, C_A : Coriolis-centripetal forces from the inertia (Sagatun & Fossen 1991; Fossen
+    2011 Ch. 3, 6): ``[w x p1, w x p2 + v x p1]`` with ``p = M nu`` for C_RB, the
+    skew-symmetric matrix form for C_A. C_A acting on nu_r gives the Munk moment by itself;
+    ``munk_factor`` scales its Munk entries.
+g(eta) : weight W at r_g and buoyancy B = W at r_b = r_g - [x_gb, 0, z_gb] (Fossen 2011 Ch. 4).
 tau : caudal thrust tau_X = thrust_gain Z clipped to [min_thrust, max_thrust] and roll moment
     tau_K = roll_moment_gain alpha clipped to +-max_roll_moment, both at the body origin;
     dorsal tau_Y, tau_N and pectoral tau_Z, tau_M as commanded; external (wave) forces.
@@ -67,7 +70,7 @@ class NonlinearModel:
     mass_inverse : (6, 6) ndarray
         (M_RB + M_A)^-1.
     coriolis_added_mass : (6, 6) ndarray
-        Symmetric part of M_A, from which C_A is formed (Fossen Eq. 6.43 assumes M_A = M_A^T).
+        Symmetric part of M_A, from which C_A is formed (Fossen's C_A assumes M_A = M_A^T).
     munk_factor : float
         Fraction of C_A's Munk-moment entries kept (``hull.munk_factor``): 1 is Fossen's
         C_A in full, 0 drops the Munk moments in pitch and yaw and their skew-symmetric
@@ -114,7 +117,7 @@ class NonlinearModel:
 
 
 def _skew(a: np.ndarray) -> np.ndarray:
-    """S(a) with S(a) b = a x b (Fossen Eq. 2.10)."""
+    """S(a) with S(a) b = a x b (Fossen 2011 Ch. 2)."""
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
@@ -216,8 +219,8 @@ _MUNK_ENTRIES = np.array([[4, 0], [0, 4], [4, 2], [2, 4], [5, 0], [0, 5], [5, 1]
 
 @njit(cache=True)
 def _added_mass_coriolis(mass, nu, munk, entries, out):  # pragma: no cover - numba
-    """out = C_A(nu) nu with C_A = [[0, -S(a)], [-S(a), -S(b)]], a, b = M_A nu (Fossen Eq.
-    6.43), its Munk entries scaled by ``munk``; C_A stays skew-symmetric for every ``munk``."""
+    """out = C_A(nu) nu with C_A = [[0, -S(a)], [-S(a), -S(b)]], a, b = M_A nu (Fossen 2011
+    Ch. 6), its Munk entries scaled by ``munk``; C_A stays skew-symmetric for every ``munk``."""
     p = np.zeros(6)
     for i in range(6):
         acc = 0.0
@@ -252,7 +255,7 @@ def _rhs(x, inputs, current, external, minv, m_rb, m_a, munk, entries, d_lin, d_
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
-    rot = np.empty((3, 3))  # body to NED, R_zyx (Fossen Eq. 2.18)
+    rot = np.empty((3, 3))  # body to NED, R_zyx (Fossen 2011 Ch. 2)
     rot[0, 0] = cp * ct
     rot[0, 1] = -sp * cf + cp * st * sf
     rot[0, 2] = sp * sf + cp * cf * st
@@ -292,7 +295,7 @@ def _rhs(x, inputs, current, external, minv, m_rb, m_a, munk, entries, d_lin, d_
         for j in range(6):
             acc += d_lin[i, j] * nu_r[j]
         force[i] += acc
-    # restoring: weight W down at r_g, buoyancy B up at r_b, in body axes (Fossen Eq. 4.6)
+    # restoring: weight W down at r_g, buoyancy B up at r_b, in body axes (Fossen 2011 Ch. 4)
     e0, e1, e2 = rot[2, 0], rot[2, 1], rot[2, 2]  # R^T [0, 0, 1]
     net = weight - buoyancy
     force[0] += net * e0
@@ -311,7 +314,7 @@ def _rhs(x, inputs, current, external, minv, m_rb, m_a, munk, entries, d_lin, d_
         out[i] = acc
     for i in range(3):  # position rate, R nu_1
         out[6 + i] = rot[i, 0] * nu[0] + rot[i, 1] * nu[1] + rot[i, 2] * nu[2]
-    p, q, r = nu[3], nu[4], nu[5]  # Euler-angle rates, T(Theta) nu_2 (Fossen Eq. 2.29)
+    p, q, r = nu[3], nu[4], nu[5]  # Euler-angle rates, T(Theta) nu_2 (Fossen 2011 Ch. 2)
     out[9] = p + (sf * q + cf * r) * st / ct
     out[10] = cf * q - sf * r
     out[11] = (sf * q + cf * r) / ct
