@@ -360,9 +360,14 @@ def _metrics(time, output, control, reference, limit, current_time) -> dict[str,
 
 
 def _disagreement(loop, linear, nonlinear, output_diff, scale, diverged, extra, model, dt):
-    """``"agree"``, or what differs by more than the thresholds and the causes found."""
-    if diverged:
-        return "disagree: nonlinear run diverged"
+    """``"agree"``, or what differs by more than the thresholds and the causes found.
+
+    ``diverged`` is ``(linear, nonlinear)``.
+    """
+    if all(diverged):
+        return "agree: both diverged"
+    if any(diverged):
+        return f"disagree: the {'linear' if diverged[0] else 'nonlinear'} run diverged"
     reasons = []
     lin_itae, nl_itae = linear["itae"], nonlinear["itae"]
     relative = abs(nl_itae - lin_itae) / max(abs(lin_itae), 1e-12)
@@ -388,8 +393,15 @@ def _disagreement(loop, linear, nonlinear, output_diff, scale, diverged, extra, 
     if max(extra["max_roll_deg"], extra["max_pitch_deg"]) > LARGE_ANGLE_DEG:
         causes.append(f"large angles (roll {extra['max_roll_deg']:.3g} deg, pitch "
                       f"{extra['max_pitch_deg']:.3g} deg)")
-    if loop == "velocity":
-        causes.append("quadratic surge drag (its slope at cruise is twice the linear secant)")
+    linear_part, quadratic = model.linear_damping[0, 0], model.quadratic_damping[0]
+    if loop == "velocity" and quadratic != 0.0:
+        speed = model.cruise_speed
+        ratio = (linear_part + 2 * quadratic * speed) / (linear_part + quadratic * speed)
+        causes.append(f"quadratic surge drag (its slope at cruise is {ratio:.3g} times the "
+                      "linear secant)")
+    elif loop == "velocity":
+        causes.append("not isolated: the nonlinear model adds 6-DOF coupling and the fin's "
+                      "thrust limits")
     else:
         causes.append("not isolated: the nonlinear model adds quadratic damping, "
                       "trigonometric restoring and 6-DOF coupling")
@@ -461,6 +473,7 @@ def validate_run(run_dir: Path, overrides: dict | None = None) -> Validation:
             lin = _metrics(time, y_lin, u_lin, reference, loop.limit, scenarios.current_time)
             nl = _metrics(time, y_nl, u_nl, reference, loop.limit, scenarios.current_time)
             diverged = bool(nonlinear.diverged[i, s])
+            linear_diverged = bool(linear_run.diverged[i, s])
             demand = nonlinear.thrust_demand[i, s]
             finite = np.isfinite(demand)
             moment = np.abs(nonlinear.roll_moment_demand[i, s][finite])
@@ -474,7 +487,8 @@ def validate_run(run_dir: Path, overrides: dict | None = None) -> Validation:
             }
             scale = abs(reference) if reference != 0.0 else float(np.nanmax(np.abs(y_lin)))
             scale = scale if scale > 0 else 1.0
-            output_diff = float(np.nanmax(np.abs(y_nl - y_lin))) if not diverged else math.inf
+            output_diff = (float(np.max(np.abs(y_nl - y_lin)))
+                           if not (diverged or linear_diverged) else math.nan)
             row = {"loop": loop.name, "source": source, "scenario": name, "kp": gains.kp,
                    "ki": gains.ki, "kd": gains.kd}
             for metric in _METRICS:
@@ -488,8 +502,8 @@ def validate_run(run_dir: Path, overrides: dict | None = None) -> Validation:
                 "min_thrust_demand": extra["min_thrust_demand"],
                 "max_roll_deg": extra["max_roll_deg"], "max_pitch_deg": extra["max_pitch_deg"],
                 "nonlinear_diverged": diverged,
-                "disagreement": _disagreement(loop.name, lin, nl, output_diff, scale, diverged,
-                                              extra, model, dt),
+                "disagreement": _disagreement(loop.name, lin, nl, output_diff, scale,
+                                              (linear_diverged, diverged), extra, model, dt),
                 "seed": settings.seed,
             })
             rows.append(row)

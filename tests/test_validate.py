@@ -115,3 +115,20 @@ def test_a_current_from_astern_beyond_cruise_speed_needs_reverse_thrust(tmp_path
     assert (end["output"] > end["reference"] + 0.1).all()
     baseline = end[end["source"] == "baseline"].iloc[0]  # the fastest of the three gain sets
     assert abs(baseline["output_linear"] - baseline["reference"]) < 0.1
+
+
+def test_with_the_munk_moment_the_pitch_loop_is_lost(tmp_path):
+    """With Fossen's C_A in full (munk_factor = 1) the bare hull's heave-pitch is unstable
+    (docs/model.md) and the tuned pitch loop cannot hold it with 1 N*m: validate reports the
+    tumble the linear model (no Munk moment) hides."""
+    from auvtune.config import DEFAULT_OPTIONS
+    from auvtune.runner import execute_run
+    from auvtune.validate import validate_run
+
+    options = {**DEFAULT_OPTIONS, "loop": "pitch", "wave": True, "horizon": 20.0,
+               "gains": ["11.789,4.04,23.83"], "vehicle_overrides": {"hull.munk_factor": 1.0}}
+    execute_run(options, tmp_path / "run", optimise=False, plots=False)
+    table = validate_run(tmp_path / "run").table
+    assert (table["max_pitch_deg"] > 90).all()
+    assert table["disagreement"].str.contains("large angles").all()
+    assert (table["linear_itae"] < 0.1 * table["nonlinear_itae"]).all()
