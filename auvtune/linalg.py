@@ -7,6 +7,9 @@ import scipy.linalg
 
 __all__ = ["controllable_basis", "minimal_realisation"]
 
+# entries of A below this fraction of |A|_1 are rounding noise (a few hundred ulps)
+_NOISE = 1e-13
+
 
 def controllable_basis(a: np.ndarray, b: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
     """Orthonormal basis ``(n, r)`` of the controllable subspace of ``(A, B)``.
@@ -17,8 +20,9 @@ def controllable_basis(a: np.ndarray, b: np.ndarray, rtol: float = 1e-10) -> np.
     block is orthogonalised against the basis (block Arnoldi) before its rank is taken.
     """
     n = a.shape[0]
-    a_bal, scale = scipy.linalg.matrix_balance(a, permute=False, separate=True)
-    t = scale[0]
+    t = _balancing_scale(a)
+    # T^-1 A T (powers of two, so exact), in the column-major layout LAPACK returns
+    a_bal = np.asfortranarray(a * (t[None, :] / t[:, None]))
     b_bal = b / t[:, None]
     norm_a = max(np.linalg.norm(a_bal, 2), 1.0)
     u, s, _ = np.linalg.svd(b_bal, full_matrices=False)
@@ -35,6 +39,20 @@ def controllable_basis(a: np.ndarray, b: np.ndarray, rtol: float = 1e-10) -> np.
         return basis
     q, _ = np.linalg.qr(t[:, None] * basis)  # back to the original coordinates x = T x_bal
     return q
+
+
+def _balancing_scale(a: np.ndarray) -> np.ndarray:
+    """Diagonal of the balancing transformation T (powers of two) of A.
+
+    Entries below ``_NOISE * |A|_1`` are rounding noise (a rotated basis turns an exact zero
+    column, such as the roll angle's of a hull without restoring moment, into 1e-16
+    entries); balancing would scale that noise up by 1e9 and hide real couplings under the
+    rank tolerance, so the scale is computed with them set to zero.
+    """
+    scale = _NOISE * max(np.linalg.norm(a, 1), np.finfo(float).tiny)
+    cleaned = np.where(np.abs(a) > scale, a, 0.0)
+    _, (t, _) = scipy.linalg.matrix_balance(cleaned, permute=False, separate=True)
+    return t
 
 
 def minimal_realisation(
