@@ -10,7 +10,7 @@ import numpy as np
 import scipy.linalg
 
 from auvtune.linalg import controllable_basis
-from auvtune.model import coupled_system, place_caudal_poles, subsystems
+from auvtune.model import coupled_system, inner_feedback, subsystems
 from auvtune.model.caudal import PolePlacement
 from auvtune.theodorsen import approximation_error
 from auvtune.vehicle import Vehicle
@@ -85,6 +85,7 @@ class AnalysisReport:
             entry["poles"] = _complex_list(rep.poles)
             if name == "caudal":
                 entry["pole_placement"] = {
+                    "method": self.pole_placement.method,
                     "target_poles": _complex_list(self.pole_placement.target_poles),
                     "gain": self.pole_placement.gain.tolist(),
                     "closed_loop_poles": _complex_list(self.pole_placement.closed_loop_poles),
@@ -207,7 +208,8 @@ def _transfer_matrix(system: ct.StateSpace) -> list[dict]:
     return rows
 
 
-def analyze(vehicle: Vehicle, poles: tuple[complex, ...] | None = None) -> AnalysisReport:
+def analyze(vehicle: Vehicle, poles: tuple[complex, ...] | None = None,
+            inner: str | None = None) -> AnalysisReport:
     """Run the Sec. 4 analysis on every subsystem and on the coupled system.
 
     Parameters
@@ -215,8 +217,11 @@ def analyze(vehicle: Vehicle, poles: tuple[complex, ...] | None = None) -> Analy
     vehicle : Vehicle
     poles : sequence of complex, optional
         Caudal-fin pole-placement targets [1/s]; the vehicle file's by default.
+    inner : {"placement", "lqr", "none"}, optional
+        The caudal fin's inner loop for the ``coupled_stabilised`` system; the vehicle
+        file's by default.
     """
-    placement = place_caudal_poles(vehicle, poles)
+    placement = inner_feedback(vehicle, inner, poles)
     systems = {name: _report(name, sys) for name, sys in subsystems(vehicle).items()}
     systems["coupled"] = _report("coupled", coupled_system(vehicle), with_lyapunov=True)
     systems["coupled_stabilised"] = _report(

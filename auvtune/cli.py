@@ -81,6 +81,9 @@ def analyze(
         Path | None, typer.Option(help="Write Bode plots (PNG) into this new folder.")
     ] = None,
     force: ForceOption = False,
+    inner: Annotated[str | None, typer.Option(
+        help="Caudal fin's inner loop: placement, lqr or none (default: the vehicle file's).")
+    ] = None,
 ) -> None:
     """Stability analysis of every subsystem and the coupled system.
 
@@ -90,7 +93,7 @@ def analyze(
     from auvtune.analysis import analyze as run_analysis
 
     model = _vehicle(vehicle)
-    report = run_analysis(model, parse_poles(poles) if poles else None)
+    report = run_analysis(model, parse_poles(poles) if poles else None, inner)
     if plots is not None:
         _write_bode_plots(model, report, plots, force)
     if json_out:
@@ -143,7 +146,7 @@ def _print_analysis(report) -> None:
         console.print(f"  {name}: " + ", ".join(_fmt(p, 4) for p in rep.poles))
 
     pp = report.pole_placement
-    console.print("\n[bold]Caudal fin pole placement (Sec. 4.2.1)[/bold]")
+    console.print(f"\n[bold]Caudal fin inner loop: {pp.method} (Sec. 4.2.1)[/bold]")
     console.print("target poles:      " + ", ".join(_fmt(complex(p), 4) for p in pp.target_poles))
     console.print(
         "closed-loop poles: "
@@ -312,6 +315,9 @@ def _tuning_options(loop: str | None):
             "--filter", help="Derivative filter bandwidth N [rad/s].")] = 20.0,
         no_saturation: Annotated[bool, typer.Option(
             "--no-saturation", help="Linear loop: no actuator limit.")] = False,
+        inner: Annotated[str | None, typer.Option(
+            help="Caudal fin's inner loop: placement, lqr or none (default: the vehicle "
+                 "file's caudal_fin.inner).")] = None,
         gains: Annotated[list[str] | None, typer.Option(
             help="Gains KP,KI,KD to evaluate beside the others (repeatable).")] = None,
         vehicle: VehicleOption = None,

@@ -57,6 +57,7 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "vehicle_overrides": {},
     "gains": [],
     "effort_weight": 0.0,
+    "inner": None,
 }
 
 
@@ -97,6 +98,7 @@ class _RunConfig(_Strict):
     cost: Literal["itae", "iae", "ise", "itse"] = "itae"
     combine: Literal["mean", "max"] = "mean"
     effort_weight: float = Field(default=0.0, ge=0)
+    inner: Literal["placement", "lqr", "none"] | None = None
     vehicle: str | None = None
     scenario: _Scenario = Field(default_factory=_Scenario)
     ga: _GA = Field(default_factory=_GA)
@@ -130,7 +132,7 @@ def _explain(exc: ValidationError, path: Path, what: str, prefix: str = "") -> C
 def _flatten(config: _RunConfig, base: Path, given: dict) -> dict[str, Any]:
     """Flat options from a validated config, only for the keys the file sets."""
     flat: dict[str, Any] = {}
-    for key in ("loop", "seed", "cost", "combine", "gains", "effort_weight"):
+    for key in ("loop", "seed", "cost", "combine", "gains", "effort_weight", "inner"):
         if key in given:
             flat[key] = getattr(config, key)
     if "vehicle" in given and config.vehicle is not None:
@@ -198,6 +200,7 @@ def run_settings(options: dict[str, Any]) -> RunSettings:
         seed=options["seed"],
         bounds=parse_bounds(options["bounds"]) if options["bounds"] else None,
         effort_weight=options["effort_weight"],
+        inner=options.get("inner"),
     )
 
 

@@ -10,8 +10,10 @@ roll          caudal (placed) +   tau_a_cmd    phi [rad]           K_wave [N*m] 
 pitch         pectoral            tau_M [N*m]  theta [rad]         M_wave [N*m] (waves)
 ============  ==================  ===========  ==================  ========================
 
-The caudal fin is first closed by its pole-placement loop (Sec. 4.2.1), so the PID acts on
-a stable fin; its output saturates at the vehicle file's actuator limit.
+The caudal fin is first closed by its inner loop (the vehicle file's ``caudal_fin.inner``
+or ``--inner``: Sec. 4.2.1's pole placement by default, an LQR, or none, so that the PID
+drives the applied force directly as Sec. 6.1 reads); the PID's output saturates at the
+vehicle file's actuator limit.
 """
 
 from __future__ import annotations
@@ -19,13 +21,21 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import control as ct
+import numpy as np
 
 from auvtune.errors import ConfigError
-from auvtune.model import PolePlacement, hull_surge_roll, pectoral_fin, stabilised_caudal_fin
-from auvtune.pid import PIDGains
+from auvtune.linalg import minimal_realisation
+from auvtune.model import (
+    PolePlacement,
+    hull_surge_roll,
+    inner_feedback,
+    pectoral_fin,
+    stabilised_caudal_fin,
+)
+from auvtune.pid import PIDGains, pid_transfer_function
 from auvtune.vehicle import Vehicle
 
-__all__ = ["LOOPS", "PAPER_GAINS", "LoopPlant", "build_loop"]
+__all__ = ["LOOPS", "PAPER_GAINS", "LoopPlant", "build_loop", "closed_loop_poles"]
 
 LOOPS = ("velocity", "roll", "pitch")
 
@@ -71,17 +81,21 @@ class LoopPlant:
         return PAPER_GAINS.get((self.name, disturbed)) or PAPER_GAINS.get((self.name, True))
 
 
-def build_loop(vehicle: Vehicle, loop: str, placement: PolePlacement | None = None) -> LoopPlant:
+def build_loop(vehicle: Vehicle, loop: str, placement: PolePlacement | None = None,
+               inner: str | None = None) -> LoopPlant:
     """Assemble the plant of one loop from the plant factory.
 
     ``placement`` fixes the caudal fin's inner loop (for example the nominal vehicle's when
-    the coefficients are perturbed); by default it is placed for ``vehicle``.
+    the coefficients are perturbed); by default it is computed for ``vehicle`` under the
+    reading ``inner`` (``placement``, ``lqr`` or ``none``; the vehicle file's by default).
 
     Raises
     ------
     ConfigError
         If ``loop`` is not one of :data:`LOOPS`.
     """
+    if loop in ("velocity", "roll") and placement is None:
+        placement = inner_feedback(vehicle, inner)
     if loop == "velocity":
         parts = [stabilised_caudal_fin(vehicle, placement), hull_surge_roll(vehicle)]
         names = ("F_a_cmd", "u_c", "u")
@@ -121,3 +135,16 @@ def build_loop(vehicle: Vehicle, loop: str, placement: PolePlacement | None = No
         units=units,
         wave_gain=gain,
     )
+
+
+def closed_loop_poles(loop: LoopPlant, gains: PIDGains, filter_bandwidth: float) -> np.ndarray:
+    """Poles [1/s] of the linear loop (continuous PID, no saturation) closed around the plant.
+
+    The command-to-output channel is reduced to its minimal realisation first: modes the
+    command cannot move or the output cannot see (the free fin's pitch angle under
+    ``inner = "none"``, for one) are not the loop's.
+    """
+    a, b, c = minimal_realisation(loop.plant.A, loop.plant.B[:, :1], loop.plant.C)
+    pid = ct.ss(pid_transfer_function(gains, filter_bandwidth))
+    closed = ct.feedback(ct.series(pid, ct.ss(a, b, c, np.zeros((1, 1)))), 1)
+    return np.linalg.eigvals(closed.A)

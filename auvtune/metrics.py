@@ -54,3 +54,21 @@ def step_metrics(
     elif outside[-1] < end - 1:
         metrics["settling_time_s"] = float(t[outside[-1]] + dt)
     return metrics
+
+
+def recovery_time(
+    time: np.ndarray, output: np.ndarray, reference: float, step_time: float,
+    band: float = 0.02,
+) -> float:
+    """Time after a disturbance step at ``step_time`` until the output stays in the band.
+
+    The band is ``band * |reference|`` around the reference; 0 if the output never leaves
+    it, NaN if it is outside at the end of the record.
+    """
+    start = int(np.searchsorted(time, step_time))
+    outside = np.flatnonzero(np.abs(output[start:] - reference) > band * abs(reference))
+    if outside.size == 0:
+        return 0.0
+    if start + outside[-1] >= time.size - 1:
+        return float("nan")
+    return float(time[start + outside[-1] + 1] - step_time)

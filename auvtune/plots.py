@@ -8,7 +8,7 @@ import control as ct
 import numpy as np
 import pandas as pd
 
-__all__ = ["bode_png", "convergence_png", "response_png", "robustness_png"]
+__all__ = ["bode_png", "convergence_png", "readings_png", "response_png", "robustness_png"]
 
 _UNITS = {
     "F_a": "N", "tau_a": "N·m", "F_a_cmd": "N", "tau_a_cmd": "N·m", "tau_X": "N",
@@ -117,6 +117,37 @@ def robustness_png(samples: pd.DataFrame, sensitivity: pd.DataFrame, path: Path,
     for ax in (left, right):
         ax.grid(True, alpha=0.3)
     fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def readings_png(readings: dict, path: Path) -> None:
+    """Surge speed under Eq. 60 (top) and Eq. 61 (bottom), one column per inner-loop reading.
+
+    ``readings`` maps a reading to a :class:`auvtune.readings.ReadingResult`.
+    """
+    from auvtune.readings import paper_outputs
+
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, len(readings), figsize=(4.2 * len(readings), 6.4),
+                             squeeze=False, sharex=True)
+    for col, (inner, result) in enumerate(readings.items()):
+        for row, (run, label) in enumerate(((result.eq60, "Eq. 60, no disturbance"),
+                                            (result.eq61, "Eq. 61, current 0.1-4 m/s at 150 s"))):
+            ax = axes[row, col]
+            for name, output in zip(run.scenarios.names, paper_outputs(run), strict=True):
+                ax.plot(run.scenarios.time, output, lw=1, label=name.split(" at ")[0])
+            ax.axhline(run.scenarios.reference[0, 0], color="k", lw=0.6, ls="--")
+            ax.set_ylim(-0.5, 4.5)
+            ax.set_title(f"inner = {inner}: {label}", fontsize=9)
+            ax.grid(True, alpha=0.3)
+            ax.tick_params(labelsize=7)
+            if col == 0:
+                ax.set_ylabel("u [m/s]", fontsize=8)
+            if row == 1:
+                ax.set_xlabel("time [s]", fontsize=8)
+    axes[1, 0].legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -17,7 +17,6 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-import control as ct
 import numpy as np
 import pandas as pd
 import scipy.stats
@@ -25,9 +24,9 @@ import scipy.stats
 from auvtune.config import run_settings
 from auvtune.cost import combine_costs
 from auvtune.errors import ConfigError, ResultsError
-from auvtune.loops import build_loop
-from auvtune.model import place_caudal_poles
-from auvtune.pid import PIDGains, pid_transfer_function
+from auvtune.loops import build_loop, closed_loop_poles
+from auvtune.model import inner_feedback
+from auvtune.pid import PIDGains
 from auvtune.run import make_evaluator
 from auvtune.runner import is_complete, load_vehicle_for
 from auvtune.scenario import build_scenarios
@@ -89,7 +88,7 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
     gains = PIDGains(*chosen.iloc[0][["kp", "ki", "kd"]].astype(float))
     settings = run_settings(options)
     nominal = load_vehicle_for(options)
-    placement = place_caudal_poles(nominal)
+    placement = inner_feedback(nominal, settings.inner)
     nominal_loop = build_loop(nominal, settings.loop, placement)
     scenarios = build_scenarios(nominal_loop, settings.scenario,
                                 nominal.environment.cruise_speed,
@@ -98,9 +97,8 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
     def evaluate(loop) -> tuple[float, bool]:
         simulate = make_evaluator(discretise(loop, settings.scenario.dt), scenarios, settings)
         cost = simulate(gains.as_array()[None, :])[1][settings.cost]
-        closed = ct.feedback(ct.series(ct.ss(pid_transfer_function(
-            gains, settings.filter_bandwidth)), loop.plant[0, 0]), 1)
-        stable = bool(np.all(np.linalg.eigvals(closed.A).real < 0))
+        poles = closed_loop_poles(loop, gains, settings.filter_bandwidth)
+        stable = bool(np.all(poles.real < 0))
         return float(combine_costs(cost, settings.combine)[0]), stable
 
     nominal_cost, nominal_stable = evaluate(nominal_loop)

@@ -21,6 +21,7 @@ from auvtune.cost import COMBINE, COSTS, combine_costs, penalised
 from auvtune.errors import ConfigError
 from auvtune.loops import LoopPlant, build_loop
 from auvtune.metrics import step_metrics
+from auvtune.model import INNER_LOOPS
 from auvtune.pid import PIDGains, pid_transfer_function
 from auvtune.results import write_csv, write_json
 from auvtune.scenario import ScenarioSpec, build_scenarios
@@ -56,6 +57,7 @@ class RunSettings:
     seed: int = 0
     bounds: tuple[tuple[float, float], ...] | None = None
     effort_weight: float = 0.0
+    inner: str | None = None  # caudal fin's inner loop; None: the vehicle file's
 
     def __post_init__(self) -> None:
         if self.cost not in COSTS:
@@ -64,6 +66,8 @@ class RunSettings:
             raise ConfigError(f"--combine {self.combine!r}: expected one of {', '.join(COMBINE)}")
         if not (math.isfinite(self.effort_weight) and self.effort_weight >= 0):
             raise ConfigError(f"--effort-weight must be >= 0, got {self.effort_weight:g}")
+        if self.inner is not None and self.inner not in INNER_LOOPS:
+            raise ConfigError(f"--inner {self.inner!r}: expected one of {', '.join(INNER_LOOPS)}")
         if not (math.isfinite(self.filter_bandwidth) and self.filter_bandwidth > 0):
             raise ConfigError(f"--filter must be > 0 rad/s, got {self.filter_bandwidth:g}")
 
@@ -172,7 +176,7 @@ def tune(
         a state to continue from.
     """
     started = clock.perf_counter()
-    loop = build_loop(vehicle, settings.loop)
+    loop = build_loop(vehicle, settings.loop, inner=settings.inner)
     rng = np.random.default_rng(settings.seed)
     scenarios = build_scenarios(loop, settings.scenario, vehicle.environment.cruise_speed, rng)
     model = discretise(loop, settings.scenario.dt)

@@ -43,6 +43,11 @@ def _coef(unit: str, rule: str = _ANY) -> Any:
     return field(metadata={"unit": unit, "rule": rule})
 
 
+def _choice(default: str, *choices: str) -> Any:
+    """An optional text entry, one of ``choices``; ``default`` when the file omits it."""
+    return field(default=default, metadata={"unit": "-", "rule": "choice", "choices": choices})
+
+
 @dataclass(frozen=True)
 class Environment:
     """Water and cruise condition."""
@@ -112,6 +117,8 @@ class CaudalFin:
     roll_moment_gain: float = _coef("N*m/rad", _POSITIVE)
     roll_amplitude: float = _coef("rad", _NONNEGATIVE)
     poles: tuple[complex, ...] = _coef("1/s", "poles")
+    # inner loop around the fin: Sec. 4.2.1's pole placement, an LQR, or none (Sec. 6.1)
+    inner: str = _choice("placement", "placement", "lqr", "none")
 
     @property
     def half_chord(self) -> float:
@@ -237,6 +244,11 @@ def default_vehicle_path() -> Path:
 
 def _check_value(spec: dataclasses.Field, value: Any, where: str) -> Any:
     rule = spec.metadata["rule"]
+    if rule == "choice":
+        if value not in spec.metadata["choices"]:
+            raise ConfigError(f"{where}: expected one of {', '.join(spec.metadata['choices'])}, "
+                              f"got {value!r}")
+        return value
     if rule == "text":
         if not isinstance(value, str) or not value:
             raise ConfigError(f"{where}: expected a non-empty string, got {value!r}")
@@ -281,11 +293,14 @@ def _parse_section(cls: type, raw: Any, path: Path, name: str, sources: dict[str
             f"vehicle file {path}: unknown key '{name}.{unknown[0]}' (expected one of: "
             f"{', '.join(specs)})"
         )
-    missing = [key for key in specs if key not in raw]
+    optional = {key for key, spec in specs.items() if spec.default is not dataclasses.MISSING}
+    missing = [key for key in specs if key not in raw and key not in optional]
     if missing:
         raise ConfigError(f"vehicle file {path}: missing key '{name}.{missing[0]}'")
     values = {}
     for key, spec in specs.items():
+        if key not in raw:
+            continue  # an optional entry keeps its default
         where = f"vehicle file {path}: key '{name}.{key}'"
         try:
             entry = _Entry.model_validate(raw[key])

@@ -11,8 +11,10 @@ Conventions (all modules of this package)
 """
 
 from auvtune.model.caudal import (
+    INNER_LOOPS,
     PolePlacement,
     caudal_fin,
+    inner_feedback,
     place_caudal_poles,
     stabilised_caudal_fin,
 )
@@ -23,8 +25,10 @@ from auvtune.model.kinematics import fin_kinematics
 from auvtune.model.pectoral import pectoral_fin
 
 __all__ = [
+    "INNER_LOOPS",
     "PolePlacement",
     "caudal_fin",
+    "inner_feedback",
     "place_caudal_poles",
     "stabilised_caudal_fin",
     "coupled_system",

@@ -32,7 +32,24 @@ from auvtune.errors import ModelError
 from auvtune.theodorsen import theodorsen_state_space
 from auvtune.vehicle import Vehicle
 
-__all__ = ["PolePlacement", "caudal_fin", "place_caudal_poles", "stabilised_caudal_fin"]
+__all__ = [
+    "INNER_LOOPS",
+    "LQR_STATE_WEIGHT_FLOOR",
+    "PolePlacement",
+    "caudal_fin",
+    "inner_feedback",
+    "lqr_caudal",
+    "place_caudal_poles",
+    "stabilised_caudal_fin",
+]
+
+# Readings of the caudal fin's inner loop (docs/model.md, "Inner loop"):
+# placement = Sec. 4.2.1's pole placement inside the PID loop; lqr = a robust state feedback;
+# none = Sec. 6.1 literally, the PID drives the applied force and torque directly.
+INNER_LOOPS = ("placement", "lqr", "none")
+
+# LQR state weight on every state beyond the Bryson output weights (makes Q > 0)
+LQR_STATE_WEIGHT_FLOOR = 1e-6
 
 CAUDAL_STATES = ["Z", "alpha", "Z_dot", "alpha_dot", "phi_1", "phi_2", "phi_3"]
 
@@ -105,6 +122,9 @@ def caudal_fin(vehicle: Vehicle) -> ct.StateSpace:
 class PolePlacement:
     """Full-state feedback ``u = N v - K x`` for the caudal fin (Sec. 4.2.1).
 
+    Also holds the other inner-loop readings (:func:`inner_feedback`): LQR, and ``none``
+    (``K = 0``, ``N = I``: the command is the applied force and torque).
+
     Attributes
     ----------
     gain : (2, 7) ndarray
@@ -122,6 +142,7 @@ class PolePlacement:
     target_poles: np.ndarray
     closed_loop_poles: np.ndarray
     reference_gain: np.ndarray
+    method: str = "placement"
 
 
 def place_caudal_poles(vehicle: Vehicle, poles: tuple[complex, ...] | None = None) -> PolePlacement:
@@ -161,23 +182,83 @@ def place_caudal_poles(vehicle: Vehicle, poles: tuple[complex, ...] | None = Non
     if miss > 1e-4:
         raise ModelError(f"pole placement missed its targets (relative error {miss:.2g}): "
                          "choose distinct poles")
+    return PolePlacement(
+        gain=gain,
+        target_poles=target,
+        closed_loop_poles=np.linalg.eigvals(a_cl),
+        reference_gain=_reference_gain(vehicle, plant, a_cl),
+    )
+
+
+def _reference_gain(vehicle: Vehicle, plant: ct.StateSpace, a_cl: np.ndarray) -> np.ndarray:
+    """N such that a steady full command gives the Table 2 thrust and roll moment."""
     dc = plant.C @ np.linalg.solve(-a_cl, plant.B)
     fin = vehicle.caudal_fin
     wanted = np.diag(
         [fin.thrust_gain / fin.max_force, fin.roll_moment_gain / fin.max_torque]
     )  # [N/N, N*m/(N*m)] per unit of state: Table 2 thrust at a full command
-    return PolePlacement(
-        gain=gain,
-        target_poles=target,
-        closed_loop_poles=np.linalg.eigvals(a_cl),
-        reference_gain=np.linalg.solve(dc, wanted),
-    )
+    return np.linalg.solve(dc, wanted)
+
+
+def lqr_caudal(vehicle: Vehicle) -> PolePlacement:
+    """LQR state feedback for the caudal fin, with Bryson's weights (python-control ``lqr``).
+
+    ``J = int x^T Q x + u^T R u dt`` with ``Q = C^T diag(1/tau_X,max^2, 1/tau_K,max^2) C +
+    1e-6 I`` (the Table 2 thrust and roll moment as the outputs' full scale, a small floor
+    on every state so that Q > 0) and ``R = diag(1/F_a,max^2, 1/tau_a,max^2)`` (the actuator
+    limits): Bryson's rule, each term normalised by its largest acceptable value. The
+    reference gain N is normalised as for the pole placement.
+    """
+    plant = caudal_fin(vehicle)
+    fin = vehicle.caudal_fin
+    output_weight = np.diag([1 / fin.thrust_gain**2, 1 / fin.roll_moment_gain**2])
+    q = plant.C.T @ output_weight @ plant.C + LQR_STATE_WEIGHT_FLOOR * np.eye(plant.nstates)
+    r = np.diag([1 / fin.max_force**2, 1 / fin.max_torque**2])
+    gain, _, poles = ct.lqr(plant.A, plant.B, q, r)
+    gain = np.asarray(gain)
+    a_cl = plant.A - plant.B @ gain
+    return PolePlacement(gain=gain, target_poles=np.asarray(poles, dtype=complex),
+                         closed_loop_poles=np.linalg.eigvals(a_cl),
+                         reference_gain=_reference_gain(vehicle, plant, a_cl), method="lqr")
+
+
+def inner_feedback(
+    vehicle: Vehicle, inner: str | None = None, poles: tuple[complex, ...] | None = None
+) -> PolePlacement:
+    """The caudal fin's inner loop under one reading of the paper.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    inner : {"placement", "lqr", "none"}, optional
+        The vehicle file's ``caudal_fin.inner`` by default.
+    poles : sequence of complex, optional
+        Pole-placement targets (``placement`` only).
+
+    Raises
+    ------
+    ModelError
+        For an unknown reading, or a failed pole placement.
+    """
+    inner = inner if inner is not None else vehicle.caudal_fin.inner
+    if inner == "placement":
+        return place_caudal_poles(vehicle, poles)
+    if inner == "lqr":
+        return lqr_caudal(vehicle)
+    if inner == "none":
+        plant = caudal_fin(vehicle)
+        return PolePlacement(gain=np.zeros((2, plant.nstates)), target_poles=np.array([]),
+                             closed_loop_poles=np.linalg.eigvals(plant.A),
+                             reference_gain=np.eye(2), method="none")
+    raise ModelError(f"unknown inner loop {inner!r}: expected one of {', '.join(INNER_LOOPS)}")
 
 
 def stabilised_caudal_fin(
     vehicle: Vehicle, placement: PolePlacement | None = None
 ) -> ct.StateSpace:
-    """Caudal fin closed by its pole-placement loop, driven by force and torque commands.
+    """Caudal fin closed by its inner loop, driven by force and torque commands.
+
+    ``placement`` is the inner loop; the vehicle file's ``caudal_fin.inner`` by default.
 
     Returns
     -------
@@ -186,7 +267,7 @@ def stabilised_caudal_fin(
         as :func:`caudal_fin`.
     """
     plant = caudal_fin(vehicle)
-    placement = placement if placement is not None else place_caudal_poles(vehicle)
+    placement = placement if placement is not None else inner_feedback(vehicle)
     return ct.ss(
         plant.A - plant.B @ placement.gain,
         plant.B @ placement.reference_gain,
