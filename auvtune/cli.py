@@ -232,9 +232,11 @@ def stress(
     vehicle: VehicleOption = None,
     json_out: JsonOption = False,
 ) -> None:
-    """Stress of hull and fins at a depth and speed, against a material's allowable stress.
+    """Stress and failure modes of hull and fins at a depth and speed.
 
-    Static and dynamic pressure, per-part stress, total and margin (paper Sec. 5)."""
+    Static and dynamic pressure, per-part stress and the paper's total (Sec. 5); hoop
+    yield, buckling (Windenburg-Trilling) and fin bending with their safety factors, the
+    governing mode and the hull's collapse depth."""
     from dataclasses import asdict
 
     from auvtune.stress import PAPER_STRESS_MPA, assess_stress
@@ -260,13 +262,24 @@ def stress(
         table.add_row(part, f"{value:.3f}", f"{PAPER_STRESS_MPA[part]:.2f}")
     table.add_row("total", f"{report.total_mpa:.3f}", f"{PAPER_STRESS_MPA['total']:.2f}")
     console.print(table)
-    verdict = "within" if report.within_allowable else "EXCEEDS"
+    modes = Table(title="Failure modes")
+    for column in ("mode", "demand", "capacity", "safety factor", "needed", "fails at depth",
+                   "method"):
+        modes.add_column(column)
+    for mode in report.modes.values():
+        depth = "—" if mode.failure_depth_m is None else f"{mode.failure_depth_m:.1f} m"
+        modes.add_row(mode.name, f"{mode.demand:.4g} {mode.unit}",
+                      f"{mode.capacity:.4g} {mode.unit}", f"{mode.safety_factor:.2f}",
+                      f"{mode.required_safety_factor:g}", depth, mode.method)
+    console.print(modes)
+    verdict = "safe" if report.within_allowable else "UNSAFE"
     console.print(
-        f"allowable {report.material.allowable_min_mpa:g}-{report.material.allowable_max_mpa:g} "
-        f"MPa: total {verdict} the lower bound, margin {report.margin_mpa:.1f} MPa, "
-        f"safety factor {report.safety_factor:.2f}"
+        f"{verdict}: governing mode {report.governing_mode} (safety factor "
+        f"{report.safety_factor:.2f}); the hull fails at {report.collapse_depth_m:.1f} m. "
+        f"Paper-style sum of part stresses {report.total_mpa:.3f} MPa against the allowable "
+        f"{report.material.allowable_min_mpa:g}-{report.material.allowable_max_mpa:g} MPa "
+        f"(margin {report.margin_mpa:.1f} MPa)"
     )
-
 
 
 def _tuning_options(loop: str | None):

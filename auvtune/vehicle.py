@@ -97,6 +97,8 @@ class Hull:
     wave_surge_gain: float = _coef("N", _NONNEGATIVE)
     wave_roll_gain: float = _coef("N*m", _NONNEGATIVE)
     wave_pitch_gain: float = _coef("N*m", _NONNEGATIVE)
+    # optional: spacing of the hull's stiffening rings (0: unstiffened between end closures)
+    ring_spacing: float = field(default=0.0, metadata={"unit": "m", "rule": _NONNEGATIVE})
 
 
 @dataclass(frozen=True)

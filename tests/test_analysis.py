@@ -73,7 +73,8 @@ def test_pressures_match_paper(vehicle):
     assert report.static_pressure_pa == pytest.approx(392400.0)
     assert report.dynamic_pressure_pa == pytest.approx(3302.45)
     assert report.total_mpa == pytest.approx(sum(report.part_stress_mpa.values()))
-    assert report.within_allowable
+    # hoop stress alone passes; buckling of the thin unstiffened shell does not (test_stress)
+    assert report.modes["hull_hoop_yield"].safe and not report.within_allowable
 
 
 def test_hull_hoop_stress(vehicle):
