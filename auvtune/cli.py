@@ -306,7 +306,18 @@ def _tuning_options(loop: str | None):
         wave_damping: Annotated[float, typer.Option(help="Wave damping ratio lambda.")] = 0.1,
         wave_height: Annotated[float, typer.Option(help="Wave height [m] (recorded).")] = 4.1,
         wave_form: Annotated[str, typer.Option(
-            help="fossen (K_w s numerator) or paper (Eq. 46 as printed).")] = "fossen",
+            help="sea-state (filter fitted to --hs/--tp/--spectrum, physical loads), paper "
+                 "(Table 3's omega0 and intensity as sigma, the vehicle file's wave gains) or "
+                 "eq46 (paper, with Eq. 46's printed numerator).")] = "sea-state",
+        hs: Annotated[float, typer.Option(
+            help="Significant wave height [m] (sea-state).")] = 4.1,
+        tp: Annotated[float, typer.Option(
+            help="Peak period [s] (sea-state; default 2 pi / 0.7302).")] = 8.604737,
+        spectrum: Annotated[str, typer.Option(help="pm or jonswap (sea-state).")] = "pm",
+        gamma: Annotated[float, typer.Option(
+            help="JONSWAP peak-enhancement factor.")] = 3.3,
+        depth: Annotated[float, typer.Option(
+            help="Vehicle depth [m] for the waves' e^(-kz) attenuation (sea-state).")] = 5.0,
         wave_realisations: Annotated[int, typer.Option(
             help="Independent wave records, one scenario each.")] = 1,
         reference: Annotated[float | None, typer.Option(

@@ -16,7 +16,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from auvtune.disturbances import WaveSpec
+from auvtune.disturbances import TABLE3_PEAK_PERIOD, WaveSpec
 from auvtune.errors import ConfigError
 from auvtune.run import RunSettings, parse_bounds
 from auvtune.scenario import ScenarioSpec, parse_current
@@ -41,8 +41,13 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "wave_intensity": 1639.98,
     "wave_damping": 0.1,
     "wave_height": 4.1,
-    "wave_form": "fossen",
+    "wave_form": "sea-state",
     "wave_realisations": 1,
+    "hs": 4.1,
+    "tp": TABLE3_PEAK_PERIOD,
+    "spectrum": "pm",
+    "gamma": 3.3,
+    "depth": 5.0,
     "reference": None,
     "seed": 0,
     "population": 40,
@@ -78,7 +83,12 @@ class _Scenario(_Strict):
     wave_intensity: float = Field(default=1639.98, gt=0)
     wave_damping: float = Field(default=0.1, gt=0)
     wave_height: float = Field(default=4.1, gt=0)
-    wave_form: Literal["fossen", "paper"] = "fossen"
+    wave_form: Literal["sea-state", "paper", "eq46"] = "sea-state"
+    hs: float = Field(default=4.1, gt=0)
+    tp: float = Field(default=TABLE3_PEAK_PERIOD, gt=0)
+    spectrum: Literal["pm", "jonswap"] = "pm"
+    gamma: float = Field(default=3.3, gt=0)
+    depth: float = Field(default=5.0, ge=0)
 
 
 class _GA(_Strict):
@@ -183,7 +193,10 @@ def run_settings(options: dict[str, Any]) -> RunSettings:
     if options["wave"]:
         wave = WaveSpec(omega0=options["omega0"], intensity=options["wave_intensity"],
                         damping_ratio=options["wave_damping"], form=options["wave_form"],
-                        height=options["wave_height"])
+                        height=options["wave_height"], hs=options.get("hs", 4.1),
+                        tp=options.get("tp", TABLE3_PEAK_PERIOD),
+                        spectrum=options.get("spectrum", "pm"), gamma=options.get("gamma", 3.3),
+                        depth=options.get("depth", 5.0))
     currents = (parse_current(str(options["current"]), options["current_levels"])
                 if options["current"] is not None else ())
     return RunSettings(

@@ -18,6 +18,7 @@ vehicle file's actuator limit.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import control as ct
@@ -62,9 +63,19 @@ class LoopPlant:
     command, output, disturbance : str
         Signal names; ``units`` maps each to its unit.
     wave_gain : float
-        Disturbance input per unit of the wave filter's output: a moment [N*m] for roll and
-        pitch; for the velocity loop the current speed [m/s] whose drag equals the wave surge
-        force, ``wave_surge_gain / -X_u`` (exact: both enter the surge equation alone).
+        Disturbance input per unit of the wave filter's output (``--wave-form paper``): a
+        moment [N*m] for roll and pitch; for the velocity loop the current speed [m/s] whose
+        drag equals the wave surge force, ``wave_surge_gain / -X_u`` (exact: both enter the
+        surge equation alone).
+    wave_inertia : float
+        The mass that turns the waves' orbital acceleration into the disturbance
+        (``--wave-form sea-state``, :meth:`sea_wave_gain`): velocity ``(m - X_udot) / -X_u``
+        [s] (a surge force as an equivalent current), roll the dorsal fin's added mass times
+        its lever arm about the hull axis [kg*m], pitch ``(m - Z_wdot) L^2 / 12`` [kg*m^2].
+    wave_slope : int
+        1 if the load comes from the acceleration's gradient along the hull (pitch), else 0.
+    gravity : float
+        [m/s^2], for the deep-water wave number.
     """
 
     name: str
@@ -75,6 +86,23 @@ class LoopPlant:
     disturbance: str
     units: dict[str, str]
     wave_gain: float
+    wave_inertia: float = 0.0
+    wave_slope: int = 0
+    gravity: float = 9.81
+
+    def sea_wave_gain(self, omega0: float, depth: float) -> float:
+        """Disturbance per metre of surface elevation of a wave of frequency omega0 [rad/s].
+
+        A body short against the wave feels the orbital acceleration ``omega0^2 eta
+        e^(-k z)`` at depth z, ``k = omega0^2 / g``: as a Froude-Krylov plus added-mass
+        (Morison inertia) force ``(m - X_udot) omega0^2 e^(-kz) eta`` in surge (head seas);
+        in pitch, the acceleration varies along the hull by ``k x`` (long-wave expansion)
+        and its moment about the centre is ``(m - Z_wdot) k L^2 / 12 omega0^2 e^(-kz) eta``;
+        in roll (beam seas), an axisymmetric hull feels none, and the dorsal fin's sway
+        added mass ``pi rho a^2 s`` at its lever arm does.
+        """
+        k = omega0**2 / self.gravity
+        return self.wave_inertia * omega0**2 * k**self.wave_slope * math.exp(-k * depth)
 
     def paper_gains(self, disturbed: bool) -> PIDGains | None:
         """The paper's gains for this loop and case, where it gives them."""
@@ -96,22 +124,28 @@ def build_loop(vehicle: Vehicle, loop: str, placement: PolePlacement | None = No
     """
     if loop in ("velocity", "roll") and placement is None:
         placement = inner_feedback(vehicle, inner)
+    h, dorsal = vehicle.hull, vehicle.dorsal_fin
     if loop == "velocity":
         parts = [stabilised_caudal_fin(vehicle, placement), hull_surge_roll(vehicle)]
         names = ("F_a_cmd", "u_c", "u")
         limit = vehicle.caudal_fin.max_force
         # X_u (u - u_c) + X_wave = X_u (u - u_c - X_wave / -X_u): a surge force as a current
         gain = vehicle.hull.wave_surge_gain / -vehicle.hull.X_u if vehicle.hull.X_u else 0.0
+        inertia, slope = ((h.mass - h.X_udot) / -h.X_u if h.X_u else 0.0), 0
         units = {"F_a_cmd": "N", "u": "m/s", "u_c": "m/s"}
     elif loop == "roll":
         parts = [stabilised_caudal_fin(vehicle, placement), hull_surge_roll(vehicle)]
         names = ("tau_a_cmd", "K_wave", "phi")
         limit, gain = vehicle.caudal_fin.max_torque, vehicle.hull.wave_roll_gain
+        rho = vehicle.environment.water_density
+        added_mass = math.pi * rho * dorsal.half_chord**2 * dorsal.span
+        inertia, slope = added_mass * (h.diameter / 2 + dorsal.span / 2), 0
         units = {"tau_a_cmd": "N*m", "phi": "rad", "K_wave": "N*m"}
     elif loop == "pitch":
         parts = [pectoral_fin(vehicle)]
         names = ("tau_M", "M_wave", "theta")
         limit, gain = vehicle.pectoral_fin.max_moment, vehicle.hull.wave_pitch_gain
+        inertia, slope = (h.mass - h.Z_wdot) * h.length**2 / 12, 1
         units = {"tau_M": "N*m", "theta": "rad", "M_wave": "N*m"}
     else:
         raise ConfigError(f"unknown loop {loop!r}: expected one of {', '.join(LOOPS)}")
@@ -134,6 +168,9 @@ def build_loop(vehicle: Vehicle, loop: str, placement: PolePlacement | None = No
         disturbance=disturbance,
         units=units,
         wave_gain=gain,
+        wave_inertia=inertia,
+        wave_slope=slope,
+        gravity=vehicle.environment.gravity,
     )
 
 

@@ -122,8 +122,13 @@ def build_scenarios(
         raise ConfigError("nothing to tune: give --wave or a non-zero --reference")
     currents = [(f"current {speed:.3g} m/s at {spec.current_time:g} s",
                  current_step(time, speed, spec.current_time)) for speed in spec.currents]
-    waves = [(f"waves #{index + 1}", loop.wave_gain * wave_realisation(spec.wave, time, rng))
-             for index in range(spec.wave_realisations)] if spec.wave is not None else []
+    waves = []
+    if spec.wave is not None:
+        gain = loop.wave_gain
+        if spec.wave.form == "sea-state":
+            gain = loop.sea_wave_gain(spec.wave.filter_fit().omega0, spec.wave.depth)
+        waves = [(f"waves #{index + 1}", gain * wave_realisation(spec.wave, time, rng))
+                 for index in range(spec.wave_realisations)]
     if currents and waves:  # every current level meets every wave record
         pairs = [(f"{c_name}, {w_name}", c + w) for c_name, c in currents for w_name, w in waves]
     else:

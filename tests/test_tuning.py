@@ -108,15 +108,16 @@ def test_unstable_candidate_gets_finite_penalty(velocity_case):
 
 
 def test_wave_spectrum_matches_filter():
-    """Welch estimate of a long record against the one-sided |h(j w)|^2 (x2 for one side)."""
-    spec = WaveSpec()
+    """Welch estimate of a long record (one-sided, per Hz) against Fossen's convention: the
+    one-sided spectrum per rad/s is |h(j w)|^2, i.e. 2 pi |h|^2 per Hz."""
+    spec = WaveSpec(form="paper")
     dt = 0.1
     time = np.arange(200_000) * dt
     record = wave_realisation(spec, time, np.random.default_rng(1))
     freq, psd = scipy.signal.welch(record, fs=1 / dt, nperseg=4096)
     omega = 2 * np.pi * freq
     h = wave_filter(spec)(1j * omega)
-    expected = 2 * np.abs(np.asarray(h).ravel()) ** 2
+    expected = 2 * np.pi * np.abs(np.asarray(h).ravel()) ** 2
     band = (omega > 0.4) & (omega < 1.2)  # around omega0 = 0.73 rad/s
     ratio = psd[band] / expected[band]
     assert np.median(ratio) == pytest.approx(1.0, abs=0.1)
@@ -124,10 +125,11 @@ def test_wave_spectrum_matches_filter():
 
 
 def test_paper_wave_form_has_no_zero_at_origin():
-    fossen = wave_filter(WaveSpec(form="fossen"))
-    paper = wave_filter(WaveSpec(form="paper"))
+    fossen = wave_filter(WaveSpec(form="paper"))
+    paper = wave_filter(WaveSpec(form="eq46"))
     assert abs(np.asarray(fossen(1e-6j)).item()) < 1e-3
-    assert abs(np.asarray(paper(0j)).item()) == pytest.approx(WaveSpec().gain / 0.7302**2)
+    assert abs(np.asarray(paper(0j)).item()) == pytest.approx(
+        WaveSpec(form="paper").gain / 0.7302**2)
 
 
 @pytest.mark.parametrize(
