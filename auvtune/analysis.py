@@ -76,6 +76,7 @@ class AnalysisReport:
     caudal_transfer_matrix: list[dict]
     pole_placement: PolePlacement
     theodorsen: dict = field(default_factory=dict)
+    munk: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """JSON-ready dict: complex numbers as ``[re, im]``, snake_case keys."""
@@ -93,7 +94,8 @@ class AnalysisReport:
                 }
                 entry["transfer_matrix"] = self.caudal_transfer_matrix
             systems[name] = entry
-        return {"vehicle": self.vehicle, "systems": systems, "theodorsen": self.theodorsen}
+        return {"vehicle": self.vehicle, "systems": systems, "theodorsen": self.theodorsen,
+                "munk": self.munk}
 
 
 def _complex_list(values) -> list[list[float]]:
@@ -231,6 +233,15 @@ def analyze(vehicle: Vehicle, poles: tuple[complex, ...] | None = None,
     )
     k_max = reduced_frequency_max(vehicle)
     worst, at_k = approximation_error(vehicle.theodorsen, k_max)
+    munk = {}
+    for setting in (False, True):
+        variant = subsystems(vehicle.with_overrides({"hull.munk": setting}))
+        munk["with" if setting else "without"] = {
+            name: {"poles": _complex_list(np.linalg.eigvals(variant[name].A)),
+                   "asymptotically_stable": bool(np.all(np.linalg.eigvals(variant[name].A).real
+                                                        < -1e-9))}
+            for name in ("pectoral", "dorsal")}
+    munk["vehicle_file"] = vehicle.hull.munk
     return AnalysisReport(
         vehicle=vehicle.name,
         systems=systems,
@@ -242,4 +253,5 @@ def analyze(vehicle: Vehicle, poles: tuple[complex, ...] | None = None,
             "max_abs_error": worst,
             "at_k": at_k,
         },
+        munk=munk,
     )

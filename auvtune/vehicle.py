@@ -99,6 +99,8 @@ class Hull:
     wave_pitch_gain: float = _coef("N*m", _NONNEGATIVE)
     # optional: spacing of the hull's stiffening rings (0: unstiffened between end closures)
     ring_spacing: float = field(default=0.0, metadata={"unit": "m", "rule": _NONNEGATIVE})
+    # optional: add the Munk moment and added-mass cross terms (docs/model.md)
+    munk: bool = field(default=False, metadata={"unit": "-", "rule": "flag"})
 
 
 @dataclass(frozen=True)
@@ -234,7 +236,7 @@ class _Entry(BaseModel):
     """One coefficient as written in the file."""
 
     model_config = ConfigDict(extra="forbid", strict=True)
-    value: float | int | str | list[list[float | int]]
+    value: bool | float | int | str | list[list[float | int]]
     unit: str
     source: str
 
@@ -250,6 +252,10 @@ def _check_value(spec: dataclasses.Field, value: Any, where: str) -> Any:
         if value not in spec.metadata["choices"]:
             raise ConfigError(f"{where}: expected one of {', '.join(spec.metadata['choices'])}, "
                               f"got {value!r}")
+        return value
+    if rule == "flag":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
         return value
     if rule == "text":
         if not isinstance(value, str) or not value:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
+from auvtune.model.hull import munk_terms
 from auvtune.vehicle import Vehicle
 
 __all__ = ["dorsal_fin"]
@@ -45,10 +46,11 @@ def dorsal_fin(vehicle: Vehicle) -> ct.StateSpace:
             [h.mass * h.x_g - h.N_vdot, h.I_z - h.N_rdot],
         ]
     )
+    munk = munk_terms(vehicle)  # zeros unless hull.munk
     forces = np.array(
         [
-            [h.Y_v, h.Y_r - h.mass * speed],
-            [h.N_v, h.N_r - h.mass * h.x_g * speed],
+            [h.Y_v, h.Y_r + munk["Y_r"] - h.mass * speed],
+            [h.N_v + munk["N_v"], h.N_r - h.mass * h.x_g * speed],
         ]
     )
     return ct.ss(

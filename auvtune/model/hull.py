@@ -21,7 +21,29 @@ import numpy as np
 
 from auvtune.vehicle import Vehicle
 
-__all__ = ["hull_surge_roll"]
+__all__ = ["hull_surge_roll", "munk_terms"]
+
+
+def munk_terms(vehicle: Vehicle) -> dict[str, float]:
+    """Added-mass Coriolis terms linearised about cruise, if ``hull.munk`` (else zeros).
+
+    For a body with diagonal added mass, ``-C_A(nu) nu`` (Fossen 2011, Eq. 6.43) linearised
+    about ``nu = (U, 0, 0, 0, 0, 0)`` gives the force ``-X_udot U (e_x x omega)`` and the
+    moment ``a_1 x v`` with ``a_1 = -(X_udot u, Y_vdot v, Z_wdot w)``, i.e. the cross terms
+    ``Z_q = -X_udot U``, ``Y_r = X_udot U`` and the Munk moments
+    ``M_w = -(Z_wdot - X_udot) U``, ``N_v = -(X_udot - Y_vdot) U`` [SI, dimensional]. They
+    are added to the vehicle file's coefficients.
+    """
+    h = vehicle.hull
+    speed = vehicle.environment.cruise_speed
+    if not h.munk:
+        return {"Z_q": 0.0, "Y_r": 0.0, "M_w": 0.0, "N_v": 0.0}
+    return {
+        "Z_q": -h.X_udot * speed,
+        "Y_r": h.X_udot * speed,
+        "M_w": -(h.Z_wdot - h.X_udot) * speed,
+        "N_v": -(h.X_udot - h.Y_vdot) * speed,
+    }
 
 
 def hull_surge_roll(vehicle: Vehicle) -> ct.StateSpace:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
+from auvtune.model.hull import munk_terms
 from auvtune.vehicle import Vehicle
 
 __all__ = ["pectoral_fin"]
@@ -49,10 +50,11 @@ def pectoral_fin(vehicle: Vehicle) -> ct.StateSpace:
             [-h.mass * h.x_g - h.M_wdot, h.I_y - h.M_qdot],
         ]
     )
+    munk = munk_terms(vehicle)  # zeros unless hull.munk
     forces = np.array(
         [
-            [h.Z_w, h.Z_q + h.mass * speed, 0.0],
-            [h.M_w, h.M_q - h.mass * h.x_g * speed, -vehicle.weight * h.z_gb],
+            [h.Z_w, h.Z_q + munk["Z_q"] + h.mass * speed, 0.0],
+            [h.M_w + munk["M_w"], h.M_q - h.mass * h.x_g * speed, -vehicle.weight * h.z_gb],
         ]
     )
     a = np.zeros((3, 3))
