@@ -603,6 +603,32 @@ def robust(
     console.print(f"results in {folder}")
 
 
+@app.command()
+def reproduce(
+    out: Annotated[Path, typer.Option(
+        help="New folder for report.md, report.json and the figures.")] = Path(
+            "results/reproduce"),
+    vehicle: VehicleOption = None,
+    force: ForceOption = False,
+) -> None:
+    """Check every verifiable claim of the paper on auvtune's model.
+
+    For each claim: the paper's value, auvtune's value under each inner-loop reading, a
+    verdict and the explanation; writes report.md, report.json and the analogues of the
+    paper's Figs. 9 and 12-16 (short GA runs included; well under two minutes)."""
+    from auvtune.reproduce import reproduce as run_reproduce
+    from auvtune.reproduce import write_report
+    from auvtune.results import refuse_existing
+
+    refuse_existing(out, force=force)  # before the work, not after it
+    report = run_reproduce(_vehicle(vehicle))
+    write_report(report, out, force=force)
+    counts = report.to_dict()["verdicts"]
+    _console().print(f"{len(report.claims)} claims in {report.elapsed_s:.0f} s: "
+                     + ", ".join(f"{n} {v}" for v, n in counts.items() if n)
+                     + f"; report in {out / 'report.md'}")
+
+
 # typer re-exports click's BadParameter; its base is the UsageError that option parsing raises
 # (click's own class or the copy newer typer releases vendor).
 _USAGE_ERROR = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
