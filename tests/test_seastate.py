@@ -101,3 +101,16 @@ def test_cli_sea_state_options(run_cli, tmp_path):
                            "--gains", "1,0.1,1", "--out", str(tmp_path / "bad"))
     assert code == 1 and "--spectrum 'bretschneider'" in err
     assert not (tmp_path / "bad").exists()
+
+
+def test_run_config_carries_sea_state_and_inner(tmp_path):
+    from auvtune.config import DEFAULT_OPTIONS, load_run_config, run_settings
+
+    path = tmp_path / "run.toml"
+    path.write_text('loop = "pitch"\ninner = "lqr"\n[scenario]\nwave = true\n'
+                    'spectrum = "jonswap"\nhs = 2.0\ntp = 7.0\ngamma = 2.0\ndepth = 3.0\n')
+    settings = run_settings({**DEFAULT_OPTIONS, **load_run_config(path)})
+    wave = settings.scenario.wave
+    assert settings.inner == "lqr"
+    assert (wave.form, wave.spectrum, wave.hs, wave.tp, wave.gamma, wave.depth) == (
+        "sea-state", "jonswap", 2.0, 7.0, 2.0, 3.0)
