@@ -113,7 +113,7 @@ class _RunConfig(_Strict):
     scenario: _Scenario = Field(default_factory=_Scenario)
     ga: _GA = Field(default_factory=_GA)
     controller: _Controller = Field(default_factory=_Controller)
-    vehicle_overrides: dict[str, bool | float | str] = Field(default_factory=dict)
+    vehicle_overrides: dict[str, float] = Field(default_factory=dict)
     gains: list[str] = Field(default_factory=list)
 
 
@@ -224,7 +224,7 @@ class _Matrix(_Strict):
     loop: list[Literal["velocity", "roll", "pitch"]] = Field(min_length=1)
     disturbance: list[Literal["none", "current", "wave"]] = Field(default=["none"], min_length=1)
     seed: list[int] = Field(default=[0], min_length=1)
-    vehicle_overrides: list[dict[str, bool | float | str]] = Field(default=[{}], min_length=1)
+    vehicle_overrides: list[dict[str, float]] = Field(default=[{}], min_length=1)
 
 
 class BatchRun(BaseModel):
