@@ -15,7 +15,7 @@ Integrating plants (one pole at the origin, the others stable; for example the r
 of a hull without restoring moment): the step response ends as a ramp of slope k', and its
 derivative is the step response of ``k' e^(-theta s) / (tau_2 s + 1)``, fitted by the same
 two-point method. Skogestad's SIMC rules for ``k' e^(-theta s) / (s (tau_2 s + 1))``
-(Skogestad 2003, J. Process Control 13, Table 1) with ``tau_c = max(theta, tau_2 / 2)``::
+(Skogestad 2003, J. Process Control 13:291-309) with ``tau_c = max(theta, tau_2 / 2)``::
 
     Kc = 1 / (k' (tau_c + theta)),  tau_I = 4 (tau_c + theta),  tau_D = tau_2   (series)
     Kp = Kc (1 + tau_D / tau_I),  Ki = Kc / tau_I,  Kd = Kc tau_D             (parallel)

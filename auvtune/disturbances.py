@@ -1,6 +1,6 @@
 """Disturbances (paper Sec. 3.6): ocean-current steps and second-order wave noise.
 
-The wave filter (Eq. 46) in Fossen's linear form (Fossen 2011, Sec. 8.2.4)::
+The wave filter (Eq. 46) in Fossen's linear form (Fossen 2011, Ch. 8)::
 
     h(s) = K_w s / (s^2 + 2 lambda omega_0 s + omega_0^2),   K_w = 2 lambda omega_0 sigma
 

@@ -6,14 +6,15 @@ Spectra (one-sided, in angular frequency, S [m^2 s/rad], with ``int S dw = Hs^2 
 
       S_PM(w) = 5/16 Hs^2 w_p^4 w^-5 exp(-5/4 (w_p / w)^4)
 
-- JONSWAP (DNV-RP-C205 Sec. 3.5.5), peak-enhancement factor gamma, spectral widths 0.07 below
+- JONSWAP (DNV-RP-C205, wave spectra), peak-enhancement factor gamma, spectral widths 0.07 below
   and 0.09 above the peak, and the normalisation ``1 - 0.287 ln gamma``::
 
       S_J(w) = (1 - 0.287 ln gamma) S_PM(w) gamma^exp(-(w - w_p)^2 / (2 s^2 w_p^2))
 
 The linear wave-response filter of Fossen (2011, Handbook of Marine Craft Hydrodynamics and
-Motion Control, Sec. 8.2.4) ``h(s) = 2 lambda w0 sigma s / (s^2 + 2 lambda w0 s + w0^2)``
-has, driven by white noise of unit one-sided spectral density in w, the output spectrum
+Motion Control, Ch. 8, linear wave response approximation)
+``h(s) = 2 lambda w0 sigma s / (s^2 + 2 lambda w0 s + w0^2)`` has, driven by white noise of
+unit one-sided spectral density in w, the output spectrum
 ``P(w) = |h(jw)|^2``; it peaks at ``P(w0) = sigma^2``. :func:`fit_wave_filter` takes
 ``w0 = w_p``, ``sigma^2 = S(w_p)`` and fits lambda by least squares on the energetic band
 ``S(w) >= 0.1 max S``, as Fossen does.

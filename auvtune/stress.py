@@ -14,8 +14,9 @@ Method
 
       p_WT = 2.42 E (t/D)^(5/2) / ((1 - nu^2)^(3/4) (L/D - 0.45 (t/D)^(1/2)))
 
-  and the long-tube (two-lobe) limit it cannot fall below (Bresse-Bryan; Roark Table 15.2
-  case 19a)::
+  and the long-tube (two-lobe) limit it cannot fall below (Bresse-Bryan; Roark's Formulas for
+  Stress and Strain, elastic stability of shells: thin tube under uniform lateral external
+  pressure, very long)::
 
       p_long = E / (4 (1 - nu^2)) (t/r)^3 = 2 E / (1 - nu^2) (t/D)^3
 

@@ -23,7 +23,7 @@ def _pm_peak(hs, tp):
 
 @pytest.mark.parametrize("spectrum, peak_factor", [
     ("pm", 1.0),
-    ("jonswap", (1 - 0.287 * math.log(3.3)) * 3.3),  # DNV-RP-C205 Eq. 3.5.5.4 at w = w_p
+    ("jonswap", (1 - 0.287 * math.log(3.3)) * 3.3),  # DNV-RP-C205 JONSWAP at w = w_p
 ])
 def test_fit_matches_the_spectrum_peak_and_is_least_squares(spectrum, peak_factor):
     fit = fit_wave_filter(HS, TP, spectrum)

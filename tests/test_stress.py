@@ -11,7 +11,7 @@ from auvtune.stress import assess_stress, buckling_pressure, fin_hydrodynamic_fo
 
 
 def test_long_tube_buckling_matches_roarks_worked_example():
-    """Roark's Formulas for Stress and Strain, Table 15.2 case 19a (thin tube under uniform
+    """Roark's Formulas for Stress and Strain, elastic stability of shells, case 19a (thin tube under uniform
     lateral external pressure, very long, free ends), worked example: r = 6.75 in,
     t = 0.375 in, E = 29e6 psi, nu = 0.29, L = 100000 in gives q' = 1.357e3 psi
     (q' = E / (4 (1 - nu^2)) (t/r)^3). Units are consistent, so psi in, psi out."""

@@ -27,12 +27,13 @@ __all__ = ["hull_surge_roll", "munk_terms"]
 def munk_terms(vehicle: Vehicle) -> dict[str, float]:
     """Added-mass Coriolis terms linearised about cruise, if ``hull.munk`` (else zeros).
 
-    For a body with diagonal added mass, ``-C_A(nu) nu`` (Fossen 2011, Eq. 6.43) linearised
-    about ``nu = (U, 0, 0, 0, 0, 0)`` gives the force ``-X_udot U (e_x x omega)`` and the
-    moment ``a_1 x v`` with ``a_1 = -(X_udot u, Y_vdot v, Z_wdot w)``, i.e. the cross terms
-    ``Z_q = -X_udot U``, ``Y_r = X_udot U`` and the Munk moments
-    ``M_w = -(Z_wdot - X_udot) U``, ``N_v = -(X_udot - Y_vdot) U`` [SI, dimensional]. They
-    are added to the vehicle file's coefficients.
+    For a body with diagonal added mass, ``-C_A(nu) nu`` (Fossen 2011, Ch. 6, the added-mass
+    Coriolis-centripetal matrix) linearised about ``nu = (U, 0, 0, 0, 0, 0)`` gives the force
+    ``-X_udot U (e_x x omega)`` and the moment ``a_1 x v`` with
+    ``a_1 = -(X_udot u, Y_vdot v, Z_wdot w)``: the cross terms ``Z_q = -X_udot U`` and
+    ``Y_r = X_udot U``, and the Munk moments ``M_w = -(Z_wdot - X_udot) U`` and
+    ``N_v = -(X_udot - Y_vdot) U`` [SI, dimensional]. They are added to the vehicle file's
+    coefficients.
     """
     h = vehicle.hull
     speed = vehicle.environment.cruise_speed
