@@ -10,7 +10,7 @@ import numpy as np
 import scipy.linalg
 
 from auvtune.linalg import controllable_basis
-from auvtune.model import coupled_system, place_caudal_poles, subsystems
+from auvtune.model import coupled_system, inner_feedback, subsystems
 from auvtune.model.caudal import PolePlacement
 from auvtune.theodorsen import approximation_error
 from auvtune.vehicle import Vehicle
@@ -76,6 +76,7 @@ class AnalysisReport:
     caudal_transfer_matrix: list[dict]
     pole_placement: PolePlacement
     theodorsen: dict = field(default_factory=dict)
+    munk: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """JSON-ready dict: complex numbers as ``[re, im]``, snake_case keys."""
@@ -85,6 +86,7 @@ class AnalysisReport:
             entry["poles"] = _complex_list(rep.poles)
             if name == "caudal":
                 entry["pole_placement"] = {
+                    "method": self.pole_placement.method,
                     "target_poles": _complex_list(self.pole_placement.target_poles),
                     "gain": self.pole_placement.gain.tolist(),
                     "closed_loop_poles": _complex_list(self.pole_placement.closed_loop_poles),
@@ -92,7 +94,8 @@ class AnalysisReport:
                 }
                 entry["transfer_matrix"] = self.caudal_transfer_matrix
             systems[name] = entry
-        return {"vehicle": self.vehicle, "systems": systems, "theodorsen": self.theodorsen}
+        return {"vehicle": self.vehicle, "systems": systems, "theodorsen": self.theodorsen,
+                "munk": self.munk}
 
 
 def _complex_list(values) -> list[list[float]]:
@@ -207,7 +210,8 @@ def _transfer_matrix(system: ct.StateSpace) -> list[dict]:
     return rows
 
 
-def analyze(vehicle: Vehicle, poles: tuple[complex, ...] | None = None) -> AnalysisReport:
+def analyze(vehicle: Vehicle, poles: tuple[complex, ...] | None = None,
+            inner: str | None = None) -> AnalysisReport:
     """Run the Sec. 4 analysis on every subsystem and on the coupled system.
 
     Parameters
@@ -215,8 +219,11 @@ def analyze(vehicle: Vehicle, poles: tuple[complex, ...] | None = None) -> Analy
     vehicle : Vehicle
     poles : sequence of complex, optional
         Caudal-fin pole-placement targets [1/s]; the vehicle file's by default.
+    inner : {"placement", "lqr", "none"}, optional
+        The caudal fin's inner loop for the ``coupled_stabilised`` system; the vehicle
+        file's by default.
     """
-    placement = place_caudal_poles(vehicle, poles)
+    placement = inner_feedback(vehicle, inner, poles)
     systems = {name: _report(name, sys) for name, sys in subsystems(vehicle).items()}
     systems["coupled"] = _report("coupled", coupled_system(vehicle), with_lyapunov=True)
     systems["coupled_stabilised"] = _report(
@@ -226,6 +233,15 @@ def analyze(vehicle: Vehicle, poles: tuple[complex, ...] | None = None) -> Analy
     )
     k_max = reduced_frequency_max(vehicle)
     worst, at_k = approximation_error(vehicle.theodorsen, k_max)
+    munk = {}
+    for setting in (False, True):
+        variant = subsystems(vehicle.with_overrides({"hull.munk": setting}))
+        munk["with" if setting else "without"] = {
+            name: {"poles": _complex_list(np.linalg.eigvals(variant[name].A)),
+                   "asymptotically_stable": bool(np.all(np.linalg.eigvals(variant[name].A).real
+                                                        < -1e-9))}
+            for name in ("pectoral", "dorsal")}
+    munk["vehicle_file"] = vehicle.hull.munk
     return AnalysisReport(
         vehicle=vehicle.name,
         systems=systems,
@@ -237,4 +253,5 @@ def analyze(vehicle: Vehicle, poles: tuple[complex, ...] | None = None) -> Analy
             "max_abs_error": worst,
             "at_k": at_k,
         },
+        munk=munk,
     )

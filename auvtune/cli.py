@@ -81,6 +81,9 @@ def analyze(
         Path | None, typer.Option(help="Write Bode plots (PNG) into this new folder.")
     ] = None,
     force: ForceOption = False,
+    inner: Annotated[str | None, typer.Option(
+        help="Caudal fin's inner loop: placement, lqr or none (default: the vehicle file's).")
+    ] = None,
 ) -> None:
     """Stability analysis of every subsystem and the coupled system.
 
@@ -90,7 +93,7 @@ def analyze(
     from auvtune.analysis import analyze as run_analysis
 
     model = _vehicle(vehicle)
-    report = run_analysis(model, parse_poles(poles) if poles else None)
+    report = run_analysis(model, parse_poles(poles) if poles else None, inner)
     if plots is not None:
         _write_bode_plots(model, report, plots, force)
     if json_out:
@@ -143,7 +146,7 @@ def _print_analysis(report) -> None:
         console.print(f"  {name}: " + ", ".join(_fmt(p, 4) for p in rep.poles))
 
     pp = report.pole_placement
-    console.print("\n[bold]Caudal fin pole placement (Sec. 4.2.1)[/bold]")
+    console.print(f"\n[bold]Caudal fin inner loop: {pp.method} (Sec. 4.2.1)[/bold]")
     console.print("target poles:      " + ", ".join(_fmt(complex(p), 4) for p in pp.target_poles))
     console.print(
         "closed-loop poles: "
@@ -177,6 +180,13 @@ def _print_analysis(report) -> None:
         lyap = report.systems[name].lyapunov
         detail = f"min eig(P) = {lyap.p_min_eigenvalue:.4g}; " if lyap.hurwitz else ""
         console.print(f"  {name}: {detail}{lyap.note}")
+    console.print("\n[bold]Munk moment and added-mass cross terms (hull.munk = "
+                  f"{str(report.munk['vehicle_file']).lower()} in the vehicle file)[/bold]")
+    for label in ("without", "with"):
+        for name, entry in report.munk[label].items():
+            poles = ", ".join(_fmt(complex(re, im), 4) for re, im in entry["poles"])
+            stable = "stable" if entry["asymptotically_stable"] else "UNSTABLE"
+            console.print(f"  {label} Munk, {name}: {stable}; poles {poles}")
     th = report.theodorsen
     console.print(
         f"\nTheodorsen approximation '{th['approximation']}': worst |C_approx - C| = "
@@ -229,9 +239,11 @@ def stress(
     vehicle: VehicleOption = None,
     json_out: JsonOption = False,
 ) -> None:
-    """Stress of hull and fins at a depth and speed, against a material's allowable stress.
+    """Stress and failure modes of hull and fins at a depth and speed.
 
-    Static and dynamic pressure, per-part stress, total and margin (paper Sec. 5)."""
+    Static and dynamic pressure, per-part stress and the paper's total (Sec. 5); hoop
+    yield, buckling (Windenburg-Trilling) and fin bending with their safety factors, the
+    governing mode and the hull's collapse depth."""
     from dataclasses import asdict
 
     from auvtune.stress import PAPER_STRESS_MPA, assess_stress
@@ -257,13 +269,24 @@ def stress(
         table.add_row(part, f"{value:.3f}", f"{PAPER_STRESS_MPA[part]:.2f}")
     table.add_row("total", f"{report.total_mpa:.3f}", f"{PAPER_STRESS_MPA['total']:.2f}")
     console.print(table)
-    verdict = "within" if report.within_allowable else "EXCEEDS"
+    modes = Table(title="Failure modes")
+    for column in ("mode", "demand", "capacity", "safety factor", "needed", "fails at depth",
+                   "method"):
+        modes.add_column(column)
+    for mode in report.modes.values():
+        depth = "—" if mode.failure_depth_m is None else f"{mode.failure_depth_m:.1f} m"
+        modes.add_row(mode.name, f"{mode.demand:.4g} {mode.unit}",
+                      f"{mode.capacity:.4g} {mode.unit}", f"{mode.safety_factor:.2f}",
+                      f"{mode.required_safety_factor:g}", depth, mode.method)
+    console.print(modes)
+    verdict = "safe" if report.within_allowable else "UNSAFE"
     console.print(
-        f"allowable {report.material.allowable_min_mpa:g}-{report.material.allowable_max_mpa:g} "
-        f"MPa: total {verdict} the lower bound, margin {report.margin_mpa:.1f} MPa, "
-        f"safety factor {report.safety_factor:.2f}"
+        f"{verdict}: governing mode {report.governing_mode} (safety factor "
+        f"{report.safety_factor:.2f}); the hull fails at {report.collapse_depth_m:.1f} m. "
+        f"Paper-style sum of part stresses {report.total_mpa:.3f} MPa against the allowable "
+        f"{report.material.allowable_min_mpa:g}-{report.material.allowable_max_mpa:g} MPa "
+        f"(margin {report.margin_mpa:.1f} MPa)"
     )
-
 
 
 def _tuning_options(loop: str | None):
@@ -290,7 +313,18 @@ def _tuning_options(loop: str | None):
         wave_damping: Annotated[float, typer.Option(help="Wave damping ratio lambda.")] = 0.1,
         wave_height: Annotated[float, typer.Option(help="Wave height [m] (recorded).")] = 4.1,
         wave_form: Annotated[str, typer.Option(
-            help="fossen (K_w s numerator) or paper (Eq. 46 as printed).")] = "fossen",
+            help="sea-state (filter fitted to --hs/--tp/--spectrum, physical loads), paper "
+                 "(Table 3's omega0 and intensity as sigma, the vehicle file's wave gains) or "
+                 "eq46 (paper, with Eq. 46's printed numerator).")] = "sea-state",
+        hs: Annotated[float, typer.Option(
+            help="Significant wave height [m] (sea-state).")] = 4.1,
+        tp: Annotated[float, typer.Option(
+            help="Peak period [s] (sea-state; default 2 pi / 0.7302).")] = 8.604737,
+        spectrum: Annotated[str, typer.Option(help="pm or jonswap (sea-state).")] = "pm",
+        gamma: Annotated[float, typer.Option(
+            help="JONSWAP peak-enhancement factor.")] = 3.3,
+        depth: Annotated[float, typer.Option(
+            help="Vehicle depth [m] for the waves' e^(-kz) attenuation (sea-state).")] = 5.0,
         wave_realisations: Annotated[int, typer.Option(
             help="Independent wave records, one scenario each.")] = 1,
         reference: Annotated[float | None, typer.Option(
@@ -312,6 +346,9 @@ def _tuning_options(loop: str | None):
             "--filter", help="Derivative filter bandwidth N [rad/s].")] = 20.0,
         no_saturation: Annotated[bool, typer.Option(
             "--no-saturation", help="Linear loop: no actuator limit.")] = False,
+        inner: Annotated[str | None, typer.Option(
+            help="Caudal fin's inner loop: placement, lqr or none (default: the vehicle "
+                 "file's caudal_fin.inner).")] = None,
         gains: Annotated[list[str] | None, typer.Option(
             help="Gains KP,KI,KD to evaluate beside the others (repeatable).")] = None,
         vehicle: VehicleOption = None,
@@ -616,6 +653,32 @@ def validate(
                       row["disagreement"])
     console.print(table)
     console.print(f"{result.elapsed_s:.1f} s; results in {folder}")
+
+
+@app.command()
+def reproduce(
+    out: Annotated[Path, typer.Option(
+        help="New folder for report.md, report.json and the figures.")] = Path(
+            "results/reproduce"),
+    vehicle: VehicleOption = None,
+    force: ForceOption = False,
+) -> None:
+    """Check every verifiable claim of the paper on auvtune's model.
+
+    For each claim: the paper's value, auvtune's value under each inner-loop reading, a
+    verdict and the explanation; writes report.md, report.json and the analogues of the
+    paper's Figs. 9 and 12-16 (short GA runs included; well under two minutes)."""
+    from auvtune.reproduce import reproduce as run_reproduce
+    from auvtune.reproduce import write_report
+    from auvtune.results import refuse_existing
+
+    refuse_existing(out, force=force)  # before the work, not after it
+    report = run_reproduce(_vehicle(vehicle))
+    write_report(report, out, force=force)
+    counts = report.to_dict()["verdicts"]
+    _console().print(f"{len(report.claims)} claims in {report.elapsed_s:.0f} s: "
+                     + ", ".join(f"{n} {v}" for v, n in counts.items() if n)
+                     + f"; report in {out / 'report.md'}")
 
 
 # typer re-exports click's BadParameter; its base is the UsageError that option parsing raises

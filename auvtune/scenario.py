@@ -12,7 +12,8 @@ from auvtune.errors import ConfigError
 from auvtune.loops import LoopPlant
 from auvtune.simulate import ERROR_BOUND_FACTOR, Scenarios
 
-__all__ = ["ScenarioSpec", "build_scenarios", "parse_current", "DEFAULT_ATTITUDE_STEP"]
+__all__ = ["ScenarioSpec", "build_scenarios", "parse_current", "wave_disturbance_gain",
+           "DEFAULT_ATTITUDE_STEP"]
 
 DEFAULT_ATTITUDE_STEP = math.radians(5.0)
 
@@ -99,6 +100,17 @@ class ScenarioSpec:
         return 0.0 if self.wave is not None else DEFAULT_ATTITUDE_STEP
 
 
+def wave_disturbance_gain(loop: LoopPlant, wave: WaveSpec) -> float:
+    """The loop's disturbance input per unit of the wave filter's output.
+
+    Table 3's set-up (``--wave-form paper``) uses the vehicle file's wave gains; a sea state
+    uses the wave load at the filter's fitted frequency and the vehicle's depth.
+    """
+    if wave.form == "sea-state":
+        return loop.sea_wave_gain(wave.filter_fit().omega0, wave.depth)
+    return loop.wave_gain
+
+
 def build_scenarios(
     loop: LoopPlant, spec: ScenarioSpec, cruise_speed: float, rng: np.random.Generator
 ) -> Scenarios:
@@ -122,8 +134,11 @@ def build_scenarios(
         raise ConfigError("nothing to tune: give --wave or a non-zero --reference")
     currents = [(f"current {speed:.3g} m/s at {spec.current_time:g} s",
                  current_step(time, speed, spec.current_time)) for speed in spec.currents]
-    waves = [(f"waves #{index + 1}", loop.wave_gain * wave_realisation(spec.wave, time, rng))
-             for index in range(spec.wave_realisations)] if spec.wave is not None else []
+    waves = []
+    if spec.wave is not None:
+        gain = wave_disturbance_gain(loop, spec.wave)
+        waves = [(f"waves #{index + 1}", gain * wave_realisation(spec.wave, time, rng))
+                 for index in range(spec.wave_realisations)]
     if currents and waves:  # every current level meets every wave record
         pairs = [(f"{c_name}, {w_name}", c + w) for c_name, c in currents for w_name, w in waves]
     else:

@@ -45,7 +45,7 @@ from auvtune.disturbances import current_step, wave_realisation
 from auvtune.errors import ConfigError, ModelError, ResultsError
 from auvtune.loops import LoopPlant, build_loop
 from auvtune.metrics import step_metrics
-from auvtune.model.caudal import place_caudal_poles
+from auvtune.model.caudal import inner_feedback
 from auvtune.model.nonlinear import (
     INPUTS,
     STATES,
@@ -57,7 +57,7 @@ from auvtune.model.nonlinear import (
 from auvtune.pid import PIDGains
 from auvtune.run import RunSettings, make_evaluator
 from auvtune.runner import is_complete, load_vehicle_for
-from auvtune.scenario import build_scenarios
+from auvtune.scenario import build_scenarios, wave_disturbance_gain
 from auvtune.simulate import Scenarios, discretise
 
 __all__ = ["ITAE_THRESHOLD", "OUTPUT_THRESHOLD", "LARGE_ANGLE_DEG", "VALIDATE_COLUMNS",
@@ -125,11 +125,12 @@ class NonlinearResult:
 
 
 def nonlinear_scenarios(loop: LoopPlant, settings: RunSettings, cruise_speed: float,
-                        wave_force_gain: float) -> NonlinearScenarios:
+                        force_per_disturbance: float) -> NonlinearScenarios:
     """The run's scenarios (same seed, same order) with current and waves kept apart.
 
-    ``wave_force_gain`` turns the wave filter's output into the nonlinear model's force or
-    moment [N or N*m per unit].
+    ``force_per_disturbance`` turns the linear loop's wave disturbance into the nonlinear
+    model's force or moment: ``-X_u`` [N*s/m] for the velocity loop, whose waves enter as an
+    equivalent current, 1 for roll and pitch, whose disturbance is a moment.
 
     Raises
     ------
@@ -152,11 +153,13 @@ def nonlinear_scenarios(loop: LoopPlant, settings: RunSettings, cruise_speed: fl
         pairs = [(c, zero) for c in currents] or [(zero, w) for w in waves] or [(zero, zero)]
     current = np.vstack([c for c, _ in pairs])
     wave = np.vstack([w for _, w in pairs])
-    rebuilt = current + loop.wave_gain * wave
+    gain = wave_disturbance_gain(loop, spec.wave) if spec.wave is not None else 0.0
+    rebuilt = current + gain * wave
     if not np.allclose(rebuilt, linear.disturbance, rtol=0, atol=1e-12):
         raise ModelError("cannot split the run's disturbance into current and waves: "
                          "auvtune.scenario builds them differently from auvtune.validate")
-    return NonlinearScenarios(linear=linear, current=current, wave=wave_force_gain * wave,
+    return NonlinearScenarios(linear=linear, current=current,
+                              wave=force_per_disturbance * gain * wave,
                               current_time=spec.current_time if spec.currents else None)
 
 
@@ -446,14 +449,12 @@ def validate_run(run_dir: Path, overrides: dict | None = None) -> Validation:
     gain_sets = {s: PIDGains(*row) for s, row in
                  zip(sources, table[["kp", "ki", "kd"]].astype(float).to_numpy(), strict=True)}
     vehicle = load_vehicle_for(options)
-    placement = place_caudal_poles(vehicle)
+    placement = inner_feedback(vehicle, settings.inner)  # the run's inner loop
     loop = build_loop(vehicle, settings.loop, placement)
     model = nonlinear_model(vehicle, placement)
-    hull = vehicle.hull
-    wave_force = {"velocity": hull.wave_surge_gain, "roll": hull.wave_roll_gain,
-                  "pitch": hull.wave_pitch_gain}[loop.name]
+    force_per_disturbance = -vehicle.hull.X_u if loop.name == "velocity" else 1.0
     scenarios = nonlinear_scenarios(loop, settings, vehicle.environment.cruise_speed,
-                                    wave_force)
+                                    force_per_disturbance)
     linear = scenarios.linear
     matrix = np.array([gain_sets[s].as_array() for s in sources])
     dt = settings.scenario.dt

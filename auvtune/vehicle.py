@@ -49,6 +49,11 @@ def _coef(unit: str, rule: str = _ANY, default: Any = dataclasses.MISSING) -> An
     return field(default=default, kw_only=True, metadata={"unit": unit, "rule": rule})
 
 
+def _choice(default: str, *choices: str) -> Any:
+    """An optional text entry, one of ``choices``; ``default`` when the file omits it."""
+    return field(default=default, metadata={"unit": "-", "rule": "choice", "choices": choices})
+
+
 @dataclass(frozen=True)
 class Environment:
     """Water and cruise condition."""
@@ -106,8 +111,10 @@ class Hull:
     K_p_abs_p: float = _coef("kg*m^2/rad^2", _NONPOSITIVE, 0.0)
     M_q_abs_q: float = _coef("kg*m^2/rad^2", _NONPOSITIVE, 0.0)
     N_r_abs_r: float = _coef("kg*m^2/rad^2", _NONPOSITIVE, 0.0)
-    # Fraction of the added-mass Munk moments in pitch and yaw the nonlinear model keeps
-    munk_factor: float = _coef("-", _NONNEGATIVE, 1.0)
+    # optional: spacing of the hull's stiffening rings (0: unstiffened between end closures)
+    ring_spacing: float = field(default=0.0, metadata={"unit": "m", "rule": _NONNEGATIVE})
+    # optional: add the Munk moment and added-mass cross terms (docs/model.md)
+    munk: bool = field(default=False, metadata={"unit": "-", "rule": "flag"})
 
 
 @dataclass(frozen=True)
@@ -134,6 +141,8 @@ class CaudalFin:
     max_thrust: float = _coef("N", _POSITIVE, math.inf)
     min_thrust: float = _coef("N", _ANY, -math.inf)
     max_roll_moment: float = _coef("N*m", _POSITIVE, math.inf)
+    # inner loop around the fin: Sec. 4.2.1's pole placement, an LQR, or none (Sec. 6.1)
+    inner: str = _choice("placement", "placement", "lqr", "none")
 
     @property
     def half_chord(self) -> float:
@@ -247,7 +256,7 @@ class _Entry(BaseModel):
     """One coefficient as written in the file."""
 
     model_config = ConfigDict(extra="forbid", strict=True)
-    value: float | int | str | list[list[float | int]]
+    value: bool | float | int | str | list[list[float | int]]
     unit: str
     source: str
 
@@ -259,6 +268,15 @@ def default_vehicle_path() -> Path:
 
 def _check_value(spec: dataclasses.Field, value: Any, where: str) -> Any:
     rule = spec.metadata["rule"]
+    if rule == "choice":
+        if value not in spec.metadata["choices"]:
+            raise ConfigError(f"{where}: expected one of {', '.join(spec.metadata['choices'])}, "
+                              f"got {value!r}")
+        return value
+    if rule == "flag":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
+        return value
     if rule == "text":
         if not isinstance(value, str) or not value:
             raise ConfigError(f"{where}: expected a non-empty string, got {value!r}")
@@ -310,7 +328,7 @@ def _parse_section(cls: type, raw: Any, path: Path, name: str, sources: dict[str
     values = {}
     for key, spec in specs.items():
         where = f"vehicle file {path}: key '{name}.{key}'"
-        if key not in raw:
+        if key not in raw:  # an optional entry keeps its default
             values[key] = spec.default
             sources[f"{name}.{key}"] = "default"
             continue

@@ -33,7 +33,7 @@ def main() -> None:
     settings = RunSettings(loop="velocity", scenario=ScenarioSpec(
         horizon=300.0, dt=0.05, currents=parse_current("0.1-4", 5)))
     scenarios = nonlinear_scenarios(loop, settings, vehicle.environment.cruise_speed,
-                                    vehicle.hull.wave_surge_gain)
+                                    -vehicle.hull.X_u)
     model = nonlinear_model(vehicle, placement)
     linear = discretise(loop, settings.scenario.dt)
     gains = np.random.default_rng(1).uniform([1, 0, 0], [100, 20, 30], size=(args.candidates, 3))

@@ -21,7 +21,7 @@ from auvtune.model.nonlinear import (
 from auvtune.vehicle import default_vehicle_path, load_vehicle
 
 NEW_ENTRIES = ("X_u_abs_u", "Y_v_abs_v", "Z_w_abs_w", "K_p_abs_p", "M_q_abs_q", "N_r_abs_r",
-               "munk_factor", "max_thrust", "min_thrust", "max_roll_moment")
+               "max_thrust", "min_thrust", "max_roll_moment")
 DAMPING = ("X_u", "K_p", "Y_v", "Y_r", "N_v", "N_r", "Z_w", "Z_q", "M_w", "M_q", "X_u_abs_u",
            "Y_v_abs_v", "Z_w_abs_w", "K_p_abs_p", "M_q_abs_q", "N_r_abs_r")
 
@@ -87,23 +87,27 @@ def test_no_coupling_between_the_linear_subsystems_at_trim(linearised):
 
 
 def test_full_added_mass_coriolis_gives_the_munk_moment(vehicle):
-    """With munk_factor = 1, C_A(nu) nu linearised about u = U adds (derived by hand from
+    """With hull.munk = true (Fossen's C_A in full), C_A(nu) nu linearised about u = U adds (derived by hand from
     Fossen 2011 Ch. 6's C_A for a diagonal M_A): heave Z_q += -X_udot U, pitch
     M_w += (X_udot - Z_wdot) U (the Munk moment), sway Y_r += X_udot U, yaw
     N_v += (Y_vdot - X_udot) U."""
-    full = vehicle.with_overrides({"hull.munk_factor": 1.0})
+    full = vehicle.with_overrides({"hull.munk": True})
     model = nonlinear_model(full)
     state, inputs = trim(model)
     a, _ = linearise(model, state, inputs)
     h, speed = full.hull, full.environment.cruise_speed
-    pitch = full.with_overrides({"hull.Z_q": h.Z_q - h.X_udot * speed,
-                                 "hull.M_w": h.M_w + (h.X_udot - h.Z_wdot) * speed})
-    yaw = full.with_overrides({"hull.Y_r": h.Y_r + h.X_udot * speed,
-                               "hull.N_v": h.N_v + (h.Y_vdot - h.X_udot) * speed})
+    # the hand-derived terms added to the Munk-free hull
+    pitch = vehicle.with_overrides({"hull.Z_q": h.Z_q - h.X_udot * speed,
+                                    "hull.M_w": h.M_w + (h.X_udot - h.Z_wdot) * speed})
+    yaw = vehicle.with_overrides({"hull.Y_r": h.Y_r + h.X_udot * speed,
+                                  "hull.N_v": h.N_v + (h.Y_vdot - h.X_udot) * speed})
     heave_pitch = _index(["w", "q", "theta"])
     sway_yaw = _index(["v", "r"])
     _block_close(a[np.ix_(heave_pitch, heave_pitch)], pectoral_fin(pitch).A)
     _block_close(a[np.ix_(sway_yaw, sway_yaw)], dorsal_fin(yaw).A)
+    # and the linear plant factory's own consistent-hull option, built separately
+    _block_close(a[np.ix_(heave_pitch, heave_pitch)], pectoral_fin(full).A)
+    _block_close(a[np.ix_(sway_yaw, sway_yaw)], dorsal_fin(full).A)
     # the bare hull is unstable with the Munk moments (docs/model.md)
     assert np.max(np.linalg.eigvals(a[np.ix_(heave_pitch, heave_pitch)]).real) > 1.0
     assert np.max(np.linalg.eigvals(a[np.ix_(sway_yaw, sway_yaw)]).real) > 1.0
@@ -148,12 +152,12 @@ def _coasting(vehicle, horizon=20.0, with_potential=False):
     return energy
 
 
-@pytest.mark.parametrize("munk", [0.0, 1.0])
+@pytest.mark.parametrize("munk", [False, True])
 def test_kinetic_energy_is_conserved_without_damping(vehicle, munk):
     """C_RB and C_A are skew-symmetric, so nu^T C nu = 0 (Fossen 2011 Ch. 3, 6): without
     damping and restoring (z_gb = 0 puts B at G) the kinetic energy stays constant."""
     free = vehicle.with_overrides({**{f"hull.{k}": 0.0 for k in DAMPING}, "hull.z_gb": 0.0,
-                                   "hull.munk_factor": munk})
+                                   "hull.munk": munk})
     energy = _coasting(free)
     assert np.max(np.abs(energy / energy[0] - 1)) < 1e-8
 
@@ -202,7 +206,7 @@ def test_new_entries_are_optional(tmp_path):
     path = tmp_path / "old.toml"
     path.write_text("\n".join(kept) + "\n", encoding="utf-8")
     old = load_vehicle(path)
-    assert (old.hull.X_u_abs_u, old.hull.munk_factor) == (0.0, 1.0)
+    assert old.hull.X_u_abs_u == 0.0
     assert old.caudal_fin.max_thrust == math.inf and old.caudal_fin.min_thrust == -math.inf
     assert old.sources["hull.N_r_abs_r"] == "default"
     model = nonlinear_model(old)

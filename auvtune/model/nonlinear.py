@@ -24,7 +24,7 @@ M = M_RB + M_A : rigid-body inertia about the body origin with the centre of gra
 C_RB, C_A : Coriolis-centripetal forces from the inertia (Sagatun & Fossen 1991; Fossen
     2011 Ch. 3, 6): ``[w x p1, w x p2 + v x p1]`` with ``p = M nu`` for C_RB, the
     skew-symmetric matrix form for C_A. C_A acting on nu_r gives the Munk moment by itself;
-    ``munk_factor`` scales its Munk entries.
+    ``munk_factor`` (1 with ``hull.munk``, else 0) scales its Munk entries.
 g(eta) : weight W at r_g and buoyancy B = W at r_b = r_g - [x_gb, 0, z_gb] (Fossen 2011 Ch. 4).
 tau : caudal thrust tau_X = thrust_gain Z clipped to [min_thrust, max_thrust] and roll moment
     tau_K = roll_moment_gain alpha clipped to +-max_roll_moment, both at the body origin;
@@ -72,7 +72,7 @@ class NonlinearModel:
     coriolis_added_mass : (6, 6) ndarray
         Symmetric part of M_A, from which C_A is formed (Fossen's C_A assumes M_A = M_A^T).
     munk_factor : float
-        Fraction of C_A's Munk-moment entries kept (``hull.munk_factor``): 1 is Fossen's
+        Fraction of C_A's Munk-moment entries kept: 1 (``hull.munk = true``) is Fossen's
         C_A in full, 0 drops the Munk moments in pitch and yaw and their skew-symmetric
         partners, as PythonVehicleSimulator's REMUS 100 and the linear model do.
     linear_damping : (6, 6) ndarray
@@ -175,7 +175,7 @@ def nonlinear_model(vehicle: Vehicle, placement: PolePlacement | None = None) ->
         added_mass=added,
         mass_inverse=np.linalg.inv(rigid + added),
         coriolis_added_mass=(added + added.T) / 2,
-        munk_factor=h.munk_factor,
+        munk_factor=1.0 if h.munk else 0.0,
         linear_damping=damping,
         quadratic_damping=quadratic,
         r_g=r_g,
