@@ -1,5 +1,21 @@
-"""Allow ``python -m auvtune``."""
+"""Allow ``python -m auvtune``; also the console entry point.
 
-from auvtune.cli import main
+The command line's libraries take a while to load: a Ctrl-C meanwhile ends with one line,
+not a traceback.
+"""
 
-main()
+import sys
+
+
+def main() -> None:
+    """Load the command line and run it."""
+    try:
+        from auvtune.cli import main as cli_main
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        sys.exit(130)
+    cli_main()
+
+
+if __name__ == "__main__":
+    main()

@@ -13,7 +13,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from auvtune.errors import AuvtuneError, ConfigError
+from auvtune.errors import AuvtuneError, ConfigError, Interrupted
 
 __all__ = ["app", "main"]
 
@@ -396,16 +396,10 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
                             info=f"best {entry['best']:.4g}  mean {entry['mean']:.3g}  "
                                  f"{rate:.0f} eval/s")
 
-        try:
-            result = execute_run(options, folder, force=force, resume=resume is not None,
-                                 optimise=optimise, command_line=["auvtune", *sys.argv[1:]],
-                                 plots=plots, on_generation=on_generation,
-                                 loop=loop if optimise else None)
-        except KeyboardInterrupt:
-            if (folder / "checkpoint.json").exists():
-                raise AuvtuneError(f"interrupted: continue with 'auvtune {loop or 'LOOP'} "
-                                   f"--resume {folder}'") from None
-            raise
+        # Ctrl-C surfaces as auvtune.errors.Interrupted, saying what was kept
+        result = execute_run(options, folder, force=force, resume=resume is not None,
+                             optimise=optimise, command_line=["auvtune", *sys.argv[1:]],
+                             plots=plots, on_generation=on_generation, loop=loop)
     _print_gains(result, console)
     if "ga" in result.gain_sets:
         best = result.gain_sets["ga"].as_array()
@@ -571,6 +565,9 @@ def robust(
 _USAGE_ERROR = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
 
 
+_INTERRUPTED = 130  # the shell's code for a process ended by SIGINT
+
+
 def _error(message: str) -> None:
     print(f"error: {message}", file=sys.stderr)
 
@@ -581,17 +578,21 @@ def main(argv: list[str] | None = None) -> None:
     Exit codes: 0 success, 1 an auvtune error (bad file, bad value, existing output),
     2 a command-line usage error, 130 interrupted.
     """
-    command = typer.main.get_command(app)
     try:
+        command = typer.main.get_command(app)
         code = command.main(args=argv, prog_name="auvtune", standalone_mode=False)
     except _USAGE_ERROR as exc:
         message = exc.format_message().strip().replace("\n", " ")
         _error(f"{message} (see 'auvtune --help')")
         sys.exit(2)
-    except KeyboardInterrupt:
-        _error("interrupted")
-        sys.exit(130)
+    except (KeyboardInterrupt, typer.Abort):
+        code = _INTERRUPTED
+    except Interrupted as exc:
+        _error(str(exc))
+        sys.exit(_INTERRUPTED)
     except AuvtuneError as exc:
         _error(str(exc))
         sys.exit(1)
+    if code == _INTERRUPTED:  # typer turns a KeyboardInterrupt into this code, silently
+        _error("interrupted")
     sys.exit(code if isinstance(code, int) else 0)

@@ -1,6 +1,6 @@
 """Exceptions raised by auvtune's core; only the CLI turns them into messages and exit codes."""
 
-__all__ = ["AuvtuneError", "ConfigError", "ModelError", "ResultsError"]
+__all__ = ["AuvtuneError", "ConfigError", "Interrupted", "ModelError", "ResultsError"]
 
 
 class AuvtuneError(Exception):
@@ -17,3 +17,7 @@ class ModelError(AuvtuneError, ValueError):
 
 class ResultsError(AuvtuneError):
     """A results folder cannot be written as asked (exists, not writable)."""
+
+
+class Interrupted(AuvtuneError):
+    """A run or batch was stopped (Ctrl-C); what it says it kept can be resumed."""

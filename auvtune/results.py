@@ -1,21 +1,41 @@
-"""Run folders and atomic writes: a result is complete on disk or absent, never half-written."""
+"""Run folders and atomic writes: a result is complete on disk or absent, never half-written.
+
+Every folder auvtune creates carries a marker file (:data:`MARKER`); ``--force`` replaces
+only folders that have it, so it can never remove something auvtune did not write. A
+folder being created or replaced is locked (an ``fcntl`` lock on a sibling
+``.NAME.lock`` file holding the owner's pid) so that two processes never fill it at once.
+"""
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
+import re
 import shutil
 import tempfile
+import unicodedata
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 import pandas as pd
 
+from auvtune import __version__
 from auvtune.errors import ResultsError
 
-__all__ = ["move_into_place", "refuse_existing", "run_folder", "state_space_frames",
+__all__ = ["MARKER", "cannot_write", "check_folder_name", "folder_key", "is_empty", "locked",
+           "mark", "move_into_place", "refuse_existing", "run_folder", "state_space_frames",
            "write_csv", "write_json", "write_text"]
+
+MARKER = ".auvtune"
+# Windows device names (reserved with any extension) and the files auvtune keeps in a batch
+# folder: a run folder of either name would be unusable or collide with them
+_DEVICES = {"con", "prn", "aux", "nul", *(f"com{i}" for i in range(1, 10)),
+            *(f"lpt{i}" for i in range(1, 10))}
+_BATCH_FILES = {"summary.csv", "batch.json"}
+_NAME_CHARACTERS = re.compile(r"[\w.-]+")
+MAX_NAME_LENGTH = 100  # leaves room for the staging and lock names within 255 bytes
 
 
 def write_text(path: Path, text: str) -> None:
@@ -44,22 +64,94 @@ def write_json(path: Path, data: object) -> None:
     write_text(path, json.dumps(data, indent=2, sort_keys=True, default=str) + "\n")
 
 
+def cannot_write(exc: OSError, path: Path, kept: str = "nothing was written") -> ResultsError:
+    """One-line error for a failed write (disk full, file-size limit, read-only folder)."""
+    where = exc.filename or path
+    return ResultsError(f"cannot write {where}: {exc.strerror or exc}; {kept}")
+
+
+def mark(folder: Path, kind: str) -> None:
+    """Write auvtune's marker into ``folder``: a folder ``--force`` may replace later."""
+    write_json(Path(folder) / MARKER, {"auvtune": __version__, "kind": kind})
+
+
+def is_empty(folder: Path) -> bool:
+    """True if ``folder`` is a directory holding nothing but, at most, auvtune's marker."""
+    folder = Path(folder)
+    return folder.is_dir() and not folder.is_symlink() and all(
+        entry.name == MARKER for entry in folder.iterdir())
+
+
 def refuse_existing(path: Path, *, force: bool = False) -> None:
-    """Raise unless ``path`` is new or ``force`` allows replacing it.
+    """Raise unless ``path`` is new (or empty), or ``force`` may replace it.
+
+    ``force`` replaces only a folder that auvtune created (it holds :data:`MARKER`).
 
     Raises
     ------
     ResultsError
-        If ``path`` exists and ``force`` is false.
+        If ``path`` exists and ``force`` is false, or it is not a folder auvtune wrote.
     """
-    if Path(path).exists() and not force:
+    path = Path(path)
+    if not (path.exists() or path.is_symlink()) or is_empty(path):
+        return
+    if not force:
         raise ResultsError(f"{path} already exists: choose another --out or pass --force")
+    if path.is_symlink() or not (path / MARKER).is_file():
+        raise ResultsError(f"{path} was not written by auvtune (no {MARKER} marker): --force "
+                           "replaces only auvtune's folders; remove it yourself or choose "
+                           "another --out")
+
+
+@contextmanager
+def locked(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock on the folder ``path`` (whose parent must exist).
+
+    The lock is an ``fcntl.flock`` on ``.NAME.lock`` beside ``path``; the kernel releases
+    it when its owner dies, so a killed run never blocks the next one.
+
+    Raises
+    ------
+    ResultsError
+        If another process holds the lock (naming its pid), or the lock cannot be created.
+    """
+    path = Path(path)
+    lock = path.with_name(f".{path.name}.lock")
+    while True:
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise cannot_write(exc, lock) from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            owner = os.read(fd, 32).decode("ascii", "replace").strip() or "unknown"
+            os.close(fd)
+            raise ResultsError(f"{path} is in use by another auvtune process (pid {owner}): "
+                               "wait for it to finish or choose another --out") from None
+        try:  # the previous owner may have removed the file between our open and lock
+            if os.stat(lock).st_ino == os.fstat(fd).st_ino:
+                break
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        yield
+    finally:
+        lock.unlink(missing_ok=True)
+        os.close(fd)
 
 
 def move_into_place(staging: Path, path: Path) -> None:
-    """Rename a complete ``staging`` folder to ``path``, replacing an existing one last."""
+    """Rename a complete ``staging`` folder to ``path``, replacing an existing one last.
+
+    The caller holds :func:`locked` on ``path`` and has checked with
+    :func:`refuse_existing` that an existing ``path`` is auvtune's.
+    """
     if path.exists():
-        old = path.with_name(f".{path.name}.old")
+        old = path.with_name(f".{path.name}.{os.getpid()}.old")
         shutil.rmtree(old, ignore_errors=True)
         os.replace(path, old)
         os.replace(staging, path)
@@ -69,16 +161,18 @@ def move_into_place(staging: Path, path: Path) -> None:
 
 
 @contextmanager
-def run_folder(path: Path, *, force: bool = False) -> Iterator[Path]:
-    """Fill a run folder in a staging directory, then move it into place in one rename.
+def run_folder(path: Path, *, force: bool = False, kind: str = "results") -> Iterator[Path]:
+    """Fill a new folder in a staging directory, then move it into place in one rename.
 
     Parameters
     ----------
     path : Path
         Final folder. It must not exist unless ``force``; then it is replaced only once the
-        new folder is complete.
+        new folder is complete, and only if auvtune wrote it.
     force : bool
         Replace an existing folder.
+    kind : str
+        What the folder holds, recorded in its marker.
 
     Yields
     ------
@@ -88,22 +182,66 @@ def run_folder(path: Path, *, force: bool = False) -> Iterator[Path]:
     Raises
     ------
     ResultsError
-        If ``path`` exists and ``force`` is false, or it cannot be created.
+        If ``path`` exists and may not be replaced, is in use, or cannot be written.
     """
     path = Path(path)
     refuse_existing(path, force=force)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
-        staging.chmod(0o755)  # mkdtemp creates 0700
     except OSError as exc:
-        raise ResultsError(f"cannot create {path}: {exc.strerror}") from None
-    try:
-        yield staging
-        move_into_place(staging, path)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
+        raise cannot_write(exc, path) from None
+    with locked(path):
+        refuse_existing(path, force=force)  # again, now that no one else can change it
+        try:
+            staging = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.",
+                                            suffix=".tmp"))
+        except OSError as exc:
+            raise cannot_write(exc, path) from None
+        try:
+            staging.chmod(0o755)  # mkdtemp creates 0700
+            mark(staging, kind)
+            yield staging
+            move_into_place(staging, path)
+        except OSError as exc:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise cannot_write(exc, path) from None
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
+
+
+def check_folder_name(name: object) -> str | None:
+    """Why ``name`` cannot be a run folder inside a batch folder, or ``None`` if it can.
+
+    A safe name is one path component of letters, digits, ``-``, ``_`` and ``.``, not
+    starting with ``.`` (auvtune's hidden staging and lock files), not a Windows device name
+    or a file auvtune writes in a batch folder, at most :data:`MAX_NAME_LENGTH` characters.
+    """
+    if not isinstance(name, str):
+        return "expected a string"
+    if not name:
+        return "it is empty"
+    if "/" in name or "\\" in name:
+        return "it contains a path separator"
+    if any(unicodedata.category(char) in ("Cc", "Cf", "Zl", "Zp") for char in name):
+        return "it contains a control character"
+    if not _NAME_CHARACTERS.fullmatch(name):
+        return "it contains a character other than letters, digits, '-', '_' and '.'"
+    if name.startswith("."):
+        return "it starts with '.'"
+    if len(name) > MAX_NAME_LENGTH:
+        return f"it is longer than {MAX_NAME_LENGTH} characters"
+    key = folder_key(name)
+    if key in _BATCH_FILES or key.split(".")[0] in _DEVICES:
+        return "it is a reserved file name"
+    return None
+
+
+def folder_key(name: str) -> str:
+    """``name`` as file systems may compare it: Unicode-compatibility normalised and
+    case-folded, without trailing dots (which Windows drops)."""
+    return unicodedata.normalize("NFKC", unicodedata.normalize("NFKC", name).casefold()
+                                 ).rstrip(".")
 
 
 def state_space_frames(system) -> dict[str, pd.DataFrame]:

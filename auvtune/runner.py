@@ -1,30 +1,47 @@
 """Execute one tuning run into its folder: checkpoints every generation, resumable, atomic.
 
-Folder life cycle: created empty (an existing folder is refused unless ``force``, and then
-replaced only once the new run is complete); ``checkpoint.json`` holds the options and the
-GA state after each generation; the result files are written one by one atomically and
+Folder life cycle: the folder is locked (:func:`auvtune.results.locked`) for the whole run
+and created with auvtune's marker; an existing folder is refused unless ``force`` (and it
+is auvtune's), and then the new run fills a staging folder ``.NAME.<pid>.new`` beside it
+that replaces it only once complete. ``checkpoint.json`` holds the kind of run, its
+options, a content hash of its inputs and the GA state; it is written before the first
+generation and after each. The result files are written one by one atomically and
 ``run.json`` last, then the checkpoint is removed. A folder with ``run.json`` is complete;
-one with only ``checkpoint.json`` is an interrupted run that ``resume`` continues.
+one (or a staging folder beside it) with ``checkpoint.json`` is an interrupted run that
+``resume`` continues.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 import shutil
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from auvtune.config import DEFAULT_OPTIONS, run_settings
-from auvtune.errors import ConfigError, ResultsError
+from auvtune.errors import ConfigError, Interrupted, ResultsError
 from auvtune.pid import parse_gains
-from auvtune.results import move_into_place, refuse_existing, write_json
+from auvtune.results import (
+    MARKER,
+    cannot_write,
+    is_empty,
+    locked,
+    mark,
+    move_into_place,
+    refuse_existing,
+    write_json,
+)
 from auvtune.run import RunResult, tune, write_run
 from auvtune.vehicle import Vehicle, default_vehicle_path, load_vehicle
 
-__all__ = ["CHECKPOINT", "is_complete", "load_vehicle_for", "execute_run"]
+__all__ = ["CHECKPOINT", "complete_options", "execute_run", "find_checkpoint", "input_digest",
+           "is_complete", "load_vehicle_for"]
 
 CHECKPOINT = "checkpoint.json"
+KIND = "tuning"  # the only kind of run that keeps a checkpoint (simulate has nothing to resume)
 
 
 def is_complete(folder: Path) -> bool:
@@ -36,6 +53,55 @@ def load_vehicle_for(options: dict[str, Any]) -> Vehicle:
     """The options' vehicle file with their single-coefficient overrides applied."""
     return load_vehicle(options.get("vehicle")).with_overrides(
         options.get("vehicle_overrides") or {})
+
+
+def complete_options(options: dict[str, Any] | None) -> dict[str, Any]:
+    """Options with every default filled in and the vehicle path made absolute."""
+    options = {**DEFAULT_OPTIONS, **(options or {})}
+    if options.get("vehicle") is not None:
+        options["vehicle"] = os.path.abspath(options["vehicle"])
+    return options
+
+
+def input_digest(options: dict[str, Any]) -> dict[str, str]:
+    """SHA-256 of the vehicle file's content and of the complete options."""
+    vehicle = Path(options.get("vehicle") or default_vehicle_path())
+    text = json.dumps(options, sort_keys=True, default=str)
+    return {"vehicle_sha256": hashlib.sha256(vehicle.read_bytes()).hexdigest(),
+            "options_sha256": hashlib.sha256(text.encode()).hexdigest()}
+
+
+def _staged(folder: Path, suffix: str) -> list[Path]:
+    """auvtune's staging (``.new``) or replaced (``.old``) folders beside ``folder``,
+    newest first."""
+    prefix = f".{folder.name}."
+    found = []
+    for entry in folder.parent.iterdir() if folder.parent.is_dir() else ():
+        pid = entry.name[len(prefix):-len(suffix)]
+        if (entry.name.startswith(prefix) and entry.name.endswith(suffix) and pid.isdigit()
+                and (entry / MARKER).is_file()):
+            found.append(entry)
+    return sorted(found, key=lambda entry: entry.stat().st_mtime, reverse=True)
+
+
+def _remove_stale(folder: Path) -> None:
+    """Remove what killed replacements of ``folder`` left (call with its lock held)."""
+    for entry in _staged(folder, ".new") + _staged(folder, ".old"):
+        shutil.rmtree(entry, ignore_errors=True)
+
+
+def find_checkpoint(folder: Path) -> Path | None:
+    """The checkpoint of an interrupted run in ``folder``, or of an interrupted ``--force``
+    replacement of it; ``None`` if there is none."""
+    folder = Path(folder)
+    if (folder / CHECKPOINT).is_file() and not is_complete(folder):
+        return folder / CHECKPOINT
+    staged = [entry for entry in _staged(folder, ".new") if (entry / CHECKPOINT).is_file()]
+    return staged[0] / CHECKPOINT if staged else None
+
+
+def _hint(loop: str, folder: Path) -> str:
+    return f"auvtune {loop} --resume {folder}"
 
 
 def execute_run(
@@ -59,65 +125,145 @@ def execute_run(
         ``resume`` takes them from the checkpoint.
     folder : Path
     force : bool
-        Replace an existing folder once the new run is complete.
+        Replace an existing folder (only one auvtune wrote) once the new run is complete.
+        With ``resume``: start the run again if its vehicle file or options changed.
     resume : bool
-        Continue the interrupted run in ``folder`` from its checkpoint.
+        Continue the interrupted run in ``folder`` (or in a staged replacement of it) from
+        its checkpoint.
+    optimise : bool
+        Run the GA (a tuning run); false for ``simulate``, which keeps no checkpoint.
+    plots : bool
+        Write PNG plots (on resume: only if the run was started with them).
     loop : str, optional
         With ``resume``: the loop the caller expects the checkpoint to hold.
 
     Raises
     ------
     ResultsError
-        If the folder exists (without ``force`` or ``resume``), or there is nothing to resume.
+        If the folder exists (without ``force`` or ``resume``) or is not auvtune's, is in use
+        by another process, cannot be written, or there is nothing to resume.
     ConfigError
-        For bad options.
+        For bad options, or a checkpoint of another kind of run.
+    Interrupted
+        On Ctrl-C; the message says whether a checkpoint was kept.
     """
     folder = Path(folder)
-    state = None
-    replacing = False
     if resume:
+        if not folder.parent.is_dir():
+            raise ResultsError(f"{folder} has no {CHECKPOINT}: nothing to resume")
+        with locked(folder):
+            return _resume(folder, force=force, optimise=optimise, loop=loop, plots=plots,
+                           command_line=command_line, on_generation=on_generation)
+    options = complete_options(options)
+    settings = run_settings(options)  # validate before anything is created
+    load_vehicle_for(options)
+    refuse_existing(folder, force=force)
+    try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise cannot_write(exc, folder) from None
+    with locked(folder):
+        refuse_existing(folder, force=force)
+        _remove_stale(folder)
+        replacing = folder.exists() and not is_empty(folder)
+        # a replaced folder stays intact until the new run is complete
+        staging = folder.with_name(f".{folder.name}.{os.getpid()}.new") if replacing else folder
+        created = not staging.exists()
+        try:
+            staging.mkdir(exist_ok=not created)
+            mark(staging, "run")
+        except OSError as exc:
+            raise cannot_write(exc, staging) from None
+        return _fill(options, settings, staging, folder, state=None, optimise=optimise,
+                     created=created, plots=plots, command_line=command_line,
+                     on_generation=on_generation)
+
+
+def _resume(folder: Path, *, force: bool, optimise: bool, loop: str | None, plots: bool,
+            command_line: list[str], on_generation) -> RunResult:
+    path = find_checkpoint(folder)
+    if path is None:
         if is_complete(folder):
             raise ResultsError(f"{folder} holds a finished run: nothing to resume")
-        path = folder / CHECKPOINT
-        if not path.is_file():
-            raise ResultsError(f"{folder} has no {CHECKPOINT}: nothing to resume")
-        saved = json.loads(path.read_text(encoding="utf-8"))
-        options, state = saved["options"], saved["ga"]
-        if loop is not None and options["loop"] != loop:
-            raise ConfigError(f"{folder} holds a {options['loop']} run, not {loop}: resume it "
-                              f"with 'auvtune {options['loop']} --resume {folder}'")
-    else:
-        refuse_existing(folder, force=force)
-        replacing = folder.exists()
-    options = {**DEFAULT_OPTIONS, **(options or {})}
+        raise ResultsError(f"{folder} has no {CHECKPOINT}: nothing to resume")
+    saved = json.loads(path.read_text(encoding="utf-8"))
+    saved.setdefault("kind", KIND)  # checkpoints written before kinds were recorded
+    options, state = complete_options(saved["options"]), saved.get("ga")
+    recorded = saved["options"]["loop"]
+    if saved.get("kind") != KIND or not optimise:
+        raise ConfigError(f"{folder} holds an interrupted {recorded} tuning run, which "
+                          f"simulate cannot continue: resume it with '{_hint(recorded, folder)}'")
+    if loop is not None and recorded != loop:
+        raise ConfigError(f"{folder} holds a {recorded} run, not {loop}: resume it "
+                          f"with '{_hint(recorded, folder)}'")
     settings = run_settings(options)
+    load_vehicle_for(options)
+    if "inputs" in saved and saved["inputs"] != input_digest(options):
+        if saved["inputs"]["vehicle_sha256"] != input_digest(options)["vehicle_sha256"]:
+            what = f"its vehicle file {options['vehicle'] or default_vehicle_path()}"
+        else:
+            what = "its options"
+        if not force:
+            raise ResultsError(f"{folder}: {what} changed since the run started: pass --force "
+                               "to start it again from the first generation")
+        state = None
+    staging = path.parent
+    try:
+        mark(staging, "run")
+    except OSError as exc:
+        raise cannot_write(exc, staging) from None
+    return _fill(options, settings, staging, folder, state=state or None, optimise=True,
+                 created=False, plots=plots and saved.get("plots", True),
+                 command_line=command_line, on_generation=on_generation)
+
+
+def _fill(options: dict[str, Any], settings, staging: Path, folder: Path, *, state,
+          optimise: bool, created: bool, plots: bool, command_line, on_generation) -> RunResult:
+    """Tune into ``staging`` (with ``folder``'s lock held), then move it into place."""
+    loop = options["loop"]
+    saved = {"kind": KIND, "options": options, "inputs": input_digest(options),
+             "plots": plots}
     vehicle = load_vehicle_for(options)
     user_gains = [parse_gains(text) for text in options.get("gains") or []]
-    # a replaced folder stays intact until the new run is complete
-    staging = folder.with_name(f".{folder.name}.new") if replacing else folder
-    if replacing:
-        shutil.rmtree(staging, ignore_errors=True)
-    try:
-        staging.mkdir(parents=True, exist_ok=resume)
-    except OSError as exc:
-        raise ResultsError(f"cannot create {staging}: {exc.strerror}") from None
 
     def checkpoint(ga_state: dict) -> None:
-        write_json(staging / CHECKPOINT, {"options": options, "ga": ga_state})
+        write_json(staging / CHECKPOINT, {**saved, "ga": ga_state})
 
     try:
+        if optimise and state is None:  # a run killed before its first generation resumes
+            write_json(staging / CHECKPOINT, saved)
         result = tune(vehicle, settings, user_gains=user_gains, optimise=optimise,
                       on_generation=on_generation, checkpoint=checkpoint if optimise else None,
                       resume=state)
         vehicle_path = str(options.get("vehicle") or default_vehicle_path())
         write_run(result, staging, command_line=list(command_line), vehicle_path=vehicle_path,
                   options=options, plots=plots)
-    except BaseException:
-        # keep a folder only if it holds a checkpoint to resume from
-        if not resume and not (staging / CHECKPOINT).exists():
-            shutil.rmtree(staging, ignore_errors=True)
+        if staging != folder:
+            move_into_place(staging, folder)
+    except BaseException as exc:
+        kept = (staging / CHECKPOINT).is_file()
+        if not kept:  # keep a folder only if it holds a checkpoint to resume from
+            _discard(staging, created)
+        what = (f"the checkpoint is kept; continue with '{_hint(loop, folder)}'" if kept
+                else "nothing was kept")
+        if isinstance(exc, KeyboardInterrupt):
+            raise Interrupted(f"interrupted: {what}") from None
+        if isinstance(exc, OSError):
+            raise cannot_write(exc, staging, what) from None
         raise
-    (staging / CHECKPOINT).unlink(missing_ok=True)
-    if replacing:
-        move_into_place(staging, folder)
+    # the checkpoint goes only once the complete run is in place
+    (folder / CHECKPOINT).unlink(missing_ok=True)
+    _remove_stale(folder)
     return result
+
+
+def _discard(staging: Path, created: bool) -> None:
+    """Remove what a failed run wrote: the folder if it created it, else its content."""
+    if created:
+        shutil.rmtree(staging, ignore_errors=True)
+        return
+    for entry in staging.iterdir():
+        if entry.is_dir() and not entry.is_symlink():
+            shutil.rmtree(entry, ignore_errors=True)
+        else:
+            entry.unlink(missing_ok=True)
