@@ -2,28 +2,69 @@
 cluster, with a summary; one failing run does not stop the others.
 
 Each run is a pure function of its options (seeded), so where it executes (inline, a
-process pool, a Dask worker) does not change its result.
+process pool, a Dask worker) does not change its result. The batch folder carries
+auvtune's marker and is locked while the batch runs; ``batch.json`` records the runs and a
+content hash of each run's inputs, so that a resume notices a changed batch or vehicle
+file. On Ctrl-C queued runs are cancelled, running ones stop at their next generation
+with their checkpoint kept, and ``summary.csv`` lists what finished.
 """
 
 from __future__ import annotations
 
+import json
+import os
+import signal
+import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor, as_completed, wait
 from multiprocessing import get_context
 from pathlib import Path
 
 import pandas as pd
 
 from auvtune.config import BatchRun
-from auvtune.errors import AuvtuneError, ResultsError
-from auvtune.results import write_csv, write_json
-from auvtune.runner import CHECKPOINT, execute_run, is_complete
+from auvtune.errors import AuvtuneError, Interrupted, ResultsError
+from auvtune.results import (
+    MARKER,
+    cannot_write,
+    check_folder_name,
+    first_collision,
+    is_empty,
+    locked,
+    mark,
+    write_csv,
+    write_json,
+)
+from auvtune.runner import (
+    complete_options,
+    execute_run,
+    find_checkpoint,
+    input_digest,
+    is_complete,
+)
 
-__all__ = ["SUMMARY_COLUMNS", "execute_batch_run", "run_batch"]
+__all__ = ["SUMMARY_COLUMNS", "BatchStopped", "execute_batch_run", "run_batch"]
 
 SUMMARY_COLUMNS = ["run", "loop", "disturbance", "seed", "kp", "ki", "kd", "cost", "itae",
                    "status", "error", "elapsed_s"]
+BATCH_FILE = "batch.json"
+SUMMARY_FILE = "summary.csv"
+_ORPHAN_GRACE_S = 5.0  # an orphaned worker's run gets this long to keep its checkpoint
+
+# In a pool worker: the batch's request to stop, set by the parent on Ctrl-C (or by the
+# worker itself when the parent died). A process-wide value is how a pool initializer
+# hands state to the tasks of its process; it stays None in the parent.
+_stop_request = None
+
+
+class BatchStopped(AuvtuneError):
+    """A batch stopped before all its runs finished; ``summary`` holds those that did."""
+
+    def __init__(self, message: str, summary: pd.DataFrame, *, interrupted: bool) -> None:
+        super().__init__(message)
+        self.summary = summary
+        self.interrupted = interrupted
 
 
 def _row(run: BatchRun, gains: pd.DataFrame | None, status: str, error: str,
@@ -36,21 +77,114 @@ def _row(run: BatchRun, gains: pd.DataFrame | None, status: str, error: str,
     return row
 
 
+def _done_row(run: BatchRun, path: Path) -> dict | None:
+    """The summary row of a finished run, or ``None`` if it must run (again)."""
+    if not is_complete(path):
+        return None
+    try:
+        return _row(run, pd.read_csv(path / "gains.csv"), "done", "", 0.0)
+    except (OSError, ValueError, KeyError, IndexError):  # missing or corrupt: run it again
+        return None
+
+
+def _stop_requested(entry: dict) -> None:
+    if _stop_request is not None and _stop_request.is_set():
+        raise KeyboardInterrupt
+
+
 def execute_batch_run(run: BatchRun, folder: str, resume: bool, force: bool) -> dict:
     """Execute one run of a batch and return its summary row; never raises for a bad run."""
     started = time.perf_counter()
     path = Path(folder)
-    if resume and is_complete(path):
-        return _row(run, pd.read_csv(path / "gains.csv"), "done", "", 0.0)
+    if resume and (row := _done_row(run, path)) is not None:
+        return row
+    if _stop_request is not None and _stop_request.is_set():
+        return _row(run, None, "interrupted", "not started", 0.0)
     try:
-        result = execute_run(run.options, path, resume=resume and (path / CHECKPOINT).is_file(),
-                             force=force, plots=True)
+        result = execute_run(run.options, path, plots=True, on_generation=_stop_requested,
+                             resume=resume and find_checkpoint(path) is not None,
+                             # a finished run whose gains.csv is unreadable runs again
+                             force=force or (resume and is_complete(path)))
+    except (Interrupted, KeyboardInterrupt) as exc:
+        return _row(run, None, "interrupted", str(exc) or "interrupted",
+                    time.perf_counter() - started)
     except AuvtuneError as exc:
         return _row(run, None, "failed", str(exc), time.perf_counter() - started)
     except Exception as exc:  # a bug in one run must not take the batch down
         return _row(run, None, "failed", f"{type(exc).__name__}: {exc}",
                     time.perf_counter() - started)
     return _row(run, result.gains, "ok", "", time.perf_counter() - started)
+
+
+def _start_worker(stop, parent: int) -> None:
+    """Pool initializer: Ctrl-C is the parent's to handle (it sets ``stop``), and the worker
+    ends when its parent dies, so a killed batch leaves no processes behind."""
+    global _stop_request
+    _stop_request = stop
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_exit_with_parent, args=(stop, parent), daemon=True).start()
+
+
+def _exit_with_parent(stop, parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    stop.set()  # a running run stops at its next generation, keeping its checkpoint
+    time.sleep(_ORPHAN_GRACE_S)
+    os._exit(1)
+
+
+def _check_names(runs: list[BatchRun]) -> None:
+    for run in runs:
+        problem = check_folder_name(run.name)
+        if problem is not None:
+            raise ResultsError(f"run name {run.name!r} is not a safe folder name ({problem})")
+    collision = first_collision([run.name for run in runs])
+    if collision is not None:
+        raise ResultsError(f"runs {collision[0]!r} and {collision[1]!r} would share one folder")
+
+
+def _check_inside(out: Path, runs: list[BatchRun]) -> None:
+    """Every run folder must resolve to a child of the batch folder (no symbolic links
+    leading elsewhere)."""
+    root = out.resolve()
+    for run in runs:
+        path = out / run.name
+        if path.resolve().parent != root:
+            raise ResultsError(f"run {run.name!r}: {path} leads to {path.resolve()}, outside "
+                               f"the batch folder {out}")
+
+
+def _digests(runs: list[BatchRun]) -> dict[str, dict[str, str]]:
+    vehicles: dict[str, str] = {}  # each vehicle file is hashed once
+    return {run.name: input_digest(run.options, vehicles) for run in runs}
+
+
+def _changed(out: Path, digests: dict[str, dict[str, str]]) -> list[str]:
+    """Runs whose inputs differ from those recorded in ``out/batch.json``."""
+    path = out / BATCH_FILE
+    if not path.is_file():
+        return []
+    recorded = json.loads(path.read_text(encoding="utf-8"))
+    inputs = recorded.get("inputs", {}) if isinstance(recorded, dict) else {}
+    return [name for name, digest in digests.items() if inputs.get(name, digest) != digest]
+
+
+def _connect(scheduler: str):
+    """A Dask client, or a one-line error if the scheduler cannot be reached."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise AuvtuneError("--scheduler needs Dask: pip install 'auvtune[dask]'") from None
+    try:
+        return Client(scheduler, timeout="10s")
+    except Exception as exc:  # distributed raises OSError, TimeoutError or ValueError
+        raise ResultsError(f"cannot reach the Dask scheduler at {scheduler}: "
+                           f"{_first_line(exc)}") from None
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def run_batch(
@@ -77,41 +211,145 @@ def run_batch(
     resume : bool
         Skip finished runs and continue interrupted ones.
     force : bool
-        Replace existing run folders.
+        Replace existing run folders (only auvtune's); with ``resume``, run again the runs
+        whose inputs changed.
     on_done : callable, optional
         Called with each run's summary row as it finishes.
+
+    Raises
+    ------
+    ResultsError
+        If the batch folder exists (without ``resume`` or ``force``) or is not auvtune's,
+        is in use, a run name is not a safe folder name, a run's inputs changed since the
+        batch started (on ``resume`` without ``force``), or the scheduler is unreachable.
+    BatchStopped
+        On Ctrl-C or a lost Dask scheduler, after writing the summary of what finished.
     """
     out = Path(out)
-    if out.exists() and not (resume or force) and any(out.iterdir()):
-        raise ResultsError(f"{out} already exists: pass --resume to continue it or --force")
     if workers < 1:
         raise AuvtuneError(f"--workers must be >= 1, got {workers}")
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "batch.json", [run.model_dump() for run in runs])
-    jobs = [(run, str(out / run.name), resume, force) for run in runs]
+    _check_names(runs)
+    exists = out.exists() and not is_empty(out)
+    if exists and not (resume or force):
+        raise ResultsError(f"{out} already exists: pass --resume to continue it or --force")
+    if exists and not (out / MARKER).is_file():
+        raise ResultsError(f"{out} was not written by auvtune (no {MARKER} marker): refusing "
+                           "to write into it; choose another --out")
+    runs = [run.model_copy(update={"options": complete_options(run.options)}) for run in runs]
+    digests = _digests(runs)
+    client = _connect(scheduler) if scheduler is not None else None
+    try:
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise cannot_write(exc, out) from None
+        with locked(out):
+            return _run_locked(runs, out, digests, client, workers=workers, resume=resume,
+                               force=force, on_done=on_done, scheduler=scheduler)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _run_locked(runs, out: Path, digests, client, *, workers: int, resume: bool, force: bool,
+                on_done, scheduler) -> pd.DataFrame:
+    changed = _changed(out, digests) if resume else []
+    if changed and not force:
+        raise ResultsError(f"{out}: the inputs of {len(changed)} run(s) changed since the "
+                           f"batch started (first {changed[0]!r}): pass --force to run them "
+                           "again")
+    _check_inside(out, runs)
+    try:
+        out.mkdir(exist_ok=True)
+        mark(out, "batch")
+        write_json(out / BATCH_FILE, {"runs": [run.model_dump() for run in runs],
+                                      "inputs": digests})
+    except OSError as exc:
+        raise cannot_write(exc, out) from None
     rows: dict[str, dict] = {}
+
+    def summary() -> pd.DataFrame:
+        return pd.DataFrame([rows[run.name] for run in runs if run.name in rows],
+                            columns=SUMMARY_COLUMNS)
 
     def finished(row: dict) -> None:
         rows[row["run"]] = row
-        ordered = [rows[run.name] for run in runs if run.name in rows]
-        write_csv(out / "summary.csv", pd.DataFrame(ordered, columns=SUMMARY_COLUMNS))
+        try:
+            write_csv(out / SUMMARY_FILE, summary())
+        except OSError as exc:
+            raise cannot_write(exc, out / SUMMARY_FILE, "the run folders are kept") from None
         if on_done is not None:
             on_done(row)
 
-    if scheduler is not None:
-        from distributed import Client
-        from distributed import as_completed as dask_completed
+    again = set(changed)
+    jobs = []
+    for run in runs:
+        done = _done_row(run, out / run.name) if resume and run.name not in again else None
+        if done is not None:
+            finished(done)
+        else:
+            jobs.append((run, str(out / run.name), resume and run.name not in again,
+                         force or run.name in again))
+    try:
+        if client is not None:
+            _on_dask(client, jobs, finished, scheduler, summary, len(runs))
+        elif workers == 1:
+            for job in jobs:
+                finished(row := execute_batch_run(*job))
+                if row["status"] == "interrupted":
+                    raise KeyboardInterrupt
+        else:
+            _on_processes(jobs, workers, finished)
+    except KeyboardInterrupt:
+        raise BatchStopped(_stopped_message(summary(), len(runs), out), summary(),
+                           interrupted=True) from None
+    return summary()
 
-        with Client(scheduler, timeout="10s") as client:
-            futures = [client.submit(execute_batch_run, *job, pure=False) for job in jobs]
-            for future in dask_completed(futures):
-                finished(future.result())
-    elif workers == 1:
-        for job in jobs:
-            finished(execute_batch_run(*job))
-    else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            futures = [pool.submit(execute_batch_run, *job) for job in jobs]
+
+def _stopped_message(summary: pd.DataFrame, total: int, out: Path) -> str:
+    finished = int(summary["status"].isin(["ok", "done", "failed"]).sum())
+    interrupted = int((summary["status"] == "interrupted").sum())
+    return (f"batch interrupted: {finished} of {total} runs finished, {interrupted} "
+            f"interrupted with their checkpoints kept (see {out / SUMMARY_FILE})")
+
+
+def _on_processes(jobs: list, workers: int, finished: Callable[[dict], None]) -> None:
+    context = get_context("spawn")
+    stop = context.Event()
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                             initializer=_start_worker, initargs=(stop, os.getpid())) as pool:
+        futures = [pool.submit(execute_batch_run, *job) for job in jobs]
+        try:
             for future in as_completed(futures):
-                finished(future.result())
-    return pd.DataFrame([rows[run.name] for run in runs], columns=SUMMARY_COLUMNS)
+                finished(row := future.result())
+                if row["status"] == "interrupted":
+                    raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            stop.set()  # queued runs do not start; running ones stop at their next generation
+            for future in futures:
+                future.cancel()
+            pending = [future for future in futures if not future.cancelled()]
+            wait(pending)
+            for future in pending:
+                if not future.exception():
+                    finished(future.result())
+            raise
+
+
+def _on_dask(client, jobs: list, finished, scheduler: str, summary, total: int) -> None:
+    from distributed import as_completed as dask_completed
+
+    futures = [client.submit(execute_batch_run, *job, pure=False) for job in jobs]
+    try:
+        for future in dask_completed(futures):
+            finished(future.result())
+    except KeyboardInterrupt:
+        client.cancel(futures)
+        raise
+    except AuvtuneError:
+        raise
+    except Exception as exc:  # the scheduler or a worker was lost
+        client.cancel(futures)
+        raise BatchStopped(f"the Dask scheduler at {scheduler} failed after "
+                           f"{len(summary())} of {total} runs ({_first_line(exc)})", summary(),
+                           interrupted=False) from None

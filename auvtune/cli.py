@@ -108,7 +108,7 @@ def _write_bode_plots(model, report, folder: Path, force: bool) -> None:
 
     caudal = caudal_fin(model)
     coupled = coupled_system(model, stabilised=True, placement=report.pole_placement)
-    with run_folder(folder, force=force) as staging:
+    with run_folder(folder, force=force, kind="plots") as staging:
         bode_png(
             caudal,
             [(i, o) for i in caudal.input_labels for o in caudal.output_labels],
@@ -207,7 +207,7 @@ def model(
     systems = subsystems(model_)
     systems["coupled"] = coupled_system(model_)
     systems["coupled_stabilised"] = coupled_system(model_, stabilised=True)
-    with run_folder(out, force=force) as staging:
+    with run_folder(out, force=force, kind="model") as staging:
         for name, system in systems.items():
             for matrix, frame in state_space_frames(system).items():
                 write_csv(staging / f"{name}_{matrix}.csv", frame, index=True)
@@ -478,7 +478,7 @@ def batch(
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from auvtune.batch import run_batch
+    from auvtune.batch import BatchStopped, run_batch
     from auvtune.config import load_batch
 
     runs = load_batch(file)
@@ -495,20 +495,33 @@ def batch(
         def on_done(row: dict) -> None:
             progress.update(task, advance=1, info=f"{row['run']}: {row['status']}")
 
-        summary = run_batch(runs, folder, workers=count, scheduler=scheduler, resume=resume,
-                            force=force, on_done=on_done)
+        try:
+            summary = run_batch(runs, folder, workers=count, scheduler=scheduler,
+                                resume=resume, force=force, on_done=on_done)
+        except BatchStopped as exc:
+            stopped = exc
+        else:
+            stopped = None
+    if stopped is not None:  # Ctrl-C or a lost scheduler: what finished, and how to go on
+        _print_summary(stopped.summary, file, folder, console)
+        hint = f"continue with 'auvtune batch {file} --out {folder} --resume'"
+        raise (Interrupted if stopped.interrupted else AuvtuneError)(f"{stopped}; {hint}")
+    _print_summary(summary, file, folder, console)
+    failed = int((summary["status"] == "failed").sum())
+    if failed:
+        raise AuvtuneError(f"{failed} of {len(runs)} runs failed (see {folder / 'summary.csv'})")
+
+
+def _print_summary(summary, file: Path, folder: Path, console: Console) -> None:
     table = Table(title=f"batch {file.name}: {folder / 'summary.csv'}")
     for column in ("run", "status", "kp", "ki", "kd", "cost", "elapsed [s]", "error"):
         table.add_column(column)
     for row in summary.to_dict("records"):
         table.add_row(row["run"], row["status"],
-                      *(_fmt(row[k]) if row["status"] != "failed" else "—"
+                      *(_fmt(row[k]) if row["status"] in ("ok", "done") else "—"
                         for k in ("kp", "ki", "kd", "cost")),
                       f"{row['elapsed_s']:.1f}", row["error"] or "")
     console.print(table)
-    failed = int((summary["status"] == "failed").sum())
-    if failed:
-        raise AuvtuneError(f"{failed} of {len(runs)} runs failed (see {folder / 'summary.csv'})")
 
 
 @app.command()
@@ -538,7 +551,7 @@ def robust(
     report = assess_robustness(run_dir, samples=samples, spread=fraction, seed=seed,
                                source=source)
     summary = report.summary
-    with run_folder(folder, force=force) as staging:
+    with run_folder(folder, force=force, kind="robust") as staging:
         write_csv(staging / "robust.csv", report.samples)
         write_csv(staging / "sensitivity.csv", report.sensitivity)
         write_json(staging / "summary.json", summary)

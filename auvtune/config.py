@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from auvtune.disturbances import WaveSpec
 from auvtune.errors import ConfigError
+from auvtune.results import check_folder_name, first_collision
 from auvtune.run import RunSettings, parse_bounds
 from auvtune.scenario import ScenarioSpec, parse_current
 from auvtune.tuning import GASettings
@@ -269,8 +270,13 @@ def load_batch(path: str | Path) -> list[BatchRun]:
         options = {**base, **_validate(entry, path, "batch file", f"run.{index}.")}
         if options["loop"] is None:
             raise ConfigError(f"batch file {path}: key 'run.{index}.loop': missing")
-        name = name or f"{options['loop']}-{_disturbance_of(options)}-seed{options['seed']}"
-        runs.append(BatchRun(name=str(name), disturbance=_disturbance_of(options),
+        if name is None:
+            name = f"{options['loop']}-{_disturbance_of(options)}-seed{options['seed']}"
+        elif (problem := check_folder_name(name)) is not None:  # it becomes a folder
+            raise ConfigError(f"batch file {path}: key 'run.{index}.name': {name!r} is not a "
+                              f"safe folder name ({problem}); use letters, digits, '-', '_' "
+                              "and '.'")
+        runs.append(BatchRun(name=name, disturbance=_disturbance_of(options),
                              options=options))
     for index, entry in enumerate(raw.get("matrix", [])):
         try:
@@ -289,10 +295,13 @@ def load_batch(path: str | Path) -> list[BatchRun]:
                                  options=options))
     if not runs:
         raise ConfigError(f"batch file {path}: no runs (add [[run]] or [[matrix]] tables)")
-    names = [run.name for run in runs]
-    duplicate = next((n for n in names if names.count(n) > 1), None)
-    if duplicate:
-        raise ConfigError(f"batch file {path}: two runs are named {duplicate!r}")
+    collision = first_collision([run.name for run in runs])
+    if collision is not None and collision[0] == collision[1]:
+        raise ConfigError(f"batch file {path}: two runs are named {collision[0]!r}")
+    if collision is not None:
+        raise ConfigError(f"batch file {path}: runs {collision[0]!r} and {collision[1]!r} "
+                          "would share one folder (names must differ beyond case and "
+                          "Unicode form)")
     from auvtune.runner import load_vehicle_for
 
     checked: set[str] = set()

@@ -24,9 +24,9 @@ import pandas as pd
 from auvtune import __version__
 from auvtune.errors import ResultsError
 
-__all__ = ["MARKER", "cannot_write", "check_folder_name", "folder_key", "is_empty", "locked",
-           "mark", "move_into_place", "refuse_existing", "run_folder", "state_space_frames",
-           "write_csv", "write_json", "write_text"]
+__all__ = ["MARKER", "cannot_write", "check_folder_name", "claimed", "first_collision",
+           "folder_key", "is_empty", "locked", "mark", "move_into_place", "refuse_existing",
+           "run_folder", "state_space_frames", "write_csv", "write_json", "write_text"]
 
 MARKER = ".auvtune"
 # Windows device names (reserved with any extension) and the files auvtune keeps in a batch
@@ -144,6 +144,26 @@ def locked(path: Path) -> Iterator[None]:
         os.close(fd)
 
 
+@contextmanager
+def claimed(path: Path, *, force: bool = False) -> Iterator[None]:
+    """Hold the lock of a folder to create or replace, once it is sure that it may be.
+
+    Raises
+    ------
+    ResultsError
+        As :func:`refuse_existing` and :func:`locked` do.
+    """
+    path = Path(path)
+    refuse_existing(path, force=force)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise cannot_write(exc, path) from None
+    with locked(path):
+        refuse_existing(path, force=force)  # again, now that no one else can change it
+        yield
+
+
 def move_into_place(staging: Path, path: Path) -> None:
     """Rename a complete ``staging`` folder to ``path``, replacing an existing one last.
 
@@ -185,13 +205,7 @@ def run_folder(path: Path, *, force: bool = False, kind: str = "results") -> Ite
         If ``path`` exists and may not be replaced, is in use, or cannot be written.
     """
     path = Path(path)
-    refuse_existing(path, force=force)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise cannot_write(exc, path) from None
-    with locked(path):
-        refuse_existing(path, force=force)  # again, now that no one else can change it
+    with claimed(path, force=force):
         try:
             staging = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.",
                                             suffix=".tmp"))
@@ -256,3 +270,15 @@ def state_space_frames(system) -> dict[str, pd.DataFrame]:
     for name, frame in frames.items():
         frame.index.name = "state" if name in "AB" else "output"
     return frames
+
+
+def first_collision(names: list[str]) -> tuple[str, str] | None:
+    """The first two of ``names`` that would name one folder (see :func:`folder_key`), in
+    one pass."""
+    seen: dict[str, str] = {}
+    for name in names:
+        key = folder_key(name)
+        if key in seen:
+            return seen[key], name
+        seen[key] = name
+    return None

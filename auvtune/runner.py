@@ -27,11 +27,11 @@ from auvtune.pid import parse_gains
 from auvtune.results import (
     MARKER,
     cannot_write,
+    claimed,
     is_empty,
     locked,
     mark,
     move_into_place,
-    refuse_existing,
     write_json,
 )
 from auvtune.run import RunResult, tune, write_run
@@ -63,11 +63,18 @@ def complete_options(options: dict[str, Any] | None) -> dict[str, Any]:
     return options
 
 
-def input_digest(options: dict[str, Any]) -> dict[str, str]:
-    """SHA-256 of the vehicle file's content and of the complete options."""
-    vehicle = Path(options.get("vehicle") or default_vehicle_path())
+def input_digest(options: dict[str, Any],
+                 known: dict[str, str] | None = None) -> dict[str, str]:
+    """SHA-256 of the vehicle file's content and of the complete options.
+
+    ``known`` caches vehicle files' hashes by path, for many runs on one vehicle.
+    """
+    vehicle = str(options.get("vehicle") or default_vehicle_path())
+    known = {} if known is None else known
+    if vehicle not in known:
+        known[vehicle] = hashlib.sha256(Path(vehicle).read_bytes()).hexdigest()
     text = json.dumps(options, sort_keys=True, default=str)
-    return {"vehicle_sha256": hashlib.sha256(vehicle.read_bytes()).hexdigest(),
+    return {"vehicle_sha256": known[vehicle],
             "options_sha256": hashlib.sha256(text.encode()).hexdigest()}
 
 
@@ -157,13 +164,7 @@ def execute_run(
     options = complete_options(options)
     settings = run_settings(options)  # validate before anything is created
     load_vehicle_for(options)
-    refuse_existing(folder, force=force)
-    try:
-        folder.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise cannot_write(exc, folder) from None
-    with locked(folder):
-        refuse_existing(folder, force=force)
+    with claimed(folder, force=force):
         _remove_stale(folder)
         replacing = folder.exists() and not is_empty(folder)
         # a replaced folder stays intact until the new run is complete
