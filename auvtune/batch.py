@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
 import threading
 import time
 from collections.abc import Callable
@@ -173,9 +174,13 @@ def _connect(scheduler: str):
     """A Dask client, or a one-line error if the scheduler cannot be reached."""
     try:
         from distributed import Client
+        from distributed.comm import parse_address, parse_host_port
     except ImportError:
         raise AuvtuneError("--scheduler needs Dask: pip install 'auvtune[dask]'") from None
     try:
+        scheme, location = parse_address(scheduler)
+        if scheme == "tcp":  # a refused connection fails now, not after Dask's retries
+            socket.create_connection(parse_host_port(location), timeout=10).close()
         return Client(scheduler, timeout="10s")
     except Exception as exc:  # distributed raises OSError, TimeoutError or ValueError
         raise ResultsError(f"cannot reach the Dask scheduler at {scheduler}: "
@@ -183,6 +188,8 @@ def _connect(scheduler: str):
 
 
 def _first_line(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror
     text = str(exc).strip()
     return text.splitlines()[0] if text else type(exc).__name__
 
