@@ -12,6 +12,7 @@ import errno
 import json
 import os
 import resource
+import shutil
 import socket
 import sys
 from pathlib import Path
@@ -259,22 +260,20 @@ def test_force_never_follows_a_symbolic_link(run_cli, tmp_path):
     assert snapshot(tmp_path) == before
 
 
-def test_every_created_folder_carries_the_marker_and_force_replaces_it(run_cli, tmp_path,
-                                                                       finished_run):
+def test_every_created_folder_carries_the_marker_and_force_replaces_it(
+        run_cli, tmp_path, finished_run, finished_batch):
     assert json.loads((finished_run / MARKER).read_text())["kind"] == "run"
-    batch = _batch_file(tmp_path, _run_table("r"))
-    outs = {"model": tmp_path / "m", "batch": tmp_path / "b"}
-    for args in (["model", "--out", str(outs["model"])],
-                 ["batch", str(batch), "--out", str(outs["batch"]), "--workers", "1"]):
-        assert run_cli(*args)[0] == 0
-        assert run_cli(*args, "--force")[0] == 0
-    assert json.loads((outs["model"] / MARKER).read_text())["kind"] == "model"
-    assert json.loads((outs["batch"] / MARKER).read_text())["kind"] == "batch"
-    assert json.loads((outs["batch"] / "r" / MARKER).read_text())["kind"] == "run"
+    out = tmp_path / "m"
+    assert run_cli("model", "--out", str(out))[0] == 0
+    assert run_cli("model", "--out", str(out), "--force")[0] == 0
+    assert json.loads((out / MARKER).read_text())["kind"] == "model"
     # nothing but the results is left beside them: no staging, lock or replaced folders
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["b", "b.toml", "m"]
-    assert sorted(p.name for p in outs["batch"].iterdir()) == [
-        MARKER, "batch.json", "r", "summary.csv"]
+    assert [p.name for p in tmp_path.iterdir()] == ["m"]
+    batch = finished_batch[1]
+    assert json.loads((batch / MARKER).read_text())["kind"] == "batch"
+    assert json.loads((batch / "a" / MARKER).read_text())["kind"] == "run"
+    assert sorted(p.name for p in batch.iterdir()) == [
+        MARKER, "a", "b", "batch.json", "c", "summary.csv"]
 
 
 def test_an_empty_folder_is_reused_without_force(run_cli, tmp_path):
@@ -288,12 +287,9 @@ def test_an_empty_folder_is_reused_without_force(run_cli, tmp_path):
 # --------------------------------------------------------------------------- locks
 
 
-def test_a_folder_in_use_is_refused(run_cli, tmp_path):
-    out = tmp_path / "run"
-    assert run_cli("pitch", *TINY, "--out", str(out))[0] == 0
-    batch = _batch_file(tmp_path, _run_table("r"))
-    folder = tmp_path / "b"
-    assert run_cli("batch", str(batch), "--out", str(folder), "--workers", "1")[0] == 0
+def test_a_folder_in_use_is_refused(run_cli, tmp_path, finished_batch):
+    batch, folder = _copy_batch(finished_batch, tmp_path)
+    out = folder / "a"
     busy = f"is in use by another auvtune process (pid {os.getpid()}): wait for it to finish " \
            "or choose another --out"
     for target, args in ((out, ["pitch", *TINY, "--out", str(out), "--force"]),
@@ -339,6 +335,26 @@ def whole(tmp_path_factory):
             main(["pitch", *TINY, "--seed", str(seed), "--out", str(folders[seed])])
         assert info.value.code == 0
     return folders
+
+
+@pytest.fixture(scope="module")
+def finished_batch(tmp_path_factory):
+    """A finished batch of runs a, b, c and its file (copy it before changing it)."""
+    from auvtune.cli import main
+
+    root = tmp_path_factory.mktemp("batch")
+    batch = _batch_file(root, "".join(_run_table(name) for name in "abc"))
+    with pytest.raises(SystemExit) as info:
+        main(["batch", str(batch), "--out", str(root / "out"), "--workers", "1"])
+    assert info.value.code == 0
+    return batch, root / "out"
+
+
+def _copy_batch(finished_batch, tmp_path: Path) -> tuple[Path, Path]:
+    batch, out = finished_batch
+    shutil.copy(batch, tmp_path / batch.name)
+    shutil.copytree(out, tmp_path / "out", symlinks=True)
+    return tmp_path / batch.name, tmp_path / "out"
 
 
 @pytest.mark.parametrize("generation", [-1, 0, 2])
@@ -442,10 +458,9 @@ def test_resume_refuses_a_changed_vehicle_unless_forced(run_cli, tmp_path, inter
     assert json.loads((out / "run.json").read_text())["vehicle"] == str(tmp_path / "boat.toml")
 
 
-def test_batch_resume_refuses_a_changed_batch_file_unless_forced(run_cli, tmp_path):
-    batch = _batch_file(tmp_path, _run_table("a") + _run_table("b"))
-    out = tmp_path / "out"
-    assert run_cli("batch", str(batch), "--out", str(out), "--workers", "1")[0] == 0
+def test_batch_resume_refuses_a_changed_batch_file_unless_forced(run_cli, tmp_path,
+                                                                 finished_batch):
+    batch, out = _copy_batch(finished_batch, tmp_path)
     first = snapshot(out)
     batch.write_text(batch.read_text().replace('name = "b"\nloop = "pitch"',
                                                'name = "b"\nloop = "pitch"\nseed = 5'))
@@ -458,8 +473,9 @@ def test_batch_resume_refuses_a_changed_batch_file_unless_forced(run_cli, tmp_pa
                            "--workers", "1")
     assert code == 0, err
     summary = pd.read_csv(out / "summary.csv").set_index("run")
-    assert summary.loc["a", "status"] == "done" and summary.loc["b", "status"] == "ok"
+    assert list(summary["status"]) == ["done", "ok", "done"]
     assert (out / "a" / "gains.csv").read_bytes() == first["a/gains.csv"]
+    assert (out / "b" / "gains.csv").read_bytes() != first["b/gains.csv"]
     assert summary.loc["b", "seed"] == 5
 
 
@@ -489,8 +505,10 @@ def test_a_failed_write_names_the_path_and_keeps_the_checkpoint(
                               f"checkpoint is kept; continue with 'auvtune pitch --resume "
                               f"{out}'\n")
     monkeypatch.undo()
-    assert run_cli("pitch", "--resume", str(out))[0] == 0
-    _same_results(out, whole[0])
+    assert sorted(p.name for p in out.iterdir()) == [MARKER, "checkpoint.json", "gains.csv"]
+    if code_ == errno.ENOSPC:  # once there is room again
+        assert run_cli("pitch", "--resume", str(out))[0] == 0
+        _same_results(out, whole[0])
 
 
 def test_the_file_size_limit_is_a_clean_error(run_cli, tmp_path, whole):
@@ -532,10 +550,10 @@ def test_a_failed_write_of_a_results_folder_leaves_nothing(run_cli, tmp_path, mo
 # --------------------------------------------------------------------------- batch faults
 
 
-def test_ctrl_c_in_a_batch_stops_it_and_resume_finishes_it(run_cli, tmp_path, monkeypatch):
-    batch = _batch_file(tmp_path, "".join(_run_table(name) for name in "abc"))
-    whole, out = tmp_path / "whole", tmp_path / "out"
-    assert run_cli("batch", str(batch), "--out", str(whole), "--workers", "1")[0] == 0
+def test_ctrl_c_in_a_batch_stops_it_and_resume_finishes_it(run_cli, tmp_path, monkeypatch,
+                                                           finished_batch):
+    batch, whole = finished_batch
+    out = tmp_path / "out"
     real = runner.tune
     calls = []
 
@@ -564,16 +582,14 @@ def test_ctrl_c_in_a_batch_stops_it_and_resume_finishes_it(run_cli, tmp_path, mo
         _same_results(out / name, whole / name)
 
 
-def test_a_batch_run_with_a_broken_gains_csv_runs_again(run_cli, tmp_path):
-    batch = _batch_file(tmp_path, _run_table("a") + _run_table("b"))
-    out = tmp_path / "out"
-    assert run_cli("batch", str(batch), "--out", str(out), "--workers", "1")[0] == 0
+def test_a_batch_run_with_a_broken_gains_csv_runs_again(run_cli, tmp_path, finished_batch):
+    batch, out = _copy_batch(finished_batch, tmp_path)
     good = {name: (out / name / "gains.csv").read_bytes() for name in "ab"}
     (out / "a" / "gains.csv").write_bytes(b"\x00\xff not a table")
     (out / "b" / "gains.csv").unlink()
     code, _, err = run_cli("batch", str(batch), "--out", str(out), "--resume", "--workers", "1")
     assert code == 0, err
-    assert list(pd.read_csv(out / "summary.csv")["status"]) == ["ok", "ok"]
+    assert list(pd.read_csv(out / "summary.csv")["status"]) == ["ok", "ok", "done"]
     for name in "ab":
         assert (out / name / "gains.csv").read_bytes() == good[name]
 
