@@ -51,7 +51,8 @@ SUMMARY_COLUMNS = ["run", "loop", "disturbance", "seed", "kp", "ki", "kd", "cost
                    "status", "error", "elapsed_s"]
 BATCH_FILE = "batch.json"
 SUMMARY_FILE = "summary.csv"
-_ORPHAN_GRACE_S = 5.0  # an orphaned worker's run gets this long to keep its checkpoint
+_NOT_STARTED = "not started"  # a queued run that saw the stop request: left out of the summary
+_ORPHAN_GRACE_S = 2.0  # an orphaned worker's run gets this long to stop at a generation
 
 # In a pool worker: the batch's request to stop, set by the parent on Ctrl-C (or by the
 # worker itself when the parent died). A process-wide value is how a pool initializer
@@ -100,7 +101,7 @@ def execute_batch_run(run: BatchRun, folder: str, resume: bool, force: bool) -> 
     if resume and (row := _done_row(run, path)) is not None:
         return row
     if _stop_request is not None and _stop_request.is_set():
-        return _row(run, None, "interrupted", "not started", 0.0)
+        return _row(run, None, _NOT_STARTED, "", 0.0)
     try:
         result = execute_run(run.options, path, plots=True, on_generation=_stop_requested,
                              resume=resume and find_checkpoint(path) is not None,
@@ -338,7 +339,7 @@ def _on_processes(jobs: list, workers: int, finished: Callable[[dict], None]) ->
             pending = [future for future in futures if not future.cancelled()]
             wait(pending)
             for future in pending:
-                if not future.exception():
+                if not future.exception() and future.result()["status"] != _NOT_STARTED:
                     finished(future.result())
             raise
 

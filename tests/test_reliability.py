@@ -13,15 +13,18 @@ import json
 import os
 import resource
 import shutil
+import signal
 import socket
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from auvtune import runner
-from auvtune.batch import run_batch
+from auvtune.batch import BatchStopped, run_batch
 from auvtune.config import BatchRun, load_batch
 from auvtune.errors import ResultsError
 from auvtune.results import MARKER, first_collision, locked
@@ -606,3 +609,92 @@ def test_an_unreachable_scheduler_is_reported_before_anything_is_written(run_cli
     assert (code, err) == (1, f"error: cannot reach the Dask scheduler at {address}: "
                               "Connection refused\n")
     assert snapshot(tmp_path) == before
+
+
+def test_ctrl_c_stops_a_process_pool_batch(tmp_path, finished_batch):
+    batch, whole = finished_batch
+    runs = load_batch(batch)
+    out = tmp_path / "out"
+    seen = []
+
+    def ctrl_c_after_the_first(row):
+        seen.append(row["run"])
+        if len(seen) == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(BatchStopped) as info:
+        run_batch(runs, out, workers=2, on_done=ctrl_c_after_the_first)
+    assert info.value.interrupted
+    summary = pd.read_csv(out / "summary.csv")
+    assert list(summary["run"]) == list(info.value.summary["run"])
+    statuses = dict(zip(summary["run"], summary["status"], strict=True))
+    assert set(statuses.values()) <= {"ok", "interrupted"} and "ok" in statuses.values()
+    assert str(info.value) == (
+        f"batch interrupted: {list(statuses.values()).count('ok')} of 3 runs finished, "
+        f"{list(statuses.values()).count('interrupted')} interrupted with their checkpoints "
+        f"kept (see {out / 'summary.csv'})")
+    for name in "abc":  # the summary is true: each run's folder is as its row says
+        status = statuses.get(name)
+        assert (out / name / "gains.csv").exists() == (status == "ok")
+        assert (out / name / "checkpoint.json").exists() == (status == "interrupted")
+    again = run_batch(runs, out, workers=1, resume=True)
+    assert (again["status"] != "failed").all()
+    for name in "abc":
+        _same_results(out / name, whole / name)
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[1]) == pid:
+            found.append(int(stat.parent.name))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc (Linux)")
+def test_a_killed_batch_leaves_no_workers_and_resumes_to_the_same_bytes(run_cli, tmp_path):
+    longer = TINY_BATCH.replace("generations = 3", "generations = 120")
+    batch = tmp_path / "b.toml"
+    batch.write_text(longer + _run_table("a") + _run_table("b", "velocity"), encoding="utf-8")
+    out = tmp_path / "out"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "auvtune", "batch", str(batch), "--out", str(out), "--workers",
+         "2"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
+    deadline = time.monotonic() + 120
+    started = set()
+    while time.monotonic() < deadline and process.poll() is None and not started:
+        for name in "ab":
+            try:
+                if json.loads((out / name / "checkpoint.json").read_text())["ga"]:
+                    started.add(name)
+            except (OSError, ValueError, KeyError):
+                pass
+        time.sleep(0.02)
+    workers = _children(process.pid)
+    assert process.poll() is None and started, "the batch ended too soon"
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and any(map(_alive, workers)):
+        time.sleep(0.1)
+    assert len(workers) >= 2 and not any(map(_alive, workers))  # two workers (and Python's
+    # resource tracker) were running
+    code, _, err = run_cli("batch", str(batch), "--out", str(out), "--resume", "--workers", "1")
+    assert code == 0, err
+    whole = tmp_path / "whole"
+    assert run_cli("batch", str(batch), "--out", str(whole), "--workers", "1")[0] == 0
+    for name in "ab":
+        _same_results(out / name, whole / name)
