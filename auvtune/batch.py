@@ -12,6 +12,7 @@ with their checkpoint kept, and ``summary.csv`` lists what finished.
 from __future__ import annotations
 
 import json
+import logging
 import os
 import signal
 import socket
@@ -246,6 +247,8 @@ def run_batch(
     runs = [run.model_copy(update={"options": complete_options(run.options)}) for run in runs]
     digests = _digests(runs)
     client = _connect(scheduler) if scheduler is not None else None
+    dask_log = logging.getLogger("distributed")
+    level = dask_log.level
     try:
         try:
             out.parent.mkdir(parents=True, exist_ok=True)
@@ -257,6 +260,7 @@ def run_batch(
     finally:
         if client is not None:
             client.close()
+            dask_log.setLevel(level)
 
 
 def _run_locked(runs, out: Path, digests, client, *, workers: int, resume: bool, force: bool,
@@ -357,6 +361,8 @@ def _on_dask(client, jobs: list, finished, scheduler: str, summary, total: int) 
     except AuvtuneError:
         raise
     except Exception as exc:  # the scheduler or a worker was lost
+        # the client's reconnection attempts would log tracebacks; the error is one line
+        logging.getLogger("distributed").setLevel(logging.CRITICAL)
         client.cancel(futures)
         raise BatchStopped(f"the Dask scheduler at {scheduler} failed after "
                            f"{len(summary())} of {total} runs ({_first_line(exc)})", summary(),

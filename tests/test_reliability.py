@@ -698,3 +698,22 @@ def test_a_killed_batch_leaves_no_workers_and_resumes_to_the_same_bytes(run_cli,
     assert run_cli("batch", str(batch), "--out", str(whole), "--workers", "1")[0] == 0
     for name in "ab":
         _same_results(out / name, whole / name)
+
+
+def test_a_lost_scheduler_is_reported_in_one_line_with_what_finished(tmp_path, finished_batch):
+    from distributed import LocalCluster
+
+    batch, whole = finished_batch
+    runs = load_batch(batch)
+    out = tmp_path / "out"
+    cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                           dashboard_address=None)
+    address = cluster.scheduler_address
+    with pytest.raises(BatchStopped) as info:  # the scheduler dies as the first run finishes
+        run_batch(runs, out, scheduler=address, on_done=lambda row: cluster.close())
+    message = str(info.value)
+    assert not info.value.interrupted and "\n" not in message
+    assert message.startswith(f"the Dask scheduler at {address} failed after 1 of 3 runs (")
+    summary = pd.read_csv(out / "summary.csv")
+    assert list(summary["status"]) == ["ok"]
+    _same_results(out / summary["run"][0], whole / summary["run"][0])
