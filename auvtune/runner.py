@@ -162,8 +162,7 @@ def execute_run(
             return _resume(folder, force=force, optimise=optimise, loop=loop, plots=plots,
                            command_line=command_line, on_generation=on_generation)
     options = complete_options(options)
-    settings = run_settings(options)  # validate before anything is created
-    load_vehicle_for(options)
+    inputs = _prepare(options)  # validate before anything is created
     with claimed(folder, force=force):
         _remove_stale(folder)
         replacing = folder.exists() and not is_empty(folder)
@@ -175,7 +174,7 @@ def execute_run(
             mark(staging, "run")
         except OSError as exc:
             raise cannot_write(exc, staging) from None
-        return _fill(options, settings, staging, folder, state=None, optimise=optimise,
+        return _fill(options, inputs, staging, folder, state=None, optimise=optimise,
                      created=created, plots=plots, command_line=command_line,
                      on_generation=on_generation)
 
@@ -197,8 +196,7 @@ def _resume(folder: Path, *, force: bool, optimise: bool, loop: str | None, plot
     if loop is not None and recorded != loop:
         raise ConfigError(f"{folder} holds a {recorded} run, not {loop}: resume it "
                           f"with '{_hint(recorded, folder)}'")
-    settings = run_settings(options)
-    load_vehicle_for(options)
+    inputs = _prepare(options)
     if "inputs" in saved and saved["inputs"] != input_digest(options):
         if saved["inputs"]["vehicle_sha256"] != input_digest(options)["vehicle_sha256"]:
             what = f"its vehicle file {options['vehicle'] or default_vehicle_path()}"
@@ -213,22 +211,30 @@ def _resume(folder: Path, *, force: bool, optimise: bool, loop: str | None, plot
         mark(staging, "run")
     except OSError as exc:
         raise cannot_write(exc, staging) from None
-    return _fill(options, settings, staging, folder, state=state or None, optimise=True,
+    return _fill(options, inputs, staging, folder, state=state or None, optimise=True,
                  created=False, plots=plots and saved.get("plots", True),
                  command_line=command_line, on_generation=on_generation)
 
 
-def _fill(options: dict[str, Any], settings, staging: Path, folder: Path, *, state,
+def _prepare(options: dict[str, Any]) -> tuple:
+    """Validated settings, vehicle and user gains of complete options."""
+    return (run_settings(options), load_vehicle_for(options),
+            [parse_gains(text) for text in options.get("gains") or []])
+
+
+def _fill(options: dict[str, Any], inputs: tuple, staging: Path, folder: Path, *, state,
           optimise: bool, created: bool, plots: bool, command_line, on_generation) -> RunResult:
     """Tune into ``staging`` (with ``folder``'s lock held), then move it into place."""
     loop = options["loop"]
+    settings, vehicle, user_gains = inputs
     saved = {"kind": KIND, "options": options, "inputs": input_digest(options),
              "plots": plots}
-    vehicle = load_vehicle_for(options)
-    user_gains = [parse_gains(text) for text in options.get("gains") or []]
+
+    generations_saved = []
 
     def checkpoint(ga_state: dict) -> None:
         write_json(staging / CHECKPOINT, {**saved, "ga": ga_state})
+        generations_saved.append(ga_state["generation"])
 
     try:
         if optimise and state is None:  # a run killed before its first generation resumes
@@ -242,8 +248,11 @@ def _fill(options: dict[str, Any], settings, staging: Path, folder: Path, *, sta
         if staging != folder:
             move_into_place(staging, folder)
     except BaseException as exc:
-        kept = (staging / CHECKPOINT).is_file()
-        if not kept:  # keep a folder only if it holds a checkpoint to resume from
+        # keep a folder only if it holds a checkpoint to resume from; a run refused before
+        # its first generation (bad scenario) keeps nothing
+        refused = state is None and not isinstance(exc, KeyboardInterrupt | OSError)
+        kept = (staging / CHECKPOINT).is_file() and not (refused and not generations_saved)
+        if not kept:
             _discard(staging, created)
         what = (f"the checkpoint is kept; continue with '{_hint(loop, folder)}'" if kept
                 else "nothing was kept")
