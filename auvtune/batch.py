@@ -330,8 +330,9 @@ def _on_processes(jobs: list, workers: int, finished: Callable[[dict], None]) ->
     stop = context.Event()
     with ProcessPoolExecutor(max_workers=workers, mp_context=context,
                              initializer=_start_worker, initargs=(stop, os.getpid())) as pool:
-        futures = [pool.submit(execute_batch_run, *job) for job in jobs]
+        futures = []
         try:
+            futures.extend(pool.submit(execute_batch_run, *job) for job in jobs)
             for future in as_completed(futures):
                 finished(row := future.result())
                 if row["status"] == "interrupted":

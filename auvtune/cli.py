@@ -31,7 +31,8 @@ VehicleOption = Annotated[
     typer.Option("--vehicle", help="Vehicle TOML file (default: the shipped baauv.toml)."),
 ]
 JsonOption = Annotated[bool, typer.Option("--json", help="Print a machine-readable JSON report.")]
-ForceOption = Annotated[bool, typer.Option("--force", help="Replace an existing output folder.")]
+ForceOption = Annotated[bool, typer.Option(
+    "--force", help="Replace an existing output folder (only one that auvtune wrote).")]
 
 
 def _console() -> Console:

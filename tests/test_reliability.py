@@ -78,14 +78,14 @@ def interrupt_at(monkeypatch):
     """Make the next tuning runs raise KeyboardInterrupt as generation ``n`` is logged,
     as Ctrl-C does (``n = -1``: before the first generation is evaluated)."""
 
-    def arm(generation: int, runs: int = 1):
+    def arm(generation: int):
         real = runner.tune
-        left = [runs]
+        armed = [True]
 
         def tune(*args, on_generation=None, **kwargs):
-            if left[0] <= 0:
+            if not armed[0]:  # only the first run is interrupted
                 return real(*args, on_generation=on_generation, **kwargs)
-            left[0] -= 1
+            armed[0] = False
             if generation < 0:
                 raise KeyboardInterrupt
 
