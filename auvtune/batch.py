@@ -284,12 +284,16 @@ def _run_locked(runs, out: Path, digests, client, *, workers: int, resume: bool,
         return pd.DataFrame([rows[run.name] for run in runs if run.name in rows],
                             columns=SUMMARY_COLUMNS)
 
-    def finished(row: dict) -> None:
-        rows[row["run"]] = row
+    def write_summary() -> None:
         try:
             write_csv(out / SUMMARY_FILE, summary())
         except OSError as exc:
             raise cannot_write(exc, out / SUMMARY_FILE, "the run folders are kept") from None
+
+    def finished(row: dict, write: bool = True) -> None:
+        rows[row["run"]] = row
+        if write:
+            write_summary()
         if on_done is not None:
             on_done(row)
 
@@ -298,10 +302,12 @@ def _run_locked(runs, out: Path, digests, client, *, workers: int, resume: bool,
     for run in runs:
         done = _done_row(run, out / run.name) if resume and run.name not in again else None
         if done is not None:
-            finished(done)
+            finished(done, write=False)  # one summary for all of them, below
         else:
             jobs.append((run, str(out / run.name), resume and run.name not in again,
                          force or run.name in again))
+    if rows:
+        write_summary()
     try:
         if client is not None:
             _on_dask(client, jobs, finished, scheduler, summary, len(runs))

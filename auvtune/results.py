@@ -166,14 +166,15 @@ def claimed(path: Path, *, force: bool = False) -> Iterator[None]:
         yield
 
 
-def move_into_place(staging: Path, path: Path) -> None:
+def move_into_place(staging: Path, path: Path, *, old: Path | None = None) -> None:
     """Rename a complete ``staging`` folder to ``path``, replacing an existing one last.
 
     The caller holds :func:`locked` on ``path`` and has checked with
-    :func:`refuse_existing` that an existing ``path`` is auvtune's.
+    :func:`refuse_existing` that an existing ``path`` is auvtune's. The replaced folder is
+    renamed to ``old`` (default ``.NAME.PID.old`` beside it), then removed.
     """
     if path.exists():
-        old = path.with_name(f".{path.name}.{os.getpid()}.old")
+        old = old or path.with_name(f".{path.name}.{os.getpid()}.old")
         shutil.rmtree(old, ignore_errors=True)
         os.replace(path, old)
         os.replace(staging, path)

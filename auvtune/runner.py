@@ -78,23 +78,30 @@ def input_digest(options: dict[str, Any],
             "options_sha256": hashlib.sha256(text.encode()).hexdigest()}
 
 
+def _staging_root(folder: Path) -> Path:
+    """Where replacements of ``folder`` are staged: ``PID.new`` (the new run) and
+    ``PID.old`` (the replaced one, for an instant) inside ``.NAME.staging`` beside it; one
+    known place, so that finding them never lists a (possibly huge) batch folder."""
+    return folder.with_name(f".{folder.name}.staging")
+
+
 def _staged(folder: Path, suffix: str) -> list[Path]:
-    """auvtune's staging (``.new``) or replaced (``.old``) folders beside ``folder``,
-    newest first."""
-    prefix = f".{folder.name}."
-    found = []
-    for entry in folder.parent.iterdir() if folder.parent.is_dir() else ():
-        pid = entry.name[len(prefix):-len(suffix)]
-        if (entry.name.startswith(prefix) and entry.name.endswith(suffix) and pid.isdigit()
-                and (entry / MARKER).is_file()):
-            found.append(entry)
+    """auvtune's staged folders of ``folder`` ending in ``suffix``, newest first."""
+    root = _staging_root(folder)
+    if not root.is_dir():
+        return []
+    found = [entry for entry in root.iterdir() if entry.name.endswith(suffix)
+             and entry.name[:-len(suffix)].isdigit() and (entry / MARKER).is_file()]
     return sorted(found, key=lambda entry: entry.stat().st_mtime, reverse=True)
 
 
 def _remove_stale(folder: Path) -> None:
     """Remove what killed replacements of ``folder`` left (call with its lock held)."""
+    root = _staging_root(folder)
     for entry in _staged(folder, ".new") + _staged(folder, ".old"):
         shutil.rmtree(entry, ignore_errors=True)
+    if root.is_dir() and not any(root.iterdir()):
+        root.rmdir()
 
 
 def find_checkpoint(folder: Path) -> Path | None:
@@ -167,16 +174,16 @@ def execute_run(
         _remove_stale(folder)
         replacing = folder.exists() and not is_empty(folder)
         # a replaced folder stays intact until the new run is complete
-        staging = folder.with_name(f".{folder.name}.{os.getpid()}.new") if replacing else folder
+        staging = _staging_root(folder) / f"{os.getpid()}.new" if replacing else folder
         created = not staging.exists()
         try:
-            staging.mkdir(exist_ok=not created)
+            staging.mkdir(parents=True, exist_ok=not created)
             mark(staging, "run")
         except OSError as exc:
             raise cannot_write(exc, staging) from None
         return _fill(options, inputs, staging, folder, state=None, optimise=optimise,
                      created=created, plots=plots, command_line=command_line,
-                     on_generation=on_generation)
+                     on_generation=on_generation, created_run=True)
 
 
 def _resume(folder: Path, *, force: bool, optimise: bool, loop: str | None, plots: bool,
@@ -213,7 +220,7 @@ def _resume(folder: Path, *, force: bool, optimise: bool, loop: str | None, plot
         raise cannot_write(exc, staging) from None
     return _fill(options, inputs, staging, folder, state=state or None, optimise=True,
                  created=False, plots=plots and saved.get("plots", True),
-                 command_line=command_line, on_generation=on_generation)
+                 command_line=command_line, on_generation=on_generation, created_run=False)
 
 
 def _prepare(options: dict[str, Any]) -> tuple:
@@ -223,8 +230,13 @@ def _prepare(options: dict[str, Any]) -> tuple:
 
 
 def _fill(options: dict[str, Any], inputs: tuple, staging: Path, folder: Path, *, state,
-          optimise: bool, created: bool, plots: bool, command_line, on_generation) -> RunResult:
-    """Tune into ``staging`` (with ``folder``'s lock held), then move it into place."""
+          optimise: bool, created: bool, plots: bool, command_line, on_generation,
+          created_run: bool) -> RunResult:
+    """Tune into ``staging`` (with ``folder``'s lock held), then move it into place.
+
+    ``created`` says that the staging folder is new, ``created_run`` that the run is (not
+    resumed): only then is a failure allowed to remove what it wrote.
+    """
     loop = options["loop"]
     settings, vehicle, user_gains = inputs
     saved = {"kind": KIND, "options": options, "inputs": input_digest(options),
@@ -246,11 +258,11 @@ def _fill(options: dict[str, Any], inputs: tuple, staging: Path, folder: Path, *
         write_run(result, staging, command_line=list(command_line), vehicle_path=vehicle_path,
                   options=options, plots=plots)
         if staging != folder:
-            move_into_place(staging, folder)
+            move_into_place(staging, folder, old=_staging_root(folder) / f"{os.getpid()}.old")
     except BaseException as exc:
         # keep a folder only if it holds a checkpoint to resume from; a run refused before
         # its first generation (bad scenario) keeps nothing
-        refused = state is None and not isinstance(exc, KeyboardInterrupt | OSError)
+        refused = created_run and not isinstance(exc, KeyboardInterrupt | OSError)
         kept = (staging / CHECKPOINT).is_file() and not (refused and not generations_saved)
         if not kept:
             _discard(staging, created)

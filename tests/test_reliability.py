@@ -385,8 +385,8 @@ def test_ctrl_c_during_a_forced_replacement_is_finished_by_resume(
     assert (code, err) == (130, "error: interrupted: the checkpoint is kept; continue with "
                                 f"'auvtune pitch --resume {out}'\n")
     assert snapshot(out) == before  # the old run is intact until the new one is complete
-    staged = [p.name for p in tmp_path.iterdir() if p.name.endswith(".new")]
-    assert staged == [f".run.{os.getpid()}.new"]
+    staged = tmp_path / ".run.staging" / f"{os.getpid()}.new"
+    assert (staged / "checkpoint.json").is_file()
     code, _, err = run_cli("pitch", "--resume", str(out))
     assert code == 0, err
     _same_results(out, whole[5])
