@@ -306,6 +306,38 @@ def test_a_folder_in_use_is_refused(run_cli, tmp_path, finished_batch):
             assert snapshot(tmp_path) == before
 
 
+def test_a_second_forced_run_onto_a_running_one_is_refused(tmp_path, whole):
+    import threading
+
+    from auvtune.config import DEFAULT_OPTIONS
+
+    options = {**DEFAULT_OPTIONS, "loop": "pitch", "wave": True, "population": 8,
+               "generations": 3, "horizon": 20.0}
+    out = tmp_path / "run"
+    running, refused = threading.Event(), threading.Event()
+    outcome = {}
+
+    def first():  # holds the folder while the second one tries it
+        def wait_for_the_second(entry):
+            running.set()
+            refused.wait(60)
+
+        outcome["first"] = runner.execute_run(options, out, force=True, plots=False,
+                                              on_generation=wait_for_the_second)
+
+    thread = threading.Thread(target=first)
+    thread.start()
+    assert running.wait(60)
+    with pytest.raises(ResultsError) as info:
+        runner.execute_run({**options, "seed": 5}, out, force=True, plots=False)
+    refused.set()
+    thread.join(60)
+    assert str(info.value) == (f"{out} is in use by another auvtune process (pid "
+                               f"{os.getpid()}): wait for it to finish or choose another --out")
+    _same_results(out, whole[0])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
 # --------------------------------------------------------------------------- resume rules
 
 
