@@ -696,40 +696,32 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc (Linux)")
-def test_a_killed_batch_leaves_no_workers_and_resumes_to_the_same_bytes(run_cli, tmp_path):
-    longer = TINY_BATCH.replace("generations = 3", "generations = 120")
+def test_a_killed_batch_leaves_no_workers_and_resumes_to_the_same_bytes(run_cli, tmp_path,
+                                                                      finished_batch):
     batch = tmp_path / "b.toml"
-    batch.write_text(longer + _run_table("a") + _run_table("b", "velocity"), encoding="utf-8")
+    shutil.copy(finished_batch[0], batch)
     out = tmp_path / "out"
     process = subprocess.Popen(
         [sys.executable, "-m", "auvtune", "batch", str(batch), "--out", str(out), "--workers",
-         "2"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+         "2"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
     deadline = time.monotonic() + 120
-    started = set()
-    while time.monotonic() < deadline and process.poll() is None and not started:
-        for name in "ab":
-            try:
-                if json.loads((out / name / "checkpoint.json").read_text())["ga"]:
-                    started.add(name)
-            except (OSError, ValueError, KeyError):
-                pass
+    while (time.monotonic() < deadline and process.poll() is None
+           and not list(out.glob("*/checkpoint.json"))):  # a worker is running a run
         time.sleep(0.02)
     workers = _children(process.pid)
-    assert process.poll() is None and started, "the batch ended too soon"
+    assert process.poll() is None, "the batch ended before it could be killed"
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and any(map(_alive, workers)):
         time.sleep(0.1)
-    assert len(workers) >= 2 and not any(map(_alive, workers))  # two workers (and Python's
-    # resource tracker) were running
+    # two workers (and Python's resource tracker) were running; none outlives the batch
+    assert len(workers) >= 2 and not any(map(_alive, workers))
     code, _, err = run_cli("batch", str(batch), "--out", str(out), "--resume", "--workers", "1")
     assert code == 0, err
-    whole = tmp_path / "whole"
-    assert run_cli("batch", str(batch), "--out", str(whole), "--workers", "1")[0] == 0
-    for name in "ab":
-        _same_results(out / name, whole / name)
+    for name in "abc":
+        _same_results(out / name, finished_batch[1] / name)
 
 
 def test_a_lost_scheduler_is_reported_in_one_line_with_what_finished(tmp_path, finished_batch):
