@@ -20,6 +20,7 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed, wait
+from concurrent.futures.process import BrokenProcessPool
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -318,6 +319,9 @@ def _run_locked(runs, out: Path, digests, client, *, workers: int, resume: bool,
                     raise KeyboardInterrupt
         else:
             _on_processes(jobs, workers, finished)
+    except BrokenProcessPool as exc:  # a worker was killed (out of memory, by hand)
+        raise BatchStopped(f"a worker process died after {len(summary())} of {len(runs)} runs "
+                           f"({_first_line(exc)})", summary(), interrupted=False) from None
     except KeyboardInterrupt:
         raise BatchStopped(_stopped_message(summary(), len(runs), out), summary(),
                            interrupted=True) from None

@@ -468,7 +468,9 @@ def batch(
     scheduler: Annotated[str | None, typer.Option(
         help="Address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786.")] = None,
     resume: Annotated[bool, typer.Option(
-        "--resume", help="Skip finished runs and continue interrupted ones.")] = False,
+        "--resume", help="Skip finished runs and continue interrupted ones; refused if the "
+                         "batch or vehicle file changed (with --force: run the changed runs "
+                         "again).")] = False,
     force: ForceOption = False,
 ) -> None:
     """Run every entry of a batch file, each in its own run folder, and write summary.csv.
