@@ -239,12 +239,7 @@ def run_batch(
     if workers < 1:
         raise AuvtuneError(f"--workers must be >= 1, got {workers}")
     _check_names(runs)
-    exists = out.exists() and not is_empty(out)
-    if exists and not (resume or force):
-        raise ResultsError(f"{out} already exists: pass --resume to continue it or --force")
-    if exists and not (out / MARKER).is_file():
-        raise ResultsError(f"{out} was not written by auvtune (no {MARKER} marker): refusing "
-                           "to write into it; choose another --out")
+    _refuse_existing(out, resume=resume, force=force)
     runs = [run.model_copy(update={"options": complete_options(run.options)}) for run in runs]
     digests = _digests(runs)
     client = _connect(scheduler) if scheduler is not None else None
@@ -264,8 +259,18 @@ def run_batch(
             dask_log.setLevel(level)
 
 
+def _refuse_existing(out: Path, *, resume: bool, force: bool) -> None:
+    exists = out.exists() and not is_empty(out)
+    if exists and not (resume or force):
+        raise ResultsError(f"{out} already exists: pass --resume to continue it or --force")
+    if exists and not (out / MARKER).is_file():
+        raise ResultsError(f"{out} was not written by auvtune (no {MARKER} marker): refusing "
+                           "to write into it; choose another --out")
+
+
 def _run_locked(runs, out: Path, digests, client, *, workers: int, resume: bool, force: bool,
                 on_done, scheduler) -> pd.DataFrame:
+    _refuse_existing(out, resume=resume, force=force)  # again, now that no one else writes
     changed = _changed(out, digests) if resume else []
     if changed and not force:
         raise ResultsError(f"{out}: the inputs of {len(changed)} run(s) changed since the "
