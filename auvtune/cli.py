@@ -13,7 +13,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from auvtune.errors import AuvtuneError, ConfigError
+from auvtune.errors import AuvtuneError, ConfigError, Interrupted
 
 __all__ = ["app", "main"]
 
@@ -31,7 +31,8 @@ VehicleOption = Annotated[
     typer.Option("--vehicle", help="Vehicle TOML file (default: the shipped baauv.toml)."),
 ]
 JsonOption = Annotated[bool, typer.Option("--json", help="Print a machine-readable JSON report.")]
-ForceOption = Annotated[bool, typer.Option("--force", help="Replace an existing output folder.")]
+ForceOption = Annotated[bool, typer.Option(
+    "--force", help="Replace an existing output folder (only one that auvtune wrote).")]
 
 
 def _console() -> Console:
@@ -111,7 +112,7 @@ def _write_bode_plots(model, report, folder: Path, force: bool) -> None:
 
     caudal = caudal_fin(model)
     coupled = coupled_system(model, stabilised=True, placement=report.pole_placement)
-    with run_folder(folder, force=force) as staging:
+    with run_folder(folder, force=force, kind="plots") as staging:
         bode_png(
             caudal,
             [(i, o) for i in caudal.input_labels for o in caudal.output_labels],
@@ -217,7 +218,7 @@ def model(
     systems = subsystems(model_)
     systems["coupled"] = coupled_system(model_)
     systems["coupled_stabilised"] = coupled_system(model_, stabilised=True)
-    with run_folder(out, force=force) as staging:
+    with run_folder(out, force=force, kind="model") as staging:
         for name, system in systems.items():
             for matrix, frame in state_space_frames(system).items():
                 write_csv(staging / f"{name}_{matrix}.csv", frame, index=True)
@@ -433,16 +434,10 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
                             info=f"best {entry['best']:.4g}  mean {entry['mean']:.3g}  "
                                  f"{rate:.0f} eval/s")
 
-        try:
-            result = execute_run(options, folder, force=force, resume=resume is not None,
-                                 optimise=optimise, command_line=["auvtune", *sys.argv[1:]],
-                                 plots=plots, on_generation=on_generation,
-                                 loop=loop if optimise else None)
-        except KeyboardInterrupt:
-            if (folder / "checkpoint.json").exists():
-                raise AuvtuneError(f"interrupted: continue with 'auvtune {loop or 'LOOP'} "
-                                   f"--resume {folder}'") from None
-            raise
+        # Ctrl-C surfaces as auvtune.errors.Interrupted, saying what was kept
+        result = execute_run(options, folder, force=force, resume=resume is not None,
+                             optimise=optimise, command_line=["auvtune", *sys.argv[1:]],
+                             plots=plots, on_generation=on_generation, loop=loop)
     _print_gains(result, console)
     if "ga" in result.gain_sets:
         best = result.gain_sets["ga"].as_array()
@@ -510,7 +505,9 @@ def batch(
     scheduler: Annotated[str | None, typer.Option(
         help="Address of a running Dask scheduler, e.g. tcp://10.0.0.5:8786.")] = None,
     resume: Annotated[bool, typer.Option(
-        "--resume", help="Skip finished runs and continue interrupted ones.")] = False,
+        "--resume", help="Skip finished runs and continue interrupted ones; refused if the "
+                         "batch or vehicle file changed (with --force: run the changed runs "
+                         "again).")] = False,
     force: ForceOption = False,
 ) -> None:
     """Run every entry of a batch file, each in its own run folder, and write summary.csv.
@@ -521,7 +518,7 @@ def batch(
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from auvtune.batch import run_batch
+    from auvtune.batch import BatchStopped, run_batch
     from auvtune.config import load_batch
 
     runs = load_batch(file)
@@ -538,20 +535,33 @@ def batch(
         def on_done(row: dict) -> None:
             progress.update(task, advance=1, info=f"{row['run']}: {row['status']}")
 
-        summary = run_batch(runs, folder, workers=count, scheduler=scheduler, resume=resume,
-                            force=force, on_done=on_done)
+        try:
+            summary = run_batch(runs, folder, workers=count, scheduler=scheduler,
+                                resume=resume, force=force, on_done=on_done)
+        except BatchStopped as exc:
+            stopped = exc
+        else:
+            stopped = None
+    if stopped is not None:  # Ctrl-C or a lost scheduler: what finished, and how to go on
+        _print_summary(stopped.summary, file, folder, console)
+        hint = f"continue with 'auvtune batch {file} --out {folder} --resume'"
+        raise (Interrupted if stopped.interrupted else AuvtuneError)(f"{stopped}; {hint}")
+    _print_summary(summary, file, folder, console)
+    failed = int((summary["status"] == "failed").sum())
+    if failed:
+        raise AuvtuneError(f"{failed} of {len(runs)} runs failed (see {folder / 'summary.csv'})")
+
+
+def _print_summary(summary, file: Path, folder: Path, console: Console) -> None:
     table = Table(title=f"batch {file.name}: {folder / 'summary.csv'}")
     for column in ("run", "status", "kp", "ki", "kd", "cost", "elapsed [s]", "error"):
         table.add_column(column)
     for row in summary.to_dict("records"):
         table.add_row(row["run"], row["status"],
-                      *(_fmt(row[k]) if row["status"] != "failed" else "—"
+                      *(_fmt(row[k]) if row["status"] in ("ok", "done") else "—"
                         for k in ("kp", "ki", "kd", "cost")),
                       f"{row['elapsed_s']:.1f}", row["error"] or "")
     console.print(table)
-    failed = int((summary["status"] == "failed").sum())
-    if failed:
-        raise AuvtuneError(f"{failed} of {len(runs)} runs failed (see {folder / 'summary.csv'})")
 
 
 @app.command()
@@ -581,7 +591,7 @@ def robust(
     report = assess_robustness(run_dir, samples=samples, spread=fraction, seed=seed,
                                source=source)
     summary = report.summary
-    with run_folder(folder, force=force) as staging:
+    with run_folder(folder, force=force, kind="robust") as staging:
         write_csv(staging / "robust.csv", report.samples)
         write_csv(staging / "sensitivity.csv", report.sensitivity)
         write_json(staging / "summary.json", summary)
@@ -686,6 +696,9 @@ def reproduce(
 _USAGE_ERROR = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "UsageError")
 
 
+_INTERRUPTED = 130  # the shell's code for a process ended by SIGINT
+
+
 def _error(message: str) -> None:
     print(f"error: {message}", file=sys.stderr)
 
@@ -696,17 +709,21 @@ def main(argv: list[str] | None = None) -> None:
     Exit codes: 0 success, 1 an auvtune error (bad file, bad value, existing output),
     2 a command-line usage error, 130 interrupted.
     """
-    command = typer.main.get_command(app)
     try:
+        command = typer.main.get_command(app)
         code = command.main(args=argv, prog_name="auvtune", standalone_mode=False)
     except _USAGE_ERROR as exc:
         message = exc.format_message().strip().replace("\n", " ")
         _error(f"{message} (see 'auvtune --help')")
         sys.exit(2)
-    except KeyboardInterrupt:
-        _error("interrupted")
-        sys.exit(130)
+    except (KeyboardInterrupt, typer.Abort):
+        code = _INTERRUPTED
+    except Interrupted as exc:
+        _error(str(exc))
+        sys.exit(_INTERRUPTED)
     except AuvtuneError as exc:
         _error(str(exc))
         sys.exit(1)
+    if code == _INTERRUPTED:  # typer turns a KeyboardInterrupt into this code, silently
+        _error("interrupted")
     sys.exit(code if isinstance(code, int) else 0)
