@@ -17,6 +17,7 @@ import pandas as pd
 
 from auvtune.config import BatchRun
 from auvtune.errors import AuvtuneError, ResultsError
+from auvtune.files import read_gains
 from auvtune.results import write_csv, write_json
 from auvtune.runner import CHECKPOINT, execute_run, is_complete
 
@@ -41,7 +42,7 @@ def execute_batch_run(run: BatchRun, folder: str, resume: bool, force: bool) -> 
     started = time.perf_counter()
     path = Path(folder)
     if resume and is_complete(path):
-        return _row(run, pd.read_csv(path / "gains.csv"), "done", "", 0.0)
+        return _row(run, read_gains(path / "gains.csv"), "done", "", 0.0)
     try:
         result = execute_run(run.options, path, resume=resume and (path / CHECKPOINT).is_file(),
                              force=force, plots=True)

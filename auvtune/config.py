@@ -10,14 +10,27 @@ are parsed as TOML and validated, never executed.
 from __future__ import annotations
 
 import itertools
-import tomllib
+import math
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
 from auvtune.disturbances import WaveSpec
 from auvtune.errors import ConfigError
+from auvtune.files import read_toml, schema_error
+from auvtune.limits import (
+    MAX_BATCH_RUNS,
+    MAX_CURRENT_LEVELS,
+    MAX_GAIN_SETS,
+    MAX_GENERATIONS,
+    MAX_POPULATION,
+    MAX_SCENARIOS,
+    RunEstimate,
+    check_count,
+    estimate_run,
+)
+from auvtune.loops import LOOPS
 from auvtune.run import RunSettings, parse_bounds
 from auvtune.scenario import ScenarioSpec, parse_current
 from auvtune.tuning import GASettings
@@ -27,6 +40,7 @@ __all__ = [
     "BatchRun",
     "load_batch",
     "load_run_config",
+    "run_estimate",
     "run_settings",
 ]
 
@@ -61,7 +75,7 @@ DEFAULT_OPTIONS: dict[str, Any] = {
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True)
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 
 class _Scenario(_Strict):
@@ -80,10 +94,20 @@ class _Scenario(_Strict):
     wave_form: Literal["fossen", "paper"] = "fossen"
 
 
+def _ordered(pair: list[float]) -> list[float]:
+    if not 0 <= pair[0] < pair[1]:
+        raise ValueError(f"expected [LOW, HIGH] with 0 <= LOW < HIGH, got {pair}")
+    return pair
+
+
+# one gain's search interval [LOW, HIGH]; the three of kp, ki, kd make ga.bounds
+_BoundsPair = Annotated[list[float], Field(min_length=2, max_length=2), AfterValidator(_ordered)]
+
+
 class _GA(_Strict):
     population: int = Field(default=40, ge=4)
     generations: int = Field(default=25, ge=1)
-    bounds: list[list[float]] | None = Field(default=None, min_length=3, max_length=3)
+    bounds: list[_BoundsPair] | None = Field(default=None, min_length=3, max_length=3)
 
 
 class _Controller(_Strict):
@@ -106,25 +130,11 @@ class _RunConfig(_Strict):
 
 
 def _read_toml(path: Path, what: str) -> dict:
-    try:
-        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{what} {path}: not found") from None
-    except OSError as exc:
-        raise ConfigError(f"{what} {path}: cannot be read ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{what} {path}: not valid TOML ({exc})") from None
+    return read_toml(path, what)
 
 
 def _explain(exc: ValidationError, path: Path, what: str, prefix: str = "") -> ConfigError:
-    error = exc.errors()[0]
-    key = ".".join(str(part) for part in error["loc"])
-    message = error["msg"]
-    if error["type"] == "extra_forbidden":
-        message = "unknown key"
-    elif error["type"] == "literal_error":
-        message = f"expected {error['ctx']['expected']}"
-    return ConfigError(f"{what} {path}: key '{prefix}{key}': {message}")
+    return schema_error(exc, f"{what} {path}", prefix)
 
 
 def _flatten(config: _RunConfig, base: Path, given: dict) -> dict[str, Any]:
@@ -144,7 +154,7 @@ def _flatten(config: _RunConfig, base: Path, given: dict) -> dict[str, Any]:
             elif key == "current" and value is not None:
                 flat["current"] = str(value)
             elif key == "bounds" and value is not None:
-                flat["bounds"] = ",".join(f"{lo:g}:{hi:g}" for lo, hi in value)
+                flat["bounds"] = [list(pair) for pair in value]  # numbers, full precision
             else:
                 flat[key] = value
     if "vehicle_overrides" in given:
@@ -173,32 +183,78 @@ def load_run_config(path: str | Path) -> dict[str, Any]:
     return _validate(_read_toml(path, "config file"), path, "config file")
 
 
+_MAX_SEED = 2**63 - 1  # seeds are stored in gains.csv as 64-bit integers
+
+
 def run_settings(options: dict[str, Any]) -> RunSettings:
-    """Validated run settings from a complete options dict (see :data:`DEFAULT_OPTIONS`)."""
-    if options.get("loop") is None:
+    """Validated run settings from a complete options dict (see :data:`DEFAULT_OPTIONS`).
+
+    Every option is checked, whether or not it is used (the wave options without
+    ``wave``, say), against its range and the size limits of :mod:`auvtune.limits`,
+    and the whole run against the memory limit; the loop's scenario rules too, so a
+    batch is refused before any run starts.
+
+    Raises
+    ------
+    ConfigError
+        Naming the first bad option.
+    """
+    loop = options.get("loop")
+    if loop is None:
         raise ConfigError("no loop given: expected velocity, roll or pitch")
-    wave = None
-    if options["wave"]:
-        wave = WaveSpec(omega0=options["omega0"], intensity=options["wave_intensity"],
-                        damping_ratio=options["wave_damping"], form=options["wave_form"],
-                        height=options["wave_height"])
+    if loop not in LOOPS:
+        raise ConfigError(f"unknown loop {loop!r}: expected one of {', '.join(LOOPS)}")
+    wave = WaveSpec(omega0=options["omega0"], intensity=options["wave_intensity"],
+                    damping_ratio=options["wave_damping"], form=options["wave_form"],
+                    height=options["wave_height"])  # checked even when unused
+    check_count("--current-levels", options["current_levels"], MAX_CURRENT_LEVELS)
+    check_count("--population", options["population"], MAX_POPULATION, low=4)
+    check_count("--generations", options["generations"], MAX_GENERATIONS)
+    check_count("--gains (given)", len(options["gains"]), MAX_GAIN_SETS, low=0)
+    if not 0 <= options["seed"] <= _MAX_SEED:
+        raise ConfigError(f"--seed must be an integer in [0, 2**63 - 1], got {options['seed']}")
     currents = (parse_current(str(options["current"]), options["current_levels"])
                 if options["current"] is not None else ())
-    return RunSettings(
-        loop=options["loop"],
-        scenario=ScenarioSpec(horizon=options["horizon"], dt=options["dt"],
-                              reference=options["reference"], currents=currents,
-                              current_time=options["current_time"], wave=wave,
-                              wave_realisations=options["wave_realisations"]),
+    scenario = ScenarioSpec(horizon=options["horizon"], dt=options["dt"],
+                            reference=options["reference"], currents=currents,
+                            current_time=options["current_time"],
+                            wave=wave if options["wave"] else None,
+                            wave_realisations=options["wave_realisations"])
+    scenario.check_loop(loop)
+    if scenario.scenario_count > MAX_SCENARIOS:
+        raise ConfigError(f"--current-levels x --wave-realisations = {scenario.scenario_count:,} "
+                          f"scenarios, above the limit of {MAX_SCENARIOS:,} (see README, Limits)")
+    settings = RunSettings(
+        loop=loop,
+        scenario=scenario,
         ga=GASettings(population=options["population"], generations=options["generations"]),
         cost=options["cost"],
         combine=options["combine"],
         filter_bandwidth=options["filter_bandwidth"],
         saturate=not options["no_saturation"],
         seed=options["seed"],
-        bounds=parse_bounds(options["bounds"]) if options["bounds"] else None,
+        bounds=parse_bounds(options["bounds"]) if options["bounds"] is not None else None,
         effort_weight=options["effort_weight"],
     )
+    run_estimate(settings, len(options["gains"]))  # refuses a run beyond the memory limit
+    return settings
+
+
+def run_estimate(settings: RunSettings, user_gains: int = 0, optimise: bool = True
+                 ) -> RunEstimate:
+    """Memory and time a run will need (:func:`auvtune.limits.estimate_run`).
+
+    Raises
+    ------
+    ConfigError
+        If it needs more memory than :data:`auvtune.limits.MEMORY_LIMIT_BYTES`.
+    """
+    scenario = settings.scenario
+    # the GA's best (when optimising), the baseline, the paper's gains and the user's
+    gain_sets = int(optimise) + 2 + user_gains
+    return estimate_run(steps=scenario.steps, scenarios=scenario.scenario_count,
+                        gain_sets=gain_sets, population=settings.ga.population,
+                        generations=settings.ga.generations, optimise=optimise)
 
 
 # --------------------------------------------------------------------------- batches
@@ -238,6 +294,22 @@ def _disturbance_of(options: dict[str, Any]) -> str:
     return "wave" if options.get("wave") else "none"
 
 
+def _check_batch_shape(raw: dict, path: Path) -> None:
+    """``defaults`` a table, ``run`` and ``matrix`` arrays of tables, within the run limit."""
+    if not isinstance(raw.get("defaults", {}), dict):
+        raise ConfigError(f"batch file {path}: key 'defaults': expected a table [defaults]")
+    for key in ("run", "matrix"):
+        entries = raw.get(key, [])
+        if not isinstance(entries, list):
+            raise ConfigError(f"batch file {path}: key '{key}': expected tables [[{key}]]")
+        for index, entry in enumerate(entries):
+            if not isinstance(entry, dict):
+                raise ConfigError(f"batch file {path}: key '{key}.{index}': expected a table")
+    if len(raw.get("run", [])) > MAX_BATCH_RUNS:
+        raise ConfigError(f"batch file {path}: {len(raw['run']):,} [[run]] tables, above the "
+                          f"limit of {MAX_BATCH_RUNS:,} (see README, Limits)")
+
+
 def load_batch(path: str | Path) -> list[BatchRun]:
     """Expand a batch file into its runs, all validated before anything runs.
 
@@ -258,6 +330,7 @@ def load_batch(path: str | Path) -> list[BatchRun]:
     if unknown:
         raise ConfigError(f"batch file {path}: unknown key '{unknown[0]}' (expected defaults, "
                           "run, matrix)")
+    _check_batch_shape(raw, path)
     base = dict(DEFAULT_OPTIONS)
     base.update(_validate(raw.get("defaults", {}), path, "batch file", "defaults."))
     runs: list[BatchRun] = []
@@ -277,6 +350,11 @@ def load_batch(path: str | Path) -> list[BatchRun]:
             matrix = _Matrix.model_validate(entry)
         except ValidationError as exc:
             raise _explain(exc, path, "batch file", f"matrix.{index}.") from None
+        size = math.prod(len(values) for values in (matrix.loop, matrix.disturbance,
+                                                     matrix.seed, matrix.vehicle_overrides))
+        if len(runs) + size > MAX_BATCH_RUNS:  # counted before the product is expanded
+            raise ConfigError(f"batch file {path}: key 'matrix.{index}': {len(runs) + size:,} "
+                              f"runs, above the limit of {MAX_BATCH_RUNS:,} (see README, Limits)")
         product = itertools.product(matrix.loop, matrix.disturbance, matrix.seed,
                                     enumerate(matrix.vehicle_overrides))
         for loop, kind, seed, (variant, overrides) in product:

@@ -19,6 +19,7 @@ import control as ct
 import numpy as np
 
 from auvtune.errors import ConfigError
+from auvtune.limits import MAX_GAIN
 
 __all__ = ["PIDGains", "parse_gains", "pid_transfer_function", "discrete_pid"]
 
@@ -53,6 +54,8 @@ def parse_gains(text: str) -> PIDGains:
         raise ConfigError(
             f"--gains {text!r}: expected three numbers KP,KI,KD such as 2.89,3.05,10.04"
         ) from None
+    if any(abs(v) > MAX_GAIN for v in values):
+        raise ConfigError(f"--gains {text!r}: each gain must be at most {MAX_GAIN:g}")
     return PIDGains(*values)
 
 

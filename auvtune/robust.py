@@ -11,7 +11,6 @@ coefficients that hurt most are those whose factor correlates most with the cost
 
 from __future__ import annotations
 
-import json
 import math
 import warnings
 from dataclasses import dataclass
@@ -25,6 +24,7 @@ import scipy.stats
 from auvtune.config import run_settings
 from auvtune.cost import combine_costs
 from auvtune.errors import ConfigError, ResultsError
+from auvtune.files import read_gains, read_run_record
 from auvtune.loops import build_loop
 from auvtune.model import place_caudal_poles
 from auvtune.pid import PIDGains, pid_transfer_function
@@ -81,8 +81,8 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
         raise ConfigError(f"--samples must be >= 1, got {samples}")
     if not is_complete(run_dir):
         raise ResultsError(f"{run_dir} holds no finished run (run.json is missing)")
-    options = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))["options"]
-    table = pd.read_csv(run_dir / "gains.csv")
+    options = read_run_record(run_dir / "run.json")["options"]
+    table = read_gains(run_dir / "gains.csv")
     chosen = table[table["source"] == source]
     if chosen.empty:
         raise ResultsError(f"{run_dir}/gains.csv has no gains from source {source!r}")

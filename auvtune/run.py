@@ -19,6 +19,7 @@ import scipy.signal
 from auvtune.baseline import imc_baseline
 from auvtune.cost import COMBINE, COSTS, combine_costs, penalised
 from auvtune.errors import ConfigError
+from auvtune.limits import MAX_GAIN
 from auvtune.loops import LoopPlant, build_loop
 from auvtune.metrics import step_metrics
 from auvtune.pid import PIDGains, pid_transfer_function
@@ -84,18 +85,27 @@ class RunResult:
     evaluations: int
 
 
-def parse_bounds(text: str) -> tuple[tuple[float, float], ...]:
-    """``"0:100,0:20,0:50"`` -> ((0, 100), (0, 20), (0, 50)) for kp, ki, kd."""
+def parse_bounds(text: str | list) -> tuple[tuple[float, float], ...]:
+    """``"0:100,0:20,0:50"`` -> ((0, 100), (0, 20), (0, 50)) for kp, ki, kd.
+
+    A config file's bounds arrive as the pairs of numbers themselves, at full precision.
+    """
     expected = "expected LOW:HIGH for kp,ki,kd such as 0:100,0:20,0:50"
     try:
-        pairs = [tuple(float(v) for v in part.split(":")) for part in text.split(",")]
-    except ValueError:
+        if isinstance(text, str):
+            pairs = [tuple(float(v) for v in part.split(":")) for part in text.split(",")]
+        else:
+            pairs = [tuple(float(v) for v in pair) for pair in text]
+            text = ",".join(":".join(repr(v) for v in pair) for pair in pairs)
+    except (TypeError, ValueError):
         raise ConfigError(f"--bounds {text!r}: {expected}") from None
     if len(pairs) != 3 or any(len(p) != 2 for p in pairs):
         raise ConfigError(f"--bounds {text!r}: {expected}")
     for low, high in pairs:
         if not (math.isfinite(low) and math.isfinite(high) and 0 <= low < high):
             raise ConfigError(f"--bounds {text!r}: need 0 <= LOW < HIGH, finite")
+        if high > MAX_GAIN:
+            raise ConfigError(f"--bounds {text!r}: HIGH must be at most {MAX_GAIN:g}")
     return tuple(pairs)  # type: ignore[return-value]
 
 

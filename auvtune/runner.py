@@ -9,7 +9,6 @@ one with only ``checkpoint.json`` is an interrupted run that ``resume`` continue
 
 from __future__ import annotations
 
-import json
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -17,6 +16,7 @@ from typing import Any
 
 from auvtune.config import DEFAULT_OPTIONS, run_settings
 from auvtune.errors import ConfigError, ResultsError
+from auvtune.files import read_checkpoint
 from auvtune.pid import parse_gains
 from auvtune.results import move_into_place, refuse_existing, write_json
 from auvtune.run import RunResult, tune, write_run
@@ -81,7 +81,7 @@ def execute_run(
         path = folder / CHECKPOINT
         if not path.is_file():
             raise ResultsError(f"{folder} has no {CHECKPOINT}: nothing to resume")
-        saved = json.loads(path.read_text(encoding="utf-8"))
+        saved = read_checkpoint(path)
         options, state = saved["options"], saved["ga"]
         if loop is not None and options["loop"] != loop:
             raise ConfigError(f"{folder} holds a {options['loop']} run, not {loop}: resume it "

@@ -3,18 +3,34 @@
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
 
 from auvtune.disturbances import WaveSpec, current_step, wave_realisation
 from auvtune.errors import ConfigError
+from auvtune.limits import (
+    BYTES_PER_RESPONSE_ROW,
+    MAX_ANGLE_REFERENCE,
+    MAX_CURRENT_LEVELS,
+    MAX_CURRENT_SPEED,
+    MAX_SPEED_REFERENCE,
+    MAX_STEPS,
+    MAX_WAVE_REALISATIONS,
+    check_count,
+    human_bytes,
+)
 from auvtune.loops import LoopPlant
 from auvtune.simulate import ERROR_BOUND_FACTOR, Scenarios
 
 __all__ = ["ScenarioSpec", "build_scenarios", "parse_current", "DEFAULT_ATTITUDE_STEP"]
 
 DEFAULT_ATTITUDE_STEP = math.radians(5.0)
+
+# a speed is a plain or scientific decimal without sign; a range is two joined by "-"
+_NUMBER = r"(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?"
+_CURRENT = re.compile(rf"({_NUMBER})(?:-({_NUMBER}))?")
 
 
 def parse_current(text: str, levels: int) -> tuple[float, ...]:
@@ -25,18 +41,17 @@ def parse_current(text: str, levels: int) -> tuple[float, ...]:
     ConfigError
         On a malformed range, a reversed range, a negative speed or ``levels < 1``.
     """
-    if levels < 1:
-        raise ConfigError(f"--current-levels must be >= 1, got {levels}")
+    check_count("--current-levels", levels, MAX_CURRENT_LEVELS)
     expected = "expected a speed in m/s such as 2 or a range LOW-HIGH such as 0.1-4"
-    parts = text.strip().split("-")
-    try:
-        values = [float(p) for p in parts]
-    except ValueError:
-        raise ConfigError(f"--current {text!r}: {expected}") from None
-    if len(values) not in (1, 2) or not all(math.isfinite(v) for v in values):
+    match = _CURRENT.fullmatch(text.strip())
+    if match is None:
+        if text.strip().startswith("-") or "--" in text:
+            raise ConfigError(f"--current {text!r}: speeds must be >= 0 m/s (a range is LOW-HIGH)")
         raise ConfigError(f"--current {text!r}: {expected}")
-    if any(v < 0 for v in values):
-        raise ConfigError(f"--current {text!r}: speeds must be >= 0 m/s")
+    values = [float(v) for v in match.groups() if v is not None]
+    if any(v > MAX_CURRENT_SPEED for v in values):
+        raise ConfigError(f"--current {text!r}: speeds must be at most {MAX_CURRENT_SPEED:g} m/s "
+                          "(the strongest tidal currents reach about 11 m/s)")
     if len(values) == 1:
         return (values[0],)
     low, high = values
@@ -81,14 +96,59 @@ class ScenarioSpec:
             raise ConfigError(f"--horizon must be > 0 s, got {self.horizon:g}")
         if not (math.isfinite(self.dt) and 0 < self.dt <= self.horizon / 10):
             raise ConfigError(f"--dt must be > 0 s and at most horizon/10, got {self.dt:g}")
+        steps = self.horizon / self.dt
+        if steps > MAX_STEPS:  # before any signal is allocated
+            need = human_bytes(4 * steps * BYTES_PER_RESPONSE_ROW)
+            raise ConfigError(
+                f"--horizon {self.horizon:g} s at --dt {self.dt:g} s is {steps:,.0f} steps, above "
+                f"the limit of {MAX_STEPS:,} (the recorded responses alone would need about "
+                f"{need} of memory): shorten --horizon or raise --dt")
         if self.reference is not None and not math.isfinite(self.reference):
             raise ConfigError(f"--reference must be a finite number, got {self.reference!r}")
+        if not (math.isfinite(self.current_time) and self.current_time >= 0):
+            raise ConfigError(f"--current-time must be >= 0 s, got {self.current_time:g}")
         if self.currents and not (0 <= self.current_time < self.horizon):
             raise ConfigError(
                 f"--current-time must lie in [0, horizon), got {self.current_time:g} s"
             )
-        if self.wave_realisations < 1:
-            raise ConfigError(f"--wave-realisations must be >= 1, got {self.wave_realisations}")
+        check_count("--wave-realisations", self.wave_realisations, MAX_WAVE_REALISATIONS)
+        if self.wave is not None and self.wave.omega0 >= math.pi / self.dt:
+            raise ConfigError(f"--omega0 {self.wave.omega0:g} rad/s: must be below the Nyquist "
+                              f"frequency pi/dt = {math.pi / self.dt:.4g} rad/s")
+
+    @property
+    def steps(self) -> int:
+        """Time steps of the horizon."""
+        return int(round(self.horizon / self.dt))
+
+    @property
+    def scenario_count(self) -> int:
+        """Scenarios simulated: current levels times wave records (or either, or one step)."""
+        waves = self.wave_realisations if self.wave is not None else 0
+        return max(len(self.currents), 1) * max(waves, 1)
+
+    def check_loop(self, loop: str) -> None:
+        """Refuse scenarios that make no sense for ``loop`` (before anything runs).
+
+        Raises
+        ------
+        ConfigError
+            For a current on roll/pitch (the current makes no rotation, paper Sec. 7.2), a
+            roll/pitch run with neither waves nor a reference step, or a reference beyond
+            the physical range (|u| <= 100 m/s, |angle| <= 90 deg).
+        """
+        if self.currents and loop != "velocity":
+            raise ConfigError("--current applies to the velocity loop: a current makes no rotation")
+        if loop != "velocity" and self.wave is None and self.reference == 0.0:
+            raise ConfigError("nothing to tune: give --wave or a non-zero --reference")
+        if self.reference is None:
+            return
+        if loop == "velocity" and abs(self.reference) > MAX_SPEED_REFERENCE:
+            raise ConfigError(f"--reference {self.reference:g} m/s: must be within "
+                              f"+-{MAX_SPEED_REFERENCE:g} m/s (beyond any underwater vehicle)")
+        if loop != "velocity" and abs(self.reference) > MAX_ANGLE_REFERENCE:
+            raise ConfigError(f"--reference {self.reference:g} rad: must be within +-pi/2 rad "
+                              "(the loop is linearised about level flight)")
 
     def reference_for(self, loop: LoopPlant, cruise_speed: float) -> float:
         """The reference step of this loop [m/s or rad]."""
@@ -113,17 +173,18 @@ def build_scenarios(
     steps = int(round(spec.horizon / spec.dt))
     time = np.arange(steps) * spec.dt
     reference = spec.reference_for(loop, cruise_speed)
-    if spec.currents and loop.name != "velocity":
-        raise ConfigError("--current applies to the velocity loop: a current makes no rotation")
+    spec.check_loop(loop.name)
     if spec.wave is not None and loop.name == "velocity" and loop.wave_gain == 0.0:
         raise ConfigError("--wave on the velocity loop needs hull.X_u < 0 and "
                           "hull.wave_surge_gain > 0 in the vehicle file")
-    if loop.name != "velocity" and spec.wave is None and reference == 0.0:
-        raise ConfigError("nothing to tune: give --wave or a non-zero --reference")
     currents = [(f"current {speed:.3g} m/s at {spec.current_time:g} s",
                  current_step(time, speed, spec.current_time)) for speed in spec.currents]
-    waves = [(f"waves #{index + 1}", loop.wave_gain * wave_realisation(spec.wave, time, rng))
-             for index in range(spec.wave_realisations)] if spec.wave is not None else []
+    with np.errstate(all="ignore"):  # an overflow is refused below, not printed
+        waves = [(f"waves #{index + 1}", loop.wave_gain * wave_realisation(spec.wave, time, rng))
+                 for index in range(spec.wave_realisations)] if spec.wave is not None else []
+    if not all(np.isfinite(signal).all() for _, signal in waves):
+        raise ConfigError("the wave options give a non-finite wave record: lower "
+                          "--wave-intensity or --omega0")
     if currents and waves:  # every current level meets every wave record
         pairs = [(f"{c_name}, {w_name}", c + w) for c_name, c in currents for w_name, w in waves]
     else:

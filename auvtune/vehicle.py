@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -19,6 +18,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from auvtune.errors import ConfigError
+from auvtune.files import read_toml
 
 __all__ = [
     "Vehicle",
@@ -324,16 +324,7 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
         unit or out of range. The message names the file and the key.
     """
     path = Path(path) if path is not None else default_vehicle_path()
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"vehicle file {path}: not found") from None
-    except OSError as exc:
-        raise ConfigError(f"vehicle file {path}: cannot be read ({exc.strerror})") from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"vehicle file {path}: not valid TOML ({exc})") from None
+    raw = read_toml(path, "vehicle file")
     unknown = sorted(set(raw) - set(_SECTIONS) - {"name"})
     if unknown:
         raise ConfigError(

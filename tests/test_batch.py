@@ -111,9 +111,10 @@ def test_batch_with_a_bad_entry_does_not_start(run_cli, tmp_path):
 
 
 def test_batch_with_a_broken_run_finishes_the_others(run_cli, tmp_path):
-    # validates, but fails when it runs: a roll loop with no waves and a zero reference
-    broken = SMALL_BATCH + '\n[[run]]\nname = "broken"\nloop = "roll"\n' \
-        'scenario = { current = "0" }\n'
+    # validates, but fails when it runs: waves on the velocity loop of a vehicle that
+    # takes no wave surge force
+    broken = SMALL_BATCH + '\n[[run]]\nname = "broken"\nloop = "velocity"\n' \
+        'scenario = { wave = true }\nvehicle_overrides = { "hull.wave_surge_gain" = 0.0 }\n'
     path = _write(tmp_path / "b.toml", broken)
     out = tmp_path / "batch"
     code, _, err = run_cli("batch", str(path), "--out", str(out), "--workers", "1")
@@ -122,7 +123,7 @@ def test_batch_with_a_broken_run_finishes_the_others(run_cli, tmp_path):
     assert list(summary.columns) == SUMMARY_COLUMNS
     assert (summary["status"] == "ok").sum() == 6
     failed = summary[summary["status"] == "failed"].iloc[0]
-    assert failed["run"] == "broken" and "current" in failed["error"]
+    assert failed["run"] == "broken" and "wave_surge_gain" in failed["error"]
     assert (out / "pitch-wave-seed1" / "gains.csv").exists()
 
 
@@ -199,7 +200,10 @@ def test_resume_checks_the_loop(run_cli, tmp_path):
 
     folder = tmp_path / "pitch-run"
     folder.mkdir()
-    write_json(folder / "checkpoint.json", {"options": {"loop": "pitch"}, "ga": {}})
+    from auvtune.config import DEFAULT_OPTIONS
+
+    write_json(folder / "checkpoint.json", {"options": {**DEFAULT_OPTIONS, "loop": "pitch"},
+                                            "ga": None})
     code, _, err = run_cli("velocity", "--resume", str(folder))
     assert code == 1
     assert err.strip() == (f"error: {folder} holds a pitch run, not velocity: resume it with "

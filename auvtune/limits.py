@@ -1,0 +1,170 @@
+"""Size limits of everything auvtune reads or allocates, and the estimate of a run's cost.
+
+Every limit is checked before anything is allocated or read in full, so a bad option or
+file is refused at once with a one-line :class:`~auvtune.errors.ConfigError` instead of
+running for minutes and then exhausting memory. The values and their reasons (README,
+"Limits"):
+
+- :data:`MAX_STEPS`: ``horizon / dt``. One million steps are 50 000 s (almost 14 h) at the
+  default 0.05 s, 170 times the paper's 300 s horizon; the recorded responses of a longer
+  run take minutes to write and gigabytes of disk.
+- :data:`MAX_CURRENT_LEVELS`, :data:`MAX_WAVE_REALISATIONS`, :data:`MAX_SCENARIOS`:
+  each scenario is simulated for every candidate; a thousand is far beyond what a cost
+  averaged or maximised over scenarios gains from.
+- :data:`MAX_POPULATION`, :data:`MAX_GENERATIONS`: ten thousand each, 250 and 400 times
+  the defaults; the GA converges in tens of generations on three gains.
+- :data:`MAX_GAIN_SETS`: ``--gains`` given more often than this is a script's job (batch).
+- :data:`MAX_BATCH_RUNS`: runs of one batch file, counted before the matrix is expanded.
+- :data:`MAX_SAMPLES`: perturbed vehicles of ``auvtune robust``.
+- :data:`MAX_TEXT_FILE_BYTES` (TOML files), :data:`MAX_JSON_FILE_BYTES` (checkpoint,
+  run.json), :data:`MAX_CSV_FILE_BYTES` (gains.csv): at most this much is read, so
+  ``--vehicle /dev/zero`` is refused after 1 MiB. The shipped vehicle file is 10 kB; a
+  checkpoint at the population and generation limits is about 4 MB.
+- :data:`MEMORY_LIMIT_BYTES`: a run whose estimate (:func:`estimate_run`) exceeds 24 GB,
+  the memory of the machines auvtune is run on, is refused.
+
+The estimate counts what grows with the run's size: the scenario signals, the recorded
+responses of every gain set (outputs, controls and the ``response.csv`` table built from
+them, :data:`BYTES_PER_RESPONSE_ROW` each) and the GA's per-candidate arrays; its time is
+``evaluations x scenarios x steps x`` :data:`NS_PER_STEP` plus the response table.
+Both constants were measured on a shared 2-core machine and rounded up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from auvtune.errors import ConfigError
+
+__all__ = [
+    "BYTES_PER_RESPONSE_ROW",
+    "MAX_BATCH_RUNS",
+    "MAX_CSV_FILE_BYTES",
+    "MAX_CURRENT_LEVELS",
+    "MAX_GAIN_SETS",
+    "MAX_GENERATIONS",
+    "MAX_JSON_FILE_BYTES",
+    "MAX_POPULATION",
+    "MAX_SAMPLES",
+    "MAX_SCENARIOS",
+    "MAX_STEPS",
+    "MAX_TEXT_FILE_BYTES",
+    "MAX_WAVE_REALISATIONS",
+    "MAX_ANGLE_REFERENCE",
+    "MAX_CURRENT_SPEED",
+    "MAX_GAIN",
+    "MAX_SPEED_REFERENCE",
+    "MEMORY_LIMIT_BYTES",
+    "NS_PER_STEP",
+    "RunEstimate",
+    "check_count",
+    "estimate_run",
+    "human_bytes",
+]
+
+MAX_STEPS = 1_000_000
+MAX_CURRENT_LEVELS = 1_000
+MAX_WAVE_REALISATIONS = 1_000
+MAX_SCENARIOS = 1_000
+MAX_POPULATION = 10_000
+MAX_GENERATIONS = 10_000
+MAX_GAIN_SETS = 100
+MAX_BATCH_RUNS = 10_000
+MAX_SAMPLES = 100_000
+MAX_TEXT_FILE_BYTES = 1 << 20
+MAX_JSON_FILE_BYTES = 64 << 20
+MAX_CSV_FILE_BYTES = 16 << 20
+MEMORY_LIMIT_BYTES = 24 * 10**9
+
+# measured: 210 bytes per (time step, gain set, scenario) row of the response table at its
+# peak (outputs, controls, the pandas frame and its CSV text); 35-160 ns per simulated step
+BYTES_PER_RESPONSE_ROW = 250
+NS_PER_STEP = 150
+_NS_PER_RESPONSE_ROW = 15_000  # metrics, frame and CSV of one response row
+_BYTES_PER_CANDIDATE_ROW = 100  # gains, costs, flags of one (candidate, scenario) row
+
+
+def check_count(option: str, value: int, limit: int, low: int = 1) -> None:
+    """Refuse ``value`` outside ``[low, limit]``, naming the option and the limit."""
+    if value < low:
+        raise ConfigError(f"{option} must be >= {low}, got {value}")
+    if value > limit:
+        raise ConfigError(f"{option} {value} is above the limit of {limit:,} (see README, Limits)")
+
+
+def human_bytes(size: float) -> str:
+    """``2.5e9`` -> ``"2.5 GB"``."""
+    for unit, scale in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if size >= scale:
+            return f"{size / scale:.3g} {unit}"
+    return f"{size:.0f} B"
+
+
+@dataclass(frozen=True)
+class RunEstimate:
+    """What a run will need, estimated before it starts.
+
+    Attributes
+    ----------
+    steps, scenarios, gain_sets, evaluations : int
+        Time steps, scenarios, gain sets recorded at the end, candidates the GA simulates.
+    memory_bytes : float
+        Peak memory of the parts that grow with the run [bytes].
+    seconds : float
+        Run time on a 2-core machine [s].
+    """
+
+    steps: int
+    scenarios: int
+    gain_sets: int
+    evaluations: int
+    memory_bytes: float
+    seconds: float
+
+    def describe(self) -> str:
+        """``"about 2.5 GB of memory and 3 min"``."""
+        minutes = self.seconds / 60
+        duration = f"{self.seconds:.0f} s" if minutes < 2 else (
+            f"{minutes:.0f} min" if minutes < 120 else f"{minutes / 60:.1f} h")
+        return f"about {human_bytes(self.memory_bytes)} of memory and {duration}"
+
+
+def estimate_run(*, steps: int, scenarios: int, gain_sets: int, population: int,
+                 generations: int, optimise: bool = True) -> RunEstimate:
+    """Estimate a run's memory and time, and refuse it beyond :data:`MEMORY_LIMIT_BYTES`.
+
+    Parameters
+    ----------
+    steps, scenarios : int
+        ``horizon / dt`` and the number of scenarios.
+    gain_sets : int
+        Gain sets evaluated and recorded at the end (GA, baseline, paper, ``--gains``).
+    population, generations : int
+        GA size; ignored without ``optimise``.
+
+    Raises
+    ------
+    ConfigError
+        If the estimated memory exceeds the limit; the message names the options to change.
+    """
+    evaluations = population * (generations + 1) if optimise else 0
+    response_rows = (gain_sets + 1) * scenarios * steps  # + the open-loop trace
+    memory = (2 * scenarios * steps * 8 + response_rows * BYTES_PER_RESPONSE_ROW
+              + population * scenarios * _BYTES_PER_CANDIDATE_ROW)
+    seconds = ((evaluations + gain_sets) * scenarios * steps * NS_PER_STEP
+               + response_rows * _NS_PER_RESPONSE_ROW) * 1e-9
+    estimate = RunEstimate(steps=steps, scenarios=scenarios, gain_sets=gain_sets,
+                           evaluations=evaluations, memory_bytes=memory, seconds=seconds)
+    if memory > MEMORY_LIMIT_BYTES:
+        raise ConfigError(
+            f"run too large: {steps:,} steps x {scenarios:,} scenarios x {gain_sets + 1} "
+            f"recorded traces need {human_bytes(memory)} of memory, above the limit of "
+            f"{human_bytes(MEMORY_LIMIT_BYTES)}: lower --horizon, raise --dt or use fewer "
+            "--current-levels/--wave-realisations")
+    return estimate
+
+# Physical ranges of run options (a value beyond them describes no sea and no vehicle):
+MAX_CURRENT_SPEED = 20.0  # m/s; the strongest tidal current, Saltstraumen, is about 11 m/s
+MAX_SPEED_REFERENCE = 100.0  # m/s; beyond any underwater vehicle (supercavitating: ~100 m/s)
+MAX_ANGLE_REFERENCE = 1.5707963267948966  # rad (90 deg); the loops are linearised about level
+MAX_GAIN = 1e12  # drives a 1000 N actuator to its limit at an error of 1e-9; larger overflow
