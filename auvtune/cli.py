@@ -355,6 +355,7 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from auvtune.config import DEFAULT_OPTIONS, load_run_config, run_settings
+    from auvtune.model.scales import check_scales
     from auvtune.runner import execute_run
 
     if resume is not None:
@@ -379,7 +380,7 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
         if folder is None:
             stamp = clock.strftime("%Y%m%d-%H%M%S")
             folder = Path("results") / f"{loop}-{stamp}-seed{settings.seed}"
-        _vehicle(options["vehicle"]).with_overrides(options["vehicle_overrides"])
+        check_scales(_vehicle(options["vehicle"]).with_overrides(options["vehicle_overrides"]))
     console = _console()
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                   TextColumn("{task.completed}/{task.total}"), TextColumn("{task.fields[info]}"),

@@ -17,7 +17,7 @@ from typing import Annotated, Any, Literal
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
 from auvtune.disturbances import WaveSpec
-from auvtune.errors import ConfigError
+from auvtune.errors import AuvtuneError, ConfigError
 from auvtune.files import read_toml, schema_error
 from auvtune.limits import (
     MAX_BATCH_RUNS,
@@ -371,6 +371,7 @@ def load_batch(path: str | Path) -> list[BatchRun]:
     duplicate = next((n for n in names if names.count(n) > 1), None)
     if duplicate:
         raise ConfigError(f"batch file {path}: two runs are named {duplicate!r}")
+    from auvtune.model.scales import check_scales
     from auvtune.runner import load_vehicle_for
 
     checked: set[str] = set()
@@ -379,8 +380,8 @@ def load_batch(path: str | Path) -> list[BatchRun]:
             run_settings(run.options)
             key = repr((run.options["vehicle"], sorted(run.options["vehicle_overrides"].items())))
             if key not in checked:
-                load_vehicle_for(run.options)
+                check_scales(load_vehicle_for(run.options))
                 checked.add(key)
-        except ConfigError as exc:
+        except AuvtuneError as exc:
             raise ConfigError(f"batch file {path}: run {run.name!r}: {exc}") from None
     return runs

@@ -81,26 +81,25 @@ def read_text(path: str | Path, what: str, *, limit: int = MAX_TEXT_FILE_BYTES) 
                           "save the file as UTF-8") from None
 
 
+def _parse(text: str, parse, syntax_error: type[Exception], kind: str, where: str) -> Any:
+    try:
+        return parse(text)
+    except syntax_error as exc:
+        raise ConfigError(f"{where}: not valid {kind} ({exc})") from None
+    except RecursionError:  # the parsers recurse once per level of nesting
+        raise ConfigError(f"{where}: nested too deeply") from None
+
+
 def read_toml(path: str | Path, what: str) -> dict[str, Any]:
     """A TOML file's table (see :func:`read_text` for what is refused)."""
-    text = read_text(path, what)
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{what} {path}: not valid TOML ({exc})") from None
-    except RecursionError:
-        raise ConfigError(f"{what} {path}: nested too deeply") from None
+    return _parse(read_text(path, what), tomllib.loads, tomllib.TOMLDecodeError, "TOML",
+                  f"{what} {path}")
 
 
 def read_json(path: str | Path, what: str, *, limit: int = MAX_JSON_FILE_BYTES) -> Any:
     """A JSON file's value (see :func:`read_text` for what is refused)."""
-    text = read_text(path, what, limit=limit)
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"{what} {path}: not valid JSON ({exc})") from None
-    except RecursionError:
-        raise ConfigError(f"{what} {path}: nested too deeply") from None
+    return _parse(read_text(path, what, limit=limit), json.loads, json.JSONDecodeError, "JSON",
+                  f"{what} {path}")
 
 
 def schema_error(exc: ValidationError, where: str, prefix: str = "") -> ConfigError:

@@ -38,27 +38,39 @@ _NONPOSITIVE = "nonpositive"
 _ANY = "any"
 
 
-def _coef(unit: str, rule: str = _ANY) -> Any:
-    """A dataclass field carrying its unit and admissible range as metadata."""
-    return field(metadata={"unit": unit, "rule": rule})
+# Physical ranges (inclusive, in the field's unit) where nature or engineering sets one;
+# docs/model.md, "Enforced ranges", gives each reason.
+_WATER = (900.0, 1300.0)  # liquid water: hot fresh water ~958, Dead Sea brine ~1240 kg/m^3
+_EARTH = (9.7, 9.9)  # Earth's surface gravity: 9.78 (equator) to 9.83 (poles) m/s^2
+_SPEED = (0.0, 100.0)  # m/s; no underwater vehicle exceeds ~100 (supercavitating torpedoes)
+_SIZE = (0.01, 200.0)  # m; from a 1 cm model to beyond the largest submarine (~175 m)
+_MASS = (0.0, 1e8)  # kg; the largest submarine displaces ~4.8e7 kg
+_FLAPPING = (0.0, 100.0)  # Hz; fish and robotic fins beat below ~30 Hz
+_AMPLITUDE = (0.0, math.pi)  # rad; a fin cannot swing further than half a turn either way
+_PHASE = (-2 * math.pi, 2 * math.pi)  # rad; one period each way
+
+
+def _coef(unit: str, rule: str = _ANY, limits: tuple[float, float] | None = None) -> Any:
+    """A dataclass field carrying its unit, sign rule and physical range as metadata."""
+    return field(metadata={"unit": unit, "rule": rule, "limits": limits})
 
 
 @dataclass(frozen=True)
 class Environment:
     """Water and cruise condition."""
 
-    water_density: float = _coef("kg/m^3", _POSITIVE)
-    gravity: float = _coef("m/s^2", _POSITIVE)
-    cruise_speed: float = _coef("m/s", _POSITIVE)
+    water_density: float = _coef("kg/m^3", _POSITIVE, _WATER)
+    gravity: float = _coef("m/s^2", _POSITIVE, _EARTH)
+    cruise_speed: float = _coef("m/s", _POSITIVE, _SPEED)
 
 
 @dataclass(frozen=True)
 class Hull:
     """Gertler-hull rigid body, added mass, damping (SNAME symbols, SI units)."""
 
-    length: float = _coef("m", _POSITIVE)
-    diameter: float = _coef("m", _POSITIVE)
-    mass: float = _coef("kg", _POSITIVE)
+    length: float = _coef("m", _POSITIVE, _SIZE)
+    diameter: float = _coef("m", _POSITIVE, _SIZE)
+    mass: float = _coef("kg", _POSITIVE, _MASS)
     I_x: float = _coef("kg*m^2", _POSITIVE)
     I_y: float = _coef("kg*m^2", _POSITIVE)
     I_z: float = _coef("kg*m^2", _POSITIVE)
@@ -102,7 +114,7 @@ class CaudalFin:
     span: float = _coef("m", _POSITIVE)
     max_thickness: float = _coef("m", _POSITIVE)
     area: float = _coef("m^2", _POSITIVE)
-    max_frequency: float = _coef("Hz", _POSITIVE)
+    max_frequency: float = _coef("Hz", _POSITIVE, _FLAPPING)
     mass: float = _coef("kg", _POSITIVE)
     inertia: float = _coef("kg*m^2", _POSITIVE)
     pivot_offset: float = _coef("m")
@@ -110,7 +122,7 @@ class CaudalFin:
     max_torque: float = _coef("N*m", _POSITIVE)
     thrust_gain: float = _coef("N/m", _POSITIVE)
     roll_moment_gain: float = _coef("N*m/rad", _POSITIVE)
-    roll_amplitude: float = _coef("rad", _NONNEGATIVE)
+    roll_amplitude: float = _coef("rad", _NONNEGATIVE, _AMPLITUDE)
     poles: tuple[complex, ...] = _coef("1/s", "poles")
 
     @property
@@ -126,7 +138,7 @@ class _SideFin:
     chord: float = _coef("m", _POSITIVE)
     span: float = _coef("m", _POSITIVE)
     max_thickness: float = _coef("m", _POSITIVE)
-    max_frequency: float = _coef("Hz", _POSITIVE)
+    max_frequency: float = _coef("Hz", _POSITIVE, _FLAPPING)
     max_force: float = _coef("N", _POSITIVE)
     max_moment: float = _coef("N*m", _POSITIVE)
 
@@ -141,8 +153,8 @@ class PectoralFin(_SideFin):
     """Pectoral fins, heave-pitch actuation (paper Table 6, Eqs. 41-44)."""
 
     heave_amplitude: float = _coef("m", _NONNEGATIVE)
-    pitch_amplitude: float = _coef("rad", _NONNEGATIVE)
-    phase: float = _coef("rad")
+    pitch_amplitude: float = _coef("rad", _NONNEGATIVE, _AMPLITUDE)
+    phase: float = _coef("rad", _ANY, _PHASE)
 
 
 @dataclass(frozen=True)
@@ -150,8 +162,8 @@ class DorsalFin(_SideFin):
     """Dorsal fins, sway-yaw actuation (paper Table 5 is missing; Eqs. 37-40)."""
 
     sway_amplitude: float = _coef("m", _NONNEGATIVE)
-    yaw_amplitude: float = _coef("rad", _NONNEGATIVE)
-    phase: float = _coef("rad")
+    yaw_amplitude: float = _coef("rad", _NONNEGATIVE, _AMPLITUDE)
+    phase: float = _coef("rad", _ANY, _PHASE)
 
 
 @dataclass(frozen=True)
@@ -268,6 +280,11 @@ def _check_value(spec: dataclasses.Field, value: Any, where: str) -> Any:
         raise ConfigError(
             f"{where}: must be <= 0 {spec.metadata['unit']} (SNAME sign convention), got {value:g}"
         )
+    limits = spec.metadata["limits"]
+    if limits is not None and not limits[0] <= value <= limits[1]:
+        raise ConfigError(f"{where}: must lie in [{limits[0]:.4g}, {limits[1]:.4g}] "
+                          f"{spec.metadata['unit']} (see docs/model.md, Enforced ranges), got "
+                          f"{value:g}")
     return value
 
 

@@ -29,6 +29,7 @@ import control as ct
 import numpy as np
 
 from auvtune.errors import ModelError
+from auvtune.model.scales import guarded_builder
 from auvtune.theodorsen import theodorsen_state_space
 from auvtune.vehicle import Vehicle
 
@@ -37,6 +38,7 @@ __all__ = ["PolePlacement", "caudal_fin", "place_caudal_poles", "stabilised_caud
 CAUDAL_STATES = ["Z", "alpha", "Z_dot", "alpha_dot", "phi_1", "phi_2", "phi_3"]
 
 
+@guarded_builder("caudal_fin")
 def caudal_fin(vehicle: Vehicle) -> ct.StateSpace:
     """Open-loop caudal-fin model (7 states, 2 inputs, 2 outputs).
 
@@ -124,6 +126,7 @@ class PolePlacement:
     reference_gain: np.ndarray
 
 
+@guarded_builder("caudal_fin")
 def place_caudal_poles(vehicle: Vehicle, poles: tuple[complex, ...] | None = None) -> PolePlacement:
     """Place the caudal fin's poles (python-control ``place``) and normalise its DC gain.
 

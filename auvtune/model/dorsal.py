@@ -20,11 +20,13 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
+from auvtune.model.scales import guarded_builder
 from auvtune.vehicle import Vehicle
 
 __all__ = ["dorsal_fin"]
 
 
+@guarded_builder("dorsal_fin")
 def dorsal_fin(vehicle: Vehicle) -> ct.StateSpace:
     """Sway-yaw dynamics driven by the dorsal fins, linearised about cruise speed U.
 

@@ -19,11 +19,13 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
+from auvtune.model.scales import guarded_builder
 from auvtune.vehicle import Vehicle
 
 __all__ = ["hull_surge_roll"]
 
 
+@guarded_builder("hull")
 def hull_surge_roll(vehicle: Vehicle) -> ct.StateSpace:
     """Surge-roll hull dynamics as a ``StateSpace``.
 

@@ -22,11 +22,13 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
+from auvtune.model.scales import guarded_builder
 from auvtune.vehicle import Vehicle
 
 __all__ = ["pectoral_fin"]
 
 
+@guarded_builder("pectoral_fin")
 def pectoral_fin(vehicle: Vehicle) -> ct.StateSpace:
     """Heave-pitch dynamics driven by the pectoral fins, linearised about cruise speed U.
 
