@@ -13,6 +13,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from auvtune import limits
 from auvtune.errors import AuvtuneError, ConfigError
 
 __all__ = ["app", "main"]
@@ -28,7 +29,8 @@ app = typer.Typer(
 
 VehicleOption = Annotated[
     Path | None,
-    typer.Option("--vehicle", help="Vehicle TOML file (default: the shipped baauv.toml)."),
+    typer.Option("--vehicle", help="Vehicle TOML file (default: the shipped baauv.toml; at most "
+                                   f"{limits.MAX_TEXT_FILE_BYTES >> 20} MiB)."),
 ]
 JsonOption = Annotated[bool, typer.Option("--json", help="Print a machine-readable JSON report.")]
 ForceOption = Annotated[bool, typer.Option("--force", help="Replace an existing output folder.")]
@@ -279,7 +281,8 @@ def _tuning_options(loop: str | None):
             help="Current speed [m/s] stepping in at --current-time: 2, or a range 0.1-4 "
                  "evaluated at --current-levels speeds (velocity loop).")] = None,
         current_levels: Annotated[int, typer.Option(
-            help="Evenly spaced speeds across a --current range.")] = 5,
+            help="Evenly spaced speeds across a --current range "
+                 f"(at most {limits.MAX_CURRENT_LEVELS:,}).")] = 5,
         current_time: Annotated[float, typer.Option(help="Time of the current step [s].")] = 150.0,
         combine: Annotated[str, typer.Option(
             help="Combine scenario costs: mean, or max (worst case).")] = "mean",
@@ -292,13 +295,18 @@ def _tuning_options(loop: str | None):
         wave_form: Annotated[str, typer.Option(
             help="fossen (K_w s numerator) or paper (Eq. 46 as printed).")] = "fossen",
         wave_realisations: Annotated[int, typer.Option(
-            help="Independent wave records, one scenario each.")] = 1,
+            help="Independent wave records, one scenario each (at most "
+                 f"{limits.MAX_WAVE_REALISATIONS:,}; levels x records at most "
+                 f"{limits.MAX_SCENARIOS:,}).")] = 1,
         reference: Annotated[float | None, typer.Option(
             help="Reference step [m/s or rad] (default: cruise speed; 0 rad with --wave, "
                  "5 deg without).")] = None,
-        seed: Annotated[int, typer.Option(help="Seed of the GA and the wave noise.")] = 0,
-        population: Annotated[int, typer.Option(help="GA population size.")] = 40,
-        generations: Annotated[int, typer.Option(help="GA generations.")] = 25,
+        seed: Annotated[int, typer.Option(
+            help="Seed of the GA and the wave noise (0 to 2**63-1).")] = 0,
+        population: Annotated[int, typer.Option(
+            help=f"GA population size (4 to {limits.MAX_POPULATION:,}).")] = 40,
+        generations: Annotated[int, typer.Option(
+            help=f"GA generations (1 to {limits.MAX_GENERATIONS:,}).")] = 25,
         bounds: Annotated[str | None, typer.Option(
             help="Gain bounds LOW:HIGH for kp,ki,kd, e.g. 0:100,0:20,0:50 "
                  "(default: 0 to 4x the baseline or paper gains).")] = None,
@@ -306,14 +314,18 @@ def _tuning_options(loop: str | None):
         effort_weight: Annotated[float, typer.Option(
             help="Add this weight times the actuator command's total variation to the cost "
                  "(a penalty on chatter).")] = 0.0,
-        horizon: Annotated[float, typer.Option(help="Simulated time [s].")] = 300.0,
+        horizon: Annotated[float, typer.Option(
+            help=f"Simulated time [s]; horizon/dt at most {limits.MAX_STEPS:,} steps, and a run "
+                 f"estimated above {limits.human_bytes(limits.MEMORY_LIMIT_BYTES)} of memory "
+                 "is refused.")] = 300.0,
         dt: Annotated[float, typer.Option(help="Sample time [s].")] = 0.05,
         filter_bandwidth: Annotated[float, typer.Option(
             "--filter", help="Derivative filter bandwidth N [rad/s].")] = 20.0,
         no_saturation: Annotated[bool, typer.Option(
             "--no-saturation", help="Linear loop: no actuator limit.")] = False,
         gains: Annotated[list[str] | None, typer.Option(
-            help="Gains KP,KI,KD to evaluate beside the others (repeatable).")] = None,
+            help="Gains KP,KI,KD to evaluate beside the others (repeatable, at most "
+                 f"{limits.MAX_GAIN_SETS} times; each gain at most {limits.MAX_GAIN:g}).")] = None,
         vehicle: VehicleOption = None,
         out: Annotated[Path | None, typer.Option(
             help="New run folder (default: results/LOOP-TIME-seedN).")] = None,
@@ -354,7 +366,7 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from auvtune.config import DEFAULT_OPTIONS, load_run_config, run_settings
+    from auvtune.config import DEFAULT_OPTIONS, load_run_config, run_estimate, run_settings
     from auvtune.model.scales import check_scales
     from auvtune.runner import execute_run
 
@@ -375,6 +387,9 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
         if not optimise and not options["gains"]:
             raise ConfigError("simulate needs --gains KP,KI,KD")
         settings = run_settings(options)  # validate before anything is created
+        estimate = run_estimate(settings, len(options["gains"]), optimise)
+        if estimate.seconds > 60 or estimate.memory_bytes > 1e9:
+            _console().print(f"note: a large run, {estimate.describe()} (estimate)")
         generations = settings.ga.generations
         folder = out
         if folder is None:
@@ -466,7 +481,9 @@ app.command(name="simulate")(_simulate)
 
 @app.command()
 def batch(
-    file: Annotated[Path, typer.Argument(help="Batch TOML file (see README).")],
+    file: Annotated[Path, typer.Argument(
+        help=f"Batch TOML file (see README; at most {limits.MAX_BATCH_RUNS:,} runs and "
+             f"{limits.MAX_TEXT_FILE_BYTES >> 20} MiB).")],
     out: Annotated[Path | None, typer.Option(
         help="Batch folder (default: results/batch-NAME).")] = None,
     workers: Annotated[int | None, typer.Option(
@@ -521,7 +538,8 @@ def batch(
 @app.command()
 def robust(
     run_dir: Annotated[Path, typer.Argument(metavar="RUNDIR", help="A finished run folder.")],
-    samples: Annotated[int, typer.Option(help="Perturbed vehicles to evaluate.")] = 100,
+    samples: Annotated[int, typer.Option(
+        help=f"Perturbed vehicles to evaluate (at most {limits.MAX_SAMPLES:,}).")] = 100,
     spread: Annotated[str, typer.Option(
         help="Coefficient spread: each factor uniform in [1-s, 1+s], e.g. 20%.")] = "20%",
     seed: Annotated[int, typer.Option(help="Seed of the perturbations.")] = 0,

@@ -265,8 +265,10 @@ def read_gains(path: str | Path) -> pd.DataFrame:
         bad = ~values.map(math.isfinite) | (values < 0 if column in ("kp", "ki", "kd") else False)
         if bad.any():
             row = int(bad.to_numpy().nonzero()[0][0])
+            raw = frame[column].iloc[row]
+            shown = repr(raw) if isinstance(raw, str) else str(raw)
+            sign = " >= 0" if column in ("kp", "ki", "kd") else ""
             raise ConfigError(f"{where}: row {row + 1}, column '{column}': expected a finite "
-                              f"number{' >= 0' if column in ('kp', 'ki', 'kd') else ''}, got "
-                              f"{frame[column].iloc[row]!r}")
+                              f"number{sign}, got {shown}")
         frame[column] = values.astype(float)
     return frame

@@ -25,6 +25,7 @@ from auvtune.config import run_settings
 from auvtune.cost import combine_costs
 from auvtune.errors import ConfigError, ResultsError
 from auvtune.files import read_gains, read_run_record
+from auvtune.limits import MAX_SAMPLES, check_count
 from auvtune.loops import build_loop
 from auvtune.model import place_caudal_poles
 from auvtune.pid import PIDGains, pid_transfer_function
@@ -77,8 +78,9 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
         For ``samples < 1``.
     """
     run_dir = Path(run_dir)
-    if samples < 1:
-        raise ConfigError(f"--samples must be >= 1, got {samples}")
+    check_count("--samples", samples, MAX_SAMPLES)
+    if seed < 0:
+        raise ConfigError(f"--seed must be >= 0, got {seed}")
     if not is_complete(run_dir):
         raise ResultsError(f"{run_dir} holds no finished run (run.json is missing)")
     options = read_run_record(run_dir / "run.json")["options"]

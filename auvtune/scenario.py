@@ -99,8 +99,9 @@ class ScenarioSpec:
         steps = self.horizon / self.dt
         if steps > MAX_STEPS:  # before any signal is allocated
             need = human_bytes(4 * steps * BYTES_PER_RESPONSE_ROW)
+            count = f"{steps:,.0f}" if steps < 1e15 else f"{steps:.3g}"
             raise ConfigError(
-                f"--horizon {self.horizon:g} s at --dt {self.dt:g} s is {steps:,.0f} steps, above "
+                f"--horizon {self.horizon:g} s at --dt {self.dt:g} s is {count} steps, above "
                 f"the limit of {MAX_STEPS:,} (the recorded responses alone would need about "
                 f"{need} of memory): shorten --horizon or raise --dt")
         if self.reference is not None and not math.isfinite(self.reference):

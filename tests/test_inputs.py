@@ -1,0 +1,408 @@
+"""Untrusted input is refused at once: one line on stderr, the documented exit code, and
+nothing written. One table per group of issue 7's "Medium" input checks: size limits,
+files, vehicle numerics, parsing, batch validation.
+
+Every case runs the CLI in-process inside ``tmp_path``, with ``--out`` inside it, and
+compares the tree before and after (the refusal must come before anything is created).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from auvtune.config import DEFAULT_OPTIONS, load_run_config, run_settings
+from auvtune.errors import ConfigError, ResultsError
+from auvtune.files import OptionsSchema, read_text
+from auvtune.limits import BYTES_PER_RESPONSE_ROW, MAX_TEXT_FILE_BYTES
+from auvtune.scenario import parse_current
+
+def _tree(root: Path) -> list[tuple[str, int]]:
+    return sorted((str(p.relative_to(root)), p.stat().st_size if p.is_file() else -1)
+                  for p in root.rglob("*"))
+
+
+@pytest.fixture
+def refused(run_cli, tmp_path, monkeypatch):
+    """``refused(args, code, message)``: the command fails with exactly ``message``."""
+    monkeypatch.chdir(tmp_path)  # a default results/ folder would land here too
+
+    def check(args: list[str], code: int, message: str) -> None:
+        before = _tree(tmp_path)
+        got, out, err = run_cli(*[a.format(tmp=tmp_path) for a in args])
+        assert "Traceback" not in out + err
+        assert err == "error: " + message.format(tmp=tmp_path) + "\n"
+        assert got == code
+        assert _tree(tmp_path) == before, "a refused command wrote or deleted files"
+
+    return check
+
+
+def _write(path: Path, content: str | bytes) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    else:
+        path.write_text(content, encoding="utf-8")
+    return path
+
+
+# --------------------------------------------------------------------------- size limits
+
+SIZE_CASES = [
+    # horizon / dt = 2e7 steps: refused before the 4.5 minutes it used to run
+    (["velocity", "--horizon", "1e6"],
+     "--horizon 1e+06 s at --dt 0.05 s is 20,000,000 steps, above the limit of 1,000,000 (the "
+     "recorded responses alone would need about 20 GB of memory): shorten --horizon or raise "
+     "--dt"),
+    (["velocity", "--dt", "1e-300", "--horizon", "1"],
+     "--horizon 1 s at --dt 1e-300 s is 1e+300 steps, above the limit of 1,000,000 (the "
+     "recorded responses alone would need about 1e+294 GB of memory): shorten --horizon or "
+     "raise --dt"),
+    (["velocity", "--population", "20000"],
+     "--population 20000 is above the limit of 10,000 (see README, Limits)"),
+    (["velocity", "--generations", "1000000000"],
+     "--generations 1000000000 is above the limit of 10,000 (see README, Limits)"),
+    (["velocity", "--current", "0.1-4", "--current-levels", "5000"],
+     "--current-levels 5000 is above the limit of 1,000 (see README, Limits)"),
+    (["roll", "--wave", "--wave-realisations", "1000000"],
+     "--wave-realisations 1000000 is above the limit of 1,000 (see README, Limits)"),
+    (["velocity", "--current", "0.1-4", "--current-levels", "100", "--wave",
+      "--wave-realisations", "20"],
+     "--current-levels x --wave-realisations = 2,000 scenarios, above the limit of 1,000 (see "
+     "README, Limits)"),
+    (["robust", "{tmp}/none", "--samples", "1000000"],
+     "--samples 1000000 is above the limit of 100,000 (see README, Limits)"),
+]
+
+
+@pytest.mark.parametrize("args, message", SIZE_CASES, ids=lambda v: str(v)[:40])
+def test_size_limits(refused, args, message):
+    refused([*args, "--out", "{tmp}/out"], 1, message)
+
+
+def test_memory_estimate_refuses_what_24_gb_cannot_hold(refused):
+    # 1e6 steps x 30 current levels x (GA, baseline, paper, open loop) recorded traces, each
+    # row of the response table 250 bytes at its peak (auvtune.limits); plus the reference
+    # and disturbance signals and the population's per-scenario rows
+    steps, scenarios, traces, population = 1_000_000, 30, 4, 40
+    need = (steps * scenarios * traces * BYTES_PER_RESPONSE_ROW + 2 * scenarios * steps * 8
+            + population * scenarios * 100)
+    assert 24e9 < need < 40e9
+    refused(["velocity", "--horizon", "50000", "--current", "0.1-4", "--current-levels", "30",
+             "--current-time", "10", "--out", "{tmp}/out"], 1,
+            f"run too large: 1,000,000 steps x 30 scenarios x 4 recorded traces need "
+            f"{need / 1e9:.3g} GB of memory, above the limit of 24 GB: lower --horizon, raise "
+            "--dt or use fewer --current-levels/--wave-realisations")
+
+
+def test_batch_matrix_is_counted_before_it_is_expanded(refused, tmp_path):
+    seeds = ", ".join(str(i) for i in range(5001))
+    _write(tmp_path / "big.toml", f'[[matrix]]\nloop = ["velocity", "pitch"]\nseed = [{seeds}]\n')
+    refused(["batch", "{tmp}/big.toml", "--out", "{tmp}/out"], 1,
+            "batch file {tmp}/big.toml: key 'matrix.0': 10,002 runs, above the limit of 10,000 "
+            "(see README, Limits)")
+
+
+def test_large_runs_print_their_estimate(run_cli, tmp_path, monkeypatch):
+    import auvtune.runner
+
+    def stop(*args, **kwargs):
+        raise ResultsError("stopped")  # the estimate is printed before the run starts
+
+    monkeypatch.setattr(auvtune.runner, "execute_run", stop)
+    code, out, _ = run_cli("velocity", "--horizon", "20000", "--out", str(tmp_path / "out"))
+    assert code == 1
+    assert "note: a large run, about " in out and "of memory and " in out
+    assert not (tmp_path / "out").exists()
+
+
+# --------------------------------------------------------------------------- files
+
+VEHICLE_TEXT = Path(__file__).resolve().parents[1].joinpath(
+    "configs", "vehicles", "baauv.toml").read_text(encoding="utf-8")
+DEEP_TOML = "a = " + "[" * 50_000 + "]" * 50_000 + "\n"
+DEEP_JSON = "[" * 50_000 + "]" * 50_000
+
+
+def _checkpoint(**ga_changes) -> str:
+    ga = {"generation": 0, "population": [[1.0, 0.1, 1.0, 2.5]] * 40,
+          "hall_of_fame": [[1.0, 0.1, 1.0, 2.5]] * 2,
+          "log": [{"generation": 0, "evaluations": 40, "best": 2.5, "mean": 2.5, "std": 0.0,
+                   "worst": 2.5}],
+          "evaluations": 40, "random_state": [3, [1] * 624 + [624], None]}
+    ga.update(ga_changes)
+    # NaN as the writer's json.dumps would spell it
+    return json.dumps({"options": {**DEFAULT_OPTIONS, "loop": "velocity"}, "ga": ga})
+
+
+FILE_CASES = [
+    # (file written, content, command, message)
+    ("v.toml", VEHICLE_TEXT.replace("# Every entry", "# caf\xe9: every entry").encode("latin-1"),
+     ["analyze", "--vehicle", "{tmp}/v.toml"],
+     "vehicle file {tmp}/v.toml: line 3: byte 0xe9 is not UTF-8: save the file as UTF-8"),
+    ("v.toml", VEHICLE_TEXT.encode("utf-16"), ["analyze", "--vehicle", "{tmp}/v.toml"],
+     "vehicle file {tmp}/v.toml: is UTF-16 encoded: save it as UTF-8"),
+    ("v.toml", b"\x7fELF\x02\x01\x01\x00\x00\x00", ["analyze", "--vehicle", "{tmp}/v.toml"],
+     "vehicle file {tmp}/v.toml: contains NUL bytes: not a text file"),
+    ("v.toml", b"# padding\n" * 200_000, ["analyze", "--vehicle", "{tmp}/v.toml"],
+     "vehicle file {tmp}/v.toml: larger than the limit of 1 MiB (see README, Limits)"),
+    ("v.toml", DEEP_TOML, ["analyze", "--vehicle", "{tmp}/v.toml"],
+     "vehicle file {tmp}/v.toml: nested too deeply"),
+    ("dir/x", "", ["analyze", "--vehicle", "{tmp}/dir"],
+     "vehicle file {tmp}/dir: is a directory, expected a file"),
+    ("c.toml", "# \xff\n[ga]\n".encode("latin-1"),
+     ["velocity", "--config", "{tmp}/c.toml"],
+     "config file {tmp}/c.toml: line 1: byte 0xff is not UTF-8: save the file as UTF-8"),
+    ("c.toml", DEEP_TOML, ["velocity", "--config", "{tmp}/c.toml"],
+     "config file {tmp}/c.toml: nested too deeply"),
+    ("b.toml", b"\xff\xfe[\x00", ["batch", "{tmp}/b.toml"],
+     "batch file {tmp}/b.toml: is UTF-16 encoded: save it as UTF-8"),
+    ("b.toml", b"x" * (2 << 20), ["batch", "{tmp}/b.toml"],
+     "batch file {tmp}/b.toml: larger than the limit of 1 MiB (see README, Limits)"),
+    ("run/checkpoint.json", DEEP_JSON, ["velocity", "--resume", "{tmp}/run"],
+     "checkpoint {tmp}/run/checkpoint.json: nested too deeply"),
+    ("run/checkpoint.json", "[1, 2]", ["velocity", "--resume", "{tmp}/run"],
+     "checkpoint {tmp}/run/checkpoint.json: Input should be a valid dictionary or instance of "
+     "_Checkpoint"),
+    ("run/checkpoint.json", "{\"options\": ", ["velocity", "--resume", "{tmp}/run"],
+     "checkpoint {tmp}/run/checkpoint.json: not valid JSON (Expecting value: line 1 column 13 "
+     "(char 12))"),
+    ("run/checkpoint.json",
+     _checkpoint(population=[[1.0, 0.1, 1.0, float("nan")]] * 40),
+     ["velocity", "--resume", "{tmp}/run"],
+     "checkpoint {tmp}/run/checkpoint.json: key 'ga.population.0.3': expected a finite "
+     "number, got NaN or infinity"),
+    ("run/checkpoint.json", _checkpoint(population=[]), ["velocity", "--resume", "{tmp}/run"],
+     "checkpoint {tmp}/run/checkpoint.json: key 'ga.population': List should have at least 1 "
+     "item after validation, not 0"),
+    ("run/checkpoint.json", _checkpoint(population=[[1.0, 0.1, 1.0, 2.5]] * 39),
+     ["velocity", "--resume", "{tmp}/run"],
+     "checkpoint {tmp}/run/checkpoint.json: Value error, population holds 39 individuals, "
+     "options.population is 40"),
+]
+
+
+@pytest.mark.parametrize("name, content, args, message", FILE_CASES,
+                         ids=[f"{c[0]}-{i}" for i, c in enumerate(FILE_CASES)])
+def test_bad_files(refused, tmp_path, name, content, args, message):
+    _write(tmp_path / name, content)
+    out = [] if "--resume" in args else ["--out", "{tmp}/out"]
+    if args[0] == "analyze":
+        out = []
+    refused([*args, *out], 1, message)
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/zero"), reason="no /dev/zero on this system")
+def test_dev_zero_is_refused_after_the_size_limit(refused):
+    # an endless file: at most MAX_TEXT_FILE_BYTES + 1 bytes are read
+    refused(["analyze", "--vehicle", "/dev/zero"], 1,
+            "vehicle file /dev/zero: larger than the limit of 1 MiB (see README, Limits)")
+    with pytest.raises(ConfigError):
+        read_text("/dev/zero", "file", limit=16)
+    assert MAX_TEXT_FILE_BYTES == 1 << 20
+
+
+def _finished_run(folder: Path, gains: str, options: dict | None = None) -> None:
+    record = {"options": options if options is not None else {**DEFAULT_OPTIONS,
+                                                               "loop": "velocity"}}
+    _write(folder / "run.json", json.dumps(record))
+    _write(folder / "gains.csv", gains)
+
+
+GAINS_HEADER = "loop,source,kp,ki,kd,cost,itae\n"
+RESULT_CASES = [
+    (GAINS_HEADER, None,
+     "gains table {tmp}/run/gains.csv: no rows"),
+    ("loop,source,kp\nvelocity,ga,1\n", None,
+     "gains table {tmp}/run/gains.csv: missing column 'ki'"),
+    (GAINS_HEADER + "velocity,ga,nan,1,1,1,1\n", None,
+     "gains table {tmp}/run/gains.csv: row 1, column 'kp': expected a finite number >= 0, "
+     "got nan"),
+    (GAINS_HEADER + "velocity,ga,1,1,1,oops,1\n", None,
+     "gains table {tmp}/run/gains.csv: row 1, column 'cost': expected a finite number, got "
+     "'oops'"),
+    ("\xe9".encode("latin-1"), None,
+     "gains table {tmp}/run/gains.csv: line 1: byte 0xe9 is not UTF-8: save the file as UTF-8"),
+    (GAINS_HEADER + "velocity,ga,1,1,1,1,1\n", {"loop": "velocity"},
+     "run record {tmp}/run/run.json: key 'options.current': Field required"),
+]
+
+
+@pytest.mark.parametrize("gains, options, message", RESULT_CASES)
+def test_bad_run_folders_for_robust(refused, tmp_path, gains, options, message):
+    _finished_run(tmp_path / "run", gains, options)
+    refused(["robust", "{tmp}/run", "--samples", "2", "--out", "{tmp}/out"], 1, message)
+
+
+def test_options_schema_matches_the_options_the_runner_writes():
+    assert set(OptionsSchema.model_fields) == set(DEFAULT_OPTIONS)
+    OptionsSchema.model_validate({**DEFAULT_OPTIONS, "loop": "pitch"})
+
+
+# --------------------------------------------------------------------------- vehicle numerics
+
+NUMERIC_CASES = [
+    ("hull.X_u", "-1e300",
+     "vehicle coefficient hull.X_u = -1e+300 kg/s is 5.4e+296 times its scale 1850 kg/s (from "
+     "the hull length, cruise speed and water density): outside 1e-9..1e9 times, where the "
+     "model is numerically meaningful"),
+    ("caudal_fin.max_force", "1e-300",
+     "vehicle coefficient caudal_fin.max_force = 1e-300 N is 2.1e-304 times its scale 4756 N "
+     "(from the hull length, cruise speed and water density): outside 1e-9..1e9 times, where "
+     "the model is numerically meaningful"),
+    ("caudal_fin.thrust_gain", "1e300",
+     "vehicle coefficient caudal_fin.thrust_gain = 1e+300 N/m is 2.5e+296 times its scale "
+     "3963 N/m (from the hull length, cruise speed and water density): outside 1e-9..1e9 "
+     "times, where the model is numerically meaningful"),
+    # physical ranges of the schema catch these first (docs/model.md, Enforced ranges)
+    ("environment.cruise_speed", "1e300",
+     "override environment.cruise_speed: must lie in [0, 100] m/s (see docs/model.md, "
+     "Enforced ranges), got 1e+300"),
+    ("hull.mass", "1e300",
+     "override hull.mass: must lie in [0, 1e+08] kg (see docs/model.md, Enforced ranges), got "
+     "1e+300"),
+]
+
+
+@pytest.mark.parametrize("key, value, message", NUMERIC_CASES)
+def test_vehicle_values_that_break_the_numerics(refused, tmp_path, key, value, message):
+    _write(tmp_path / "c.toml", f'[vehicle_overrides]\n"{key}" = {value}\n')
+    refused(["velocity", "--config", "{tmp}/c.toml", "--out", "{tmp}/out"], 1, message)
+
+
+def test_model_error_from_a_vehicle_file_names_the_key(refused, tmp_path):
+    text = VEHICLE_TEXT.replace('X_u = { value = -10.171,', 'X_u = { value = -1e300,')
+    assert text != VEHICLE_TEXT
+    _write(tmp_path / "v.toml", text)
+    refused(["analyze", "--vehicle", "{tmp}/v.toml"], 1, NUMERIC_CASES[0][2])
+
+
+# --------------------------------------------------------------------------- parsing
+
+PARSE_CASES = [
+    (["velocity", "--seed", "-1"], "--seed must be an integer in [0, 2**63 - 1], got -1"),
+    (["simulate", "velocity", "--gains", "1e308,1,1"],
+     "--gains '1e308,1,1': each gain must be at most 1e+12"),
+    (["velocity", "--reference", "1e308"],
+     "--reference 1e+308 m/s: must be within +-100 m/s (beyond any underwater vehicle)"),
+    (["pitch", "--reference", "2"],
+     "--reference 2 rad: must be within +-pi/2 rad (the loop is linearised about level flight)"),
+    (["velocity", "--current", "1e308"],
+     "--current '1e308': speeds must be at most 20 m/s (the strongest tidal currents reach "
+     "about 11 m/s)"),
+    (["velocity", "--current", "-1-4"], "--current '-1-4': speeds must be >= 0 m/s (a range is "
+     "LOW-HIGH)"),
+    (["velocity", "--current", "1--4"], "--current '1--4': speeds must be >= 0 m/s (a range is "
+     "LOW-HIGH)"),
+    (["velocity", "--current", "1e-3-4-5"], "--current '1e-3-4-5': expected a speed in m/s "
+     "such as 2 or a range LOW-HIGH such as 0.1-4"),
+    # wave options are checked without --wave too
+    (["velocity", "--wave-damping", "-1"], "wave damping-ratio must be > 0, got -1"),
+    (["velocity", "--omega0", "nan"], "wave omega0 must be > 0, got nan"),
+    (["roll", "--wave", "--omega0", "100"],
+     "--omega0 100 rad/s: must be below the Nyquist frequency pi/dt = 62.83 rad/s"),
+    (["velocity", "--bounds", ""],
+     "--bounds '': expected LOW:HIGH for kp,ki,kd such as 0:100,0:20,0:50"),
+    (["velocity", "--bounds", "0:inf,0:1,0:1"], "--bounds '0:inf,0:1,0:1': need 0 <= LOW < "
+     "HIGH, finite"),
+    (["velocity", "--horizon", "nan"], "--horizon must be > 0 s, got nan"),
+    (["velocity", "--current-time", "nan"], "--current-time must be >= 0 s, got nan"),
+    (["velocity", "--effort-weight", "inf"], "--effort-weight must be >= 0, got inf"),
+    (["velocity", "--filter", "nan"], "--filter must be > 0 rad/s, got nan"),
+]
+
+
+@pytest.mark.parametrize("args, message", PARSE_CASES, ids=lambda v: str(v)[:40])
+def test_bad_options(refused, args, message):
+    refused([*args, "--out", "{tmp}/out"], 1, message)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("1e-3-4", (0.001, 4.0)), ("1e-3-4e0", (0.001, 4.0)), ("1E-1-2.5e+0", (0.1, 2.5)),
+    (".5-4", (0.5, 4.0)), ("2", (2.0,)),
+])
+def test_currents_in_scientific_notation(text, expected):
+    levels = parse_current(text, 5)
+    want = np.linspace(expected[0], expected[-1], 5) if len(expected) == 2 else expected
+    np.testing.assert_allclose(levels, want, rtol=0, atol=0)
+
+
+def test_config_bounds_keep_full_precision(tmp_path):
+    path = _write(tmp_path / "c.toml",
+                  "[ga]\nbounds = [[0, 123.456789], [0.000123456789, 20], [0, 50.5]]\n")
+    options = {**DEFAULT_OPTIONS, **load_run_config(path), "loop": "velocity"}
+    assert run_settings(options).bounds == ((0.0, 123.456789), (0.000123456789, 20.0),
+                                            (0.0, 50.5))
+
+
+CONFIG_CASES = [
+    ("[scenario]\nhorizon = nan\n",
+     "config file {tmp}/c.toml: key 'scenario.horizon': expected a finite number, got NaN or "
+     "infinity"),
+    ("[ga]\nbounds = [[0, 1], [2, 1], [0, 1]]\n",
+     "config file {tmp}/c.toml: key 'ga.bounds.1': Value error, expected [LOW, HIGH] with 0 <= "
+     "LOW < HIGH, got [2.0, 1.0]"),
+    ("[ga]\nbounds = [[0, 1, 2], [0, 1], [0, 1]]\n",
+     "config file {tmp}/c.toml: key 'ga.bounds.0': List should have at most 2 items after "
+     "validation, not 3"),
+    ("[ga]\nbounds = [[-1, 1], [0, 1], [0, 1]]\n",
+     "config file {tmp}/c.toml: key 'ga.bounds.0': Value error, expected [LOW, HIGH] with 0 <= "
+     "LOW < HIGH, got [-1.0, 1.0]"),
+    ("[ga]\nbounds = [[0, inf], [0, 1], [0, 1]]\n",
+     "config file {tmp}/c.toml: key 'ga.bounds.0.1': expected a finite number, got NaN or "
+     "infinity"),
+]
+
+
+@pytest.mark.parametrize("text, message", CONFIG_CASES)
+def test_bad_config_values(refused, tmp_path, text, message):
+    _write(tmp_path / "c.toml", text)
+    refused(["velocity", "--config", "{tmp}/c.toml", "--out", "{tmp}/out"], 1, message)
+
+
+# --------------------------------------------------------------------------- batches
+
+BATCH_CASES = [
+    ("run = 5\n", "batch file {tmp}/b.toml: key 'run': expected tables [[run]]"),
+    ("matrix = 5\n", "batch file {tmp}/b.toml: key 'matrix': expected tables [[matrix]]"),
+    ("defaults = 5\n", "batch file {tmp}/b.toml: key 'defaults': expected a table [defaults]"),
+    ("run = [5]\n", "batch file {tmp}/b.toml: key 'run.0': expected a table"),
+    ('[[run]]\nname = "r"\nloop = "roll"\nscenario = { current = "1" }\n',
+     "batch file {tmp}/b.toml: run 'r': --current applies to the velocity loop: a current makes "
+     "no rotation"),
+    ('[[run]]\nname = "r"\nloop = "pitch"\nscenario = { reference = 0.0 }\n',
+     "batch file {tmp}/b.toml: run 'r': nothing to tune: give --wave or a non-zero --reference"),
+    ('[[matrix]]\nloop = ["pitch"]\n[defaults.scenario]\nreference = 0.0\n',
+     "batch file {tmp}/b.toml: run 'pitch-none-seed0': nothing to tune: give --wave or a "
+     "non-zero --reference"),
+    ('[defaults.ga]\nbounds = [[0, 1], [0, 1]]\n[[matrix]]\nloop = ["pitch"]\n',
+     "batch file {tmp}/b.toml: key 'defaults.ga.bounds': List should have at least 3 items "
+     "after validation, not 2"),
+    ('[[run]]\nloop = "velocity"\nga = { bounds = [[0, 1], [0, nan], [0, 1]] }\n',
+     "batch file {tmp}/b.toml: key 'run.0.ga.bounds.1.1': expected a finite number, got NaN "
+     "or infinity"),
+    ('[[run]]\nloop = "velocity"\nvehicle_overrides = { "caudal_fin.max_force" = 1e-300 }\n',
+     "batch file {tmp}/b.toml: run 'velocity-none-seed0': vehicle coefficient "
+     "caudal_fin.max_force = 1e-300 N is 2.1e-304 times its scale 4756 N (from the hull "
+     "length, cruise speed and water density): outside 1e-9..1e9 times, where the model is "
+     "numerically meaningful"),
+]
+
+
+@pytest.mark.parametrize("text, message", BATCH_CASES, ids=lambda v: str(v)[:30])
+def test_bad_batches_do_not_start(refused, tmp_path, text, message):
+    _write(tmp_path / "b.toml", text)
+    refused(["batch", "{tmp}/b.toml", "--out", "{tmp}/out"], 1, message)
+
+
+def test_every_float_option_is_finite_in_the_schema():
+    # the same check as the CLI's, for values arriving through a checkpoint
+    nan_horizon = {**DEFAULT_OPTIONS, "loop": "velocity", "horizon": math.nan}
+    with pytest.raises(ConfigError, match="--horizon must be > 0 s, got nan"):
+        run_settings(nan_horizon)
