@@ -22,6 +22,7 @@ from auvtune.files import OptionsSchema, read_text
 from auvtune.limits import BYTES_PER_RESPONSE_ROW, MAX_TEXT_FILE_BYTES
 from auvtune.scenario import parse_current
 
+
 def _tree(root: Path) -> list[tuple[str, int]]:
     return sorted((str(p.relative_to(root)), p.stat().st_size if p.is_file() else -1)
                   for p in root.rglob("*"))
