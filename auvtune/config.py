@@ -22,6 +22,7 @@ from auvtune.files import read_toml, schema_error
 from auvtune.limits import (
     MAX_BATCH_RUNS,
     MAX_CURRENT_LEVELS,
+    MAX_FILTER_BANDWIDTH,
     MAX_GAIN_SETS,
     MAX_GENERATIONS,
     MAX_POPULATION,
@@ -211,6 +212,9 @@ def run_settings(options: dict[str, Any]) -> RunSettings:
     check_count("--population", options["population"], MAX_POPULATION, low=4)
     check_count("--generations", options["generations"], MAX_GENERATIONS)
     check_count("--gains (given)", len(options["gains"]), MAX_GAIN_SETS, low=0)
+    if options["filter_bandwidth"] > MAX_FILTER_BANDWIDTH:
+        raise ConfigError(f"--filter must be at most {MAX_FILTER_BANDWIDTH:g} rad/s, got "
+                          f"{options['filter_bandwidth']:g}")
     if not 0 <= options["seed"] <= _MAX_SEED:
         raise ConfigError(f"--seed must be an integer in [0, 2**63 - 1], got {options['seed']}")
     currents = (parse_current(str(options["current"]), options["current_levels"])

@@ -52,6 +52,7 @@ __all__ = [
     "MAX_WAVE_REALISATIONS",
     "MAX_ANGLE_REFERENCE",
     "MAX_CURRENT_SPEED",
+    "MAX_FILTER_BANDWIDTH",
     "MAX_GAIN",
     "MAX_SPEED_REFERENCE",
     "MEMORY_LIMIT_BYTES",
@@ -167,4 +168,5 @@ def estimate_run(*, steps: int, scenarios: int, gain_sets: int, population: int,
 MAX_CURRENT_SPEED = 20.0  # m/s; the strongest tidal current, Saltstraumen, is about 11 m/s
 MAX_SPEED_REFERENCE = 100.0  # m/s; beyond any underwater vehicle (supercavitating: ~100 m/s)
 MAX_ANGLE_REFERENCE = 1.5707963267948966  # rad (90 deg); the loops are linearised about level
+MAX_FILTER_BANDWIDTH = 1e6  # rad/s; exp(-N dt) = 0 already for dt >= 0.1 ms: a pure difference
 MAX_GAIN = 1e12  # drives a 1000 N actuator to its limit at an error of 1e-9; larger overflow

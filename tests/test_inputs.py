@@ -316,6 +316,8 @@ PARSE_CASES = [
     (["velocity", "--current-time", "nan"], "--current-time must be >= 0 s, got nan"),
     (["velocity", "--effort-weight", "inf"], "--effort-weight must be >= 0, got inf"),
     (["velocity", "--filter", "nan"], "--filter must be > 0 rad/s, got nan"),
+    (["simulate", "velocity", "--gains", "1,1,1", "--filter", "1e308"],
+     "--filter must be at most 1e+06 rad/s, got 1e+308"),
 ]
 
 
