@@ -277,6 +277,20 @@ def test_vehicle_values_that_break_the_numerics(refused, tmp_path, key, value, m
     refused(["velocity", "--config", "{tmp}/c.toml", "--out", "{tmp}/out"], 1, message)
 
 
+def test_a_pole_too_fast_to_discretise_is_a_model_error(vehicle):
+    # within 1e9 of its scale, but Z_q = 1.1e12 kg*m/s (m U is about 11) puts a pole of the
+    # heave-pitch plant at about +7e9 1/s: e^(A dt) overflows, so the builder refuses it
+    from auvtune.errors import ModelError
+    from auvtune.model import pectoral_fin
+
+    fast = vehicle.with_overrides({"hull.Z_q": 1.11e12})
+    with pytest.raises(ModelError, match=r"^pectoral heave-pitch model has a pole at .* 1/s, "
+                       r"faster than 1e\+06 1/s \(a time constant under 1 us\): check the "
+                       r"\[hull\] and \[environment\] coefficients of the vehicle file$"):
+        pectoral_fin(fast)
+    assert np.all(np.isfinite(pectoral_fin(vehicle).A))
+
+
 def test_model_error_from_a_vehicle_file_names_the_key(refused, tmp_path):
     text = VEHICLE_TEXT.replace('X_u = { value = -10.171,', 'X_u = { value = -1e300,')
     assert text != VEHICLE_TEXT

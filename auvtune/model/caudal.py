@@ -38,7 +38,7 @@ __all__ = ["PolePlacement", "caudal_fin", "place_caudal_poles", "stabilised_caud
 CAUDAL_STATES = ["Z", "alpha", "Z_dot", "alpha_dot", "phi_1", "phi_2", "phi_3"]
 
 
-@guarded_builder("caudal_fin")
+@guarded_builder("caudal fin", "[caudal_fin], [theodorsen] and [environment]")
 def caudal_fin(vehicle: Vehicle) -> ct.StateSpace:
     """Open-loop caudal-fin model (7 states, 2 inputs, 2 outputs).
 
@@ -126,7 +126,7 @@ class PolePlacement:
     reference_gain: np.ndarray
 
 
-@guarded_builder("caudal_fin")
+@guarded_builder("caudal fin", "[caudal_fin]")
 def place_caudal_poles(vehicle: Vehicle, poles: tuple[complex, ...] | None = None) -> PolePlacement:
     """Place the caudal fin's poles (python-control ``place``) and normalise its DC gain.
 

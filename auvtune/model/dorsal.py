@@ -26,7 +26,7 @@ from auvtune.vehicle import Vehicle
 __all__ = ["dorsal_fin"]
 
 
-@guarded_builder("dorsal_fin")
+@guarded_builder("dorsal sway-yaw", "[hull] and [environment]")
 def dorsal_fin(vehicle: Vehicle) -> ct.StateSpace:
     """Sway-yaw dynamics driven by the dorsal fins, linearised about cruise speed U.
 

@@ -25,7 +25,7 @@ from auvtune.vehicle import Vehicle
 __all__ = ["hull_surge_roll"]
 
 
-@guarded_builder("hull")
+@guarded_builder("hull surge-roll", "[hull] and [environment]")
 def hull_surge_roll(vehicle: Vehicle) -> ct.StateSpace:
     """Surge-roll hull dynamics as a ``StateSpace``.
 

@@ -28,7 +28,7 @@ from auvtune.vehicle import Vehicle
 __all__ = ["pectoral_fin"]
 
 
-@guarded_builder("pectoral_fin")
+@guarded_builder("pectoral heave-pitch", "[hull] and [environment]")
 def pectoral_fin(vehicle: Vehicle) -> ct.StateSpace:
     """Heave-pitch dynamics driven by the pectoral fins, linearised about cruise speed U.
 

@@ -27,9 +27,12 @@ import numpy as np
 from auvtune.errors import ModelError
 from auvtune.vehicle import Vehicle
 
-__all__ = ["SCALE_RANGE", "check_scales", "guarded_builder"]
+__all__ = ["MAX_RATE", "SCALE_RANGE", "check_scales", "guarded_builder"]
 
 SCALE_RANGE = 1e9
+# 1/s; a time constant under 1 us is no rigid-body or fin mode (the shipped vehicle's fastest
+# is 41 1/s), and an unstable one that fast overflows the discretisation
+MAX_RATE = 1e6
 T = TypeVar("T")
 
 # unit -> (powers of L, U) of its scale, with a factor rho/2 when it is dynamic
@@ -79,9 +82,11 @@ def check_scales(vehicle: Vehicle) -> None:
                     "meaningful")
 
 
-def guarded_builder(system: str):
+def guarded_builder(system: str, sections: str):
     """Decorate a builder ``f(vehicle, ...)``: scales checked first, no floating-point
-    warnings, a singular matrix or non-finite result a :class:`ModelError`."""
+    warnings; a singular matrix, a non-finite result or a pole faster than
+    :data:`MAX_RATE` is a :class:`ModelError` that points to the vehicle file's
+    ``sections``."""
 
     def decorate(build: Callable[..., T]) -> Callable[..., T]:
         @functools.wraps(build)
@@ -91,12 +96,18 @@ def guarded_builder(system: str):
                 with np.errstate(all="ignore"):
                     result = build(vehicle, *args, **kwargs)
             except np.linalg.LinAlgError as exc:
-                raise ModelError(f"{system}: {exc} (check the [{system}] coefficients of the "
-                                 "vehicle file)") from None
-            matrices = (result.A, result.B, result.C) if isinstance(result, ct.StateSpace) else ()
-            if not all(np.isfinite(m).all() for m in matrices):
-                raise ModelError(f"{system} model is not finite: check the [{system}] "
+                raise ModelError(f"{system} model: {exc}: check the {sections} coefficients "
+                                 "of the vehicle file") from None
+            if not isinstance(result, ct.StateSpace):
+                return result
+            if not all(np.isfinite(m).all() for m in (result.A, result.B, result.C)):
+                raise ModelError(f"{system} model is not finite: check the {sections} "
                                  "coefficients of the vehicle file")
+            fastest = max(np.linalg.eigvals(result.A), key=abs)
+            if abs(fastest) > MAX_RATE:
+                raise ModelError(f"{system} model has a pole at {fastest:.3g} 1/s, faster than "
+                                 f"{MAX_RATE:g} 1/s (a time constant under 1 us): check the "
+                                 f"{sections} coefficients of the vehicle file")
             return result
 
         return checked
