@@ -274,12 +274,13 @@ def _tuning_options(loop: str | None):
     def command(
         ctx: typer.Context,
         config: Annotated[Path | None, typer.Option(
-            help="Run config TOML; options given here override it.")] = None,
+            help="Run config TOML (at most 1 MiB); options given here override it.")] = None,
         resume: Annotated[Path | None, typer.Option(
             help="Continue the interrupted run in this folder from its checkpoint.")] = None,
         current: Annotated[str | None, typer.Option(
             help="Current speed [m/s] stepping in at --current-time: 2, or a range 0.1-4 "
-                 "evaluated at --current-levels speeds (velocity loop).")] = None,
+                 "evaluated at --current-levels speeds (velocity loop; at most "
+                 f"{limits.MAX_CURRENT_SPEED:g} m/s).")] = None,
         current_levels: Annotated[int, typer.Option(
             help="Evenly spaced speeds across a --current range "
                  f"(at most {limits.MAX_CURRENT_LEVELS:,}).")] = 5,
@@ -300,7 +301,8 @@ def _tuning_options(loop: str | None):
                  f"{limits.MAX_SCENARIOS:,}).")] = 1,
         reference: Annotated[float | None, typer.Option(
             help="Reference step [m/s or rad] (default: cruise speed; 0 rad with --wave, "
-                 "5 deg without).")] = None,
+                 f"5 deg without; within +-{limits.MAX_SPEED_REFERENCE:g} m/s or +-pi/2 "
+                 "rad).")] = None,
         seed: Annotated[int, typer.Option(
             help="Seed of the GA and the wave noise (0 to 2**63-1).")] = 0,
         population: Annotated[int, typer.Option(
@@ -320,7 +322,8 @@ def _tuning_options(loop: str | None):
                  "is refused.")] = 300.0,
         dt: Annotated[float, typer.Option(help="Sample time [s].")] = 0.05,
         filter_bandwidth: Annotated[float, typer.Option(
-            "--filter", help="Derivative filter bandwidth N [rad/s].")] = 20.0,
+            "--filter", help="Derivative filter bandwidth N [rad/s] (at most "
+                             f"{limits.MAX_FILTER_BANDWIDTH:g}).")] = 20.0,
         no_saturation: Annotated[bool, typer.Option(
             "--no-saturation", help="Linear loop: no actuator limit.")] = False,
         gains: Annotated[list[str] | None, typer.Option(

@@ -423,3 +423,14 @@ def test_every_float_option_is_finite_in_the_schema():
     nan_horizon = {**DEFAULT_OPTIONS, "loop": "velocity", "horizon": math.nan}
     with pytest.raises(ConfigError, match="--horizon must be > 0 s, got nan"):
         run_settings(nan_horizon)
+
+
+def test_help_states_the_limits(run_cli):
+    _, out, _ = run_cli("velocity", "--help")
+    text = " ".join(out.split())
+    for limit in ("at most 1,000,000 steps", "above 24 GB of memory is refused",
+                  "GA population size (4 to 10,000)", "GA generations (1 to 10,000)",
+                  "(at most 1,000)", "at most 20 m/s", "at most 1 MiB"):
+        assert limit in text, limit
+    _, out, _ = run_cli("batch", "--help")
+    assert "at most 10,000 runs" in " ".join(out.split())
