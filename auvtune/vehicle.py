@@ -220,6 +220,7 @@ class Vehicle:
             vehicle = dataclasses.replace(
                 vehicle, **{section_name: dataclasses.replace(section, **{key: checked})}
             )
+        _check_inside_hull(vehicle.hull, None)
         return vehicle
 
 
@@ -286,6 +287,17 @@ def _check_value(spec: dataclasses.Field, value: Any, where: str) -> Any:
                           f"{spec.metadata['unit']} (see docs/model.md, Enforced ranges), got "
                           f"{value:g}")
     return value
+
+
+def _check_inside_hull(hull: Hull, path: Path | None) -> None:
+    """Centres of gravity and buoyancy lie inside the hull: offsets at most its length."""
+    for key in ("x_g", "y_g", "z_g", "x_gb", "z_gb"):
+        value = getattr(hull, key)
+        where = f"vehicle file {path}: key 'hull.{key}'" if path else f"override hull.{key}"
+        if abs(value) > hull.length:
+            raise ConfigError(f"{where}: must be within +-hull.length = "
+                              f"{hull.length:g} m (the centres of gravity and buoyancy lie "
+                              f"inside the hull), got {value:g}")
 
 
 def _parse_section(cls: type, raw: Any, path: Path, name: str, sources: dict[str, str]) -> Any:
@@ -355,4 +367,5 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
     sections = {
         name: _parse_section(cls, raw[name], path, name, sources) for name, cls in _SECTIONS.items()
     }
+    _check_inside_hull(sections["hull"], path)
     return Vehicle(name=str(raw.get("name", path.stem)), sources=sources, **sections)

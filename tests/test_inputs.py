@@ -268,6 +268,9 @@ NUMERIC_CASES = [
     ("hull.mass", "1e300",
      "override hull.mass: must lie in [0, 1e+08] kg (see docs/model.md, Enforced ranges), got "
      "1e+300"),
+    ("hull.z_gb", "6e8",
+     "override hull.z_gb: must be within +-hull.length = 1.2 m (the centres of gravity and "
+     "buoyancy lie inside the hull), got 6e+08"),
 ]
 
 
