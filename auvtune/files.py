@@ -160,6 +160,7 @@ class OptionsSchema(_Schema):
     effort_weight: float
 
 
+_Word = Annotated[int, Field(ge=0, lt=2**32)]
 # a GA individual as the checkpoint stores it: kp, ki, kd and its cost, all finite
 _Row = Annotated[list[float], Field(min_length=4, max_length=4)]
 
@@ -179,10 +180,17 @@ class _GAState(_Schema):
     hall_of_fame: list[_Row] = Field(min_length=1)
     log: list[_LogEntry] = Field(min_length=1)
     evaluations: int = Field(ge=0)
-    # Python's random.getstate(): version, 625 words of the Mersenne Twister, gauss_next
-    random_state: Annotated[tuple[int, Annotated[list[int], Field(min_length=625,
-                                                                  max_length=625)],
+    # Python's random.getstate(): version 3, 624 32-bit words of the Mersenne Twister and
+    # its position (<= 624), gauss_next
+    random_state: Annotated[tuple[Literal[3], Annotated[list[_Word], Field(min_length=625,
+                                                                           max_length=625)],
                                   float | None], Field(strict=False)]
+
+    @model_validator(mode="after")
+    def _position(self) -> _GAState:
+        if self.random_state[1][-1] > 624:
+            raise ValueError("random_state: the Mersenne Twister position must be <= 624")
+        return self
 
 
 class _Checkpoint(BaseModel):

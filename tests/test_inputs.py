@@ -182,6 +182,10 @@ FILE_CASES = [
     ("run/checkpoint.json", _checkpoint(population=[]), ["velocity", "--resume", "{tmp}/run"],
      "checkpoint {tmp}/run/checkpoint.json: key 'ga.population': List should have at least 1 "
      "item after validation, not 0"),
+    ("run/checkpoint.json", _checkpoint(random_state=[3, [2**32] * 624 + [624], None]),
+     ["velocity", "--resume", "{tmp}/run"],
+     "checkpoint {tmp}/run/checkpoint.json: key 'ga.random_state.1.0': Input should be less "
+     "than 4294967296"),
     ("run/checkpoint.json", _checkpoint(population=[[1.0, 0.1, 1.0, 2.5]] * 39),
      ["velocity", "--resume", "{tmp}/run"],
      "checkpoint {tmp}/run/checkpoint.json: Value error, population holds 39 individuals, "
