@@ -56,6 +56,8 @@ def parse_poles(text: str) -> tuple[complex, ...]:
         raise ConfigError(
             f"--poles {text!r}: expected comma-separated numbers such as -40,-20+20j,-20-20j"
         ) from None
+    if not all(np.isfinite(p) and abs(p) <= 1e9 for p in poles):
+        raise ConfigError(f"--poles {text!r}: expected finite poles within 1e9 1/s")
     return poles
 
 

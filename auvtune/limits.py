@@ -52,6 +52,7 @@ __all__ = [
     "MAX_WAVE_REALISATIONS",
     "MAX_ANGLE_REFERENCE",
     "MAX_CURRENT_SPEED",
+    "MAX_DEPTH",
     "MAX_FILTER_BANDWIDTH",
     "MAX_GAIN",
     "MAX_SPEED_REFERENCE",
@@ -165,6 +166,7 @@ def estimate_run(*, steps: int, scenarios: int, gain_sets: int, population: int,
     return estimate
 
 # Physical ranges of run options (a value beyond them describes no sea and no vehicle):
+MAX_DEPTH = 11_000.0  # m; the deepest ocean, the Challenger Deep, is about 10 935 m
 MAX_CURRENT_SPEED = 20.0  # m/s; the strongest tidal current, Saltstraumen, is about 11 m/s
 MAX_SPEED_REFERENCE = 100.0  # m/s; beyond any underwater vehicle (supercavitating: ~100 m/s)
 MAX_ANGLE_REFERENCE = 1.5707963267948966  # rad (90 deg); the loops are linearised about level

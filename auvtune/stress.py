@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass
 
 from auvtune.errors import ConfigError
+from auvtune.limits import MAX_CURRENT_SPEED, MAX_DEPTH, MAX_SPEED_REFERENCE
 from auvtune.vehicle import Vehicle
 
 __all__ = ["MATERIALS", "PAPER_STRESS_MPA", "Material", "StressReport", "assess_stress"]
@@ -94,10 +95,14 @@ def assess_stress(
         A key of :data:`MATERIALS`.
     """
     speed = vehicle.environment.cruise_speed if speed is None else speed
-    for label, value, unit in (("depth", depth, "m"), ("speed", speed, "m/s"),
-                               ("current", current, "m/s")):
+    for label, value, unit, most in (("depth", depth, "m", MAX_DEPTH),
+                                     ("speed", speed, "m/s", MAX_SPEED_REFERENCE),
+                                     ("current", current, "m/s", MAX_CURRENT_SPEED)):
         if not math.isfinite(value) or value < 0:
             raise ConfigError(f"{label} must be a number >= 0 {unit}, got {value:g}")
+        if value > most:
+            raise ConfigError(f"{label} must be at most {most:g} {unit} (see README, Limits), "
+                              f"got {value:g}")
     if material not in MATERIALS:
         raise ConfigError(f"unknown material {material!r}: expected one of {', '.join(MATERIALS)}")
     rho, g = vehicle.environment.water_density, vehicle.environment.gravity

@@ -337,6 +337,12 @@ PARSE_CASES = [
     (["velocity", "--current-time", "nan"], "--current-time must be >= 0 s, got nan"),
     (["velocity", "--effort-weight", "inf"], "--effort-weight must be >= 0, got inf"),
     (["velocity", "--filter", "nan"], "--filter must be > 0 rad/s, got nan"),
+    (["stress", "--speed", "1e308"],
+     "speed must be at most 100 m/s (see README, Limits), got 1e+308"),
+    (["stress", "--depth", "1e308"],
+     "depth must be at most 11000 m (see README, Limits), got 1e+308"),
+    (["analyze", "--poles", "nan,-1,-2,-3,-4,-5,-6"],
+     "--poles 'nan,-1,-2,-3,-4,-5,-6': expected finite poles within 1e9 1/s"),
     (["simulate", "velocity", "--gains", "1,1,1", "--filter", "1e308"],
      "--filter must be at most 1e+06 rad/s, got 1e+308"),
 ]
@@ -344,7 +350,8 @@ PARSE_CASES = [
 
 @pytest.mark.parametrize("args, message", PARSE_CASES, ids=lambda v: str(v)[:40])
 def test_bad_options(refused, args, message):
-    refused([*args, "--out", "{tmp}/out"], 1, message)
+    out = [] if args[0] in ("stress", "analyze") else ["--out", "{tmp}/out"]
+    refused([*args, *out], 1, message)
 
 
 @pytest.mark.parametrize("text, expected", [
