@@ -276,7 +276,8 @@ def _tuning_options(loop: str | None):
     def command(
         ctx: typer.Context,
         config: Annotated[Path | None, typer.Option(
-            help="Run config TOML (at most 1 MiB); options given here override it.")] = None,
+            help=f"Run config TOML (at most {limits.MAX_TEXT_FILE_BYTES >> 20} MiB); options "
+                 "given here override it.")] = None,
         resume: Annotated[Path | None, typer.Option(
             help="Continue the interrupted run in this folder from its checkpoint.")] = None,
         current: Annotated[str | None, typer.Option(
@@ -393,7 +394,7 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
             raise ConfigError("simulate needs --gains KP,KI,KD")
         settings = run_settings(options)  # validate before anything is created
         estimate = run_estimate(settings, len(options["gains"]), optimise)
-        if estimate.seconds > 60 or estimate.memory_bytes > 1e9:
+        if estimate.is_large:
             _console().print(f"note: a large run, {estimate.describe()} (estimate)")
         generations = settings.ga.generations
         folder = out

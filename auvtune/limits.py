@@ -123,6 +123,11 @@ class RunEstimate:
     memory_bytes: float
     seconds: float
 
+    @property
+    def is_large(self) -> bool:
+        """Worth telling the user before it starts: over a minute or a gigabyte."""
+        return self.seconds > 60 or self.memory_bytes > 1e9
+
     def describe(self) -> str:
         """``"about 2.5 GB of memory and 3 min"``."""
         minutes = self.seconds / 60
