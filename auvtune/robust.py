@@ -75,7 +75,9 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
     ResultsError
         If ``run_dir`` holds no finished run or no gains of ``source``.
     ConfigError
-        For ``samples < 1``.
+        For ``samples`` outside 1 to :data:`auvtune.limits.MAX_SAMPLES`, a negative
+        ``seed``, or a ``run.json``/``gains.csv`` that is unreadable or not what a run
+        writes (:mod:`auvtune.files`).
     """
     run_dir = Path(run_dir)
     check_count("--samples", samples, MAX_SAMPLES)
