@@ -11,7 +11,6 @@ with their checkpoint kept, and ``summary.csv`` lists what finished.
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import signal
@@ -28,6 +27,7 @@ import pandas as pd
 
 from auvtune.config import BatchRun
 from auvtune.errors import AuvtuneError, Interrupted, ResultsError
+from auvtune.files import read_gains, read_json
 from auvtune.results import (
     MARKER,
     cannot_write,
@@ -86,8 +86,8 @@ def _done_row(run: BatchRun, path: Path) -> dict | None:
     if not is_complete(path):
         return None
     try:
-        return _row(run, pd.read_csv(path / "gains.csv"), "done", "", 0.0)
-    except (OSError, ValueError, KeyError, IndexError):  # missing or corrupt: run it again
+        return _row(run, read_gains(path / "gains.csv"), "done", "", 0.0)
+    except (AuvtuneError, KeyError, IndexError):  # missing or corrupt: run it again
         return None
 
 
@@ -168,7 +168,7 @@ def _changed(out: Path, digests: dict[str, dict[str, str]]) -> list[str]:
     path = out / BATCH_FILE
     if not path.is_file():
         return []
-    recorded = json.loads(path.read_text(encoding="utf-8"))
+    recorded = read_json(path, "batch record")
     inputs = recorded.get("inputs", {}) if isinstance(recorded, dict) else {}
     return [name for name, digest in digests.items() if inputs.get(name, digest) != digest]
 

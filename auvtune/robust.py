@@ -11,7 +11,6 @@ coefficients that hurt most are those whose factor correlates most with the cost
 
 from __future__ import annotations
 
-import json
 import math
 import warnings
 from dataclasses import dataclass
@@ -24,6 +23,8 @@ import scipy.stats
 from auvtune.config import run_settings
 from auvtune.cost import combine_costs
 from auvtune.errors import ConfigError, ResultsError
+from auvtune.files import read_gains, read_run_record
+from auvtune.limits import MAX_SAMPLES, check_count
 from auvtune.loops import build_loop, closed_loop_poles
 from auvtune.model import inner_feedback
 from auvtune.pid import PIDGains
@@ -73,15 +74,18 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
     ResultsError
         If ``run_dir`` holds no finished run or no gains of ``source``.
     ConfigError
-        For ``samples < 1``.
+        For ``samples`` outside 1 to :data:`auvtune.limits.MAX_SAMPLES`, a negative
+        ``seed``, or a ``run.json``/``gains.csv`` that is unreadable or not what a run
+        writes (:mod:`auvtune.files`).
     """
     run_dir = Path(run_dir)
-    if samples < 1:
-        raise ConfigError(f"--samples must be >= 1, got {samples}")
+    check_count("--samples", samples, MAX_SAMPLES)
+    if seed < 0:
+        raise ConfigError(f"--seed must be >= 0, got {seed}")
     if not is_complete(run_dir):
         raise ResultsError(f"{run_dir} holds no finished run (run.json is missing)")
-    options = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))["options"]
-    table = pd.read_csv(run_dir / "gains.csv")
+    options = read_run_record(run_dir / "run.json")["options"]
+    table = read_gains(run_dir / "gains.csv")
     chosen = table[table["source"] == source]
     if chosen.empty:
         raise ResultsError(f"{run_dir}/gains.csv has no gains from source {source!r}")

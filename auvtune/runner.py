@@ -23,6 +23,7 @@ from typing import Any
 
 from auvtune.config import DEFAULT_OPTIONS, run_settings
 from auvtune.errors import ConfigError, Interrupted, ResultsError
+from auvtune.files import read_checkpoint
 from auvtune.pid import parse_gains
 from auvtune.results import (
     MARKER,
@@ -193,7 +194,7 @@ def _resume(folder: Path, *, force: bool, optimise: bool, loop: str | None, plot
         if is_complete(folder):
             raise ResultsError(f"{folder} holds a finished run: nothing to resume")
         raise ResultsError(f"{folder} has no {CHECKPOINT}: nothing to resume")
-    saved = json.loads(path.read_text(encoding="utf-8"))
+    saved = read_checkpoint(path)
     saved.setdefault("kind", KIND)  # checkpoints written before kinds were recorded
     options, state = complete_options(saved["options"]), saved.get("ga")
     recorded = saved["options"]["loop"]

@@ -30,7 +30,6 @@ drag in surge; for roll and pitch the cause is not isolated further).
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,6 +42,7 @@ from auvtune.config import DEFAULT_OPTIONS, run_settings
 from auvtune.cost import integral_costs
 from auvtune.disturbances import current_step, wave_realisation
 from auvtune.errors import ConfigError, ModelError, ResultsError
+from auvtune.files import read_gains, read_run_record
 from auvtune.loops import LoopPlant, build_loop
 from auvtune.metrics import step_metrics
 from auvtune.model.caudal import inner_feedback
@@ -441,10 +441,10 @@ def validate_run(run_dir: Path, overrides: dict | None = None) -> Validation:
     run_dir = Path(run_dir)
     if not is_complete(run_dir):
         raise ResultsError(f"{run_dir} holds no finished run (run.json is missing)")
-    recorded = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))
+    recorded = read_run_record(run_dir / "run.json")
     options = {**DEFAULT_OPTIONS, **(recorded.get("options") or {}), **(overrides or {})}
     settings = run_settings(options)
-    table = pd.read_csv(run_dir / "gains.csv")
+    table = read_gains(run_dir / "gains.csv")
     sources = [str(s) for s in table["source"]]
     gain_sets = {s: PIDGains(*row) for s, row in
                  zip(sources, table[["kp", "ki", "kd"]].astype(float).to_numpy(), strict=True)}

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -19,6 +18,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from auvtune.errors import ConfigError
+from auvtune.files import read_toml
 
 __all__ = [
     "Vehicle",
@@ -38,38 +38,53 @@ _NONPOSITIVE = "nonpositive"
 _ANY = "any"
 
 
-def _coef(unit: str, rule: str = _ANY, default: Any = dataclasses.MISSING) -> Any:
-    """A dataclass field carrying its unit and admissible range as metadata.
+# Physical ranges (inclusive, in the field's unit) where nature or engineering sets one;
+# docs/model.md, "Enforced ranges", gives each reason.
+_WATER = (900.0, 1300.0)  # liquid water: hot fresh water ~958, Dead Sea brine ~1240 kg/m^3
+_EARTH = (9.7, 9.9)  # Earth's surface gravity: 9.78 (equator) to 9.83 (poles) m/s^2
+_SPEED = (0.0, 100.0)  # m/s; no underwater vehicle exceeds ~100 (supercavitating torpedoes)
+_SIZE = (0.01, 200.0)  # m; from a 1 cm model to beyond the largest submarine (~175 m)
+_MASS = (0.0, 1e8)  # kg; the largest submarine displaces ~4.8e7 kg
+_FLAPPING = (0.0, 100.0)  # Hz; fish and robotic fins beat below ~30 Hz
+_AMPLITUDE = (0.0, math.pi)  # rad; a fin cannot swing further than half a turn either way
+_PHASE = (-2 * math.pi, 2 * math.pi)  # rad; one period each way
+
+
+def _coef(unit: str, rule: str = _ANY, limits: tuple[float, float] | None = None, *,
+          default: Any = dataclasses.MISSING) -> Any:
+    """A dataclass field carrying its unit, sign rule and physical range as metadata.
 
     A field with a ``default`` is optional in a vehicle file (its source is then "default");
     it is keyword-only, so required fields may still follow it in the class.
     """
+    metadata = {"unit": unit, "rule": rule, "limits": limits}
     if default is dataclasses.MISSING:
-        return field(metadata={"unit": unit, "rule": rule})
-    return field(default=default, kw_only=True, metadata={"unit": unit, "rule": rule})
+        return field(metadata=metadata)
+    return field(default=default, kw_only=True, metadata=metadata)
 
 
 def _choice(default: str, *choices: str) -> Any:
     """An optional text entry, one of ``choices``; ``default`` when the file omits it."""
-    return field(default=default, metadata={"unit": "-", "rule": "choice", "choices": choices})
+    return field(default=default,
+                 metadata={"unit": "-", "rule": "choice", "choices": choices, "limits": None})
 
 
 @dataclass(frozen=True)
 class Environment:
     """Water and cruise condition."""
 
-    water_density: float = _coef("kg/m^3", _POSITIVE)
-    gravity: float = _coef("m/s^2", _POSITIVE)
-    cruise_speed: float = _coef("m/s", _POSITIVE)
+    water_density: float = _coef("kg/m^3", _POSITIVE, _WATER)
+    gravity: float = _coef("m/s^2", _POSITIVE, _EARTH)
+    cruise_speed: float = _coef("m/s", _POSITIVE, _SPEED)
 
 
 @dataclass(frozen=True)
 class Hull:
     """Gertler-hull rigid body, added mass, damping (SNAME symbols, SI units)."""
 
-    length: float = _coef("m", _POSITIVE)
-    diameter: float = _coef("m", _POSITIVE)
-    mass: float = _coef("kg", _POSITIVE)
+    length: float = _coef("m", _POSITIVE, _SIZE)
+    diameter: float = _coef("m", _POSITIVE, _SIZE)
+    mass: float = _coef("kg", _POSITIVE, _MASS)
     I_x: float = _coef("kg*m^2", _POSITIVE)
     I_y: float = _coef("kg*m^2", _POSITIVE)
     I_z: float = _coef("kg*m^2", _POSITIVE)
@@ -105,16 +120,17 @@ class Hull:
     wave_pitch_gain: float = _coef("N*m", _NONNEGATIVE)
     # Quadratic (cross-flow) drag of the nonlinear model (auvtune.model.nonlinear); zero
     # leaves the axis linear. The surge drag is split so that it equals X_u U at cruise.
-    X_u_abs_u: float = _coef("kg/m", _NONPOSITIVE, 0.0)
-    Y_v_abs_v: float = _coef("kg/m", _NONPOSITIVE, 0.0)
-    Z_w_abs_w: float = _coef("kg/m", _NONPOSITIVE, 0.0)
-    K_p_abs_p: float = _coef("kg*m^2/rad^2", _NONPOSITIVE, 0.0)
-    M_q_abs_q: float = _coef("kg*m^2/rad^2", _NONPOSITIVE, 0.0)
-    N_r_abs_r: float = _coef("kg*m^2/rad^2", _NONPOSITIVE, 0.0)
+    X_u_abs_u: float = _coef("kg/m", _NONPOSITIVE, default=0.0)
+    Y_v_abs_v: float = _coef("kg/m", _NONPOSITIVE, default=0.0)
+    Z_w_abs_w: float = _coef("kg/m", _NONPOSITIVE, default=0.0)
+    K_p_abs_p: float = _coef("kg*m^2/rad^2", _NONPOSITIVE, default=0.0)
+    M_q_abs_q: float = _coef("kg*m^2/rad^2", _NONPOSITIVE, default=0.0)
+    N_r_abs_r: float = _coef("kg*m^2/rad^2", _NONPOSITIVE, default=0.0)
     # optional: spacing of the hull's stiffening rings (0: unstiffened between end closures)
-    ring_spacing: float = field(default=0.0, metadata={"unit": "m", "rule": _NONNEGATIVE})
+    ring_spacing: float = field(default=0.0, metadata={"unit": "m", "rule": _NONNEGATIVE,
+                                                     "limits": (0.0, 200.0)})
     # optional: add the Munk moment and added-mass cross terms (docs/model.md)
-    munk: bool = field(default=False, metadata={"unit": "-", "rule": "flag"})
+    munk: bool = field(default=False, metadata={"unit": "-", "rule": "flag", "limits": None})
 
 
 @dataclass(frozen=True)
@@ -125,7 +141,7 @@ class CaudalFin:
     span: float = _coef("m", _POSITIVE)
     max_thickness: float = _coef("m", _POSITIVE)
     area: float = _coef("m^2", _POSITIVE)
-    max_frequency: float = _coef("Hz", _POSITIVE)
+    max_frequency: float = _coef("Hz", _POSITIVE, _FLAPPING)
     mass: float = _coef("kg", _POSITIVE)
     inertia: float = _coef("kg*m^2", _POSITIVE)
     pivot_offset: float = _coef("m")
@@ -133,14 +149,14 @@ class CaudalFin:
     max_torque: float = _coef("N*m", _POSITIVE)
     thrust_gain: float = _coef("N/m", _POSITIVE)
     roll_moment_gain: float = _coef("N*m/rad", _POSITIVE)
-    roll_amplitude: float = _coef("rad", _NONNEGATIVE)
+    roll_amplitude: float = _coef("rad", _NONNEGATIVE, _AMPLITUDE)
     poles: tuple[complex, ...] = _coef("1/s", "poles")
     # Output limits of the nonlinear model (auvtune.model.nonlinear): thrust in
     # [min_thrust, max_thrust], roll moment within +-max_roll_moment. The defaults leave the
     # output unlimited and reversible, as in the linear model.
-    max_thrust: float = _coef("N", _POSITIVE, math.inf)
-    min_thrust: float = _coef("N", _ANY, -math.inf)
-    max_roll_moment: float = _coef("N*m", _POSITIVE, math.inf)
+    max_thrust: float = _coef("N", _POSITIVE, default=math.inf)
+    min_thrust: float = _coef("N", _ANY, default=-math.inf)
+    max_roll_moment: float = _coef("N*m", _POSITIVE, default=math.inf)
     # inner loop around the fin: Sec. 4.2.1's pole placement, an LQR, or none (Sec. 6.1)
     inner: str = _choice("placement", "placement", "lqr", "none")
 
@@ -157,7 +173,7 @@ class _SideFin:
     chord: float = _coef("m", _POSITIVE)
     span: float = _coef("m", _POSITIVE)
     max_thickness: float = _coef("m", _POSITIVE)
-    max_frequency: float = _coef("Hz", _POSITIVE)
+    max_frequency: float = _coef("Hz", _POSITIVE, _FLAPPING)
     max_force: float = _coef("N", _POSITIVE)
     max_moment: float = _coef("N*m", _POSITIVE)
 
@@ -172,8 +188,8 @@ class PectoralFin(_SideFin):
     """Pectoral fins, heave-pitch actuation (paper Table 6, Eqs. 41-44)."""
 
     heave_amplitude: float = _coef("m", _NONNEGATIVE)
-    pitch_amplitude: float = _coef("rad", _NONNEGATIVE)
-    phase: float = _coef("rad")
+    pitch_amplitude: float = _coef("rad", _NONNEGATIVE, _AMPLITUDE)
+    phase: float = _coef("rad", _ANY, _PHASE)
 
 
 @dataclass(frozen=True)
@@ -181,8 +197,8 @@ class DorsalFin(_SideFin):
     """Dorsal fins, sway-yaw actuation (paper Table 5 is missing; Eqs. 37-40)."""
 
     sway_amplitude: float = _coef("m", _NONNEGATIVE)
-    yaw_amplitude: float = _coef("rad", _NONNEGATIVE)
-    phase: float = _coef("rad")
+    yaw_amplitude: float = _coef("rad", _NONNEGATIVE, _AMPLITUDE)
+    phase: float = _coef("rad", _ANY, _PHASE)
 
 
 @dataclass(frozen=True)
@@ -239,6 +255,7 @@ class Vehicle:
             vehicle = dataclasses.replace(
                 vehicle, **{section_name: dataclasses.replace(section, **{key: checked})}
             )
+        _check_inside_hull(vehicle.hull, None)
         return vehicle
 
 
@@ -308,7 +325,23 @@ def _check_value(spec: dataclasses.Field, value: Any, where: str) -> Any:
         raise ConfigError(
             f"{where}: must be <= 0 {spec.metadata['unit']} (SNAME sign convention), got {value:g}"
         )
+    limits = spec.metadata["limits"]
+    if limits is not None and not limits[0] <= value <= limits[1]:
+        raise ConfigError(f"{where}: must lie in [{limits[0]:.4g}, {limits[1]:.4g}] "
+                          f"{spec.metadata['unit']} (see docs/model.md, Enforced ranges), got "
+                          f"{value:g}")
     return value
+
+
+def _check_inside_hull(hull: Hull, path: Path | None) -> None:
+    """Centres of gravity and buoyancy lie inside the hull: offsets at most its length."""
+    for key in ("x_g", "y_g", "z_g", "x_gb", "z_gb"):
+        value = getattr(hull, key)
+        where = f"vehicle file {path}: key 'hull.{key}'" if path else f"override hull.{key}"
+        if abs(value) > hull.length:
+            raise ConfigError(f"{where}: must be within +-hull.length = "
+                              f"{hull.length:g} m (the centres of gravity and buoyancy lie "
+                              f"inside the hull), got {value:g}")
 
 
 def _parse_section(cls: type, raw: Any, path: Path, name: str, sources: dict[str, str]) -> Any:
@@ -369,16 +402,7 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
         unit or out of range. The message names the file and the key.
     """
     path = Path(path) if path is not None else default_vehicle_path()
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"vehicle file {path}: not found") from None
-    except OSError as exc:
-        raise ConfigError(f"vehicle file {path}: cannot be read ({exc.strerror})") from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"vehicle file {path}: not valid TOML ({exc})") from None
+    raw = read_toml(path, "vehicle file")
     unknown = sorted(set(raw) - set(_SECTIONS) - {"name"})
     if unknown:
         raise ConfigError(
@@ -392,4 +416,5 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
     sections = {
         name: _parse_section(cls, raw[name], path, name, sources) for name, cls in _SECTIONS.items()
     }
+    _check_inside_hull(sections["hull"], path)
     return Vehicle(name=str(raw.get("name", path.stem)), sources=sources, **sections)

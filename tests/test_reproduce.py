@@ -46,8 +46,10 @@ def test_report_files(subset, tmp_path):
 
 def test_cli_refuses_an_existing_folder_before_running(run_cli, tmp_path):
     (tmp_path / "rep").mkdir()
+    (tmp_path / "rep" / "notes.txt").write_text("mine", encoding="utf-8")
     code, _, err = run_cli("reproduce", "--out", str(tmp_path / "rep"))
     assert code == 1 and "already exists" in err
+    assert [p.name for p in (tmp_path / "rep").iterdir()] == ["notes.txt"]
     assert set(GROUPS) == {"stress", "analysis", "model", "velocity", "attitude", "ga"}
 
 

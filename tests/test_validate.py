@@ -74,7 +74,7 @@ def test_validate_writes_its_files_and_is_reproducible(pitch_run, tmp_path, run_
     assert "linear vs nonlinear" in out
     code, _, err = run_cli("validate", str(pitch_run), "--out", str(second))
     assert code == 0, err
-    assert sorted(p.name for p in first.iterdir()) == ["response_nonlinear.csv",
+    assert sorted(p.name for p in first.iterdir()) == [".auvtune", "response_nonlinear.csv",
                                                         "validate.csv", "validate.png"]
     assert (first / "validate.csv").read_bytes() == (second / "validate.csv").read_bytes()
     table = pd.read_csv(first / "validate.csv")

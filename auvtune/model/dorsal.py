@@ -21,11 +21,13 @@ import control as ct
 import numpy as np
 
 from auvtune.model.hull import munk_terms
+from auvtune.model.scales import guarded_builder
 from auvtune.vehicle import Vehicle
 
 __all__ = ["dorsal_fin"]
 
 
+@guarded_builder("dorsal sway-yaw", "[hull] and [environment]")
 def dorsal_fin(vehicle: Vehicle) -> ct.StateSpace:
     """Sway-yaw dynamics driven by the dorsal fins, linearised about cruise speed U.
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
+from auvtune.model.scales import guarded_builder
 from auvtune.vehicle import Vehicle
 
 __all__ = ["hull_surge_roll", "munk_terms"]
@@ -47,6 +48,7 @@ def munk_terms(vehicle: Vehicle) -> dict[str, float]:
     }
 
 
+@guarded_builder("hull surge-roll", "[hull] and [environment]")
 def hull_surge_roll(vehicle: Vehicle) -> ct.StateSpace:
     """Surge-roll hull dynamics as a ``StateSpace``.
 

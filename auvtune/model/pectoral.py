@@ -23,11 +23,13 @@ import control as ct
 import numpy as np
 
 from auvtune.model.hull import munk_terms
+from auvtune.model.scales import guarded_builder
 from auvtune.vehicle import Vehicle
 
 __all__ = ["pectoral_fin"]
 
 
+@guarded_builder("pectoral heave-pitch", "[hull] and [environment]")
 def pectoral_fin(vehicle: Vehicle) -> ct.StateSpace:
     """Heave-pitch dynamics driven by the pectoral fins, linearised about cruise speed U.
 
