@@ -301,7 +301,8 @@ def _tuning_options(loop: str | None):
         generations: Annotated[int, typer.Option(help="GA generations.")] = 25,
         bounds: Annotated[str | None, typer.Option(
             help="Gain bounds LOW:HIGH for kp,ki,kd, e.g. 0:100,0:20,0:50 "
-                 "(default: 0 to 4x the baseline or paper gains).")] = None,
+                 "(default: 0, and 1e-3x to 10x the baseline or paper gains on a log "
+                 "scale).")] = None,
         cost: Annotated[str, typer.Option(help="itae, iae, ise or itse.")] = "itae",
         effort_weight: Annotated[float, typer.Option(
             help="Add this weight times the actuator command's total variation to the cost "
@@ -312,6 +313,27 @@ def _tuning_options(loop: str | None):
             "--filter", help="Derivative filter bandwidth N [rad/s].")] = 20.0,
         no_saturation: Annotated[bool, typer.Option(
             "--no-saturation", help="Linear loop: no actuator limit.")] = False,
+        max_ms: Annotated[float, typer.Option(
+            help="Constraint: sensitivity peak Ms = max|S| of the sampled loop.")] = 2.0,
+        min_gm: Annotated[float | None, typer.Option(
+            help="Constraint: least gain margin [dB] of the sampled loop.")] = None,
+        min_pm: Annotated[float | None, typer.Option(
+            help="Constraint: least phase margin [deg] of the sampled loop.")] = None,
+        max_mt: Annotated[float | None, typer.Option(
+            help="Constraint: complementary sensitivity peak Mt = max|T|.")] = None,
+        max_recovery: Annotated[float | None, typer.Option(
+            help="Constraint: recovery time [s] after the current step (|e| back within "
+                 "2 % of the reference).")] = None,
+        no_constraints: Annotated[bool, typer.Option(
+            "--no-constraints", help="Unconstrained search: no margin, peak or stability "
+                                     "constraint.")] = False,
+        sensor_noise: Annotated[float, typer.Option(
+            help="Std of seeded white noise on the measured output [m/s or rad].")] = 0.0,
+        derivative: Annotated[str, typer.Option(
+            help="Derivative on the error or on the measurement (no reference kick).")
+        ] = "error",
+        setpoint_weight: Annotated[float, typer.Option(
+            help="Setpoint weight b in [0, 1]: proportional term on b*r - y.")] = 1.0,
         gains: Annotated[list[str] | None, typer.Option(
             help="Gains KP,KI,KD to evaluate beside the others (repeatable).")] = None,
         vehicle: VehicleOption = None,
@@ -407,15 +429,12 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
                                    f"--resume {folder}'") from None
             raise
     _print_gains(result, console)
-    if "ga" in result.gain_sets:
-        best = result.gain_sets["ga"].as_array()
-        upper = result.bounds[:, 1]
-        pinned = [name for name, value, high in zip(("kp", "ki", "kd"), best, upper, strict=True)
-                  if value >= high * (1 - 1e-3)]
-        if pinned:
-            console.print(f"note: GA gains at their upper bound: {', '.join(pinned)} (bounds "
-                          f"{', '.join(f'{h:.4g}' for h in upper)}); widen --bounds to search "
-                          "further")
+    for note in result.notes:
+        console.print(f"note: {note}")
+    for near in result.near_bounds:
+        console.print(f"note: {near['source']} {near['gain']} = {near['value']:.4g} is within "
+                      f"1 % of its {near['bound']} bound {near['limit']:.4g}; change --bounds "
+                      "to search further")
     console.print(f"{result.elapsed_s:.1f} s, {result.evaluations} evaluations; "
                   f"results in {folder}")
 
@@ -430,7 +449,8 @@ def _print_gains(result, console: Console) -> None:
                ("rise_time_s", "rise [s]", ".3g"), ("settling_time_s", "settling [s]", ".3g"),
                ("steady_state_error", f"ss error [{unit}]", ".2g"),
                ("peak_control", "peak u", ".3g"), ("saturation_time_s", "sat [s]", ".3g"),
-               ("control_tv", "TV(u)", ".3g"),
+               ("control_tv", "TV(u)", ".3g"), ("control_rms", "RMS(u)", ".3g"),
+               ("recovery_time_s", "recovery [s]", ".3g"), ("feasible", "feasible", ""),
                ("gain_margin_db", "GM [dB]", ".3g"), ("phase_margin_deg", "PM [deg]", ".3g")]
     for _, title, _ in columns:
         table.add_column(title, justify="right")

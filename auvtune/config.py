@@ -16,6 +16,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from auvtune.constraints import Constraints
 from auvtune.disturbances import WaveSpec
 from auvtune.errors import ConfigError
 from auvtune.run import RunSettings, parse_bounds
@@ -57,6 +58,15 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "vehicle_overrides": {},
     "gains": [],
     "effort_weight": 0.0,
+    "max_ms": 2.0,
+    "min_gm": None,
+    "min_pm": None,
+    "max_mt": None,
+    "max_recovery": None,
+    "no_constraints": False,
+    "sensor_noise": 0.0,
+    "derivative": "error",
+    "setpoint_weight": 1.0,
 }
 
 
@@ -78,6 +88,7 @@ class _Scenario(_Strict):
     wave_damping: float = Field(default=0.1, gt=0)
     wave_height: float = Field(default=4.1, gt=0)
     wave_form: Literal["fossen", "paper"] = "fossen"
+    sensor_noise: float = Field(default=0.0, ge=0)
 
 
 class _GA(_Strict):
@@ -89,6 +100,17 @@ class _GA(_Strict):
 class _Controller(_Strict):
     filter_bandwidth: float = Field(default=20.0, gt=0)
     saturate: bool = True
+    derivative: Literal["error", "measurement"] = "error"
+    setpoint_weight: float = Field(default=1.0, ge=0, le=1)
+
+
+class _Constraints(_Strict):
+    enabled: bool = True
+    max_ms: float | None = Field(default=2.0, gt=1)
+    min_gm: float | None = Field(default=None, gt=0)
+    min_pm: float | None = Field(default=None, gt=0, lt=180)
+    max_mt: float | None = Field(default=None, gt=1)
+    max_recovery: float | None = Field(default=None, gt=0)
 
 
 class _RunConfig(_Strict):
@@ -101,6 +123,7 @@ class _RunConfig(_Strict):
     scenario: _Scenario = Field(default_factory=_Scenario)
     ga: _GA = Field(default_factory=_GA)
     controller: _Controller = Field(default_factory=_Controller)
+    constraints: _Constraints = Field(default_factory=_Constraints)
     vehicle_overrides: dict[str, float] = Field(default_factory=dict)
     gains: list[str] = Field(default_factory=list)
 
@@ -136,11 +159,13 @@ def _flatten(config: _RunConfig, base: Path, given: dict) -> dict[str, Any]:
     if "vehicle" in given and config.vehicle is not None:
         vehicle = Path(config.vehicle)
         flat["vehicle"] = str(vehicle if vehicle.is_absolute() else base / vehicle)
-    for section in ("scenario", "ga", "controller"):
+    for section in ("scenario", "ga", "controller", "constraints"):
         for key in given.get(section, {}):
             value = getattr(getattr(config, section), key)
             if section == "controller" and key == "saturate":
                 flat["no_saturation"] = not value
+            elif section == "constraints" and key == "enabled":
+                flat["no_constraints"] = not value
             elif key == "current" and value is not None:
                 flat["current"] = str(value)
             elif key == "bounds" and value is not None:
@@ -189,7 +214,8 @@ def run_settings(options: dict[str, Any]) -> RunSettings:
         scenario=ScenarioSpec(horizon=options["horizon"], dt=options["dt"],
                               reference=options["reference"], currents=currents,
                               current_time=options["current_time"], wave=wave,
-                              wave_realisations=options["wave_realisations"]),
+                              wave_realisations=options["wave_realisations"],
+                              sensor_noise=options["sensor_noise"]),
         ga=GASettings(population=options["population"], generations=options["generations"]),
         cost=options["cost"],
         combine=options["combine"],
@@ -198,6 +224,12 @@ def run_settings(options: dict[str, Any]) -> RunSettings:
         seed=options["seed"],
         bounds=parse_bounds(options["bounds"]) if options["bounds"] else None,
         effort_weight=options["effort_weight"],
+        constraints=Constraints(enabled=not options["no_constraints"],
+                                max_ms=options["max_ms"], max_mt=options["max_mt"],
+                                min_gm_db=options["min_gm"], min_pm_deg=options["min_pm"],
+                                max_recovery_s=options["max_recovery"]),
+        derivative=options["derivative"],
+        setpoint_weight=options["setpoint_weight"],
     )
 
 

@@ -6,6 +6,9 @@
   (NaN if it never settles inside the window).
 - steady_state_error: mean error over the last 10 % of the window [output unit].
 - peak_control: largest |u| [actuator unit]; saturation_time_s: time spent at the limit.
+- recovery_time_s (:func:`recovery_time`): from the disturbance (current) step until |e|
+  stays within 2 % of |r|: the last sample outside that band, plus one sample, minus the
+  step time (0 if it never leaves the band, NaN if still outside at the end).
 
 The window ends at the current step when there is one, so the step metrics describe the
 reference step and not the disturbance.
@@ -15,7 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["step_metrics"]
+__all__ = ["RECOVERY_BAND", "recovery_time", "step_metrics"]
+
+RECOVERY_BAND = 0.02  # of |r|, as the kernel's (auvtune.simulate)
 
 
 def step_metrics(
@@ -54,3 +59,17 @@ def step_metrics(
     elif outside[-1] < end - 1:
         metrics["settling_time_s"] = float(t[outside[-1]] + dt)
     return metrics
+
+
+def recovery_time(time: np.ndarray, output: np.ndarray, reference: float,
+                  step_time: float) -> float:
+    """Recovery time [s] after a disturbance step at ``step_time``; see the module docstring."""
+    start = int(np.searchsorted(time, step_time))
+    error = np.abs(reference - output[start:])
+    outside = np.flatnonzero(~(error <= RECOVERY_BAND * abs(reference)))  # NaN is outside
+    if outside.size == 0:
+        return 0.0
+    if outside[-1] == error.size - 1:
+        return float("nan")
+    dt = float(time[1] - time[0])
+    return float((outside[-1] + 1) * dt)

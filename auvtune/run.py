@@ -17,14 +17,18 @@ import pandas as pd
 import scipy.signal
 
 from auvtune.baseline import imc_baseline
+from auvtune.constraints import Constraints, violation
 from auvtune.cost import COMBINE, COSTS, combine_costs, penalised
 from auvtune.errors import ConfigError
+from auvtune.genes import GeneMap
+from auvtune.genes import default_bounds as gene_default_bounds
 from auvtune.loops import LoopPlant, build_loop
-from auvtune.metrics import step_metrics
+from auvtune.metrics import recovery_time, step_metrics
 from auvtune.pid import PIDGains, pid_transfer_function
 from auvtune.results import write_csv, write_json
+from auvtune.sampled import constraint_metrics
 from auvtune.scenario import ScenarioSpec, build_scenarios
-from auvtune.simulate import DiscreteLoop, Scenarios, discretise, simulate_batch
+from auvtune.simulate import DERIVATIVE_MODES, DiscreteLoop, Scenarios, discretise, simulate_batch
 from auvtune.tuning import GASettings, run_ga
 from auvtune.vehicle import Vehicle
 
@@ -35,11 +39,14 @@ GAINS_COLUMNS = [
     "loop", "source", "kp", "ki", "kd", "cost", "cost_name", "itae", "iae", "ise", "itse",
     "control_tv", "overshoot_pct", "rise_time_s", "settling_time_s", "steady_state_error",
     "peak_control", "saturation_time_s", "gain_margin_db", "phase_margin_deg", "diverged",
-    "seed",
+    "recovery_time_s", "control_rms", "feasible", "violation", "seed",
 ]
 RESPONSE_COLUMNS = ["time_s", "source", "scenario", "reference", "output", "control",
                     "disturbance"]
-GA_LOG_COLUMNS = ["generation", "evaluations", "best", "mean", "std", "worst"]
+GA_LOG_COLUMNS = ["generation", "evaluations", "best", "mean", "std", "worst", "feasible",
+                  "best_violation"]
+# scale factors tried, largest first, to make a seed feasible (down to about 1e-3)
+_SEED_SCALES = 0.75 ** np.arange(25)
 
 
 @dataclass(frozen=True)
@@ -56,8 +63,19 @@ class RunSettings:
     seed: int = 0
     bounds: tuple[tuple[float, float], ...] | None = None
     effort_weight: float = 0.0
+    constraints: Constraints = field(default_factory=Constraints)
+    derivative: str = "error"
+    setpoint_weight: float = 1.0
 
     def __post_init__(self) -> None:
+        if self.derivative not in DERIVATIVE_MODES:
+            raise ConfigError(f"--derivative {self.derivative!r}: expected one of "
+                              f"{', '.join(DERIVATIVE_MODES)}")
+        if not (math.isfinite(self.setpoint_weight) and 0 <= self.setpoint_weight <= 1):
+            raise ConfigError(f"--setpoint-weight must be in [0, 1], got {self.setpoint_weight:g}")
+        if self.constraints.needs_recovery and not self.scenario.currents:
+            raise ConfigError("--max-recovery needs a current step (--current): recovery is "
+                              "measured from it")
         if self.cost not in COSTS:
             raise ConfigError(f"--cost {self.cost!r}: expected one of {', '.join(COSTS)}")
         if self.combine not in COMBINE:
@@ -82,6 +100,8 @@ class RunResult:
     bounds: np.ndarray
     elapsed_s: float
     evaluations: int
+    near_bounds: list[dict] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
 
 
 def parse_bounds(text: str) -> tuple[tuple[float, float], ...]:
@@ -100,11 +120,12 @@ def parse_bounds(text: str) -> tuple[tuple[float, float], ...]:
 
 
 def default_bounds(baseline: PIDGains, paper: PIDGains | None) -> np.ndarray:
-    """[0, 4 x the larger of the baseline's and the paper's gain] for each gain."""
+    """Bounds of :func:`auvtune.genes.default_bounds` around the larger of the baseline's
+    and the paper's gain, gain by gain."""
     reference = baseline.as_array()
     if paper is not None:
         reference = np.maximum(reference, paper.as_array())
-    return np.column_stack([np.zeros(3), 4.0 * np.maximum(reference, 1e-3)])
+    return gene_default_bounds(reference)
 
 
 def make_evaluator(model: DiscreteLoop, scenarios: Scenarios, settings: RunSettings):
@@ -121,7 +142,9 @@ def make_evaluator(model: DiscreteLoop, scenarios: Scenarios, settings: RunSetti
 
     def evaluate(gains: np.ndarray, record: bool = False):
         result = simulate_batch(model, gains, scenarios, filter_bandwidth=settings.filter_bandwidth,
-                                saturate=settings.saturate, record=record)
+                                saturate=settings.saturate, record=record,
+                                setpoint_weight=settings.setpoint_weight,
+                                derivative=settings.derivative)
         tv = result.costs["control_tv"]
         costs = {name: penalised(result.costs[name] + weight * tv, result.diverged,
                                  result.divergence_time, name, scenarios.error_bound, horizon,
@@ -131,6 +154,38 @@ def make_evaluator(model: DiscreteLoop, scenarios: Scenarios, settings: RunSetti
         return result, costs
 
     return evaluate
+
+
+def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
+    """``fitness(gains (P, 3)) -> (P, 2)`` rows ``[violation, cost]`` for the GA.
+
+    The violation (:func:`auvtune.constraints.violation`) comes from the sampled loop's
+    margins of the whole population at once, and the worst scenario's recovery time.
+    """
+    constraints = settings.constraints
+
+    def fitness(gains: np.ndarray) -> np.ndarray:
+        result, costs = evaluate(gains)
+        cost = combine_costs(costs[settings.cost], settings.combine)
+        if not constraints.enabled:
+            return np.column_stack([np.zeros(cost.size), cost])
+        metrics = constraint_metrics(model, gains, settings.filter_bandwidth)
+        recovery = result.recovery_time.max(axis=1) if constraints.needs_recovery else None
+        return np.column_stack([violation(constraints, metrics, recovery), cost])
+
+    return fitness
+
+
+def feasible_seed(fitness, gains: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """The largest scaling ``s * gains`` (s = 1, 0.75, 0.75^2, ...) that is feasible.
+
+    Returns the gains, the scale and the violation; with none feasible, the least
+    violating scaling and its (positive) violation.
+    """
+    values = fitness(np.outer(_SEED_SCALES, gains))
+    feasible = np.flatnonzero(values[:, 0] == 0.0)
+    index = int(feasible[0]) if feasible.size else int(np.argmin(values[:, 0]))
+    return _SEED_SCALES[index] * gains, float(_SEED_SCALES[index]), float(values[index, 0])
 
 
 def _margins(loop: LoopPlant, gains: PIDGains, bandwidth: float) -> tuple[float, float]:
@@ -183,17 +238,36 @@ def tune(
     bounds = (np.array(settings.bounds, dtype=float) if settings.bounds is not None
               else default_bounds(baseline, paper))
 
+    gene_map = GeneMap(bounds)
+    fitness = make_fitness(model, settings, evaluate)
     gain_sets: dict[str, PIDGains] = {}
     log: list[dict] = []
+    notes: list[str] = []
     evaluations = 0
     if optimise:
-        def fitness(candidates: np.ndarray) -> np.ndarray:
-            return combine_costs(evaluate(candidates)[1][settings.cost], settings.combine)
+        seeds = []
+        for name, gains in (("baseline", baseline), ("paper", paper)):
+            if gains is None:
+                continue
+            seed, scale, excess = feasible_seed(fitness, gains.as_array())
+            seeds.append(gene_map.genes(seed))
+            if excess > 0:
+                notes.append(f"no feasible seed from the {name} gains (least violation "
+                             f"{excess:.3g} at {scale:.3g}x); the GA seeds that one")
+            elif scale < 1:
+                notes.append(f"{name} gains scaled by {scale:.3g} to seed the GA feasibly")
 
-        ga = run_ga(fitness, bounds, settings.ga, settings.seed, initial=[baseline.as_array()],
-                    on_generation=on_generation, checkpoint=checkpoint, resume=resume)
-        gain_sets["ga"] = PIDGains(*ga.best)
+        def gene_fitness(genes: np.ndarray) -> np.ndarray:
+            return fitness(gene_map.gains(genes))
+
+        ga = run_ga(gene_fitness, np.array([[0.0, 1.0]] * 3), settings.ga, settings.seed,
+                    initial=seeds, on_generation=on_generation, checkpoint=checkpoint,
+                    resume=resume)
+        gain_sets["ga"] = PIDGains(*gene_map.gains(ga.best))
         log, evaluations = ga.log, ga.evaluations
+        if ga.best_violation > 0:
+            notes.append(f"no feasible gains found: the GA's best violates the constraints "
+                         f"by {ga.best_violation:.3g}")
     gain_sets["baseline"] = baseline
     if paper is not None:
         gain_sets["paper"] = paper
@@ -203,6 +277,7 @@ def tune(
     sources = list(gain_sets)
     matrix = np.array([gain_sets[s].as_array() for s in sources])
     result, costs = evaluate(matrix, record=True)
+    fitness_values = fitness(matrix)
     reference = float(scenarios.reference[0, 0])
     window = settings.scenario.current_time if settings.scenario.currents else None
     rows = []
@@ -213,20 +288,41 @@ def tune(
                         for s in range(len(scenarios.names))]
         worst = {key: _worst(key, [m[key] for m in per_scenario]) for key in per_scenario[0]}
         gm_db, pm = _margins(loop, gains, settings.filter_bandwidth)
+        recovery = [recovery_time(scenarios.time, result.outputs[i, s], reference,
+                                  settings.scenario.current_time)
+                    for s in range(len(scenarios.names))] if settings.scenario.currents else []
         row = {"loop": loop.name, "source": source, "kp": gains.kp, "ki": gains.ki,
                "kd": gains.kd, "cost_name": settings.cost,
                "cost": float(combine_costs(costs[settings.cost][i:i + 1], settings.combine)[0]),
                **{name: float(result.costs[name][i].mean()) for name in (*COSTS, "control_tv")},
                **worst,
                "gain_margin_db": gm_db, "phase_margin_deg": pm,
-               "diverged": bool(result.diverged[i].any()), "seed": settings.seed}
+               "diverged": bool(result.diverged[i].any()),
+               # NaN: no current step, or not recovered within the horizon
+               "recovery_time_s": float(np.max(recovery)) if recovery else float("nan"),
+               "control_rms": float(result.costs["control_rms"][i].max()),
+               "feasible": bool(fitness_values[i, 0] == 0.0),
+               "violation": float(fitness_values[i, 0]), "seed": settings.seed}
         rows.append(row)
     gains_frame = pd.DataFrame(rows, columns=GAINS_COLUMNS)
     response = _response_frame(loop, scenarios, sources, result, model)
     ga_log = pd.DataFrame(log, columns=GA_LOG_COLUMNS)
+    near = [{"source": source, "gain": ("kp", "ki", "kd")[index], "bound": side,
+             "value": float(gain_sets[source].as_array()[index]),
+             "limit": _bound_value(gene_map, gain_sets[source].as_array(), index, side)}
+            for source in sources if source == "ga" or source.startswith("user")
+            for index, side in gene_map.near_bounds(gain_sets[source].as_array())]
     return RunResult(settings=settings, loop=loop, scenarios=scenarios, gain_sets=gain_sets,
                      gains=gains_frame, response=response, ga_log=ga_log, bounds=bounds,
-                     elapsed_s=clock.perf_counter() - started, evaluations=evaluations)
+                     elapsed_s=clock.perf_counter() - started, evaluations=evaluations,
+                     near_bounds=near, notes=notes)
+
+
+def _bound_value(gene_map: GeneMap, gains: np.ndarray, index: int, side: str) -> float:
+    """The bound a gain is near: the upper bound, zero, or the log segment's floor."""
+    if side == "upper":
+        return float(gene_map.high[index])
+    return 0.0 if gains[index] == 0.0 else float(gene_map.floor[index])
 
 
 def _worst(key: str, values: list[float]) -> float:
@@ -305,6 +401,6 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
         "settings": resolved, "options": options, "seed": settings.seed,
         "vehicle": vehicle_path, "versions": _versions(), "elapsed_s": result.elapsed_s,
         "evaluations": result.evaluations, "command_line": command_line,
-        "units": result.loop.units,
+        "units": result.loop.units, "near_bounds": result.near_bounds, "notes": result.notes,
     })
     return folder

@@ -66,6 +66,9 @@ class ScenarioSpec:
         Waves (a moment on roll and pitch, a surge force on velocity).
     wave_realisations : int
         Independent wave records, one scenario each.
+    sensor_noise : float
+        Standard deviation of white noise added to the measured output, in the output's
+        unit; one seeded record per scenario, the same for every candidate.
     """
 
     horizon: float = 300.0
@@ -75,6 +78,7 @@ class ScenarioSpec:
     current_time: float = 150.0
     wave: WaveSpec | None = None
     wave_realisations: int = 1
+    sensor_noise: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.horizon) and self.horizon > 0):
@@ -87,6 +91,8 @@ class ScenarioSpec:
             raise ConfigError(
                 f"--current-time must lie in [0, horizon), got {self.current_time:g} s"
             )
+        if not (math.isfinite(self.sensor_noise) and self.sensor_noise >= 0):
+            raise ConfigError(f"--sensor-noise must be >= 0, got {self.sensor_noise:g}")
         if self.wave_realisations < 1:
             raise ConfigError(f"--wave-realisations must be >= 1, got {self.wave_realisations}")
 
@@ -131,10 +137,15 @@ def build_scenarios(
     names = [name for name, _ in pairs]
     disturbances = [signal for _, signal in pairs]
     n = len(names)
+    # drawn after the waves, so that adding noise leaves the wave records unchanged
+    noise = (spec.sensor_noise * rng.standard_normal((n, steps))
+             if spec.sensor_noise > 0 else None)
     return Scenarios(
         time=time,
         reference=np.full((n, steps), reference),
         disturbance=np.vstack(disturbances),
         names=names,
         error_bound=ERROR_BOUND_FACTOR * max(1.0, abs(reference)),
+        noise=noise,
+        step_index=int(np.searchsorted(time, spec.current_time)) if spec.currents else -1,
     )

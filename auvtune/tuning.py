@@ -7,6 +7,12 @@ the global ``random`` module, which other threads of the process (a Dask worker'
 draw from too; a run therefore owns a private ``random.Random(seed)`` and lends it to
 DEAP's operator modules only while it selects and varies, under a lock (DEAP issue #75).
 The same seed gives the same result wherever it runs, and the global state is untouched.
+
+Constraints follow Deb's feasibility rules through a lexicographic fitness
+``(violation, cost)``, both minimised: DEAP compares fitnesses tuple by tuple, so a feasible
+individual (violation 0) beats every infeasible one, feasible ones compare by cost and
+infeasible ones by their violation. Tournament selection, the hall of fame and elitism all
+use that order; no penalty weight trades violation against cost.
 """
 
 from __future__ import annotations
@@ -45,7 +51,9 @@ def _operators_drawing_from(rng: random.Random):
 
 
 class _FitnessMin(base.Fitness):
-    weights = (-1.0,)
+    """``(violation, cost)``, compared lexicographically, both minimised."""
+
+    weights = (-1.0, -1.0)
 
 
 class _Individual(list):
@@ -102,20 +110,32 @@ class GAResult:
     best_cost: float
     log: list[dict]
     evaluations: int
+    best_violation: float = 0.0
 
 
 def _individuals(rows: list) -> list[_Individual]:
-    """Individuals from ``[gene, ..., cost]`` rows of a checkpoint."""
+    """Individuals from ``[gene, ..., violation, cost]`` rows of a checkpoint."""
     out = []
     for row in rows:
-        ind = _Individual(row[:-1])
-        ind.fitness.values = (row[-1],)
+        ind = _Individual(row[:-2])
+        ind.fitness.values = (row[-2], row[-1])
         out.append(ind)
     return out
 
 
 def _rows(individuals) -> list[list[float]]:
-    return [[*map(float, ind), float(ind.fitness.values[0])] for ind in individuals]
+    return [[*map(float, ind), *map(float, ind.fitness.values)] for ind in individuals]
+
+
+def _fitnesses(values: np.ndarray, count: int) -> np.ndarray:
+    """``(P, 2)`` rows ``[violation, cost]`` from an evaluator's ``(P,)`` or ``(P, 2)``."""
+    values = np.asarray(values, dtype=float)
+    if values.ndim == 1:
+        values = np.column_stack([np.zeros(values.size), values])
+    if values.shape != (count, 2):
+        raise ValueError(f"evaluate returned shape {values.shape}, expected ({count},) "
+                         f"or ({count}, 2)")
+    return values
 
 
 def run_ga(
@@ -134,7 +154,9 @@ def run_ga(
     Parameters
     ----------
     evaluate : callable
-        Maps a ``(P, d)`` array of candidates to their ``(P,)`` finite costs.
+        Maps a ``(P, d)`` array of candidates to their ``(P,)`` finite costs, or to
+        ``(P, 2)`` rows ``[violation, cost]`` (violation >= 0, 0 = feasible) for a
+        constrained problem.
     bounds : (d, 2) ndarray
         Lower and upper bound of each variable.
     settings : GASettings
@@ -142,7 +164,9 @@ def run_ga(
     initial : list of ndarray
         Individuals placed in the initial population (clipped into the bounds).
     on_generation : callable, optional
-        Called with each generation's log record.
+        Called with each generation's log record: best (cost of the best individual by
+        the feasibility rules), mean, std and worst cost, the number of feasible
+        individuals, the best individual's violation.
     checkpoint : callable, optional
         Called after each generation with the GA's whole state as a JSON-ready dict
         (population, hall of fame, log, evaluations, ``random`` state).
@@ -167,16 +191,21 @@ def run_ga(
     def assess(individuals) -> int:
         pending = [ind for ind in individuals if not ind.fitness.valid]
         if pending:
-            costs = np.asarray(evaluate(np.array(pending, dtype=float)), dtype=float)
-            for ind, cost in zip(pending, costs, strict=True):
-                ind.fitness.values = (float(cost),)
+            values = _fitnesses(evaluate(np.array(pending, dtype=float)), len(pending))
+            for ind, (violation, cost) in zip(pending, values, strict=True):
+                ind.fitness.values = (float(violation), float(cost))
         return len(pending)
 
     def record(generation: int, count: int) -> None:
-        costs = np.array([ind.fitness.values[0] for ind in population])
-        entry = {"generation": generation, "evaluations": count, "best": float(costs.min()),
+        values = np.array([ind.fitness.values for ind in population])
+        best = max(population, key=lambda ind: ind.fitness)
+        costs = values[:, 1]
+        entry = {"generation": generation, "evaluations": count,
+                 "best": float(best.fitness.values[1]),
                  "mean": float(costs.mean()), "std": float(costs.std()),
-                 "worst": float(costs.max())}
+                 "worst": float(costs.max()),
+                 "feasible": int(np.count_nonzero(values[:, 0] == 0.0)),
+                 "best_violation": float(best.fitness.values[0])}
         log.append(entry)
         if on_generation is not None:
             on_generation(entry)
@@ -222,7 +251,7 @@ def run_ga(
                     del ind.fitness.values
         evaluations += (count := assess(offspring))
         if settings.elite:
-            offspring.sort(key=lambda ind: ind.fitness.values[0])
+            offspring.sort(key=lambda ind: ind.fitness.values)  # feasibility rules order
             offspring[-settings.elite:] = [toolbox.clone(ind)
                                            for ind in hall[: settings.elite]]
         population = offspring
@@ -230,5 +259,5 @@ def run_ga(
         record(generation, count)
         save(generation)
     best = hall[0]
-    return GAResult(best=np.array(best, dtype=float), best_cost=best.fitness.values[0],
-                    log=log, evaluations=evaluations)
+    return GAResult(best=np.array(best, dtype=float), best_cost=best.fitness.values[1],
+                    log=log, evaluations=evaluations, best_violation=best.fitness.values[0])

@@ -157,11 +157,15 @@ def test_current_levels():
     ("roll", ScenarioSpec(horizon=60.0, wave=WaveSpec())),
     ("pitch", ScenarioSpec(horizon=60.0, wave=WaveSpec())),
 ])
-def test_ga_no_worse_than_baseline_and_paper(vehicle, loop, scenario):
+def test_ga_no_worse_than_feasible_baseline_and_paper(vehicle, loop, scenario):
+    # the GA is constrained (Ms <= 2, stable): it must beat the seeds that meet the same
+    # constraints (roll's IMC baseline has Ms > 2 and the paper's roll gains are unstable)
     result = tune(vehicle, RunSettings(loop=loop, scenario=scenario, ga=SMALL_GA, seed=1))
-    cost = result.gains.set_index("source")["cost"]
-    assert cost["ga"] <= cost["baseline"]
-    assert cost["ga"] <= cost["paper"]
+    table = result.gains.set_index("source")
+    assert table.loc["ga", "feasible"]
+    for source in ("baseline", "paper"):
+        if table.loc[source, "feasible"]:
+            assert table.loc["ga", "cost"] <= table.loc[source, "cost"]
     assert list(result.gains.columns) == GAINS_COLUMNS
     assert list(result.response.columns) == RESPONSE_COLUMNS
     assert list(result.ga_log.columns) == GA_LOG_COLUMNS

@@ -1,0 +1,102 @@
+"""Robustness constraints of a tuning run and their total normalised violation.
+
+Each constraint is normalised by its own limit, so that the terms add up without units:
+
+- ``Ms <= max_ms``: ``max(0, Ms / max_ms - 1)``; likewise ``Mt <= max_mt``;
+- ``GM >= min_gm_db`` [dB]: ``max(0, (min_gm_db - GM) / min_gm_db)``; likewise PM [deg];
+- ``recovery <= max_recovery_s``: ``max(0, recovery / max_recovery_s - 1)`` (the worst
+  scenario).
+
+Each term is capped at ``TERM_CAP``; a sampled closed loop that is not stable (spectral
+radius >= 1) has violation ``UNSTABLE * spectral radius``, above every stable candidate's
+violation and smaller the closer it is to stability. Margins are those of the sampled loop
+(:mod:`auvtune.sampled`). Feasible means a violation of exactly 0. The GA ranks candidates
+by Deb's feasibility rules (:mod:`auvtune.tuning`): feasible before infeasible, feasible by
+cost, infeasible by violation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from auvtune.errors import ConfigError
+
+__all__ = ["TERM_CAP", "UNSTABLE", "Constraints", "violation"]
+
+TERM_CAP = 1e3
+UNSTABLE = 1e4  # > 5 capped terms
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """Limits on the sampled loop; ``None`` leaves a quantity free.
+
+    Attributes
+    ----------
+    enabled : bool
+        False: no constraint at all, not even stability (``--no-constraints``).
+    max_ms, max_mt : float or None
+        Peaks of |S| and |T| (> 1).
+    min_gm_db : float or None
+        Gain margin [dB] (> 0).
+    min_pm_deg : float or None
+        Phase margin [deg] (in (0, 180)).
+    max_recovery_s : float or None
+        Recovery time after the current step [s] (> 0).
+    """
+
+    enabled: bool = True
+    max_ms: float | None = 2.0
+    max_mt: float | None = None
+    min_gm_db: float | None = None
+    min_pm_deg: float | None = None
+    max_recovery_s: float | None = None
+
+    def __post_init__(self) -> None:
+        checks = (("--max-ms", self.max_ms, 1.0, "> 1"), ("--max-mt", self.max_mt, 1.0, "> 1"),
+                  ("--min-gm", self.min_gm_db, 0.0, "> 0 dB"),
+                  ("--min-pm", self.min_pm_deg, 0.0, "> 0 deg"),
+                  ("--max-recovery", self.max_recovery_s, 0.0, "> 0 s"))
+        for flag, value, low, expected in checks:
+            if value is not None and not (math.isfinite(value) and value > low):
+                raise ConfigError(f"{flag} must be {expected}, got {value:g}")
+        if self.min_pm_deg is not None and self.min_pm_deg >= 180:
+            raise ConfigError(f"--min-pm must be below 180 deg, got {self.min_pm_deg:g}")
+
+    @property
+    def needs_recovery(self) -> bool:
+        return self.enabled and self.max_recovery_s is not None
+
+
+def _excess(value: np.ndarray, limit: float | None, upper: bool) -> np.ndarray:
+    if limit is None:
+        return np.zeros(np.shape(value))
+    value = np.asarray(value, dtype=float)
+    with np.errstate(invalid="ignore"):
+        term = value / limit - 1.0 if upper else (limit - value) / limit
+    # an undefined margin or peak (NaN) counts as fully violated
+    return np.clip(np.nan_to_num(term, nan=TERM_CAP, posinf=TERM_CAP, neginf=0.0), 0.0,
+                   TERM_CAP)
+
+
+def violation(constraints: Constraints, metrics: dict[str, np.ndarray],
+              recovery_s: np.ndarray | None = None) -> np.ndarray:
+    """Total normalised violation ``(P,)`` (0 = feasible); see the module docstring.
+
+    ``metrics`` is :func:`auvtune.sampled.constraint_metrics`'s result; ``recovery_s`` the
+    worst recovery time per candidate (needed with ``max_recovery_s``).
+    """
+    rho = np.asarray(metrics["spectral_radius"], dtype=float)
+    if not constraints.enabled:
+        return np.zeros(rho.shape)
+    total = (_excess(metrics["ms"], constraints.max_ms, upper=True)
+             + _excess(metrics["mt"], constraints.max_mt, upper=True)
+             + _excess(metrics["gain_margin_db"], constraints.min_gm_db, upper=False)
+             + _excess(metrics["phase_margin_deg"], constraints.min_pm_deg, upper=False))
+    if constraints.max_recovery_s is not None:
+        total = total + _excess(recovery_s, constraints.max_recovery_s, upper=True)
+    stable = np.asarray(metrics["stable"], dtype=bool) & (rho < 1.0)
+    return np.where(stable, total, UNSTABLE * np.nan_to_num(rho, nan=1e3, posinf=1e3))
