@@ -10,13 +10,15 @@ unless asked for. No python-control call happens inside the time loop.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 import scipy.signal
-from numba import njit
+from numba import njit, prange
 
+from auvtune.errors import ModelError
 from auvtune.linalg import minimal_realisation
 from auvtune.loops import LoopPlant
 from auvtune.metrics import RECOVERY_BAND
@@ -119,12 +121,131 @@ def discretise(loop: LoopPlant, dt: float) -> DiscreteLoop:
     )
 
 
+# Rows stepped together by one thread. Each of the kernel's per-row loops runs over the
+# LANES rows of a block, with a constant trip count long enough that the compiler vectorises
+# it (8 float64 per AVX-512 register) instead of unrolling it into scalar code.
+LANES = 64
+# per-lane quantities of a block, each a LANES-long slice of one buffer, so that the
+# compiler sees constant, disjoint offsets into one array (no aliasing to check)
+(_Y, _INTEGRAL, _FILTER, _U, _IAE, _ISE, _ITAE, _ITSE, _TV, _SQUARES, _DEAD, _DEAD_AT,
+ _OUTSIDE, _KP, _KI, _KDN, _R, _D, _NOISE, _FIELDS) = range(20)
+
+
 @njit(cache=True)
-def _simulate_rows(ad, first_column, bu, bd, c, kp, ki, kdn, decay, dt, limit, saturate,
-                   reference, disturbance, n_scen, bound, record, costs, diverged,
-                   divergence_step, outputs, controls, setpoint_weight, on_measurement,
-                   noise, noisy, step_index, band, last_outside):  # pragma: no cover - numba
-    """Step every (candidate, scenario) row through the horizon; row = cand * n_scen + s.
+def _step_block(ad, first_column, n, bu, bd, c, limit, kp, ki, kdn, scenario, decay, dt,
+                saturate, reference, disturbance, bound, costs, diverged, divergence_step,
+                record, outputs, controls, first_row, setpoint_weight, on_measurement, noise,
+                noisy, step_index, band, last_outside):  # pragma: no cover - numba
+    """Step the LANES rows of one block (one plant) through the horizon; see
+    :func:`_simulate_blocks`."""
+    steps = reference.shape[1]
+    n_max = ad.shape[0]
+    lanes = LANES
+    buf = np.zeros(_FIELDS * lanes)
+    x = np.zeros((n_max, lanes))  # state i of every lane
+    x_next = np.zeros((n_max, lanes))
+    for lane in range(lanes):
+        buf[_KP * lanes + lane] = kp[lane]
+        buf[_KI * lanes + lane] = ki[lane]
+        buf[_KDN * lanes + lane] = kdn[lane]
+        buf[_DEAD_AT * lanes + lane] = steps
+        buf[_OUTSIDE * lanes + lane] = -1.0
+    for k in range(steps):
+        t = k * dt
+        tracking = step_index >= 0 and k >= step_index
+        for lane in range(lanes):
+            s = scenario[lane]
+            buf[_R * lanes + lane] = reference[s, k]
+            buf[_D * lanes + lane] = disturbance[s, k]
+            buf[_NOISE * lanes + lane] = noise[s, k] if noisy else 0.0
+        for lane in range(lanes):
+            y = buf[_Y * lanes + lane]
+            r = buf[_R * lanes + lane]
+            was_dead = buf[_DEAD * lanes + lane] != 0.0
+            e = r - y
+            gone = was_dead | (not (abs(e) <= bound))  # also catches NaN and inf
+            newly = gone & (not was_dead)
+            buf[_DEAD_AT * lanes + lane] = k if newly else buf[_DEAD_AT * lanes + lane]
+            buf[_DEAD * lanes + lane] = 1.0 if gone else 0.0
+            e = bound if gone else e  # after divergence the error is held at the bound
+            late = tracking & (not gone) & (abs(e) > band * abs(r))
+            buf[_OUTSIDE * lanes + lane] = k if late else buf[_OUTSIDE * lanes + lane]
+            y_m = y + buf[_NOISE * lanes + lane] if noisy else y
+            e_m = r - y_m  # the error the controller sees (e itself without noise)
+            e_d = -y_m if on_measurement else e_m
+            filt = buf[_FILTER * lanes + lane]
+            integral = buf[_INTEGRAL * lanes + lane]
+            v = buf[_KP * lanes + lane] * (setpoint_weight * r - y_m) + \
+                buf[_KI * lanes + lane] * integral + buf[_KDN * lanes + lane] * (e_d - filt)
+            if saturate:
+                v_sat = min(max(v, -limit), limit)
+                # clamping: integrate unless saturated with the error pushing further out
+                push = (v_sat == v) | (e_m * v < 0.0)
+                integral = integral + e_m * dt if push else integral
+                v = v_sat
+            else:
+                integral = integral + e_m * dt
+            buf[_INTEGRAL * lanes + lane] = integral
+            buf[_FILTER * lanes + lane] = decay * filt + (1.0 - decay) * e_d
+            squares = buf[_SQUARES * lanes + lane]
+            buf[_SQUARES * lanes + lane] = squares if gone else squares + v * v
+            ae = abs(e)
+            buf[_IAE * lanes + lane] = buf[_IAE * lanes + lane] + ae * dt
+            buf[_ISE * lanes + lane] = buf[_ISE * lanes + lane] + e * e * dt
+            buf[_ITAE * lanes + lane] = buf[_ITAE * lanes + lane] + t * ae * dt
+            buf[_ITSE * lanes + lane] = buf[_ITSE * lanes + lane] + t * e * e * dt
+            variation = buf[_TV * lanes + lane]
+            step = abs(v - buf[_U * lanes + lane])
+            buf[_TV * lanes + lane] = variation if gone | (k == 0) else variation + step
+            buf[_U * lanes + lane] = v
+        if record:
+            for lane in range(lanes):
+                dead = buf[_DEAD * lanes + lane] != 0.0
+                outputs[first_row + lane, k] = np.nan if dead else buf[_Y * lanes + lane]
+                controls[first_row + lane, k] = np.nan if dead else buf[_U * lanes + lane]
+        for i in range(n):
+            b_u = bu[i]
+            b_d = bd[i]
+            for lane in range(lanes):
+                x_next[i, lane] = b_u * buf[_U * lanes + lane] + b_d * buf[_D * lanes + lane]
+            for j in range(first_column[i], n):
+                a_ij = ad[i, j]
+                for lane in range(lanes):
+                    x_next[i, lane] = x_next[i, lane] + a_ij * x[j, lane]
+        for lane in range(lanes):
+            buf[_Y * lanes + lane] = 0.0
+        for i in range(n):
+            c_i = c[i]
+            for lane in range(lanes):
+                buf[_Y * lanes + lane] = buf[_Y * lanes + lane] + c_i * x_next[i, lane]
+        x, x_next = x_next, x
+    for lane in range(lanes):
+        row = first_row + lane
+        costs[row, 0] = buf[_IAE * lanes + lane]
+        costs[row, 1] = buf[_ISE * lanes + lane]
+        costs[row, 2] = buf[_ITAE * lanes + lane]
+        costs[row, 3] = buf[_ITSE * lanes + lane]
+        costs[row, 4] = buf[_TV * lanes + lane]
+        costs[row, 5] = buf[_SQUARES * lanes + lane]
+        diverged[row] = buf[_DEAD * lanes + lane] != 0.0
+        divergence_step[row] = int(buf[_DEAD_AT * lanes + lane])
+        last_outside[row] = int(buf[_OUTSIDE * lanes + lane])
+
+
+@njit(cache=True, parallel=True)
+def _simulate_blocks(ad, first_column, order, bu, bd, c, limit, kp, ki, kdn, scenario, decay,
+                     dt, saturate, reference, disturbance, bound, record, costs, diverged,
+                     divergence_step, outputs, controls, setpoint_weight, on_measurement,
+                     noise, noisy, step_index, band, last_outside):  # pragma: no cover - numba
+    """Step every (plant, row) through the horizon, LANES rows per block, blocks in parallel.
+
+    Kernel row ``p * W + q`` is plant p's row q (``W = kp.size``, a multiple of LANES); row
+    q is candidate-scenario pair given by the caller (``scenario[q]`` is its scenario; its
+    gains are ``kp[q], ki[q], kdn[q]``). A block is LANES consecutive rows of one plant, so
+    the plant's matrices are shared by the block and every per-row update runs across its
+    rows in vector lanes. Every row does exactly the operations of a scalar, one-row
+    kernel in the same order (branches become selects per lane; no sum across rows), so a
+    row's result does not depend on its block, its thread or the number of threads.
 
     Accumulates IAE, ISE, ITAE, ITSE of the true error r - y (rectangle rule,
     :mod:`auvtune.cost`), the total variation of the actuator command,
@@ -134,78 +255,17 @@ def _simulate_rows(ad, first_column, bu, bd, c, kp, ki, kdn, decay, dt, limit, s
     derivative on r - y_m (error) or -y_m (measurement). ``last_outside[row]`` is the
     last sample at or after ``step_index`` with |r - y| > band |r| (-1: none).
     """
-    rows = kp.size
-    n = ad.shape[0]
-    steps = reference.shape[1]
-    for row in range(rows):
-        s = row % n_scen
-        x = np.zeros(n)
-        x_next = np.zeros(n)
-        y = 0.0
-        integral = 0.0
-        filt = 0.0
-        iae = ise = itae = itse = total_variation = square_sum = 0.0
-        u_previous = 0.0
-        for k in range(steps):
-            t = k * dt
-            r = reference[s, k]
-            e = r - y
-            if not (abs(e) <= bound):  # also catches NaN and inf
-                diverged[row] = True
-                divergence_step[row] = k
-                for j in range(k, steps):
-                    tj = j * dt
-                    iae += bound * dt
-                    ise += bound * bound * dt
-                    itae += tj * bound * dt
-                    itse += tj * bound * bound * dt
-                    if record:
-                        outputs[row, j] = np.nan
-                        controls[row, j] = np.nan
-                break
-            if step_index >= 0 and k >= step_index and abs(e) > band * abs(r):
-                last_outside[row] = k
-            y_m = y + noise[s, k] if noisy else y
-            e_m = r - y_m  # the error the controller sees (e itself without noise)
-            e_d = -y_m if on_measurement else e_m
-            u = kp[row] * (setpoint_weight * r - y_m) + ki[row] * integral + kdn[row] * (
-                e_d - filt)
-            if saturate:
-                u_sat = min(max(u, -limit), limit)
-                # clamping: integrate unless saturated with the error pushing further out
-                if u_sat == u or e_m * u < 0.0:
-                    integral += e_m * dt
-                u = u_sat
-            else:
-                integral += e_m * dt
-            filt = decay * filt + (1.0 - decay) * e_d
-            square_sum += u * u
-            ae = abs(e)
-            iae += ae * dt
-            ise += e * e * dt
-            itae += t * ae * dt
-            itse += t * e * e * dt
-            if k > 0:
-                total_variation += abs(u - u_previous)
-            u_previous = u
-            if record:
-                outputs[row, k] = y
-                controls[row, k] = u
-            d = disturbance[s, k]
-            y = 0.0
-            for i in range(n):
-                acc = bu[i] * u + bd[i] * d
-                for j in range(first_column[i], n):
-                    acc += ad[i, j] * x[j]
-                x_next[i] = acc
-                y += c[i] * acc
-            x, x_next = x_next, x
-        costs[row, 0] = iae
-        costs[row, 1] = ise
-        costs[row, 2] = itae
-        costs[row, 3] = itse
-        costs[row, 4] = total_variation
-        costs[row, 5] = square_sum
+    width = kp.size
+    per_plant = width // LANES
+    for block in prange(ad.shape[0] * per_plant):
+        plant = block // per_plant
+        q = (block % per_plant) * LANES
+        _step_block(ad[plant], first_column[plant], order[plant], bu[plant], bd[plant],
+                    c[plant], limit[plant], kp[q:q + LANES], ki[q:q + LANES],
+                    kdn[q:q + LANES], scenario[q:q + LANES], decay, dt, saturate, reference,
+                    disturbance, bound, costs, diverged, divergence_step, record, outputs,
+                    controls, block * LANES, setpoint_weight, on_measurement, noise, noisy,
+                    step_index, band, last_outside)
 
 
 def _recovery_time(last_outside, diverged, step_index, steps, dt) -> np.ndarray:
@@ -216,8 +276,26 @@ def _recovery_time(last_outside, diverged, step_index, steps, dt) -> np.ndarray:
     return np.where(diverged | (last_outside == steps - 1), np.inf, recovery)
 
 
+def _stack(models: Sequence[DiscreteLoop]) -> tuple[np.ndarray, ...]:
+    """The plants' matrices zero-padded to the largest order, one leading index per plant."""
+    if len({m.dt for m in models}) != 1:
+        raise ModelError("simulate_batch: all plants need the same sample time dt")
+    count, n_max = len(models), max(m.ad.shape[0] for m in models)
+    ad = np.zeros((count, n_max, n_max))
+    vectors = np.zeros((3, count, n_max))
+    first = np.zeros((count, n_max), dtype=np.int64)
+    for p, m in enumerate(models):
+        n = m.ad.shape[0]
+        ad[p, :n, :n] = m.ad
+        vectors[:, p, :n] = m.bu, m.bd, m.c
+        first[p, :n] = m.first_column
+    order = np.array([m.ad.shape[0] for m in models], dtype=np.int64)
+    limit = np.array([m.limit for m in models], dtype=float)
+    return ad, first, order, vectors[0], vectors[1], vectors[2], limit
+
+
 def simulate_batch(
-    model: DiscreteLoop,
+    model: DiscreteLoop | Sequence[DiscreteLoop],
     gains: np.ndarray,
     scenarios: Scenarios,
     *,
@@ -227,11 +305,18 @@ def simulate_batch(
     setpoint_weight: float = 1.0,
     derivative: str = "error",
 ) -> BatchResult:
-    """Simulate ``P`` gain sets on ``S`` scenarios together.
+    """Simulate ``P`` gain sets on ``S`` scenarios (and ``K`` plants) together.
+
+    All rows run in one compiled, multi-threaded call (see :func:`set_threads`); each row's
+    result is bit-identical whatever the thread count and the other rows.
 
     Parameters
     ----------
-    model : DiscreteLoop
+    model : DiscreteLoop or sequence of DiscreteLoop
+        One loop plant, or ``K`` plants sharing ``dt`` (e.g. a nominal and perturbed
+        vehicles, or operating points). Plants of different order are zero-padded; each is
+        stepped with its own order and Schur structure. With a sequence, every array of
+        the result gains a plant axis: ``(P, K, S)`` instead of ``(P, S)``.
     gains : (P, 3) ndarray
         Rows ``[kp, ki, kd]``.
     scenarios : Scenarios
@@ -247,10 +332,21 @@ def simulate_batch(
         What the derivative term differentiates: the error r - y, or -y (no kick on a
         reference step). ``"error"`` with ``b = 1`` is the textbook parallel PID.
     """
+    models = [model] if isinstance(model, DiscreteLoop) else list(model)
+    if not models:
+        raise ModelError("simulate_batch: no plant given")
+    dt = models[0].dt
     gains = np.atleast_2d(np.asarray(gains, dtype=float))
     n_cand, n_scen = gains.shape[0], scenarios.reference.shape[0]
+    n_plants = len(models)
     steps = scenarios.time.size
-    rows = n_cand * n_scen
+    # a plant's rows q = s * P + i, padded to whole blocks with copies of row 0 (dropped)
+    used = n_scen * n_cand
+    width = -(-used // LANES) * LANES
+    q = np.arange(width)
+    q[used:] = 0
+    scenario, candidate = np.divmod(q, n_cand)
+    rows = n_plants * width
     costs = np.zeros((rows, len(_COST_ORDER)))
     diverged = np.zeros(rows, dtype=np.bool_)
     divergence_step = np.full(rows, steps, dtype=np.int64)
@@ -260,24 +356,29 @@ def simulate_batch(
     noisy = scenarios.noise is not None
     noise = np.ascontiguousarray(scenarios.noise) if noisy else np.zeros((1, 1))
     last_outside = np.full(rows, -1, dtype=np.int64)
-    _simulate_rows(
-        np.ascontiguousarray(model.ad), model.first_column, model.bu, model.bd, model.c,
-        np.repeat(gains[:, 0], n_scen), np.repeat(gains[:, 1], n_scen),
-        np.repeat(gains[:, 2] * filter_bandwidth, n_scen),
-        math.exp(-filter_bandwidth * model.dt), model.dt, model.limit, saturate,
-        np.ascontiguousarray(scenarios.reference), np.ascontiguousarray(scenarios.disturbance),
-        n_scen, scenarios.error_bound, record, costs, diverged, divergence_step, outputs,
-        controls, float(setpoint_weight), derivative == "measurement", noise, noisy,
-        scenarios.step_index, RECOVERY_BAND, last_outside,
+    _simulate_blocks(
+        *_stack(models), gains[candidate, 0], gains[candidate, 1],
+        gains[candidate, 2] * filter_bandwidth, scenario, math.exp(-filter_bandwidth * dt), dt,
+        saturate, np.ascontiguousarray(scenarios.reference),
+        np.ascontiguousarray(scenarios.disturbance), scenarios.error_bound, record, costs,
+        diverged, divergence_step, outputs, controls, float(setpoint_weight),
+        derivative == "measurement", noise, noisy, scenarios.step_index, RECOVERY_BAND,
+        last_outside,
     )
     costs[:, 5] = np.sqrt(costs[:, 5] / steps)
-    shape = (n_cand, n_scen)
+    recovery = _recovery_time(last_outside, diverged, scenarios.step_index, steps, dt)
+
+    def arrange(values: np.ndarray) -> np.ndarray:
+        """Kernel rows (K, width, ...) -> (P, K, S, ...), or (P, S, ...) for one plant."""
+        values = values.reshape(n_plants, width, *values.shape[1:])[:, :used]
+        values = np.moveaxis(values.reshape(n_plants, n_scen, n_cand, *values.shape[2:]), 2, 0)
+        return np.ascontiguousarray(values[:, 0] if isinstance(model, DiscreteLoop) else values)
+
     return BatchResult(
-        costs={name: costs[:, i].reshape(shape) for i, name in enumerate(_COST_ORDER)},
-        diverged=diverged.reshape(shape),
-        divergence_time=(divergence_step * model.dt).reshape(shape),
-        recovery_time=_recovery_time(last_outside, diverged, scenarios.step_index, steps,
-                                     model.dt).reshape(shape),
-        outputs=outputs.reshape(n_cand, n_scen, steps) if record else None,
-        controls=controls.reshape(n_cand, n_scen, steps) if record else None,
+        costs={name: arrange(costs[:, i]) for i, name in enumerate(_COST_ORDER)},
+        diverged=arrange(diverged),
+        divergence_time=arrange(divergence_step * dt),
+        recovery_time=arrange(recovery),
+        outputs=arrange(outputs) if record else None,
+        controls=arrange(controls) if record else None,
     )
