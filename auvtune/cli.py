@@ -32,12 +32,21 @@ VehicleOption = Annotated[
 ]
 JsonOption = Annotated[bool, typer.Option("--json", help="Print a machine-readable JSON report.")]
 ForceOption = Annotated[bool, typer.Option("--force", help="Replace an existing output folder.")]
+ThreadsOption = Annotated[int | None, typer.Option(
+    help="Cores for the evaluator (default: all, or NUMBA_NUM_THREADS); results do not "
+         "depend on it.")]
 
 
 def _console() -> Console:
     # wide tables stay readable when the output goes to a file or a pipe
     width = None if sys.stdout.isatty() else 180
     return Console(file=sys.stdout, highlight=False, soft_wrap=True, width=width)
+
+
+def _set_threads(threads: int | None) -> None:
+    from auvtune.simulate import set_threads
+
+    set_threads(threads)
 
 
 def _vehicle(path: Path | None):
@@ -341,11 +350,13 @@ def _tuning_options(loop: str | None):
             help="New run folder (default: results/LOOP-TIME-seedN).")] = None,
         force: ForceOption = False,
         no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip PNG plots.")] = False,
+        threads: ThreadsOption = None,
         loop_name: str = "",
     ) -> None:
         given = {k: v for k, v in locals().items()
                  if k not in ("ctx", "loop_name", "loop", "config", "resume", "out", "force",
-                              "no_plots")}
+                              "no_plots", "threads")}
+        _set_threads(threads)
         explicit = {k: v for k, v in given.items() if _from_command_line(ctx, k)}
         if explicit.get("vehicle") is not None:
             explicit["vehicle"] = str(explicit["vehicle"])
@@ -548,6 +559,7 @@ def robust(
     out: Annotated[Path | None, typer.Option(
         help="New folder for the results (default: RUNDIR/robust).")] = None,
     force: ForceOption = False,
+    threads: ThreadsOption = None,
 ) -> None:
     """Evaluate a run's gains on vehicles with perturbed hydrodynamic and fin coefficients.
 
@@ -558,6 +570,7 @@ def robust(
     from auvtune.results import refuse_existing, run_folder, write_csv, write_json
     from auvtune.robust import assess_robustness, parse_spread
 
+    _set_threads(threads)
     fraction = parse_spread(spread)
     folder = out or run_dir / "robust"
     refuse_existing(folder, force=force)  # before the Monte Carlo, not after it

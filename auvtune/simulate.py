@@ -16,14 +16,16 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 import scipy.signal
+import numba
 from numba import njit, prange
 
-from auvtune.errors import ModelError
+from auvtune.errors import ConfigError, ModelError
 from auvtune.linalg import minimal_realisation
 from auvtune.loops import LoopPlant
 from auvtune.metrics import RECOVERY_BAND
 
-__all__ = ["DiscreteLoop", "Scenarios", "BatchResult", "discretise", "simulate_batch"]
+__all__ = ["DiscreteLoop", "Scenarios", "BatchResult", "discretise", "set_threads",
+           "simulate_batch"]
 
 _COST_ORDER = ("iae", "ise", "itae", "itse", "control_tv", "control_rms")
 DERIVATIVE_MODES = ("error", "measurement")
@@ -274,6 +276,27 @@ def _recovery_time(last_outside, diverged, step_index, steps, dt) -> np.ndarray:
         return np.full(last_outside.shape, np.nan)
     recovery = np.where(last_outside < 0, 0.0, (last_outside + 1 - step_index) * dt)
     return np.where(diverged | (last_outside == steps - 1), np.inf, recovery)
+
+
+def set_threads(threads: int | None) -> int:
+    """Use ``threads`` cores for the evaluator (``None``: all that numba may use, i.e. the
+    cores or the environment variable ``NUMBA_NUM_THREADS``); returns the number in use.
+
+    The results do not depend on it: rows never share a sum.
+
+    Raises
+    ------
+    ConfigError
+        Unless ``1 <= threads <= NUMBA_NUM_THREADS``.
+    """
+    most = numba.config.NUMBA_NUM_THREADS
+    if threads is None:
+        threads = most
+    if not 1 <= threads <= most:
+        raise ConfigError(f"--threads must be between 1 and {most} (the cores, or "
+                          f"NUMBA_NUM_THREADS), got {threads}")
+    numba.set_num_threads(threads)
+    return threads
 
 
 def _stack(models: Sequence[DiscreteLoop]) -> tuple[np.ndarray, ...]:
