@@ -25,8 +25,8 @@ __all__ = ["FLOOR_RATIO", "NEAR_BOUND", "UPPER_FACTOR", "ZERO_GENE", "GeneMap",
            "default_bounds"]
 
 ZERO_GENE = 0.02  # genes below this are a zero gain
-FLOOR_RATIO = 1e-4  # smallest non-zero gain over the upper bound, when zero is reachable
-UPPER_FACTOR = 10.0  # default upper bound over the reference gain
+FLOOR_RATIO = 1e-6  # smallest non-zero gain over the upper bound, when zero is reachable
+UPPER_FACTOR = 1e3  # default upper bound over the reference gain
 NEAR_BOUND = 0.01  # a gain within 1 % of a bound is reported
 
 

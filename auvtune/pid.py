@@ -8,6 +8,12 @@ with N the derivative-filter bandwidth [rad/s]. Sampled at dt with a zero-order 
 error: the integrator is the forward-rectangle sum and the filter is discretised exactly.
 Saturation clips the output to +-limit; anti-windup is conditional integration (clamping):
 the integrator stops while the output is saturated and the error drives it further out.
+
+Two-degree-of-freedom form (:func:`discrete_pid_2dof`): with setpoint weight b and the
+derivative on the measurement, ``u = Kp (b r - y) + Ki int(r - y) + Kd N s/(s + N) (-y)``;
+the feedback from y is unchanged, so are the loop's margins, but a reference step no longer
+kicks the derivative (``Kd N r`` on the first sample) nor, with b < 1, the full proportional
+term.
 """
 
 from __future__ import annotations
@@ -20,7 +26,8 @@ import numpy as np
 
 from auvtune.errors import ConfigError
 
-__all__ = ["PIDGains", "parse_gains", "pid_transfer_function", "discrete_pid"]
+__all__ = ["PIDGains", "parse_gains", "pid_transfer_function", "discrete_pid",
+           "discrete_pid_2dof"]
 
 
 @dataclass(frozen=True)
@@ -78,6 +85,30 @@ def discrete_pid(gains: PIDGains, filter_bandwidth: float, dt: float) -> ct.Stat
         [[gains.kp + kdn]],
         dt,
         inputs=["e"],
+        outputs=["u"],
+        states=["integral", "filter"],
+        name="pid",
+    )
+
+
+def discrete_pid_2dof(gains: PIDGains, filter_bandwidth: float, dt: float, *,
+                      setpoint_weight: float = 1.0, derivative: str = "error") -> ct.StateSpace:
+    """The sampled two-degree-of-freedom PID without saturation (inputs r, y; output u).
+
+    As the kernel of :mod:`auvtune.simulate` steps it: integral of r - y (forward
+    rectangle), derivative filter on r - y (``derivative="error"``) or on -y
+    (``"measurement"``), proportional on b r - y.
+    """
+    a = math.exp(-filter_bandwidth * dt)
+    kdn = gains.kd * filter_bandwidth
+    on_reference = 0.0 if derivative == "measurement" else 1.0  # the derivative's r part
+    return ct.ss(
+        [[1.0, 0.0], [0.0, a]],
+        [[dt, -dt], [(1.0 - a) * on_reference, -(1.0 - a)]],
+        [[gains.ki, -kdn]],
+        [[gains.kp * setpoint_weight + kdn * on_reference, -(gains.kp + kdn)]],
+        dt,
+        inputs=["r", "y"],
         outputs=["u"],
         states=["integral", "filter"],
         name="pid",

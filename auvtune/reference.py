@@ -14,7 +14,7 @@ import numpy as np
 
 from auvtune.cost import integral_costs
 from auvtune.loops import LoopPlant
-from auvtune.pid import PIDGains, discrete_pid
+from auvtune.pid import PIDGains, discrete_pid_2dof
 from auvtune.simulate import Scenarios
 
 __all__ = ["reference_costs"]
@@ -22,9 +22,12 @@ __all__ = ["reference_costs"]
 
 def reference_costs(
     loop: LoopPlant, dt: float, gains: np.ndarray, scenarios: Scenarios, *,
-    filter_bandwidth: float,
+    filter_bandwidth: float, setpoint_weight: float = 1.0, derivative: str = "error",
 ) -> dict[str, np.ndarray]:
-    """Costs ``(P, S)`` of the linear (unsaturated) loops, candidate by candidate."""
+    """Costs ``(P, S)`` of the linear (unsaturated) loops, candidate by candidate.
+
+    The PID is :func:`auvtune.pid.discrete_pid_2dof` (the error form by default).
+    """
     gains = np.atleast_2d(gains)
     plant = ct.c2d(ct.ss(loop.plant.A, loop.plant.B, loop.plant.C, loop.plant.D), dt, "zoh")
     plant = ct.ss(plant.A, plant.B, plant.C, plant.D, dt, inputs=["u", "d"], outputs=["y"],
@@ -32,7 +35,8 @@ def reference_costs(
     junction = ct.summing_junction(inputs=["r", "-y"], output="e", dt=dt)
     out: dict[str, list] = {}
     for row in gains:
-        pid = discrete_pid(PIDGains(*row), filter_bandwidth, dt)
+        pid = discrete_pid_2dof(PIDGains(*row), filter_bandwidth, dt,
+                                setpoint_weight=setpoint_weight, derivative=derivative)
         closed = ct.interconnect(
             [plant, pid, junction], inplist=["r", "d"], outlist=["y", "e"], dt=dt
         )

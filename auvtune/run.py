@@ -33,7 +33,8 @@ from auvtune.tuning import GASettings, run_ga
 from auvtune.vehicle import Vehicle
 
 __all__ = ["RunSettings", "RunResult", "GAINS_COLUMNS", "RESPONSE_COLUMNS", "GA_LOG_COLUMNS",
-           "default_bounds", "make_evaluator", "parse_bounds", "tune", "write_run"]
+           "GENE_BOUNDS", "TuningProblem", "default_bounds", "make_evaluator",
+           "make_fitness", "tuning_problem", "parse_bounds", "tune", "write_run"]
 
 GAINS_COLUMNS = [
     "loop", "source", "kp", "ki", "kd", "cost", "cost_name", "itae", "iae", "ise", "itse",
@@ -45,8 +46,9 @@ RESPONSE_COLUMNS = ["time_s", "source", "scenario", "reference", "output", "cont
                     "disturbance"]
 GA_LOG_COLUMNS = ["generation", "evaluations", "best", "mean", "std", "worst", "feasible",
                   "best_violation"]
-# scale factors tried, largest first, to make a seed feasible (down to about 1e-3)
-_SEED_SCALES = 0.75 ** np.arange(25)
+# multiples of a seed's gains tried, largest first: 1e3 down to 1e-3, 1 among them
+_SEED_SCALES = np.geomspace(1e3, 1e-3, 49)
+GENE_BOUNDS = np.array([[0.0, 1.0]] * 3)
 
 
 @dataclass(frozen=True)
@@ -176,18 +178,6 @@ def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
     return fitness
 
 
-def feasible_seed(fitness, gains: np.ndarray) -> tuple[np.ndarray, float, float]:
-    """The largest scaling ``s * gains`` (s = 1, 0.75, 0.75^2, ...) that is feasible.
-
-    Returns the gains, the scale and the violation; with none feasible, the least
-    violating scaling and its (positive) violation.
-    """
-    values = fitness(np.outer(_SEED_SCALES, gains))
-    feasible = np.flatnonzero(values[:, 0] == 0.0)
-    index = int(feasible[0]) if feasible.size else int(np.argmin(values[:, 0]))
-    return _SEED_SCALES[index] * gains, float(_SEED_SCALES[index]), float(values[index, 0])
-
-
 def _margins(loop: LoopPlant, gains: PIDGains, bandwidth: float) -> tuple[float, float]:
     import warnings
 
@@ -197,6 +187,84 @@ def _margins(loop: LoopPlant, gains: PIDGains, bandwidth: float) -> tuple[float,
         gm, pm, *_ = ct.stability_margins(open_loop)
     gm_db = 20 * math.log10(gm) if gm and math.isfinite(gm) and gm > 0 else float("nan")
     return gm_db, float(pm) if math.isfinite(pm) else float("nan")
+
+
+def seed_scalings(fitness, gains: np.ndarray) -> dict[str, tuple[float, float]]:
+    """Feasible multiples ``s * gains`` (s geometric from 1e3 down to 1e-3) to seed the GA.
+
+    Returns ``{"feasible": (s, violation), "best": (s, violation)}``: the largest
+    ``s <= 1`` that is feasible (the gains made feasible), and the feasible ``s`` of least
+    cost (a one-dimensional search that places a seed near the constraint boundary). With
+    no feasible ``s``, both are the least violating one, with its positive violation.
+    """
+    values = fitness(np.outer(_SEED_SCALES, gains))
+    feasible = values[:, 0] == 0.0
+    if not feasible.any():
+        least = int(np.argmin(values[:, 0]))
+        pick = (float(_SEED_SCALES[least]), float(values[least, 0]))
+        return {"feasible": pick, "best": pick}
+    down = np.flatnonzero(feasible & (_SEED_SCALES <= 1.0))
+    index = int(down[0]) if down.size else int(np.flatnonzero(feasible)[-1])
+    best = int(np.argmin(np.where(feasible, values[:, 1], np.inf)))
+    return {"feasible": (float(_SEED_SCALES[index]), 0.0),
+            "best": (float(_SEED_SCALES[best]), 0.0)}
+
+
+@dataclass(frozen=True)
+class TuningProblem:
+    """A run's optimisation problem: the sampled loop, scenarios, reference gains, genes.
+
+    ``fitness(gains (P, 3)) -> (P, 2)`` rows ``[violation, cost]`` (:func:`make_fitness`);
+    ``evaluate`` is :func:`make_evaluator`'s.
+    """
+
+    loop: LoopPlant
+    model: DiscreteLoop
+    scenarios: Scenarios
+    evaluate: Callable
+    fitness: Callable[[np.ndarray], np.ndarray]
+    baseline: PIDGains
+    paper: PIDGains | None
+    gene_map: GeneMap
+
+    def gene_fitness(self, genes: np.ndarray) -> np.ndarray:
+        """The fitness of genes ``(P, 3)`` (:mod:`auvtune.genes`)."""
+        return self.fitness(self.gene_map.gains(genes))
+
+    def seeds(self) -> tuple[list[np.ndarray], list[str]]:
+        """Genes of the GA's seeds (:func:`seed_scalings` of the baseline and the paper's
+        gains) and notes on how they were made feasible."""
+        genes, notes = [], []
+        for name, gains in (("baseline", self.baseline), ("paper", self.paper)):
+            if gains is None:
+                continue
+            picks = seed_scalings(self.fitness, gains.as_array())
+            scale, excess = picks["feasible"]
+            if excess > 0:
+                notes.append(f"no feasible seed from the {name} gains (least violation "
+                             f"{excess:.3g} at {scale:.3g}x); the GA seeds that one")
+            elif scale != 1:
+                notes.append(f"{name} gains scaled by {scale:.3g} to seed the GA feasibly")
+            genes += [self.gene_map.genes(s * gains.as_array())
+                      for s in dict.fromkeys(scale for scale, _ in picks.values())]
+        return genes, notes
+
+
+def tuning_problem(vehicle: Vehicle, settings: RunSettings) -> TuningProblem:
+    """Build the loop, scenarios, evaluator, fitness, baseline and gene map of a run."""
+    loop = build_loop(vehicle, settings.loop)
+    rng = np.random.default_rng(settings.seed)
+    scenarios = build_scenarios(loop, settings.scenario, vehicle.environment.cruise_speed, rng)
+    model = discretise(loop, settings.scenario.dt)
+    evaluate = make_evaluator(model, scenarios, settings)
+    disturbed = bool(settings.scenario.currents) or settings.scenario.wave is not None
+    baseline = imc_baseline(loop)
+    paper = loop.paper_gains(disturbed)
+    bounds = (np.array(settings.bounds, dtype=float) if settings.bounds is not None
+              else default_bounds(baseline, paper))
+    return TuningProblem(loop=loop, model=model, scenarios=scenarios, evaluate=evaluate,
+                         fitness=make_fitness(model, settings, evaluate), baseline=baseline,
+                         paper=paper, gene_map=GeneMap(bounds))
 
 
 def tune(
@@ -227,40 +295,17 @@ def tune(
         a state to continue from.
     """
     started = clock.perf_counter()
-    loop = build_loop(vehicle, settings.loop)
-    rng = np.random.default_rng(settings.seed)
-    scenarios = build_scenarios(loop, settings.scenario, vehicle.environment.cruise_speed, rng)
-    model = discretise(loop, settings.scenario.dt)
-    evaluate = make_evaluator(model, scenarios, settings)
-    disturbed = bool(settings.scenario.currents) or settings.scenario.wave is not None
-    baseline = imc_baseline(loop)
-    paper = loop.paper_gains(disturbed)
-    bounds = (np.array(settings.bounds, dtype=float) if settings.bounds is not None
-              else default_bounds(baseline, paper))
-
-    gene_map = GeneMap(bounds)
-    fitness = make_fitness(model, settings, evaluate)
+    problem = tuning_problem(vehicle, settings)
+    loop, model, scenarios = problem.loop, problem.model, problem.scenarios
+    evaluate, fitness, gene_map = problem.evaluate, problem.fitness, problem.gene_map
+    baseline, paper, bounds = problem.baseline, problem.paper, gene_map.bounds
     gain_sets: dict[str, PIDGains] = {}
     log: list[dict] = []
     notes: list[str] = []
     evaluations = 0
     if optimise:
-        seeds = []
-        for name, gains in (("baseline", baseline), ("paper", paper)):
-            if gains is None:
-                continue
-            seed, scale, excess = feasible_seed(fitness, gains.as_array())
-            seeds.append(gene_map.genes(seed))
-            if excess > 0:
-                notes.append(f"no feasible seed from the {name} gains (least violation "
-                             f"{excess:.3g} at {scale:.3g}x); the GA seeds that one")
-            elif scale < 1:
-                notes.append(f"{name} gains scaled by {scale:.3g} to seed the GA feasibly")
-
-        def gene_fitness(genes: np.ndarray) -> np.ndarray:
-            return fitness(gene_map.gains(genes))
-
-        ga = run_ga(gene_fitness, np.array([[0.0, 1.0]] * 3), settings.ga, settings.seed,
+        seeds, notes = problem.seeds()
+        ga = run_ga(problem.gene_fitness, GENE_BOUNDS, settings.ga, settings.seed,
                     initial=seeds, on_generation=on_generation, checkpoint=checkpoint,
                     resume=resume)
         gain_sets["ga"] = PIDGains(*gene_map.gains(ga.best))

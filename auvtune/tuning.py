@@ -29,7 +29,7 @@ from deap.tools import crossover, mutation, selection
 
 from auvtune.errors import ConfigError
 
-__all__ = ["GASettings", "GAResult", "run_ga"]
+__all__ = ["FeasibilityFitness", "GASettings", "GAResult", "run_ga"]
 
 
 _OPERATOR_MODULES = (crossover, mutation, selection)
@@ -50,7 +50,7 @@ def _operators_drawing_from(rng: random.Random):
                 module.random = original
 
 
-class _FitnessMin(base.Fitness):
+class FeasibilityFitness(base.Fitness):
     """``(violation, cost)``, compared lexicographically, both minimised."""
 
     weights = (-1.0, -1.0)
@@ -61,7 +61,7 @@ class _Individual(list):
 
     def __init__(self, values):
         super().__init__(values)
-        self.fitness = _FitnessMin()
+        self.fitness = FeasibilityFitness()
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,117 @@
+"""Benchmark: the constrained GA against scipy's differential evolution, per paper case.
+
+For each of the paper's four cases (configs/batch/paper.toml: velocity without disturbance,
+velocity with a 0.1-4 m/s current step, roll with waves, pitch with waves) with the default
+options (Ms <= 2 and a stable sampled loop, default bounds and gene map), it runs
+
+- the GA (auvtune's defaults: population 40, 25 generations, seeds of the run), and
+- ``scipy.optimize.differential_evolution`` on the same genes, the same constraints handled
+  by the same feasibility rules (an infeasible candidate scores the cost bound of
+  :func:`auvtune.cost.cost_bound` doubled plus its violation, above every feasible cost),
+  the same seeds in its initial population, at ``--factor`` (10) times the GA's evaluations,
+
+and prints both costs and the GA's relative gap. It then times one generation's
+evaluation (40 candidates) with and without the constraint evaluation
+(:func:`auvtune.sampled.constraint_metrics`) and prints both times and the overhead.
+
+Run: PYTHONPATH=. python bench/bench_constrained.py [--factor 10] [--seed 0] [--repeat 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import scipy.optimize
+
+from auvtune.config import DEFAULT_OPTIONS, run_settings
+from auvtune.cost import combine_costs, cost_bound
+from auvtune.run import GENE_BOUNDS, tuning_problem
+from auvtune.sampled import constraint_metrics
+from auvtune.tuning import run_ga
+from auvtune.vehicle import load_vehicle
+
+CASES = {
+    "velocity, no disturbance": {"loop": "velocity"},
+    "velocity, current 0.1-4 m/s": {"loop": "velocity", "current": "0.1-4"},
+    "roll, waves": {"loop": "roll", "wave": True},
+    "pitch, waves": {"loop": "pitch", "wave": True},
+}
+
+
+def _differential_evolution(problem, settings, evaluations: int, seed: int):
+    """DE with the feasibility rules as a static order: feasible cost < bound < infeasible."""
+    scenarios = problem.scenarios
+    horizon = scenarios.time[-1] + problem.model.dt
+    infeasible = 2.0 * cost_bound(settings.cost, scenarios.error_bound, horizon)
+
+    count = [0]
+
+    def objective(genes_by_column: np.ndarray) -> np.ndarray:
+        values = problem.gene_fitness(np.atleast_2d(genes_by_column.T))
+        count[0] += values.shape[0]
+        return np.where(values[:, 0] > 0, infeasible + values[:, 0], values[:, 1])
+
+    seeds, _ = problem.seeds()
+    popsize = 15
+    size = popsize * GENE_BOUNDS.shape[0]
+    rng = np.random.default_rng(seed)
+    init = np.vstack([*seeds, rng.uniform(0, 1, (size - len(seeds), GENE_BOUNDS.shape[0]))])
+    maxiter = max(1, evaluations // size - 1)
+    result = scipy.optimize.differential_evolution(
+        objective, GENE_BOUNDS, maxiter=maxiter, popsize=popsize, init=init, tol=0,
+        seed=seed, polish=False, vectorized=True, updating="deferred")
+    return result.fun, problem.gene_map.gains(result.x), count[0]
+
+
+def _generation_times(problem, settings, repeat: int) -> tuple[float, float]:
+    """Median times [s] of one generation's evaluation without and with the constraints."""
+    genes = np.random.default_rng(1).uniform(0, 1, (settings.ga.population, 3))
+    gains = problem.gene_map.gains(genes)
+    plain, constrained = [], []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        combine_costs(problem.evaluate(gains)[1][settings.cost], settings.combine)
+        plain.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        constraint_metrics(problem.model, gains, settings.filter_bandwidth)
+        constrained.append(time.perf_counter() - start)
+    base = float(np.median(plain))
+    return base, base + float(np.median(constrained))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--factor", type=int, default=10, help="DE evaluations / GA's")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeat", type=int, default=5, help="timings per case")
+    args = parser.parse_args()
+    vehicle = load_vehicle()
+    print(f"{'case':30s} {'GA cost':>10s} {'DE cost':>10s} {'gap':>8s} {'GA evals':>9s} "
+          f"{'DE evals':>9s}  GA gains (kp, ki, kd)")
+    timings = []
+    for name, case in CASES.items():
+        settings = run_settings({**DEFAULT_OPTIONS, **case, "seed": args.seed})
+        problem = tuning_problem(vehicle, settings)
+        seeds, _ = problem.seeds()
+        ga = run_ga(problem.gene_fitness, GENE_BOUNDS, settings.ga, settings.seed,
+                    initial=seeds)
+        ga_cost = ga.best_cost if ga.best_violation == 0 else float("nan")
+        de_cost, _, de_evals = _differential_evolution(problem, settings,
+                                                       args.factor * ga.evaluations, args.seed)
+        gap = (ga_cost - de_cost) / abs(de_cost)
+        gains = problem.gene_map.gains(ga.best)
+        print(f"{name:30s} {ga_cost:10.5g} {de_cost:10.5g} {gap:+8.2%} {ga.evaluations:9d} "
+              f"{de_evals:9d}  {', '.join(f'{g:.4g}' for g in gains)}")
+        timings.append((name, *_generation_times(problem, settings, args.repeat)))
+    print(f"\none generation's evaluation ({DEFAULT_OPTIONS['population']} candidates), "
+          "median times:")
+    print(f"{'case':30s} {'cost only':>10s} {'+ constr.':>10s} {'overhead':>9s}")
+    for name, plain, constrained in timings:
+        print(f"{name:30s} {plain * 1e3:8.1f}ms {constrained * 1e3:8.1f}ms "
+              f"{constrained / plain - 1:+9.1%}")
+
+
+if __name__ == "__main__":
+    main()
