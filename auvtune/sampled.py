@@ -32,23 +32,28 @@ Two entry points share the frequency response:
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.optimize
 
+from auvtune.pid import PIDGains
 from auvtune.simulate import DiscreteLoop
 
-__all__ = ["closed_loop_matrices", "constraint_metrics", "frequency_grid",
-           "loop_frequency_response", "spectral_radius"]
+__all__ = ["SampledMargins", "closed_loop_matrices", "constraint_metrics", "frequency_grid",
+           "loop_frequency_response", "sampled_margins", "spectral_radius"]
 
 # Log-spaced grid: points per decade and decades below the Nyquist frequency. At 200 points
 # per decade a peak of |S| with the sharpness of Ms ~ 4 is sampled within 1e-3 of its top;
 # the highest sample is then refined, so that only a second, sharper peak can be missed.
 POINTS_PER_DECADE = 200
 DECADES = 6
-_ZOOM_POINTS = 9
-_ZOOM_ROUNDS = 5
+_ZOOM_POINTS = 17
+_ZOOM_ROUNDS = 3
 _SECANT_ROUNDS = 30
+# sampled_margins' grid: crossings closer together than one step (0.2 %) would be missed
+_EXACT_POINTS_PER_DECADE = 1000
 
 
 def frequency_grid(dt: float, points_per_decade: int = POINTS_PER_DECADE,
@@ -95,7 +100,8 @@ def _controller_response(gains: np.ndarray, filter_bandwidth: float, dt: float,
     kp, ki, kdn = (gains[:, i:i + 1] for i in range(3))
     kdn = kdn * filter_bandwidth
     with np.errstate(divide="ignore", invalid="ignore"):  # z = 1 at w = 0: integrator pole
-        return kp + ki * dt / (z - 1.0) + kdn * (z - 1.0) / (z - a)
+        integral = np.where(ki != 0.0, ki * dt / (z - 1.0), 0.0)
+        return kp + integral + kdn * (z - 1.0) / (z - a)
 
 
 def _as_gains(gains) -> np.ndarray:
@@ -210,10 +216,13 @@ def _crossings(model, schur, gains, filter_bandwidth, omega, loop, kind):
     for _ in range(_SECANT_ROUNDS):
         if rows.size == 0:
             break
+        previous = w
         with np.errstate(divide="ignore", invalid="ignore"):
             w = np.where(f_high != f_low, (w_low * f_high - w_high * f_low) / (f_high - f_low),
                          0.5 * (w_low + w_high))
         w = np.clip(w, w_low, w_high)
+        if np.all(np.abs(w - previous) <= 1e-13 * w):
+            break
         f = residual(_controller_response(g, filter_bandwidth, model.dt, w[:, None])[:, 0]
                      * _plant_response(model, w, schur))
         left = np.signbit(f) == np.signbit(f_low)
@@ -300,3 +309,150 @@ def constraint_metrics(model: DiscreteLoop, gains: np.ndarray, filter_bandwidth:
     gain_margin = _select(n_rows, rows, np.abs(gm), gm, math.inf)
     return {"spectral_radius": radius, "stable": radius < 1.0, "ms": peaks["ms"],
             "mt": peaks["mt"], "gain_margin_db": gain_margin, "phase_margin_deg": phase_margin}
+
+
+@dataclass(frozen=True)
+class SampledMargins:
+    """Stability and robustness of one gain set on the sampled loop (see :func:`sampled_margins`).
+
+    Attributes
+    ----------
+    closed_loop_stable : bool
+        Every closed-loop eigenvalue inside the unit circle.
+    spectral_radius : float
+        Largest |eigenvalue| of the closed-loop matrix [-].
+    ms, mt : float
+        Peaks of |S| = |1/(1 + L)| and |T| = |L/(1 + L)| up to the Nyquist frequency [-].
+    gain_margin_db : float
+        Factor on the loop gain that brings the Nyquist plot to -1 at a phase crossover [dB];
+        negative when the loop tolerates a gain decrease only. inf without a phase crossover.
+    phase_margin_deg : float
+        180 deg plus the phase of L at the gain crossover [deg]; inf without a gain crossover.
+    delay_margin_s : float
+        Smallest extra delay in the loop that makes it unstable [s]; 0 for an unstable loop.
+    crossover_rad_s : float
+        Gain crossover frequency of the phase margin [rad/s]; nan without one.
+    bandwidth_rad_s : float
+        First frequency where |T| falls 3 dB below its value at zero frequency [rad/s]; inf
+        if it does not before the Nyquist frequency. Like every figure here it is computed
+        for unstable loops too, where it describes no steady state.
+    phase_crossover_rad_s : float
+        Phase crossover frequency of the gain margin [rad/s]; nan without one.
+    """
+
+    closed_loop_stable: bool
+    spectral_radius: float
+    ms: float
+    mt: float
+    gain_margin_db: float
+    phase_margin_deg: float
+    delay_margin_s: float
+    crossover_rad_s: float
+    bandwidth_rad_s: float
+    phase_crossover_rad_s: float
+
+
+def sampled_margins(model: DiscreteLoop, gains: PIDGains,
+                    filter_bandwidth: float) -> SampledMargins:
+    """Margins, peaks and bandwidth of one gain set on the sampled loop, crossings exact.
+
+    Parameters
+    ----------
+    model : DiscreteLoop
+    gains : PIDGains
+    filter_bandwidth : float
+        Derivative filter N [rad/s].
+
+    Notes
+    -----
+    Conventions as python-control's ``stability_margins`` for a discrete-time loop: the
+    frequency response is ``L(exp(j w dt))`` for ``0 <= w <= pi/dt``; a phase crossover is
+    a frequency where L is real and <= 0 (the Nyquist frequency, where L is always real,
+    included), the gain margin is ``1/|L|`` there, and of several the one closest to 1
+    (0 dB) is reported; a gain crossover is a frequency > 0 with ``|L| = 1``, the phase
+    margin is ``angle(L) mod 360 - 180`` there, and of several the one smallest in absolute
+    value is reported, with its frequency as the crossover. The delay margin is the
+    smallest ``(phase margin mod 360 deg, in rad) / crossover`` over all gain crossovers: a
+    delay of that many seconds, sampled or not, puts a closed-loop pole on the unit circle.
+    python-control finds crossings as polynomial roots, which lose digits when the poles
+    crowd near z = 1 (small dt); here every sign change on a fine grid (1000 points per
+    decade) is refined by ``brentq`` to full precision.
+    """
+    g = gains.as_array()[None, :]
+    schur = _complex_schur(model)
+    omega = frequency_grid(model.dt, _EXACT_POINTS_PER_DECADE)
+
+    def loop_at(w: float) -> complex:
+        w = np.array([w])
+        return complex((_controller_response(g, filter_bandwidth, model.dt, w)[0]
+                        * _plant_response(model, w, schur))[0])
+
+    loop = (_controller_response(g, filter_bandwidth, model.dt, omega)[0]
+                           * _plant_response(model, omega, schur))
+    radius = float(spectral_radius(model, g, filter_bandwidth)[0])
+    stable = radius < 1.0
+
+    def roots(residual, values) -> list[float]:
+        r = residual(values)
+        change = np.nonzero(np.isfinite(r[:-1]) & np.isfinite(r[1:])
+                            & (np.signbit(r[:-1]) != np.signbit(r[1:])))[0]
+        return [scipy.optimize.brentq(lambda w: residual(np.array([loop_at(w)]))[0],
+                                      omega[i], omega[i + 1], xtol=1e-300, rtol=1e-15)
+                for i in change]
+
+    with np.errstate(divide="ignore"):
+        gain_crossings = roots(lambda v: np.log(np.abs(v)), loop)
+    margins = [(_phase_margin_deg(loop_at(w)), w) for w in gain_crossings]
+    if margins:
+        pm, crossover = min(margins, key=lambda m: abs(m[0]))
+        delay = min(math.radians(p % 360.0) / w for p, w in margins) if stable else 0.0
+    else:
+        pm, crossover, delay = math.inf, math.nan, math.inf
+
+    # Im L at the Nyquist frequency is zero up to rounding: that end is added exactly below
+    phase = [(w, loop_at(w)) for w in roots(lambda v: v.imag, loop[:-1])]
+    phase.append((omega[-1], complex(loop[-1].real, 0.0)))  # Nyquist: z = -1, L real
+    if gains.ki == 0.0:  # L(1) is finite and real only without the integrator
+        phase.append((0.0, complex(loop_at(0.0).real, 0.0)))
+    phase = [(w, -20.0 * math.log10(abs(v))) for w, v in phase if v.real <= 0 and v != 0]
+    gm, phase_crossover = (min(((db, w) for w, db in phase), key=lambda m: abs(m[0]))
+                           if phase else (math.inf, math.nan))
+
+    def peak(kind: str) -> float:
+        values = _peak_values(loop[None, :], kind)[0]
+        top = np.nanmax(values)
+        best = top
+        inner = (values[1:-1] >= values[:-2]) & (values[1:-1] >= values[2:])
+        candidates = [0, omega.size - 1, *(np.nonzero(inner)[0] + 1)]
+        for i in candidates:
+            if values[i] < 0.9 * top:
+                continue
+            low, high = omega[max(i - 1, 0)], omega[min(i + 1, omega.size - 1)]
+            found = scipy.optimize.minimize_scalar(
+                lambda w: -_peak_values(np.array([[loop_at(w)]]), kind)[0, 0],
+                bounds=(low, high), method="bounded", options={"xatol": 1e-12 * high})
+            best = max(best, -found.fun)
+        return float(best)
+
+    return SampledMargins(
+        closed_loop_stable=bool(stable), spectral_radius=radius, ms=peak("ms"), mt=peak("mt"),
+        gain_margin_db=float(gm), phase_margin_deg=float(pm), delay_margin_s=float(delay),
+        crossover_rad_s=float(crossover), bandwidth_rad_s=_bandwidth(loop_at, omega, loop, gains),
+        phase_crossover_rad_s=float(phase_crossover))
+
+
+def _bandwidth(loop_at, omega, loop, gains: PIDGains) -> float:
+    """First frequency where |T| is 3 dB below |T(0)| (python-control ``bandwidth`` on T)."""
+    def closed(value: complex) -> float:
+        return abs(value / (1.0 + value))
+
+    zero = 1.0 if gains.ki > 0 else closed(loop_at(0.0))
+    level = zero * 10.0 ** (-3.0 / 20.0)
+    below = np.nonzero(np.abs(loop / (1.0 + loop)) < level)[0]
+    if below.size == 0:
+        return math.inf
+    i = below[0]
+    low = omega[i - 1] if i > 0 else 0.0
+    return float(scipy.optimize.brentq(
+        lambda w: (zero if w == 0.0 else closed(loop_at(w))) - level, low, omega[i],
+        xtol=1e-300, rtol=1e-15))

@@ -8,6 +8,7 @@ hold) of the full loop plant, not the simulator's reduced Schur form, and the PI
 from __future__ import annotations
 
 import math
+import warnings
 
 import control as ct
 import numpy as np
@@ -16,7 +17,13 @@ import pytest
 from auvtune.baseline import imc_baseline
 from auvtune.loops import LOOPS, PAPER_GAINS, build_loop
 from auvtune.pid import PIDGains, discrete_pid
-from auvtune.sampled import constraint_metrics, loop_frequency_response, spectral_radius
+from auvtune.run import default_bounds
+from auvtune.sampled import (
+    constraint_metrics,
+    loop_frequency_response,
+    sampled_margins,
+    spectral_radius,
+)
 from auvtune.simulate import discretise
 
 DT = 0.05  # [s], the default sample time
@@ -26,6 +33,11 @@ FILTER = 20.0  # [rad/s], the default derivative filter
 @pytest.fixture(scope="module")
 def loops(vehicle):
     return {name: build_loop(vehicle, name) for name in LOOPS}
+
+
+@pytest.fixture(scope="module")
+def baselines(loops):
+    return {name: imc_baseline(loop) for name, loop in loops.items()}
 
 
 def _c2d_plant(loop) -> ct.StateSpace:
@@ -49,11 +61,11 @@ def _closed_loop_matrix(plant: ct.StateSpace, gains: PIDGains) -> np.ndarray:
     return np.vstack([top, integral, filt])
 
 
-def _gain_table(loops) -> list[tuple[str, PIDGains]]:
+def _gain_table(loops, baselines) -> list[tuple[str, PIDGains]]:
     """Baseline, paper and scaled variants on every loop (stable and unstable)."""
     table = []
     for name, loop in loops.items():
-        base = imc_baseline(loop)
+        base = baselines[name]
         paper = loop.paper_gains(True)
         for gains in (base, paper):
             table.append((name, gains))
@@ -73,11 +85,11 @@ def test_paper_roll_gains_sampled_loop_is_unstable(loops):
     assert radius[0] == pytest.approx(expected, rel=1e-9)
 
 
-def test_loop_frequency_response_matches_python_control(loops):
+def test_loop_frequency_response_matches_python_control(loops, baselines):
     omega = np.geomspace(1e-3, math.pi / DT, 50)
     z = np.exp(1j * omega * DT)
     for name, loop in loops.items():
-        table = [g for n, g in _gain_table(loops) if n == name]
+        table = [g for n, g in _gain_table(loops, baselines) if n == name]
         response = loop_frequency_response(discretise(loop, DT),
                                            np.array([g.as_array() for g in table]), FILTER, omega)
         plant = _c2d_plant(loop)
@@ -86,9 +98,9 @@ def test_loop_frequency_response_matches_python_control(loops):
             np.testing.assert_allclose(row, expected, rtol=1e-8, err_msg=name)
 
 
-def test_spectral_radius_matches_closed_loop_matrix_built_here(loops):
+def test_spectral_radius_matches_closed_loop_matrix_built_here(loops, baselines):
     for name, loop in loops.items():
-        table = [g for n, g in _gain_table(loops) if n == name and g.ki > 0]
+        table = [g for n, g in _gain_table(loops, baselines) if n == name and g.ki > 0]
         plant = _c2d_plant(loop)
         radius = spectral_radius(discretise(loop, DT), np.array([g.as_array() for g in table]),
                                  FILTER)
@@ -111,9 +123,9 @@ def test_integrator_without_gain_does_not_count_against_stability(loops):
     assert radius[0] < 1
 
 
-def test_constraint_metrics_shapes_and_stability(loops):
+def test_constraint_metrics_shapes_and_stability(loops, baselines):
     model = discretise(loops["roll"], DT)
-    gains = np.array([imc_baseline(loops["roll"]).as_array(),
+    gains = np.array([baselines["roll"].as_array(),
                       PAPER_GAINS[("roll", True)].as_array()])
     metrics = constraint_metrics(model, gains, FILTER)
     assert set(metrics) == {"spectral_radius", "stable", "ms", "mt", "gain_margin_db",
@@ -121,3 +133,118 @@ def test_constraint_metrics_shapes_and_stability(loops):
     assert all(v.shape == (2,) for v in metrics.values())
     assert metrics["stable"].tolist() == [True, False]
     assert np.all(metrics["ms"] >= 1)
+
+
+
+
+def _margin_table(loops, baselines) -> list[tuple[str, PIDGains]]:
+    """Four gain sets per loop: the baseline, the paper's, twice the baseline, and a
+    GA-like set at the corners of the default bounds where issue 9 found the GA's gains
+    (velocity: Ki high, Kd ~ 0; roll: Ki high; pitch: Kp and Kd high, Ki ~ 0)."""
+    table = []
+    corner = {"velocity": (0.5, 1.0, 0.0), "roll": (0.5, 1.0, 0.5), "pitch": (1.0, 0.0, 1.0)}
+    for name, loop in loops.items():
+        base, paper = baselines[name], loop.paper_gains(True)
+        upper = default_bounds(base, paper)[:, 1]
+        table += [(name, base), (name, paper), (name, PIDGains(*(2 * base.as_array()))),
+                  (name, PIDGains(*(np.array(corner[name]) * upper + [0, 1e-3, 1e-3])))]
+    return table
+
+
+def _peak(system: ct.StateSpace) -> float:
+    """max |G| up to the Nyquist frequency from python-control's frequency response: a
+    coarse grid, then a fine one across the highest sample's two intervals."""
+    coarse = np.geomspace(math.pi / DT * 1e-6, math.pi / DT, 601)
+    magnitude = np.abs(system.frequency_response(coarse).complex)
+    i = int(np.argmax(magnitude))
+    fine = np.geomspace(coarse[max(i - 1, 0)], coarse[min(i + 1, coarse.size - 1)], 401)
+    return max(magnitude[i], np.abs(system.frequency_response(fine).complex).max())
+
+
+@pytest.fixture(scope="module")
+def margin_cases(loops, baselines):
+    """python-control's figures of the sampled loop: c2d plant in series with discrete_pid;
+    margins from stability_margins on the frequency response on a dense grid up to Nyquist
+    (its polynomial method loses digits when the poles crowd near z = 1 at small dt), and
+    the peaks of |S| and |T| from frequency_response."""
+    omega = np.geomspace(math.pi / DT * 1e-6, math.pi / DT, 1501)
+    cases = []
+    for name, gains in _margin_table(loops, baselines):
+        loop_gain = ct.series(discrete_pid(gains, FILTER, DT), _c2d_plant(loops[name]))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            gm, pm, sm, wpc, wgc, _ = ct.stability_margins(ct.frd(loop_gain, omega, smooth=True))
+        closed = ct.feedback(loop_gain, 1)
+        cases.append((name, gains, closed, {
+            "gm": gm, "pm": pm, "ms_margin": 1 / sm, "wgc": wgc, "wpc": wpc,
+            "ms": _peak(ct.feedback(1, loop_gain)), "mt": _peak(closed),
+            "stable": bool(np.abs(closed.poles()).max() < 1)}))
+    return cases
+
+
+def test_sampled_margins_match_python_control(loops, margin_cases):
+    finite = 0
+    for name, gains, _, expected in margin_cases:
+        got = sampled_margins(discretise(loops[name], DT), gains, FILTER)
+        where = (name, gains)
+        assert got.closed_loop_stable == expected["stable"], where
+        assert got.ms == pytest.approx(expected["ms"], rel=1e-6), where
+        assert got.ms == pytest.approx(expected["ms_margin"], rel=1e-6), where
+        assert got.mt == pytest.approx(expected["mt"], rel=1e-6), where
+        assert 10 ** (got.gain_margin_db / 20) == pytest.approx(expected["gm"], rel=1e-6), where
+        assert got.phase_margin_deg == pytest.approx(expected["pm"], rel=1e-6), where
+        assert got.crossover_rad_s == pytest.approx(expected["wgc"], rel=1e-6, nan_ok=True)
+        assert got.phase_crossover_rad_s == pytest.approx(expected["wpc"], rel=1e-6, nan_ok=True)
+        finite += got.closed_loop_stable and math.isfinite(got.gain_margin_db) and math.isfinite(
+            got.phase_margin_deg)
+    assert len(margin_cases) >= 10 and finite >= 5
+
+
+def test_bandwidth_is_where_t_first_drops_3_db(loops, margin_cases):
+    """python-control's ``bandwidth`` fails on these discrete loops (its default grid starts
+    past the drop), so the definition is checked on python-control's |T| directly."""
+    for name, gains, closed, expected in margin_cases:
+        got = sampled_margins(discretise(loops[name], DT), gains, FILTER)
+        if not (expected["stable"] and math.isfinite(got.bandwidth_rad_s)):
+            continue
+        level = abs(closed.frequency_response(1e-9).complex) * 10 ** (-3 / 20)
+        at = abs(closed.frequency_response(got.bandwidth_rad_s).complex)
+        assert at == pytest.approx(level, rel=1e-9), (name, gains)
+        below = np.geomspace(got.bandwidth_rad_s * 1e-6, got.bandwidth_rad_s * 0.999, 200)
+        assert np.all(np.abs(closed.frequency_response(below).complex) > level), (name, gains)
+
+
+def test_delay_margin_is_the_first_destabilising_delay(loops, baselines):
+    """A delay of k samples (z^-k in the loop) keeps the loop stable below the delay margin
+    and destabilises it above (closed-loop poles from python-control)."""
+    for name in ("roll", "pitch"):
+        loop = loops[name]
+        gains = baselines[name]
+        got = sampled_margins(discretise(loop, DT), gains, FILTER)
+        loop_gain = ct.series(discrete_pid(gains, FILTER, DT), _c2d_plant(loop))
+        k = math.floor(got.delay_margin_s / DT)
+        radius = []
+        for delay in (k, k + 1):
+            delayed = ct.series(ct.tf([1], [1] + [0] * delay, DT), loop_gain)
+            radius.append(np.abs(ct.feedback(delayed, 1).poles()).max())
+        assert radius[0] < 1 < radius[1], (name, got.delay_margin_s)
+
+
+def test_constraint_metrics_agree_with_sampled_margins(loops, baselines):
+    for name, loop in loops.items():
+        table = [g for n, g in _gain_table(loops, baselines) if n == name]
+        model = discretise(loop, DT)
+        metrics = constraint_metrics(model, np.array([g.as_array() for g in table]), FILTER)
+        for i, gains in enumerate(table):
+            exact = sampled_margins(model, gains, FILTER)
+            where = (name, gains)
+            # the vectorised peak search refines the highest grid sample: 1e-3 is its
+            # guaranteed tolerance (a sharper second peak may be sampled low); here it is
+            # much closer
+            assert metrics["ms"][i] == pytest.approx(exact.ms, rel=1e-3), where
+            assert metrics["mt"][i] == pytest.approx(exact.mt, rel=1e-3), where
+            assert metrics["gain_margin_db"][i] == pytest.approx(exact.gain_margin_db, rel=1e-6)
+            assert metrics["phase_margin_deg"][i] == pytest.approx(exact.phase_margin_deg,
+                                                                   rel=1e-6)
+            assert metrics["stable"][i] == exact.closed_loop_stable, where
+            assert metrics["spectral_radius"][i] == exact.spectral_radius, where

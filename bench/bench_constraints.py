@@ -1,0 +1,73 @@
+"""Benchmark: the sampled-loop constraint metrics of a whole population against the
+simulation of the same population (one GA generation), per loop.
+
+Population 40 spread over three decades around the loop's baseline, 5 scenarios (current
+levels for velocity, wave records for roll and pitch), 300 s at dt = 0.05 s (6000 steps),
+saturation on. Prints the median time of each over repeats and
+their ratio (the constraint evaluation's share of a generation).
+
+Run: .venv/bin/python bench/bench_constraints.py [--population 40] [--repeats 7]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from auvtune.baseline import imc_baseline
+from auvtune.disturbances import WaveSpec
+from auvtune.loops import LOOPS, build_loop
+from auvtune.sampled import constraint_metrics
+from auvtune.scenario import ScenarioSpec, build_scenarios, parse_current
+from auvtune.simulate import discretise, simulate_batch
+from auvtune.vehicle import load_vehicle
+
+
+def _median_time(function, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--population", type=int, default=40)
+    parser.add_argument("--repeats", type=int, default=7)
+    args = parser.parse_args()
+    vehicle = load_vehicle()
+    specs = {"velocity": ScenarioSpec(currents=parse_current("0.1-4", 5)),
+             "roll": ScenarioSpec(wave=WaveSpec(), wave_realisations=5)}
+    specs["pitch"] = specs["roll"]
+    rng = np.random.default_rng(1)
+    print(f"population {args.population}, {args.repeats} repeats, median times")
+    for name in LOOPS:
+        loop = build_loop(vehicle, name)
+        spec = specs[name]
+        scenarios = build_scenarios(loop, spec, vehicle.environment.cruise_speed,
+                                    np.random.default_rng(0))
+        model = discretise(loop, spec.dt)
+        base = imc_baseline(loop).as_array()
+        gains = base * 10.0 ** rng.uniform(-1.5, 1.5, size=(args.population, 3))
+
+        def simulate(model=model, gains=gains, scenarios=scenarios):
+            simulate_batch(model, gains, scenarios, filter_bandwidth=20.0)
+
+        def constraints(model=model, gains=gains):
+            constraint_metrics(model, gains, 20.0)
+
+        simulate()  # compile or load the kernel
+        constraints()
+        simulate_s = _median_time(simulate, args.repeats)
+        constraints_s = _median_time(constraints, args.repeats)
+        print(f"{name:9s} simulation {1e3 * simulate_s:8.2f} ms ({len(scenarios.names)} "
+              f"scenarios x {scenarios.time.size} steps), constraint metrics "
+              f"{1e3 * constraints_s:7.2f} ms, ratio {constraints_s / simulate_s:6.1%}")
+
+
+if __name__ == "__main__":
+    main()
