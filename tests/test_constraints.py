@@ -115,7 +115,18 @@ def test_paper_cases_with_defaults_give_feasible_interior_gains(vehicle, case):
         assert value > 0.0 and 0.0 < value < 0.99 * high
     feasible = table.loc[["baseline", "paper"]]
     feasible = feasible[feasible["feasible"].astype(bool)]
-    assert table.loc["ga", "cost"] <= feasible["cost"].min()
+    assert (feasible["cost"] >= table.loc["ga", "cost"]).all()
+    # roll: neither the IMC baseline (Ms 2.27) nor the paper's gains (unstable) is
+    # feasible; the GA also beats every feasible multiple of them (1 down to 1e-2)
+    from auvtune.run import tuning_problem
+
+    problem = tuning_problem(vehicle, settings)
+    scales = np.geomspace(1.0, 1e-2, 33)[:, None]
+    multiples = np.vstack([scales * table.loc[source, ["kp", "ki", "kd"]].to_numpy(float)
+                           for source in ("baseline", "paper")])
+    values = problem.fitness(multiples)
+    assert (values[:, 0] == 0).any()
+    assert table.loc["ga", "cost"] <= values[values[:, 0] == 0, 1].min()
 
 
 def _integrator_loop(gain: float, dt: float, limit: float = 1e9) -> DiscreteLoop:
