@@ -278,3 +278,37 @@ def test_sensor_noise_is_seeded_and_the_same_for_every_candidate(vehicle):
     silent = simulate_batch(model, gains, quiet, filter_bandwidth=20.0, saturate=False)
     added_power = noisy.costs["control_rms"] ** 2 - silent.costs["control_rms"] ** 2
     assert added_power[1, 0] > 10 * added_power[0, 0] > 0
+
+
+def test_config_file_sets_constraints_noise_and_derivative(tmp_path):
+    from auvtune.config import load_run_config
+
+    path = tmp_path / "run.toml"
+    path.write_text('loop = "velocity"\n[scenario]\ncurrent = "1"\nsensor_noise = 0.01\n'
+                    '[controller]\nderivative = "measurement"\nsetpoint_weight = 0.5\n'
+                    '[constraints]\nmax_ms = 1.5\nmin_pm = 45.0\nmax_recovery = 20.0\n',
+                    encoding="utf-8")
+    settings = run_settings({**DEFAULT_OPTIONS, **load_run_config(path)})
+    assert settings.constraints == Constraints(max_ms=1.5, min_pm_deg=45.0,
+                                               max_recovery_s=20.0)
+    assert (settings.derivative, settings.setpoint_weight) == ("measurement", 0.5)
+    assert settings.scenario.sensor_noise == 0.01
+    path.write_text('loop = "roll"\n[constraints]\nenabled = false\n', encoding="utf-8")
+    assert not run_settings({**DEFAULT_OPTIONS, **load_run_config(path)}).constraints.enabled
+    path.write_text('[constraints]\nmax_ms = 0.5\n', encoding="utf-8")
+    with pytest.raises(Exception, match="key 'constraints.max_ms'"):
+        load_run_config(path)
+
+
+def test_note_reports_user_gains_at_either_bound(run_cli, tmp_path):
+    import json
+
+    out = tmp_path / "run"
+    code, stdout, _ = run_cli("simulate", "pitch", "--wave", "--horizon", "20",
+                              "--gains", "100,0,5", "--bounds", "0:100,0:10,1:50",
+                              "--out", str(out), "--no-plots")
+    assert code == 0
+    assert "user kp = 100 is within 1 % of its upper bound 100" in stdout
+    assert "user ki = 0 is within 1 % of its lower bound 0" in stdout
+    near = json.loads((out / "run.json").read_text(encoding="utf-8"))["near_bounds"]
+    assert [(n["gain"], n["bound"]) for n in near] == [("kp", "upper"), ("ki", "lower")]
