@@ -95,29 +95,33 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
                                 nominal.environment.cruise_speed,
                                 np.random.default_rng(settings.seed))
 
-    def evaluate(loop) -> tuple[float, bool]:
-        simulate = make_evaluator(discretise(loop, settings.scenario.dt), scenarios, settings)
-        cost = simulate(gains.as_array()[None, :])[1][settings.cost]
+    def is_stable(loop) -> bool:
         closed = ct.feedback(ct.series(ct.ss(pid_transfer_function(
             gains, settings.filter_bandwidth)), loop.plant[0, 0]), 1)
-        stable = bool(np.all(np.linalg.eigvals(closed.A).real < 0))
-        return float(combine_costs(cost, settings.combine)[0]), stable
+        return bool(np.all(np.linalg.eigvals(closed.A).real < 0))
 
-    nominal_cost, nominal_stable = evaluate(nominal_loop)
+    nominal_stable = is_stable(nominal_loop)
     rng = np.random.default_rng(seed)
     factors = rng.uniform(1 - spread, 1 + spread, size=(samples, len(PERTURBED)))
-    rows = []
+    loops = [nominal_loop]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        for index, row in enumerate(factors):
+        for row in factors:
             overrides = {}
             for key, factor in zip(PERTURBED, row, strict=True):
                 section, name = key.split(".")
                 overrides[key] = getattr(getattr(nominal, section), name) * factor
             vehicle = nominal.with_overrides(overrides)
-            cost, stable = evaluate(build_loop(vehicle, settings.loop, placement))
-            rows.append({"sample": index, **dict(zip(PERTURBED, row, strict=True)),
-                         "cost": cost, "stable": stable})
+            loops.append(build_loop(vehicle, settings.loop, placement))
+        stable = [is_stable(loop) for loop in loops[1:]]
+        models = [discretise(loop, settings.scenario.dt) for loop in loops]
+        # the nominal and every perturbed vehicle in one evaluator call: costs (1, K, S)
+        costs = make_evaluator(models, scenarios, settings)(gains.as_array()[None, :])[1]
+    combined = combine_costs(costs[settings.cost][0], settings.combine)
+    nominal_cost = float(combined[0])
+    rows = [{"sample": index, **dict(zip(PERTURBED, row, strict=True)),
+             "cost": float(combined[index + 1]), "stable": stable[index]}
+            for index, row in enumerate(factors)]
     frame = pd.DataFrame(rows)
     sensitivity = []
     for key in PERTURBED:

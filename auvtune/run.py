@@ -130,17 +130,22 @@ def default_bounds(baseline: PIDGains, paper: PIDGains | None) -> np.ndarray:
     return gene_default_bounds(reference)
 
 
-def make_evaluator(model: DiscreteLoop, scenarios: Scenarios, settings: RunSettings):
+def make_evaluator(model: DiscreteLoop | list[DiscreteLoop], scenarios: Scenarios,
+                   settings: RunSettings):
     """``evaluate(gains, record=False) -> (BatchResult, costs by name)``.
+
+    Costs are ``(P, S)``, or ``(P, K, S)`` for a list of ``K`` plants (one call).
 
     Each integral cost ``J`` becomes ``J + effort_weight * TV(u)`` (the actuator command's
     total variation, a penalty on chatter), then diverged runs get the finite penalty of
     :func:`auvtune.cost.penalised`. With saturation, ``TV <= 2 limit steps``, which is
     added to the penalty's bound so that it stays worse than every bounded run.
     """
-    horizon = scenarios.time[-1] + model.dt
+    models = [model] if isinstance(model, DiscreteLoop) else list(model)  # or K plants
+    horizon = scenarios.time[-1] + models[0].dt
     weight = settings.effort_weight
-    tv_bound = 2 * model.limit * scenarios.time.size if settings.saturate else 0.0
+    limit = max(m.limit for m in models)
+    tv_bound = 2 * limit * scenarios.time.size if settings.saturate else 0.0
 
     def evaluate(gains: np.ndarray, record: bool = False):
         result = simulate_batch(model, gains, scenarios, filter_bandwidth=settings.filter_bandwidth,

@@ -13,10 +13,10 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import scipy.linalg
 import scipy.signal
-import numba
 from numba import njit, prange
 
 from auvtune.errors import ConfigError, ModelError
