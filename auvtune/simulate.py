@@ -152,14 +152,24 @@ def _step_block(ad, first_column, n, bu, bd, c, limit, kp, ki, kdn, scenario, de
         buf[_KDN * lanes + lane] = kdn[lane]
         buf[_DEAD_AT * lanes + lane] = steps
         buf[_OUTSIDE * lanes + lane] = -1.0
+    bounds = np.zeros(lanes + 1, dtype=np.int64)  # lanes bounds[m]:bounds[m + 1] share s
+    runs = 0
+    for lane in range(1, lanes + 1):
+        if lane == lanes or scenario[lane] != scenario[lane - 1]:
+            runs += 1
+            bounds[runs] = lane
     for k in range(steps):
         t = k * dt
         tracking = step_index >= 0 and k >= step_index
-        for lane in range(lanes):
-            s = scenario[lane]
-            buf[_R * lanes + lane] = reference[s, k]
-            buf[_D * lanes + lane] = disturbance[s, k]
-            buf[_NOISE * lanes + lane] = noise[s, k] if noisy else 0.0
+        for run in range(runs):  # the signals of each run of lanes on one scenario
+            s = scenario[bounds[run]]
+            r_k = reference[s, k]
+            d_k = disturbance[s, k]
+            n_k = noise[s, k] if noisy else 0.0
+            for lane in range(bounds[run], bounds[run + 1]):
+                buf[_R * lanes + lane] = r_k
+                buf[_D * lanes + lane] = d_k
+                buf[_NOISE * lanes + lane] = n_k
         for lane in range(lanes):
             y = buf[_Y * lanes + lane]
             r = buf[_R * lanes + lane]
