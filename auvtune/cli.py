@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import inspect
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -614,6 +615,8 @@ def main(argv: list[str] | None = None) -> None:
     Exit codes: 0 success, 1 an auvtune error (bad file, bad value, existing output),
     2 a command-line usage error, 130 interrupted.
     """
+    # idle evaluator threads sleep instead of spinning between GA generations (CPU time)
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     command = typer.main.get_command(app)
     try:
         code = command.main(args=argv, prog_name="auvtune", standalone_mode=False)

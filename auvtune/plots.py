@@ -8,7 +8,9 @@ import control as ct
 import numpy as np
 import pandas as pd
 
-__all__ = ["bode_png", "convergence_png", "response_png", "robustness_png"]
+__all__ = ["bode_png", "convergence_png", "envelope", "response_png", "robustness_png"]
+
+_DPI = 110
 
 _UNITS = {
     "F_a": "N", "tau_a": "N·m", "F_a_cmd": "N", "tau_a_cmd": "N·m", "tau_X": "N",
@@ -62,25 +64,65 @@ def bode_png(
     plt.close(fig)
 
 
+def envelope(time: np.ndarray, values: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """A trace decimated to ``bins`` columns of pixels, keeping each column's extremes.
+
+    Each of ``bins`` equal runs of samples is replaced by its first sample, its minimum and
+    its maximum (in time order), so that the drawn line covers the same pixels as the full
+    trace: peaks and oscillations stay visible. Traces of at most ``3 bins`` samples are
+    returned unchanged.
+    """
+    time, values = np.asarray(time), np.asarray(values, dtype=float)
+    if values.size <= 3 * bins:
+        return time, values
+    width = -(-values.size // bins)  # samples per column
+    columns = -(-values.size // width)
+    padded = np.full(columns * width, np.nan)
+    padded[: values.size] = values
+    padded = padded.reshape(columns, width)
+    finite = np.isfinite(padded)
+    start = np.arange(columns)[:, None] * width
+    picks = start + np.column_stack([
+        np.zeros(columns, dtype=int),
+        np.argmin(np.where(finite, padded, np.inf), axis=1),
+        np.argmax(np.where(finite, padded, -np.inf), axis=1),
+    ])
+    picks = np.unique(np.append(np.minimum(picks, values.size - 1), values.size - 1))
+    return time[picks], values[picks]
+
+
+def _pixel_columns(fig, ax) -> int:
+    return max(1, int(ax.get_position().width * fig.get_figwidth() * _DPI))
+
+
 def response_png(response: pd.DataFrame, path: Path, title: str, output_label: str) -> None:
-    """Time responses, one panel per scenario, one line per gain source."""
+    """Time responses, one panel per scenario, one line per gain source.
+
+    Each line is drawn from its :func:`envelope` at the figure's resolution (the CSV keeps
+    every sample).
+    """
     plt = _pyplot()
     scenarios = list(dict.fromkeys(response["scenario"]))
     fig, axes = plt.subplots(len(scenarios), 1, figsize=(9, 2.6 * len(scenarios)), squeeze=False)
-    for ax, scenario in zip(axes[:, 0], scenarios, strict=True):
-        part = response[response["scenario"] == scenario]
+    for ax, (scenario, part) in zip(axes[:, 0], response.groupby("scenario", sort=False),
+                                    strict=True):
+        bins = _pixel_columns(fig, ax)
         first = part[part["source"] == part["source"].iloc[0]]
-        ax.plot(first["time_s"], first["reference"], "k--", lw=1, label="reference")
+        ax.plot(*envelope(first["time_s"], first["reference"], bins), "k--", lw=1,
+                label="reference")
         for source, group in part.groupby("source", sort=False):
-            ax.plot(group["time_s"], group["output"], lw=1.2, label=source)
+            ax.plot(*envelope(group["time_s"], group["output"], bins), lw=1.2, label=source)
         ax.set_title(scenario, fontsize=9)
         ax.set_ylabel(output_label, fontsize=8)
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("time [s]")
     axes[0, 0].legend(fontsize=8, loc="best")
     fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    # fixed margins [in]: tight_layout would draw the figure once more only to measure it
+    height = fig.get_figheight()
+    fig.subplots_adjust(left=0.08, right=0.98, top=1 - 0.8 / height, bottom=0.5 / height,
+                        hspace=0.5)
+    fig.savefig(path, dpi=_DPI)
     plt.close(fig)
 
 
@@ -95,8 +137,8 @@ def convergence_png(log: pd.DataFrame, path: Path, title: str, cost_label: str) 
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.subplots_adjust(left=0.12, right=0.97, top=0.91, bottom=0.13)  # see response_png
+    fig.savefig(path, dpi=_DPI)
     plt.close(fig)
 
 

@@ -10,6 +10,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from auvtune.errors import ResultsError
@@ -118,3 +119,35 @@ def state_space_frames(system) -> dict[str, pd.DataFrame]:
     for name, frame in frames.items():
         frame.index.name = "state" if name in "AB" else "output"
     return frames
+
+
+def csv_text(frame: pd.DataFrame) -> str:
+    """``frame.to_csv(index=False)``, the same bytes, several times faster on long tables.
+
+    For float, integer and string columns (floats as ``repr``, NaN as an empty field,
+    strings quoted as the csv module's minimal quoting does), which is what response
+    tables hold; each distinct value is formatted once.
+    """
+    def quote(text: str) -> str:
+        if any(mark in text for mark in ',"\n\r'):
+            return '"' + text.replace('"', '""') + '"'
+        return text
+
+    columns = []
+    for name in frame.columns:
+        values = frame[name].to_numpy()
+        if values.dtype == np.float64:  # distinct bit patterns, so -0.0 stays "-0.0"
+            unique, inverse = np.unique(values.view(np.int64), return_inverse=True)
+            text = np.array(["" if np.isnan(v) else repr(v)
+                             for v in unique.view(np.float64).tolist()], dtype=object)[inverse]
+        elif values.dtype.kind in "iu":
+            text = [str(v) for v in values.tolist()]
+        elif values.dtype.kind == "O" and all(isinstance(v, str) for v in pd.unique(values)):
+            quoted = {v: quote(v) for v in pd.unique(values)}
+            text = [quoted[v] for v in values.tolist()]
+        else:
+            raise TypeError(f"csv_text: column {name!r} of dtype {values.dtype} is not "
+                            "float64, integer or string")
+        columns.append(text)
+    header = ",".join(quote(str(name)) for name in frame.columns)
+    return "\n".join([header, *map(",".join, zip(*columns, strict=True))]) + "\n"

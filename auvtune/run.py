@@ -25,7 +25,7 @@ from auvtune.genes import default_bounds as gene_default_bounds
 from auvtune.loops import LoopPlant, build_loop
 from auvtune.metrics import recovery_time, step_metrics
 from auvtune.pid import PIDGains, pid_transfer_function
-from auvtune.results import write_csv, write_json
+from auvtune.results import csv_text, write_csv, write_json, write_text
 from auvtune.sampled import constraint_metrics
 from auvtune.scenario import ScenarioSpec, build_scenarios
 from auvtune.simulate import DERIVATIVE_MODES, DiscreteLoop, Scenarios, discretise, simulate_batch
@@ -388,12 +388,14 @@ def _open_loop(loop: LoopPlant, model: DiscreteLoop, scenarios: Scenarios):
     """Command held at the value that gives the reference in steady state (clipped)."""
     dc = float(ct.dcgain(loop.plant[0, 0]))
     command = float(np.clip(scenarios.reference[0, 0] / dc, -loop.limit, loop.limit))
-    system = (model.ad, np.column_stack([model.bu, model.bd]), model.c[None, :],
-              np.zeros((1, 2)), model.dt)
-    outputs = np.empty(scenarios.reference.shape)
-    for s, disturbance in enumerate(scenarios.disturbance):
-        inputs = np.column_stack([np.full(disturbance.size, command), disturbance])
-        outputs[s] = scipy.signal.dlsim(system, inputs)[1][:, 0]
+    # every scenario at once: one block of the block-diagonal system per scenario
+    blocks = np.eye(len(scenarios.disturbance))
+    system = (np.kron(blocks, model.ad), np.kron(blocks, np.column_stack([model.bu, model.bd])),
+              np.kron(blocks, model.c[None, :]), np.zeros((len(blocks), 2 * len(blocks))),
+              model.dt)
+    inputs = np.column_stack([column for disturbance in scenarios.disturbance
+                              for column in (np.full(disturbance.size, command), disturbance)])
+    outputs = scipy.signal.dlsim(system, inputs)[1].T
     return outputs, np.full(scenarios.reference.shape, command)
 
 
@@ -432,7 +434,7 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
     settings = result.settings
     folder.mkdir(parents=True, exist_ok=True)
     write_csv(folder / "gains.csv", result.gains)
-    write_csv(folder / "response.csv", result.response)
+    write_text(folder / "response.csv", csv_text(result.response))  # fast, same bytes
     write_csv(folder / "ga_log.csv", result.ga_log)
     if plots:
         from auvtune.plots import convergence_png, response_png

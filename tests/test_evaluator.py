@@ -242,3 +242,37 @@ def test_many_plants_in_one_call_equal_per_plant_calls(vehicle):
             assert stacked.costs[name][:, p].tobytes() == single.costs[name].tobytes()
         assert np.array_equal(stacked.diverged[:, p], single.diverged)
         assert np.array_equal(stacked.outputs[:, p], single.outputs, equal_nan=True)
+
+
+def test_fast_csv_writer_gives_the_bytes_of_pandas():
+    import pandas as pd
+
+    from auvtune.results import csv_text
+
+    rng = np.random.default_rng(4)
+    values = rng.standard_normal(500) * 10.0 ** rng.integers(-300, 300, 500)
+    values[[3, 7]] = [np.nan, -0.0]
+    frame = pd.DataFrame({
+        "time_s": np.arange(500) * 0.05, "count": np.arange(500),
+        "scenario": rng.choice(['current 1 m/s', 'waves #1, current 2 m/s', 'a "b"'], 500),
+        "value": values, "same": np.full(500, 2.57),
+    })
+    assert csv_text(frame) == frame.to_csv(index=False)
+
+
+def test_envelope_keeps_each_pixel_columns_extremes():
+    from auvtune.plots import envelope
+
+    time = np.arange(100_003) * 0.01
+    signal = np.sin(time * 7.0) + np.random.default_rng(2).standard_normal(time.size)
+    signal[500] = np.nan
+    t, y = envelope(time, signal, 200)
+    assert y.size <= 3 * 200 + 1 and np.all(np.diff(t) > 0)
+    assert t[0] == time[0] and t[-1] == time[-1]
+    width = -(-time.size // 200)  # equal runs of samples, one per pixel column
+    for low in range(0, time.size, width):
+        part = signal[low:low + width]
+        inside = (t >= time[low]) & (t <= time[min(low + width, time.size) - 1])
+        assert np.nanmax(y[inside]) == np.nanmax(part)
+        assert np.nanmin(y[inside]) == np.nanmin(part)
+    assert np.nanmax(y) == np.nanmax(signal) and np.nanmin(y) == np.nanmin(signal)
