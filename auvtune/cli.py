@@ -422,7 +422,9 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
 
 def _print_gains(result, console: Console) -> None:
     unit = result.loop.units[result.loop.output]
-    table = Table(title=f"{result.loop.name} loop, scenarios: {', '.join(result.scenarios.names)}")
+    table = Table(title=f"{result.loop.name} loop, scenarios: {', '.join(result.scenarios.names)}",
+                  caption="stable, Ms, GM, PM: the linear sampled loop (zero-order-hold plant, "
+                          "sampled PID, no saturation)")
     cost_label = f"{result.settings.cost.upper()}, {result.settings.combine}"
     columns = [("source", "source", "s"), ("kp", "Kp", ".4g"), ("ki", "Ki", ".4g"),
                ("kd", "Kd", ".4g"), ("cost", f"cost ({cost_label})", ".4g"),
@@ -431,6 +433,7 @@ def _print_gains(result, console: Console) -> None:
                ("steady_state_error", f"ss error [{unit}]", ".2g"),
                ("peak_control", "peak u", ".3g"), ("saturation_time_s", "sat [s]", ".3g"),
                ("control_tv", "TV(u)", ".3g"),
+               ("closed_loop_stable", "stable", "yes/no"), ("ms", "Ms", ".3g"),
                ("gain_margin_db", "GM [dB]", ".3g"), ("phase_margin_deg", "PM [deg]", ".3g")]
     for _, title, _ in columns:
         table.add_column(title, justify="right")
@@ -439,7 +442,10 @@ def _print_gains(result, console: Console) -> None:
         for key, _, fmt in columns:
             value = row[key]
             missing = isinstance(value, float) and np.isnan(value)
-            cells.append("—" if missing else format(value, fmt))
+            if fmt == "yes/no":
+                cells.append("yes" if value else "no")
+            else:
+                cells.append("—" if missing else format(value, fmt))
         table.add_row(*cells)
     console.print(table)
 

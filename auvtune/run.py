@@ -21,20 +21,25 @@ from auvtune.cost import COMBINE, COSTS, combine_costs, penalised
 from auvtune.errors import ConfigError
 from auvtune.loops import LoopPlant, build_loop
 from auvtune.metrics import step_metrics
-from auvtune.pid import PIDGains, pid_transfer_function
+from auvtune.pid import PIDGains
 from auvtune.results import write_csv, write_json
+from auvtune.sampled import sampled_margins
 from auvtune.scenario import ScenarioSpec, build_scenarios
 from auvtune.simulate import DiscreteLoop, Scenarios, discretise, simulate_batch
 from auvtune.tuning import GASettings, run_ga
 from auvtune.vehicle import Vehicle
 
 __all__ = ["RunSettings", "RunResult", "GAINS_COLUMNS", "RESPONSE_COLUMNS", "GA_LOG_COLUMNS",
-           "default_bounds", "make_evaluator", "parse_bounds", "tune", "write_run"]
+           "default_bounds", "make_evaluator", "parse_bounds", "tune", "write_run",
+           "MARGIN_COLUMNS"]
 
+# the sampled loop's figures (fields of auvtune.sampled.SampledMargins)
+MARGIN_COLUMNS = ["closed_loop_stable", "spectral_radius", "ms", "mt", "gain_margin_db",
+                  "phase_margin_deg", "delay_margin_s", "crossover_rad_s"]
 GAINS_COLUMNS = [
     "loop", "source", "kp", "ki", "kd", "cost", "cost_name", "itae", "iae", "ise", "itse",
     "control_tv", "overshoot_pct", "rise_time_s", "settling_time_s", "steady_state_error",
-    "peak_control", "saturation_time_s", "gain_margin_db", "phase_margin_deg", "diverged",
+    "peak_control", "saturation_time_s", *MARGIN_COLUMNS, "diverged",
     "seed",
 ]
 RESPONSE_COLUMNS = ["time_s", "source", "scenario", "reference", "output", "control",
@@ -133,17 +138,6 @@ def make_evaluator(model: DiscreteLoop, scenarios: Scenarios, settings: RunSetti
     return evaluate
 
 
-def _margins(loop: LoopPlant, gains: PIDGains, bandwidth: float) -> tuple[float, float]:
-    import warnings
-
-    open_loop = ct.series(ct.ss(pid_transfer_function(gains, bandwidth)), loop.plant[0, 0])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        gm, pm, *_ = ct.stability_margins(open_loop)
-    gm_db = 20 * math.log10(gm) if gm and math.isfinite(gm) and gm > 0 else float("nan")
-    return gm_db, float(pm) if math.isfinite(pm) else float("nan")
-
-
 def tune(
     vehicle: Vehicle,
     settings: RunSettings,
@@ -212,13 +206,13 @@ def tune(
                                      reference, loop.limit, window)
                         for s in range(len(scenarios.names))]
         worst = {key: _worst(key, [m[key] for m in per_scenario]) for key in per_scenario[0]}
-        gm_db, pm = _margins(loop, gains, settings.filter_bandwidth)
+        margins = asdict(sampled_margins(model, gains, settings.filter_bandwidth))
         row = {"loop": loop.name, "source": source, "kp": gains.kp, "ki": gains.ki,
                "kd": gains.kd, "cost_name": settings.cost,
                "cost": float(combine_costs(costs[settings.cost][i:i + 1], settings.combine)[0]),
                **{name: float(result.costs[name][i].mean()) for name in (*COSTS, "control_tv")},
                **worst,
-               "gain_margin_db": gm_db, "phase_margin_deg": pm,
+               **{name: margins[name] for name in MARGIN_COLUMNS},
                "diverged": bool(result.diverged[i].any()), "seed": settings.seed}
         rows.append(row)
     gains_frame = pd.DataFrame(rows, columns=GAINS_COLUMNS)
