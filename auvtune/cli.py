@@ -530,16 +530,18 @@ def robust(
     spread: Annotated[str, typer.Option(
         help="Coefficient spread: each factor uniform in [1-s, 1+s], e.g. 20%.")] = "20%",
     seed: Annotated[int, typer.Option(help="Seed of the perturbations.")] = 0,
-    source: Annotated[str, typer.Option(help="Gain set of gains.csv to assess.")] = "ga",
+    source: Annotated[list[str] | None, typer.Option(
+        help="Gain set of gains.csv to assess (repeatable; default: all of them).")] = None,
     out: Annotated[Path | None, typer.Option(
         help="New folder for the results (default: RUNDIR/robust).")] = None,
     force: ForceOption = False,
 ) -> None:
     """Evaluate a run's gains on vehicles with perturbed hydrodynamic and fin coefficients.
 
-    Reports the fraction that stay stable, the cost's median, 95th percentile and worst case,
-    and the coefficients that hurt most; writes robust.csv, sensitivity.csv, summary.json
-    and robust.png."""
+    For each gain set side by side (GA, baseline, paper, user): the fraction of vehicles
+    whose sampled loop stays stable, the distribution of its Ms, the cost's median, 95th
+    percentile and worst case, and the coefficients that hurt most; writes robust.csv,
+    sensitivity.csv, summary.json and robust.png."""
     from auvtune.plots import robustness_png
     from auvtune.results import refuse_existing, run_folder, write_csv, write_json
     from auvtune.robust import assess_robustness, parse_spread
@@ -548,7 +550,7 @@ def robust(
     folder = out or run_dir / "robust"
     refuse_existing(folder, force=force)  # before the Monte Carlo, not after it
     report = assess_robustness(run_dir, samples=samples, spread=fraction, seed=seed,
-                               source=source)
+                               sources=source)
     summary = report.summary
     with run_folder(folder, force=force) as staging:
         write_csv(staging / "robust.csv", report.samples)
@@ -558,16 +560,31 @@ def robust(
                        f"{samples} vehicles, spread ±{fraction:.0%}",
                        summary["cost_name"].upper())
     console = _console()
-    console.print(
-        f"{samples} vehicles, coefficients within ±{fraction:.0%}: "
-        f"{summary['stable_fraction']:.0%} stable; {summary['cost_name'].upper()} nominal "
-        f"{summary['nominal_cost']:.4g}, median {summary['cost_median']:.4g}, "
-        f"95th percentile {summary['cost_p95']:.4g}, worst {summary['cost_worst']:.4g}")
-    table = Table(title="coefficients that hurt most")
+    cost = summary["cost_name"].upper()
+    table = Table(title=f"{samples} vehicles, coefficients within ±{fraction:.0%}",
+                  caption="stable and Ms: the linear sampled loop of each perturbed vehicle; "
+                          "Ms over the stable ones")
+    for column in ("source", "Kp", "Ki", "Kd", "stable", "Ms median", "Ms p95", "Ms worst",
+                   f"{cost} nominal", "median", "p95", "worst"):
+        table.add_column(column, justify="right")
+    for name, entry in summary["sources"].items():
+        table.add_row(name, *(f"{g:.4g}" for g in entry["gains"]),
+                      f"{entry['stable_fraction']:.0%}",
+                      *(_fmt(entry[k]) for k in ("ms_median", "ms_p95", "ms_worst",
+                                                  "nominal_cost", "cost_median", "cost_p95",
+                                                  "cost_worst")))
+    console.print(table)
+    first = next(iter(summary["sources"]))
+    table = Table(title=f"coefficients that hurt most ({first}'s ranking)")
     table.add_column("coefficient")
-    table.add_column("Spearman rho", justify="right")
-    for row in report.sensitivity.head(8).to_dict("records"):
-        table.add_row(row["coefficient"], f"{row['spearman_rho']:+.3f}")
+    ranks = report.sensitivity.pivot(index="coefficient", columns="source",
+                                     values="spearman_rho")
+    for name in summary["sources"]:
+        table.add_column(f"Spearman rho, {name}", justify="right")
+    for row in report.sensitivity[report.sensitivity["source"] == first].head(8).to_dict(
+            "records"):
+        table.add_row(row["coefficient"], *(f"{ranks.loc[row['coefficient'], name]:+.3f}"
+                                            for name in summary["sources"]))
     console.print(table)
     console.print(f"results in {folder}")
 

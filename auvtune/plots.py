@@ -102,19 +102,41 @@ def convergence_png(log: pd.DataFrame, path: Path, title: str, cost_label: str) 
 
 def robustness_png(samples: pd.DataFrame, sensitivity: pd.DataFrame, path: Path,
                    title: str, cost_label: str) -> None:
-    """Cost distribution over the perturbed vehicles and the coefficients that hurt most."""
+    """Per gain source over the perturbed vehicles: the cost distribution, the Ms
+    distribution of the stable sampled loops (stable fraction in the legend), and the
+    coefficients that hurt the first source most."""
     plt = _pyplot()
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
-    left.hist(samples["cost"], bins=min(30, max(5, len(samples) // 3)))
+    fig, (left, middle, right) = plt.subplots(1, 3, figsize=(15, 4))
+    sources = list(dict.fromkeys(samples["source"]))
+    bins = min(30, max(5, len(samples) // (3 * len(sources))))
+    low, high = samples["cost"].min(), samples["cost"].max()
+    wide = low > 0 and high > 100 * low  # diverged runs' penalties: a log axis shows both
+    cost_bins = np.geomspace(low, high, bins + 1) if wide else bins
+    for source in sources:
+        part = samples[samples["source"] == source]
+        left.hist(part["cost"], bins=cost_bins, histtype="step", lw=1.5, label=source)
+        stable = part[part["stable"].astype(bool)]
+        label = f"{source} ({len(stable)}/{len(part)} stable)"
+        if len(stable):
+            middle.hist(stable["ms"], bins=bins, histtype="step", lw=1.5, label=label)
+        else:
+            middle.plot([], [], label=label)
+    if wide:
+        left.set_xscale("log")
     left.set_xlabel(cost_label)
     left.set_ylabel("samples")
     left.set_title("cost over perturbed vehicles", fontsize=9)
-    top = sensitivity.head(10).iloc[::-1]
+    left.legend(fontsize=8)
+    middle.axvline(2.0, color="k", ls="--", lw=1, label="Ms = 2")
+    middle.set_xlabel("Ms = max |1/(1+L)| of the sampled loop [-]")
+    middle.set_title("sensitivity peak of the stable samples", fontsize=9)
+    middle.legend(fontsize=8)
+    top = sensitivity[sensitivity["source"] == sources[0]].head(10).iloc[::-1]
     right.barh(top["coefficient"], top["spearman_rho"])
     right.set_xlabel("Spearman rank correlation with cost [-]")
-    right.set_title("coefficients that hurt most", fontsize=9)
+    right.set_title(f"coefficients that hurt {sources[0]} most", fontsize=9)
     right.tick_params(labelsize=7)
-    for ax in (left, right):
+    for ax in (left, middle, right):
         ax.grid(True, alpha=0.3)
     fig.suptitle(title)
     fig.tight_layout()

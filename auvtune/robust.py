@@ -1,12 +1,14 @@
 """Robustness of tuned gains to uncertain coefficients: Monte Carlo over perturbed vehicles.
 
 Each sample multiplies every hydrodynamic and fin coefficient of :data:`PERTURBED` by an
-independent factor drawn uniformly from ``[1 - spread, 1 + spread]`` (seeded). The gains
-are evaluated on the run's own scenarios; the caudal fin keeps the nominal vehicle's
-pole-placement gain, as a real controller would. A sample is stable when every pole of the
-linear closed loop (PID and plant, no saturation) has a negative real part. The
-coefficients that hurt most are those whose factor correlates most with the cost
-(Spearman rank correlation).
+independent factor drawn uniformly from ``[1 - spread, 1 + spread]`` (seeded). Every gain
+set of the run (GA, baseline, paper, user) is evaluated on the same perturbed vehicles and
+the run's own scenarios; the caudal fin keeps the nominal vehicle's pole-placement gain,
+as a real controller would. A sample is stable when the linear sampled closed loop (the
+perturbed vehicle's zero-order-hold plant at the run's dt and the sampled PID,
+:mod:`auvtune.sampled`) has spectral radius < 1; its sensitivity peak Ms is that loop's
+max |1/(1 + L)|. The coefficients that hurt most are those whose factor correlates most
+with the cost (Spearman rank correlation).
 """
 
 from __future__ import annotations
@@ -17,7 +19,6 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
-import control as ct
 import numpy as np
 import pandas as pd
 import scipy.stats
@@ -27,9 +28,9 @@ from auvtune.cost import combine_costs
 from auvtune.errors import ConfigError, ResultsError
 from auvtune.loops import build_loop
 from auvtune.model import place_caudal_poles
-from auvtune.pid import PIDGains, pid_transfer_function
 from auvtune.run import make_evaluator
 from auvtune.runner import is_complete, load_vehicle_for
+from auvtune.sampled import constraint_metrics
 from auvtune.scenario import build_scenarios
 from auvtune.simulate import discretise
 
@@ -58,7 +59,9 @@ def parse_spread(text: str) -> float:
 
 @dataclass(frozen=True)
 class RobustnessReport:
-    """Samples, sensitivity ranking and summary statistics."""
+    """Samples (one row per vehicle and gain source), sensitivity ranking per source and
+    summary statistics per source (``summary["sources"]``; the Ms statistics are over the
+    stable samples, None if there is none)."""
 
     samples: pd.DataFrame
     sensitivity: pd.DataFrame
@@ -66,13 +69,26 @@ class RobustnessReport:
 
 
 def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int = 0,
-                      source: str = "ga") -> RobustnessReport:
-    """Evaluate a finished run's gains on ``samples`` perturbed vehicles.
+                      sources: list[str] | None = None) -> RobustnessReport:
+    """Evaluate a finished run's gain sets on ``samples`` perturbed vehicles.
+
+    Parameters
+    ----------
+    run_dir : Path
+        A finished run folder.
+    samples : int
+        Perturbed vehicles.
+    spread : float
+        Each factor uniform in ``[1 - spread, 1 + spread]``.
+    seed : int
+        Seed of the factors.
+    sources : list of str, optional
+        Gain sets of gains.csv to assess, side by side; all of them by default.
 
     Raises
     ------
     ResultsError
-        If ``run_dir`` holds no finished run or no gains of ``source``.
+        If ``run_dir`` holds no finished run or no gains of a requested source.
     ConfigError
         For ``samples < 1``.
     """
@@ -83,10 +99,14 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
         raise ResultsError(f"{run_dir} holds no finished run (run.json is missing)")
     options = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))["options"]
     table = pd.read_csv(run_dir / "gains.csv")
-    chosen = table[table["source"] == source]
-    if chosen.empty:
-        raise ResultsError(f"{run_dir}/gains.csv has no gains from source {source!r}")
-    gains = PIDGains(*chosen.iloc[0][["kp", "ki", "kd"]].astype(float))
+    available = list(dict.fromkeys(table["source"]))
+    sources = available if not sources else list(dict.fromkeys(sources))
+    missing = [s for s in sources if s not in available]
+    if missing:
+        raise ResultsError(f"{run_dir}/gains.csv has no gains from source {missing[0]!r} "
+                           f"(it has {', '.join(available)})")
+    gains = np.array([table[table["source"] == s].iloc[0][["kp", "ki", "kd"]].astype(float)
+                      for s in sources])
     settings = run_settings(options)
     nominal = load_vehicle_for(options)
     placement = place_caudal_poles(nominal)
@@ -95,15 +115,15 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
                                 nominal.environment.cruise_speed,
                                 np.random.default_rng(settings.seed))
 
-    def evaluate(loop) -> tuple[float, bool]:
-        simulate = make_evaluator(discretise(loop, settings.scenario.dt), scenarios, settings)
-        cost = simulate(gains.as_array()[None, :])[1][settings.cost]
-        closed = ct.feedback(ct.series(ct.ss(pid_transfer_function(
-            gains, settings.filter_bandwidth)), loop.plant[0, 0]), 1)
-        stable = bool(np.all(np.linalg.eigvals(closed.A).real < 0))
-        return float(combine_costs(cost, settings.combine)[0]), stable
+    def evaluate(loop) -> dict[str, np.ndarray]:
+        """Cost, stability and Ms of every source on one vehicle, ``(sources,)`` each."""
+        model = discretise(loop, settings.scenario.dt)
+        cost = make_evaluator(model, scenarios, settings)(gains)[1][settings.cost]
+        metrics = constraint_metrics(model, gains, settings.filter_bandwidth)
+        return {"cost": combine_costs(cost, settings.combine), "stable": metrics["stable"],
+                "spectral_radius": metrics["spectral_radius"], "ms": metrics["ms"]}
 
-    nominal_cost, nominal_stable = evaluate(nominal_loop)
+    nominal_figures = evaluate(nominal_loop)
     rng = np.random.default_rng(seed)
     factors = rng.uniform(1 - spread, 1 + spread, size=(samples, len(PERTURBED)))
     rows = []
@@ -115,25 +135,42 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
                 section, name = key.split(".")
                 overrides[key] = getattr(getattr(nominal, section), name) * factor
             vehicle = nominal.with_overrides(overrides)
-            cost, stable = evaluate(build_loop(vehicle, settings.loop, placement))
-            rows.append({"sample": index, **dict(zip(PERTURBED, row, strict=True)),
-                         "cost": cost, "stable": stable})
+            figures = evaluate(build_loop(vehicle, settings.loop, placement))
+            for i, source in enumerate(sources):
+                rows.append({"sample": index, "source": source,
+                             **dict(zip(PERTURBED, row, strict=True)),
+                             **{key: value[i].item() for key, value in figures.items()}})
     frame = pd.DataFrame(rows)
-    sensitivity = []
-    for key in PERTURBED:
-        rho = scipy.stats.spearmanr(frame[key], frame["cost"]).statistic if samples > 2 else 0.0
-        sensitivity.append({"coefficient": key, "spearman_rho": float(np.nan_to_num(rho))})
-    sens = pd.DataFrame(sensitivity)
-    sens = sens.reindex(sens["spearman_rho"].abs().sort_values(ascending=False).index)
-    costs = frame["cost"].to_numpy()
-    summary = {
-        "run": str(run_dir), "source": source, "gains": [gains.kp, gains.ki, gains.kd],
-        "samples": samples, "spread": spread, "seed": seed, "cost_name": settings.cost,
-        "nominal_cost": nominal_cost, "nominal_stable": nominal_stable,
-        "stable_fraction": float(frame["stable"].mean()),
-        "cost_median": float(np.median(costs)), "cost_p95": float(np.percentile(costs, 95)),
-        "cost_worst": float(costs.max()),
-        "hurts_most": sens["coefficient"].head(5).tolist(),
-    }
-    return RobustnessReport(samples=frame, sensitivity=sens.reset_index(drop=True),
-                            summary=summary)
+    sensitivity, summary = [], {}
+    for i, source in enumerate(sources):
+        part = frame[frame["source"] == source]
+        ranking = []
+        for key in PERTURBED:
+            rho = (scipy.stats.spearmanr(part[key], part["cost"]).statistic if samples > 2
+                   else 0.0)
+            ranking.append({"source": source, "coefficient": key,
+                            "spearman_rho": float(np.nan_to_num(rho))})
+        ranking.sort(key=lambda r: -abs(r["spearman_rho"]))
+        sensitivity += ranking
+        costs = part["cost"].to_numpy()
+        # an unstable loop has no sensitivity peak to speak of: Ms over the stable samples
+        ms = part.loc[part["stable"], "ms"].to_numpy()
+        spread_of_ms = ({"ms_median": float(np.median(ms)),
+                         "ms_p95": float(np.percentile(ms, 95)), "ms_worst": float(ms.max())}
+                        if ms.size else dict.fromkeys(("ms_median", "ms_p95", "ms_worst")))
+        summary[source] = {
+            "gains": gains[i].tolist(),
+            "nominal_cost": float(nominal_figures["cost"][i]),
+            "nominal_stable": bool(nominal_figures["stable"][i]),
+            "nominal_ms": float(nominal_figures["ms"][i]),
+            "stable_fraction": float(part["stable"].mean()),
+            **spread_of_ms,
+            "cost_median": float(np.median(costs)), "cost_p95": float(np.percentile(costs, 95)),
+            "cost_worst": float(costs.max()),
+            "hurts_most": [r["coefficient"] for r in ranking[:5]],
+        }
+    return RobustnessReport(
+        samples=frame, sensitivity=pd.DataFrame(sensitivity),
+        summary={"run": str(run_dir), "samples": samples, "spread": spread, "seed": seed,
+                 "cost_name": settings.cost, "dt": settings.scenario.dt,
+                 "filter_bandwidth": settings.filter_bandwidth, "sources": summary})

@@ -241,10 +241,16 @@ def test_robustness(run_cli, tmp_path):
     assert code == 0, err
     summary = json.loads((out / "robust" / "summary.json").read_text())
     # at +-1 % every sample stays stable and the cost stays near the nominal
-    assert summary["stable_fraction"] == 1.0
-    assert summary["cost_worst"] == pytest.approx(summary["nominal_cost"], rel=0.1)
+    ga = summary["sources"]["ga"]
+    assert ga["stable_fraction"] == 1.0
+    assert ga["cost_worst"] == pytest.approx(ga["nominal_cost"], rel=0.1)
+    assert ga["ms_worst"] == pytest.approx(ga["nominal_ms"], rel=0.1)
     samples = pd.read_csv(out / "robust" / "robust.csv")
-    assert len(samples) == 6 and samples["hull.X_u"].between(0.99, 1.01).all()
+    assert set(summary["sources"]) == {"ga", "baseline", "paper"}
+    assert len(samples) == 6 * 3 and samples["hull.X_u"].between(0.99, 1.01).all()
+    # the same vehicles for every source
+    by_source = [part["hull.X_u"].to_numpy() for _, part in samples.groupby("source")]
+    assert all((x == by_source[0]).all() for x in by_source)
     assert (out / "robust" / "robust.png").exists()
     code, _, err = run_cli("robust", str(out), "--samples", "6", "--spread", "150%",
                            "--out", str(tmp_path / "r2"))

@@ -248,3 +248,29 @@ def test_constraint_metrics_agree_with_sampled_margins(loops, baselines):
                                                                    rel=1e-6)
             assert metrics["stable"][i] == exact.closed_loop_stable, where
             assert metrics["spectral_radius"][i] == exact.spectral_radius, where
+
+
+def test_gains_csv_and_robust_report_the_sampled_loop(run_cli, tmp_path, loops):
+    """Eq. 62's roll gains, held bounded by saturation in the simulation (not diverged), are
+    reported unstable, with the sampled loop's figures, in gains.csv and by robust."""
+    import json
+
+    import pandas as pd
+
+    out = tmp_path / "sim"
+    code, _, err = run_cli("simulate", "roll", "--wave", "--gains", "1,0,0", "--horizon", "40",
+                           "--out", str(out), "--no-plots")
+    assert code == 0, err
+    table = pd.read_csv(out / "gains.csv").set_index("source")
+    paper = table.loc["paper"]
+    assert not paper["closed_loop_stable"] and not paper["diverged"]
+    exact = sampled_margins(discretise(loops["roll"], DT), PAPER_GAINS[("roll", True)], FILTER)
+    for column in ("spectral_radius", "ms", "mt", "gain_margin_db", "phase_margin_deg",
+                   "delay_margin_s", "crossover_rad_s"):
+        assert paper[column] == pytest.approx(getattr(exact, column), rel=1e-12), column
+    assert table.loc["baseline", "closed_loop_stable"]
+    code, _, err = run_cli("robust", str(out), "--samples", "4", "--spread", "1%")
+    assert code == 0, err
+    summary = json.loads((out / "robust" / "summary.json").read_text())["sources"]
+    assert summary["paper"]["stable_fraction"] == 0.0 and summary["paper"]["ms_median"] is None
+    assert summary["baseline"]["nominal_stable"]
