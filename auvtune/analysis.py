@@ -1,4 +1,5 @@
-"""Stability analysis (paper Sec. 4): poles, controllability, margins, pole placement, Lyapunov."""
+"""Stability analysis (paper Sec. 4): poles, controllability, margins, pole placement, Lyapunov;
+and the sampled loops closed by the paper's gains (:mod:`auvtune.sampled`)."""
 
 from __future__ import annotations
 
@@ -10,8 +11,13 @@ import numpy as np
 import scipy.linalg
 
 from auvtune.linalg import controllable_basis
+from auvtune.loops import PAPER_GAINS, build_loop
 from auvtune.model import coupled_system, place_caudal_poles, subsystems
 from auvtune.model.caudal import PolePlacement
+from auvtune.run import RunSettings
+from auvtune.sampled import SampledMargins, sampled_margins
+from auvtune.scenario import ScenarioSpec
+from auvtune.simulate import discretise
 from auvtune.theodorsen import approximation_error
 from auvtune.vehicle import Vehicle
 
@@ -20,10 +26,12 @@ __all__ = [
     "SystemReport",
     "LyapunovCertificate",
     "AnalysisReport",
+    "PaperLoopMargins",
     "analyze",
     "channel_margins",
     "controllability_rank",
     "lyapunov_certificate",
+    "paper_loop_margins",
     "reduced_frequency_max",
 ]
 
@@ -68,6 +76,23 @@ class SystemReport:
 
 
 @dataclass(frozen=True)
+class PaperLoopMargins:
+    """One loop closed by one of the paper's gain sets, as sampled (auvtune.sampled)."""
+
+    loop: str
+    equation: str
+    gains: list[float]
+    dt: float
+    filter_bandwidth: float
+    margins: SampledMargins
+
+
+# the paper's equation of each gain set of auvtune.loops.PAPER_GAINS
+_PAPER_EQUATIONS = {("velocity", False): "Eq. 60", ("velocity", True): "Eq. 61",
+                    ("roll", True): "Eq. 62", ("pitch", True): "Eq. 63"}
+
+
+@dataclass(frozen=True)
 class AnalysisReport:
     """The whole analysis of one vehicle."""
 
@@ -76,6 +101,7 @@ class AnalysisReport:
     caudal_transfer_matrix: list[dict]
     pole_placement: PolePlacement
     theodorsen: dict = field(default_factory=dict)
+    paper_loops: list[PaperLoopMargins] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         """JSON-ready dict: complex numbers as ``[re, im]``, snake_case keys."""
@@ -92,7 +118,14 @@ class AnalysisReport:
                 }
                 entry["transfer_matrix"] = self.caudal_transfer_matrix
             systems[name] = entry
-        return {"vehicle": self.vehicle, "systems": systems, "theodorsen": self.theodorsen}
+        paper_loops = []
+        for entry in self.paper_loops:
+            item = asdict(entry)
+            item["margins"] = {key: value if isinstance(value, bool) else _finite(value)
+                               for key, value in item["margins"].items()}
+            paper_loops.append(item)
+        return {"vehicle": self.vehicle, "systems": systems, "theodorsen": self.theodorsen,
+                "paper_loops": paper_loops}
 
 
 def _complex_list(values) -> list[list[float]]:
@@ -207,8 +240,26 @@ def _transfer_matrix(system: ct.StateSpace) -> list[dict]:
     return rows
 
 
+def paper_loop_margins(vehicle: Vehicle, placement: PolePlacement | None = None, *,
+                       dt: float = ScenarioSpec.dt,
+                       filter_bandwidth: float = RunSettings.filter_bandwidth
+                       ) -> list[PaperLoopMargins]:
+    """Stability and margins of each loop closed by the paper's gains (Eqs. 60-63), sampled
+    at ``dt`` [s] with the derivative filter ``filter_bandwidth`` [rad/s] as a tuning run
+    simulates it (defaults: those of a run)."""
+    result = []
+    for (loop, disturbed), gains in PAPER_GAINS.items():
+        model = discretise(build_loop(vehicle, loop, placement), dt)
+        result.append(PaperLoopMargins(
+            loop=loop, equation=_PAPER_EQUATIONS[(loop, disturbed)],
+            gains=gains.as_array().tolist(), dt=dt, filter_bandwidth=filter_bandwidth,
+            margins=sampled_margins(model, gains, filter_bandwidth)))
+    return result
+
+
 def analyze(vehicle: Vehicle, poles: tuple[complex, ...] | None = None) -> AnalysisReport:
-    """Run the Sec. 4 analysis on every subsystem and on the coupled system.
+    """Run the Sec. 4 analysis on every subsystem and on the coupled system, and the
+    sampled-loop margins of the paper's gains (:func:`paper_loop_margins`).
 
     Parameters
     ----------
@@ -237,4 +288,5 @@ def analyze(vehicle: Vehicle, poles: tuple[complex, ...] | None = None) -> Analy
             "max_abs_error": worst,
             "at_k": at_k,
         },
+        paper_loops=paper_loop_margins(vehicle, placement),
     )

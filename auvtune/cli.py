@@ -172,6 +172,8 @@ def _print_analysis(report) -> None:
                             _fmt(m.gain_crossover_rad_s))
     console.print(margins)
 
+    _print_paper_loops(report.paper_loops, console)
+
     console.print("\n[bold]Lyapunov certificate (Eqs. 55-56, Q = I)[/bold]")
     for name in ("coupled", "coupled_stabilised"):
         lyap = report.systems[name].lyapunov
@@ -182,6 +184,23 @@ def _print_analysis(report) -> None:
         f"\nTheodorsen approximation '{th['approximation']}': worst |C_approx - C| = "
         f"{th['max_abs_error']:.4f} at k = {th['at_k']:.3f} over 0 < k <= {th['k_max']:.3f}"
     )
+
+
+def _print_paper_loops(entries, console: Console) -> None:
+    first = entries[0]
+    table = Table(title=f"Sampled loops with the paper's gains (dt = {first.dt:g} s, "
+                        f"N = {first.filter_bandwidth:g} rad/s, no saturation)")
+    for column in ("loop", "gains", "Kp, Ki, Kd", "stable", "max |z|", "Ms", "Mt", "GM [dB]",
+                   "PM [deg]", "delay margin [s]", "w_gc [rad/s]", "bandwidth [rad/s]"):
+        table.add_column(column, justify="right")
+    for entry in entries:
+        m = entry.margins
+        table.add_row(entry.loop, entry.equation, ", ".join(f"{g:.4g}" for g in entry.gains),
+                      "yes" if m.closed_loop_stable else "no",
+                      *(_fmt(v) for v in (m.spectral_radius, m.ms, m.mt, m.gain_margin_db,
+                                          m.phase_margin_deg, m.delay_margin_s,
+                                          m.crossover_rad_s, m.bandwidth_rad_s)))
+    console.print(table)
 
 
 # each actuator's own channel in the stabilised coupled system (Bode plot and margins)

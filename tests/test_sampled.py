@@ -274,3 +274,19 @@ def test_gains_csv_and_robust_report_the_sampled_loop(run_cli, tmp_path, loops):
     summary = json.loads((out / "robust" / "summary.json").read_text())["sources"]
     assert summary["paper"]["stable_fraction"] == 0.0 and summary["paper"]["ms_median"] is None
     assert summary["baseline"]["nominal_stable"]
+
+
+def test_analyze_reports_the_paper_gains_on_the_sampled_loops(run_cli, loops):
+    import json
+
+    code, out, err = run_cli("analyze", "--json")
+    assert code == 0, err
+    entries = json.loads(out)["paper_loops"]
+    assert [(e["loop"], e["equation"]) for e in entries] == [
+        ("velocity", "Eq. 60"), ("velocity", "Eq. 61"), ("roll", "Eq. 62"), ("pitch", "Eq. 63")]
+    roll = entries[2]
+    assert roll["dt"] == DT and roll["filter_bandwidth"] == FILTER
+    assert roll["margins"]["closed_loop_stable"] is False
+    plant = _c2d_plant(loops["roll"])
+    expected = np.abs(np.linalg.eigvals(_closed_loop_matrix(plant, PIDGains(*roll["gains"]))))
+    assert roll["margins"]["spectral_radius"] == pytest.approx(expected.max(), rel=1e-9)
