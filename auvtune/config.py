@@ -199,7 +199,12 @@ def load_run_config(path: str | Path) -> dict[str, Any]:
 
 
 def run_settings(options: dict[str, Any]) -> RunSettings:
-    """Validated run settings from a complete options dict (see :data:`DEFAULT_OPTIONS`)."""
+    """Validated run settings from a complete options dict (see :data:`DEFAULT_OPTIONS`).
+
+    Keys it lacks take their defaults, so that the options recorded by an older release
+    (in run.json or a checkpoint) still resolve.
+    """
+    options = {**DEFAULT_OPTIONS, **options}
     if options.get("loop") is None:
         raise ConfigError("no loop given: expected velocity, roll or pitch")
     wave = None

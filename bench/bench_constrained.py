@@ -15,6 +15,7 @@ evaluation (40 candidates) with and without the constraint evaluation
 (:func:`auvtune.sampled.constraint_metrics`) and prints both times and the overhead.
 
 Run: PYTHONPATH=. python bench/bench_constrained.py [--factor 10] [--seed 0] [--repeat 5]
+     [--generations 25]
 """
 
 from __future__ import annotations
@@ -86,13 +87,16 @@ def main() -> None:
     parser.add_argument("--factor", type=int, default=10, help="DE evaluations / GA's")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeat", type=int, default=5, help="timings per case")
+    parser.add_argument("--generations", type=int, default=DEFAULT_OPTIONS["generations"],
+                        help="GA generations (the DE budget follows)")
     args = parser.parse_args()
     vehicle = load_vehicle()
     print(f"{'case':30s} {'GA cost':>10s} {'DE cost':>10s} {'gap':>8s} {'GA evals':>9s} "
           f"{'DE evals':>9s}  GA gains (kp, ki, kd)")
     timings = []
     for name, case in CASES.items():
-        settings = run_settings({**DEFAULT_OPTIONS, **case, "seed": args.seed})
+        settings = run_settings({**DEFAULT_OPTIONS, **case, "seed": args.seed,
+                                 "generations": args.generations})
         problem = tuning_problem(vehicle, settings)
         seeds, _ = problem.seeds()
         ga = run_ga(problem.gene_fitness, GENE_BOUNDS, settings.ga, settings.seed,
