@@ -182,6 +182,8 @@ def _print_analysis(report) -> None:
                             _fmt(m.gain_crossover_rad_s))
     console.print(margins)
 
+    _print_paper_loops(report.paper_loops, console)
+
     console.print("\n[bold]Lyapunov certificate (Eqs. 55-56, Q = I)[/bold]")
     for name in ("coupled", "coupled_stabilised"):
         lyap = report.systems[name].lyapunov
@@ -192,6 +194,23 @@ def _print_analysis(report) -> None:
         f"\nTheodorsen approximation '{th['approximation']}': worst |C_approx - C| = "
         f"{th['max_abs_error']:.4f} at k = {th['at_k']:.3f} over 0 < k <= {th['k_max']:.3f}"
     )
+
+
+def _print_paper_loops(entries, console: Console) -> None:
+    first = entries[0]
+    table = Table(title=f"Sampled loops with the paper's gains (dt = {first.dt:g} s, "
+                        f"N = {first.filter_bandwidth:g} rad/s, no saturation)")
+    for column in ("loop", "gains", "Kp, Ki, Kd", "stable", "max |z|", "Ms", "Mt", "GM [dB]",
+                   "PM [deg]", "delay margin [s]", "w_gc [rad/s]", "bandwidth [rad/s]"):
+        table.add_column(column, justify="right")
+    for entry in entries:
+        m = entry.margins
+        table.add_row(entry.loop, entry.equation, ", ".join(f"{g:.4g}" for g in entry.gains),
+                      "yes" if m.closed_loop_stable else "no",
+                      *(_fmt(v) for v in (m.spectral_radius, m.ms, m.mt, m.gain_margin_db,
+                                          m.phase_margin_deg, m.delay_margin_s,
+                                          m.crossover_rad_s, m.bandwidth_rad_s)))
+    console.print(table)
 
 
 # each actuator's own channel in the stabilised coupled system (Bode plot and margins)
@@ -453,7 +472,9 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
 
 def _print_gains(result, console: Console) -> None:
     unit = result.loop.units[result.loop.output]
-    table = Table(title=f"{result.loop.name} loop, scenarios: {', '.join(result.scenarios.names)}")
+    table = Table(title=f"{result.loop.name} loop, scenarios: {', '.join(result.scenarios.names)}",
+                  caption="stable, Ms, GM, PM: the linear sampled loop (zero-order-hold plant, "
+                          "sampled PID, no saturation)")
     cost_label = f"{result.settings.cost.upper()}, {result.settings.combine}"
     columns = [("source", "source", "s"), ("kp", "Kp", ".4g"), ("ki", "Ki", ".4g"),
                ("kd", "Kd", ".4g"), ("cost", f"cost ({cost_label})", ".4g"),
@@ -462,7 +483,8 @@ def _print_gains(result, console: Console) -> None:
                ("steady_state_error", f"ss error [{unit}]", ".2g"),
                ("peak_control", "peak u", ".3g"), ("saturation_time_s", "sat [s]", ".3g"),
                ("control_tv", "TV(u)", ".3g"), ("control_rms", "RMS(u)", ".3g"),
-               ("recovery_time_s", "recovery [s]", ".3g"), ("feasible", "feasible", ""),
+               ("recovery_time_s", "recovery [s]", ".3g"), ("feasible", "feasible", "yes/no"),
+               ("closed_loop_stable", "stable", "yes/no"), ("ms", "Ms", ".3g"),
                ("gain_margin_db", "GM [dB]", ".3g"), ("phase_margin_deg", "PM [deg]", ".3g")]
     for _, title, _ in columns:
         table.add_column(title, justify="right")
@@ -471,7 +493,10 @@ def _print_gains(result, console: Console) -> None:
         for key, _, fmt in columns:
             value = row[key]
             missing = isinstance(value, float) and np.isnan(value)
-            cells.append("—" if missing else format(value, fmt))
+            if fmt == "yes/no":
+                cells.append("yes" if value else "no")
+            else:
+                cells.append("—" if missing else format(value, fmt))
         table.add_row(*cells)
     console.print(table)
 
@@ -556,7 +581,8 @@ def robust(
     spread: Annotated[str, typer.Option(
         help="Coefficient spread: each factor uniform in [1-s, 1+s], e.g. 20%.")] = "20%",
     seed: Annotated[int, typer.Option(help="Seed of the perturbations.")] = 0,
-    source: Annotated[str, typer.Option(help="Gain set of gains.csv to assess.")] = "ga",
+    source: Annotated[list[str] | None, typer.Option(
+        help="Gain set of gains.csv to assess (repeatable; default: all of them).")] = None,
     out: Annotated[Path | None, typer.Option(
         help="New folder for the results (default: RUNDIR/robust).")] = None,
     force: ForceOption = False,
@@ -564,9 +590,10 @@ def robust(
 ) -> None:
     """Evaluate a run's gains on vehicles with perturbed hydrodynamic and fin coefficients.
 
-    Reports the fraction that stay stable, the cost's median, 95th percentile and worst case,
-    and the coefficients that hurt most; writes robust.csv, sensitivity.csv, summary.json
-    and robust.png."""
+    For each gain set side by side (GA, baseline, paper, user): the fraction of vehicles
+    whose sampled loop stays stable, the distribution of its Ms, the cost's median, 95th
+    percentile and worst case, and the coefficients that hurt most; writes robust.csv,
+    sensitivity.csv, summary.json and robust.png."""
     from auvtune.plots import robustness_png
     from auvtune.results import refuse_existing, run_folder, write_csv, write_json
     from auvtune.robust import assess_robustness, parse_spread
@@ -576,7 +603,7 @@ def robust(
     folder = out or run_dir / "robust"
     refuse_existing(folder, force=force)  # before the Monte Carlo, not after it
     report = assess_robustness(run_dir, samples=samples, spread=fraction, seed=seed,
-                               source=source)
+                               sources=source)
     summary = report.summary
     with run_folder(folder, force=force) as staging:
         write_csv(staging / "robust.csv", report.samples)
@@ -586,16 +613,31 @@ def robust(
                        f"{samples} vehicles, spread ±{fraction:.0%}",
                        summary["cost_name"].upper())
     console = _console()
-    console.print(
-        f"{samples} vehicles, coefficients within ±{fraction:.0%}: "
-        f"{summary['stable_fraction']:.0%} stable; {summary['cost_name'].upper()} nominal "
-        f"{summary['nominal_cost']:.4g}, median {summary['cost_median']:.4g}, "
-        f"95th percentile {summary['cost_p95']:.4g}, worst {summary['cost_worst']:.4g}")
-    table = Table(title="coefficients that hurt most")
+    cost = summary["cost_name"].upper()
+    table = Table(title=f"{samples} vehicles, coefficients within ±{fraction:.0%}",
+                  caption="stable and Ms: the linear sampled loop of each perturbed vehicle; "
+                          "Ms over the stable ones")
+    for column in ("source", "Kp", "Ki", "Kd", "stable", "Ms median", "Ms p95", "Ms worst",
+                   f"{cost} nominal", "median", "p95", "worst"):
+        table.add_column(column, justify="right")
+    for name, entry in summary["sources"].items():
+        table.add_row(name, *(f"{g:.4g}" for g in entry["gains"]),
+                      f"{entry['stable_fraction']:.0%}",
+                      *(_fmt(entry[k]) for k in ("ms_median", "ms_p95", "ms_worst",
+                                                  "nominal_cost", "cost_median", "cost_p95",
+                                                  "cost_worst")))
+    console.print(table)
+    first = next(iter(summary["sources"]))
+    table = Table(title=f"coefficients that hurt most ({first}'s ranking)")
     table.add_column("coefficient")
-    table.add_column("Spearman rho", justify="right")
-    for row in report.sensitivity.head(8).to_dict("records"):
-        table.add_row(row["coefficient"], f"{row['spearman_rho']:+.3f}")
+    ranks = report.sensitivity.pivot(index="coefficient", columns="source",
+                                     values="spearman_rho")
+    for name in summary["sources"]:
+        table.add_column(f"Spearman rho, {name}", justify="right")
+    for row in report.sensitivity[report.sensitivity["source"] == first].head(8).to_dict(
+            "records"):
+        table.add_row(row["coefficient"], *(f"{ranks.loc[row['coefficient'], name]:+.3f}"
+                                            for name in summary["sources"]))
     console.print(table)
     console.print(f"results in {folder}")
 
