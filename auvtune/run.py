@@ -166,17 +166,32 @@ def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
 
     The violation (:func:`auvtune.constraints.violation`) comes from the sampled loop's
     margins of the whole population at once, and the worst scenario's recovery time.
+    The feasibility rules never compare the costs of candidates that violate the margin
+    constraints, so those are not simulated: their cost is ``inf`` (unless a recovery
+    constraint needs every simulation).
     """
     constraints = settings.constraints
 
-    def fitness(gains: np.ndarray) -> np.ndarray:
+    def cost_of(gains: np.ndarray):
         result, costs = evaluate(gains)
-        cost = combine_costs(costs[settings.cost], settings.combine)
+        return result, combine_costs(costs[settings.cost], settings.combine)
+
+    def fitness(gains: np.ndarray) -> np.ndarray:
+        gains = np.atleast_2d(gains)
         if not constraints.enabled:
+            cost = cost_of(gains)[1]
             return np.column_stack([np.zeros(cost.size), cost])
         metrics = constraint_metrics(model, gains, settings.filter_bandwidth)
-        recovery = result.recovery_time.max(axis=1) if constraints.needs_recovery else None
-        return np.column_stack([violation(constraints, metrics, recovery), cost])
+        if constraints.needs_recovery:
+            result, cost = cost_of(gains)
+            excess = violation(constraints, metrics, result.recovery_time.max(axis=1))
+            return np.column_stack([excess, cost])
+        excess = violation(constraints, metrics)
+        cost = np.full(excess.size, np.inf)
+        feasible = excess == 0.0
+        if feasible.any():
+            cost[feasible] = cost_of(gains[feasible])[1]
+        return np.column_stack([excess, cost])
 
     return fitness
 

@@ -165,7 +165,8 @@ def run_ga(
         Individuals placed in the initial population (clipped into the bounds).
     on_generation : callable, optional
         Called with each generation's log record: best (cost of the best individual by
-        the feasibility rules), mean, std and worst cost, the number of feasible
+        the feasibility rules), mean, std and worst of the finite costs (an evaluator may
+        leave an infeasible candidate's cost at ``inf``), the number of feasible
         individuals, the best individual's violation.
     checkpoint : callable, optional
         Called after each generation with the GA's whole state as a JSON-ready dict
@@ -199,7 +200,9 @@ def run_ga(
     def record(generation: int, count: int) -> None:
         values = np.array([ind.fitness.values for ind in population])
         best = max(population, key=lambda ind: ind.fitness)
-        costs = values[:, 1]
+        costs = values[np.isfinite(values[:, 1]), 1]  # inf: not simulated (infeasible)
+        if costs.size == 0:
+            costs = np.array([np.nan])
         entry = {"generation": generation, "evaluations": count,
                  "best": float(best.fitness.values[1]),
                  "mean": float(costs.mean()), "std": float(costs.std()),

@@ -10,9 +10,10 @@ options (Ms <= 2 and a stable sampled loop, default bounds and gene map), it run
   :func:`auvtune.cost.cost_bound` doubled plus its violation, above every feasible cost),
   the same seeds in its initial population, at ``--factor`` (10) times the GA's evaluations,
 
-and prints both costs and the GA's relative gap. It then times one generation's
-evaluation (40 candidates) with and without the constraint evaluation
-(:func:`auvtune.sampled.constraint_metrics`) and prints both times and the overhead.
+and prints both costs and the GA's relative gap. It then times one generation's fitness
+(the GA's first and last population, 40 candidates) without constraints (every candidate
+simulated) and with them (:func:`auvtune.sampled.constraint_metrics` for all, then only
+the feasible ones simulated) and prints both times and the overhead.
 
 Run: PYTHONPATH=. python bench/bench_constrained.py [--factor 10] [--seed 0] [--repeat 5]
      [--generations 25]
@@ -29,7 +30,6 @@ import scipy.optimize
 from auvtune.config import DEFAULT_OPTIONS, run_settings
 from auvtune.cost import combine_costs, cost_bound
 from auvtune.run import GENE_BOUNDS, tuning_problem
-from auvtune.sampled import constraint_metrics
 from auvtune.tuning import run_ga
 from auvtune.vehicle import load_vehicle
 
@@ -66,9 +66,12 @@ def _differential_evolution(problem, settings, evaluations: int, seed: int):
     return result.fun, problem.gene_map.gains(result.x), count[0]
 
 
-def _generation_times(problem, settings, repeat: int) -> tuple[float, float]:
-    """Median times [s] of one generation's evaluation without and with the constraints."""
-    genes = np.random.default_rng(1).uniform(0, 1, (settings.ga.population, 3))
+def _generation_times(problem, settings, genes: np.ndarray, repeat: int) -> tuple[float, float]:
+    """Median times [s] of one generation's fitness without and with the constraints.
+
+    Without: every candidate simulated. With: the constraint metrics of all, then only the
+    candidates that meet them simulated (the run's fitness, :func:`auvtune.run.make_fitness`).
+    """
     gains = problem.gene_map.gains(genes)
     plain, constrained = [], []
     for _ in range(repeat):
@@ -76,10 +79,9 @@ def _generation_times(problem, settings, repeat: int) -> tuple[float, float]:
         combine_costs(problem.evaluate(gains)[1][settings.cost], settings.combine)
         plain.append(time.perf_counter() - start)
         start = time.perf_counter()
-        constraint_metrics(problem.model, gains, settings.filter_bandwidth)
+        problem.fitness(gains)
         constrained.append(time.perf_counter() - start)
-    base = float(np.median(plain))
-    return base, base + float(np.median(constrained))
+    return float(np.median(plain)), float(np.median(constrained))
 
 
 def main() -> None:
@@ -99,8 +101,9 @@ def main() -> None:
                                  "generations": args.generations})
         problem = tuning_problem(vehicle, settings)
         seeds, _ = problem.seeds()
+        states = []
         ga = run_ga(problem.gene_fitness, GENE_BOUNDS, settings.ga, settings.seed,
-                    initial=seeds)
+                    initial=seeds, checkpoint=states.append)
         ga_cost = ga.best_cost if ga.best_violation == 0 else float("nan")
         de_cost, _, de_evals = _differential_evolution(problem, settings,
                                                        args.factor * ga.evaluations, args.seed)
@@ -108,13 +111,17 @@ def main() -> None:
         gains = problem.gene_map.gains(ga.best)
         print(f"{name:30s} {ga_cost:10.5g} {de_cost:10.5g} {gap:+8.2%} {ga.evaluations:9d} "
               f"{de_evals:9d}  {', '.join(f'{g:.4g}' for g in gains)}")
-        timings.append((name, *_generation_times(problem, settings, args.repeat)))
-    print(f"\none generation's evaluation ({DEFAULT_OPTIONS['population']} candidates), "
-          "median times:")
-    print(f"{'case':30s} {'cost only':>10s} {'+ constr.':>10s} {'overhead':>9s}")
-    for name, plain, constrained in timings:
-        print(f"{name:30s} {plain * 1e3:8.1f}ms {constrained * 1e3:8.1f}ms "
-              f"{constrained / plain - 1:+9.1%}")
+        for label, state in (("first", states[0]), ("last", states[-1])):
+            genes = np.array(state["population"])[:, :GENE_BOUNDS.shape[0]]
+            feasible = sum(row[-2] == 0 for row in state["population"])
+            timings.append((name, label, feasible, len(genes),
+                            *_generation_times(problem, settings, genes, args.repeat)))
+    print("\none generation's fitness, the GA's first and last population, median times:")
+    print(f"{'case':30s} {'generation':>10s} {'feasible':>9s} {'cost only':>10s} "
+          f"{'constrained':>11s} {'overhead':>9s}")
+    for name, label, feasible, size, plain, constrained in timings:
+        print(f"{name:30s} {label:>10s} {feasible:4d}/{size:<4d} {plain * 1e3:8.1f}ms "
+              f"{constrained * 1e3:9.1f}ms {constrained / plain - 1:+9.1%}")
 
 
 if __name__ == "__main__":
