@@ -220,16 +220,34 @@ def _step_block(ad, first_column, n, bu, bd, c, limit, kp, ki, kdn, scenario, de
             b_d = bd[i]
             for lane in range(lanes):
                 x_next[i, lane] = b_u * buf[_U * lanes + lane] + b_d * buf[_D * lanes + lane]
-            for j in range(first_column[i], n):
-                a_ij = ad[i, j]
+            # four terms per pass over the lanes, added in the same order as one by one
+            j = first_column[i]
+            while j + 3 < n:
+                a_0, a_1, a_2, a_3 = ad[i, j], ad[i, j + 1], ad[i, j + 2], ad[i, j + 3]
                 for lane in range(lanes):
-                    x_next[i, lane] = x_next[i, lane] + a_ij * x[j, lane]
+                    x_next[i, lane] = x_next[i, lane] + a_0 * x[j, lane] + \
+                        a_1 * x[j + 1, lane] + a_2 * x[j + 2, lane] + a_3 * x[j + 3, lane]
+                j += 4
+            while j < n:
+                a_0 = ad[i, j]
+                for lane in range(lanes):
+                    x_next[i, lane] = x_next[i, lane] + a_0 * x[j, lane]
+                j += 1
         for lane in range(lanes):
             buf[_Y * lanes + lane] = 0.0
-        for i in range(n):
-            c_i = c[i]
+        i = 0
+        while i + 3 < n:
+            c_0, c_1, c_2, c_3 = c[i], c[i + 1], c[i + 2], c[i + 3]
             for lane in range(lanes):
-                buf[_Y * lanes + lane] = buf[_Y * lanes + lane] + c_i * x_next[i, lane]
+                buf[_Y * lanes + lane] = buf[_Y * lanes + lane] + c_0 * x_next[i, lane] + \
+                    c_1 * x_next[i + 1, lane] + c_2 * x_next[i + 2, lane] + \
+                    c_3 * x_next[i + 3, lane]
+            i += 4
+        while i < n:
+            c_0 = c[i]
+            for lane in range(lanes):
+                buf[_Y * lanes + lane] = buf[_Y * lanes + lane] + c_0 * x_next[i, lane]
+            i += 1
         x, x_next = x_next, x
     for lane in range(lanes):
         row = first_row + lane
