@@ -138,13 +138,29 @@ def flops_per_row_step(model: DiscreteLoop) -> int:
     return 2 * triangle + 3 * n + 2 * n + PID_FLOPS
 
 
-def best_time(function, repeat: int) -> float:
+def best_time(function, repeat: int, clock=time.perf_counter) -> float:
     times = []
     for _ in range(repeat):
-        start = time.perf_counter()
+        start = clock()
         function()
-        times.append(time.perf_counter() - start)
+        times.append(clock() - start)
     return min(times)
+
+
+def per_core_speedup(model, gains, scenarios, repeat: int) -> tuple[float, float]:
+    """Row-steps per CPU-second of both kernels on one thread (less sensitive to other
+    processes on a shared machine than wall time), population 40."""
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        row_steps = gains.shape[0] * scenarios.reference.size
+        new = best_time(lambda: simulate_batch(model, gains, scenarios, filter_bandwidth=FILTER,
+                                               saturate=False), repeat, time.process_time)
+        old = best_time(lambda: scalar_costs(model, gains, scenarios), repeat,
+                        time.process_time)
+    finally:
+        numba.set_num_threads(threads)
+    return row_steps / new, row_steps / old
 
 
 def peak_flops(repeat: int, size: int = 3000) -> float:
@@ -234,8 +250,7 @@ def main() -> None:
     for population in (40, 200, 1000):
         single = None
         for plants in (1, 20):
-            elapsed = best_time(batched(population, models[:plants]), 1 if plants > 1 else
-                                args.repeat)
+            elapsed = best_time(batched(population, models[:plants]), args.repeat)
             rate = population * plants * n_scen * steps / elapsed
             single = elapsed if plants == 1 else single
             if population == 1000 and plants == 1:
@@ -243,6 +258,9 @@ def main() -> None:
             print(f"  {population:10d} {plants:6d} {population * plants * n_scen:7d} "
                   f"{elapsed:9.3f} {rate / 1e6:14.2f} {rate * flops / peak:8.1%} "
                   f"{elapsed / single:15.2f}")
+    new_cpu, old_cpu = per_core_speedup(model, gains[:40], scenarios, args.repeat)
+    print(f"per core (CPU time, 1 thread, population 40): parallel kernel {new_cpu / 1e6:.1f}, "
+          f"scalar kernel {old_cpu / 1e6:.1f} M row-steps/CPU-s, {new_cpu / old_cpu:.2f}x")
     print(f"max relative difference vs python-control reference: {versus_reference:.2e}")
     print(f"ratio_vs_reference: {new_rate / reference_rate:.1f}")
     print(f"speedup_vs_scalar: {new_rate / scalar_rate:.2f}")
