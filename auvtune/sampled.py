@@ -51,6 +51,7 @@ POINTS_PER_DECADE = 200
 DECADES = 6
 _ZOOM_POINTS = 17
 _ZOOM_ROUNDS = 3
+_ZOOM_STEPS = np.linspace(0.0, 1.0, _ZOOM_POINTS)[None, :]
 _SECANT_ROUNDS = 30
 # sampled_margins' grid: crossings closer together than one step (0.2 %) would be missed
 _EXACT_POINTS_PER_DECADE = 1000
@@ -97,11 +98,13 @@ def _controller_response(gains: np.ndarray, filter_bandwidth: float, dt: float,
     if z.ndim == 1:
         z = z[None, :]
     a = math.exp(-filter_bandwidth * dt)
-    kp, ki, kdn = (gains[:, i:i + 1] for i in range(3))
-    kdn = kdn * filter_bandwidth
+    kp, ki, kd = (gains[:, i:i + 1] for i in range(3))
+    derivative = (z - 1.0) / (z - a)
     with np.errstate(divide="ignore", invalid="ignore"):  # z = 1 at w = 0: integrator pole
-        integral = np.where(ki != 0.0, ki * dt / (z - 1.0), 0.0)
-        return kp + integral + kdn * (z - 1.0) / (z - a)
+        response = kp + (ki * dt) * (1.0 / (z - 1.0)) + (kd * filter_bandwidth) * derivative
+    if np.any(z == 1.0):  # without integral gain C(1) is finite
+        response = np.where((ki == 0.0) & (z == 1.0), kp + 0.0 * derivative, response)
+    return response
 
 
 def _as_gains(gains) -> np.ndarray:
@@ -167,23 +170,31 @@ def spectral_radius(model: DiscreteLoop, gains: np.ndarray, filter_bandwidth: fl
     return np.abs(np.linalg.eigvals(closed_loop_matrices(model, gains, filter_bandwidth))).max(-1)
 
 
-def _zoom_peak(model, schur, gains, filter_bandwidth, omega, values, kind):
-    """Refine the highest sample of |S| or |T| of every row by successive local grids."""
-    rows = np.arange(gains.shape[0])
-    best_index = np.nanargmax(values, axis=1)
-    best = values[rows, best_index]
+def _loop_at(model, schur, gains, filter_bandwidth, w):
+    """L at frequencies ``w`` (P, K), row p with gains ``gains[p]``."""
+    return (_controller_response(gains, filter_bandwidth, model.dt, w)
+            * _plant_response(model, w, schur))
+
+
+def _zoom_peaks(model, schur, gains, filter_bandwidth, omega, values):
+    """Refine the highest grid sample of |S| and of |T| (``values``: both (P, W)) of every
+    row by successive local log-spaced grids, both peaks in one evaluation per round."""
+    rows = np.arange(gains.shape[0])[:, None]
+    best_index = np.stack([np.nanargmax(v, axis=1) for v in values], axis=1)  # (P, 2)
+    best = np.stack([v[rows[:, 0], i] for v, i in zip(values, best_index.T, strict=True)], 1)
     low = omega[np.maximum(best_index - 1, 0)]
     high = omega[np.minimum(best_index + 1, omega.size - 1)]
+    k = _ZOOM_POINTS
     for _ in range(_ZOOM_ROUNDS):
-        w = np.geomspace(low, high, _ZOOM_POINTS, axis=-1)  # (P, K)
-        loop = _controller_response(gains, filter_bandwidth, model.dt, w) * _plant_response(
-            model, w, schur)
-        local = _peak_values(loop, kind)
-        j = np.nanargmax(local, axis=1)
-        best = np.fmax(best, local[rows, j])
-        low = w[rows, np.maximum(j - 1, 0)]
-        high = w[rows, np.minimum(j + 1, _ZOOM_POINTS - 1)]
-    return best
+        w = low[:, :, None] * (high / low)[:, :, None] ** _ZOOM_STEPS  # (P, 2, K)
+        loop = _loop_at(model, schur, gains, filter_bandwidth, w.reshape(len(w), 2 * k))
+        sensitivity = 1.0 / (1.0 + loop.reshape(w.shape))
+        local = np.stack([np.abs(sensitivity[:, 0]), np.abs(1.0 - sensitivity[:, 1])], 1)
+        j = np.nanargmax(local, axis=2)  # (P, 2)
+        best = np.fmax(best, np.take_along_axis(local, j[:, :, None], 2)[:, :, 0])
+        low = np.take_along_axis(w, np.maximum(j - 1, 0)[:, :, None], 2)[:, :, 0]
+        high = np.take_along_axis(w, np.minimum(j + 1, k - 1)[:, :, None], 2)[:, :, 0]
+    return best[:, 0], best[:, 1]
 
 
 def _peak_values(loop: np.ndarray, kind: str) -> np.ndarray:
@@ -194,22 +205,25 @@ def _peak_values(loop: np.ndarray, kind: str) -> np.ndarray:
         return np.where(np.isfinite(loop), np.abs(loop) * sensitivity, 1.0)
 
 
-def _crossings(model, schur, gains, filter_bandwidth, omega, loop, kind):
-    """Every sign change of ``log|L|`` (kind "gain") or ``Im L`` (kind "phase") between grid
-    points, refined by the Illinois variant of regula falsi; returns rows and the loop gain
-    at each crossing."""
-    def residual(values):
-        if kind == "gain":
-            with np.errstate(divide="ignore"):
-                return np.log(np.abs(values))
-        return values.imag
+def _crossings(model, schur, gains, filter_bandwidth, omega, loop):
+    """Every gain crossover (sign change of ``log|L|``) and phase crossover (of ``Im L``)
+    between grid points, refined together by the Illinois variant of regula falsi.
 
-    r = residual(loop)
-    finite = np.isfinite(r[:, :-1]) & np.isfinite(r[:, 1:])
-    sign_change = finite & (np.signbit(r[:, :-1]) != np.signbit(r[:, 1:]))
-    rows, cols = np.nonzero(sign_change)
+    Returns rows, a flag ``is_gain`` and the loop gain at each crossing.
+    """
+    # the signs on the grid without the logarithm; the residual only where they change
+    entries = []
+    for is_gain, positive in ((True, np.abs(loop) > 1.0), (False, loop.imag > 0.0)):
+        rows, cols = np.nonzero(positive[:, :-1] != positive[:, 1:])
+        entries.append((rows, cols, np.full(rows.size, is_gain)))
+    rows, cols, is_gain = (np.concatenate(parts) for parts in zip(*entries, strict=True))
+
+    def residual(values):
+        with np.errstate(divide="ignore"):
+            return np.where(is_gain, np.log(np.abs(values)), values.imag)
+
     w_low, w_high = omega[cols], omega[cols + 1]
-    f_low, f_high = r[rows, cols], r[rows, cols + 1]
+    f_low, f_high = residual(loop[rows, cols]), residual(loop[rows, cols + 1])
     g = gains[rows]
     side = np.zeros(rows.size)
     w = w_low
@@ -221,10 +235,9 @@ def _crossings(model, schur, gains, filter_bandwidth, omega, loop, kind):
             w = np.where(f_high != f_low, (w_low * f_high - w_high * f_low) / (f_high - f_low),
                          0.5 * (w_low + w_high))
         w = np.clip(w, w_low, w_high)
-        if np.all(np.abs(w - previous) <= 1e-13 * w):
+        if np.all(np.abs(w - previous) <= 1e-12 * w):
             break
-        f = residual(_controller_response(g, filter_bandwidth, model.dt, w[:, None])[:, 0]
-                     * _plant_response(model, w, schur))
+        f = residual(_loop_at(model, schur, g, filter_bandwidth, w[:, None])[:, 0])
         left = np.signbit(f) == np.signbit(f_low)
         # Illinois: halve the retained end's value when the same end is kept twice
         f_high = np.where(left & (side == 1), f_high / 2, f_high)
@@ -232,9 +245,9 @@ def _crossings(model, schur, gains, filter_bandwidth, omega, loop, kind):
         w_low, f_low = np.where(left, w, w_low), np.where(left, f, f_low)
         w_high, f_high = np.where(left, w_high, w), np.where(left, f_high, f)
         side = np.where(left, 1, -1)
-    values = (_controller_response(g, filter_bandwidth, model.dt, w[:, None])[:, 0]
-              * _plant_response(model, w, schur)) if rows.size else np.zeros(0, complex)
-    return rows, w, values
+    values = (_loop_at(model, schur, g, filter_bandwidth, w[:, None])[:, 0] if rows.size
+              else np.zeros(0, complex))
+    return rows, is_gain, values
 
 
 def _select(n_rows: int, rows: np.ndarray, key: np.ndarray, values: np.ndarray,
@@ -286,18 +299,17 @@ def constraint_metrics(model: DiscreteLoop, gains: np.ndarray, filter_bandwidth:
     gains = _as_gains(gains)
     omega = frequency_grid(model.dt) if omega is None else np.asarray(omega, dtype=float)
     schur = _complex_schur(model)
-    loop = (_controller_response(gains, filter_bandwidth, model.dt, omega)
-            * _plant_response(model, omega, schur)[None, :])
+    loop = _loop_at(model, schur, gains, filter_bandwidth, omega)
     radius = spectral_radius(model, gains, filter_bandwidth)
     n_rows = gains.shape[0]
-    peaks = {kind: _zoom_peak(model, schur, gains, filter_bandwidth, omega,
-                              _peak_values(loop, kind), kind) for kind in ("ms", "mt")}
-    rows, _, values = _crossings(model, schur, gains, filter_bandwidth, omega, loop, "gain")
-    pm = _phase_margin_deg(values)
-    phase_margin = _select(n_rows, rows, np.abs(pm), pm, math.inf)
-    rows, _, values = _crossings(model, schur, gains, filter_bandwidth, omega, loop, "phase")
-    negative = values.real <= 0
-    rows, values = rows[negative], values[negative]
+    sensitivity = 1.0 / (1.0 + loop)
+    ms, mt = _zoom_peaks(model, schur, gains, filter_bandwidth, omega,
+                         (np.abs(sensitivity), np.abs(1.0 - sensitivity)))  # T = 1 - S
+    rows, is_gain, values = _crossings(model, schur, gains, filter_bandwidth, omega, loop)
+    pm = _phase_margin_deg(values[is_gain])
+    phase_margin = _select(n_rows, rows[is_gain], np.abs(pm), pm, math.inf)
+    phase = ~is_gain & (values.real <= 0)
+    rows, values = rows[phase], values[phase]
     # a crossing at the Nyquist frequency itself, where L is real, is not a sign change
     nyquist = omega[-1] * model.dt >= math.pi * (1 - 1e-12)
     if nyquist:
@@ -307,8 +319,8 @@ def constraint_metrics(model: DiscreteLoop, gains: np.ndarray, filter_bandwidth:
     with np.errstate(divide="ignore"):
         gm = -20.0 * np.log10(np.abs(values))
     gain_margin = _select(n_rows, rows, np.abs(gm), gm, math.inf)
-    return {"spectral_radius": radius, "stable": radius < 1.0, "ms": peaks["ms"],
-            "mt": peaks["mt"], "gain_margin_db": gain_margin, "phase_margin_deg": phase_margin}
+    return {"spectral_radius": radius, "stable": radius < 1.0, "ms": ms, "mt": mt,
+            "gain_margin_db": gain_margin, "phase_margin_deg": phase_margin}
 
 
 @dataclass(frozen=True)

@@ -3,10 +3,10 @@ simulation of the same population (one GA generation), per loop.
 
 Population 40 spread over three decades around the loop's baseline, 5 scenarios (current
 levels for velocity, wave records for roll and pitch), 300 s at dt = 0.05 s (6000 steps),
-saturation on. Prints the median time of each over repeats and
+saturation on. Prints the best time of each over repeats and
 their ratio (the constraint evaluation's share of a generation).
 
-Run: .venv/bin/python bench/bench_constraints.py [--population 40] [--repeats 7]
+Run: .venv/bin/python bench/bench_constraints.py [--population 40] [--repeats 15]
 """
 
 from __future__ import annotations
@@ -25,26 +25,29 @@ from auvtune.simulate import discretise, simulate_batch
 from auvtune.vehicle import load_vehicle
 
 
-def _median_time(function, repeats: int) -> float:
-    times = []
+def _best_times(functions, repeats: int) -> list[float]:
+    """Fastest of ``repeats`` runs of each function, run in turn so that the load of a
+    shared machine falls on all of them alike."""
+    best = [float("inf")] * len(functions)
     for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times))
+        for i, function in enumerate(functions):
+            start = time.perf_counter()
+            function()
+            best[i] = min(best[i], time.perf_counter() - start)
+    return best
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--population", type=int, default=40)
-    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--repeats", type=int, default=15)
     args = parser.parse_args()
     vehicle = load_vehicle()
     specs = {"velocity": ScenarioSpec(currents=parse_current("0.1-4", 5)),
              "roll": ScenarioSpec(wave=WaveSpec(), wave_realisations=5)}
     specs["pitch"] = specs["roll"]
     rng = np.random.default_rng(1)
-    print(f"population {args.population}, {args.repeats} repeats, median times")
+    print(f"population {args.population}, best of {args.repeats} repeats")
     for name in LOOPS:
         loop = build_loop(vehicle, name)
         spec = specs[name]
@@ -62,8 +65,7 @@ def main() -> None:
 
         simulate()  # compile or load the kernel
         constraints()
-        simulate_s = _median_time(simulate, args.repeats)
-        constraints_s = _median_time(constraints, args.repeats)
+        simulate_s, constraints_s = _best_times([simulate, constraints], args.repeats)
         print(f"{name:9s} simulation {1e3 * simulate_s:8.2f} ms ({len(scenarios.names)} "
               f"scenarios x {scenarios.time.size} steps), constraint metrics "
               f"{1e3 * constraints_s:7.2f} ms, ratio {constraints_s / simulate_s:6.1%}")
