@@ -290,6 +290,8 @@ def constraint_metrics(model: DiscreteLoop, gains: np.ndarray, filter_bandwidth:
 
     Notes
     -----
+    Every figure is computed for unstable loops too, where it describes no steady state
+    (Ms can even be < 1): a constraint on Ms, GM or PM must go with ``stable``.
     The peaks are the highest grid sample refined by local grids (within 1e-6 of the
     peak it brackets; a second peak sharper than Ms ~ 4 can be sampled up to 1e-3 low).
     The crossings are every sign change on the grid refined by regula falsi, so the
