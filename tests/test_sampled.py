@@ -17,7 +17,6 @@ import pytest
 from auvtune.baseline import imc_baseline
 from auvtune.loops import LOOPS, PAPER_GAINS, build_loop
 from auvtune.pid import PIDGains, discrete_pid
-from auvtune.run import default_bounds
 from auvtune.sampled import (
     constraint_metrics,
     loop_frequency_response,
@@ -145,7 +144,8 @@ def _margin_table(loops, baselines) -> list[tuple[str, PIDGains]]:
     corner = {"velocity": (0.5, 1.0, 0.0), "roll": (0.5, 1.0, 0.5), "pitch": (1.0, 0.0, 1.0)}
     for name, loop in loops.items():
         base, paper = baselines[name], loop.paper_gains(True)
-        upper = default_bounds(base, paper)[:, 1]
+        # the default upper bounds before issue 9's log-scaled genes: 4x the larger gain
+        upper = 4.0 * np.maximum(np.maximum(base.as_array(), paper.as_array()), 1e-3)
         table += [(name, base), (name, paper), (name, PIDGains(*(2 * base.as_array()))),
                   (name, PIDGains(*(np.array(corner[name]) * upper + [0, 1e-3, 1e-3])))]
     return table
