@@ -583,11 +583,12 @@ def robust(
     table = Table(title=f"{samples} vehicles, coefficients within ±{fraction:.0%}",
                   caption="stable and Ms: the linear sampled loop of each perturbed vehicle; "
                           "Ms over the stable ones")
-    for column in ("source", "Kp", "Ki", "Kd", "stable", "Ms median", "Ms p95", "Ms worst",
-                   f"{cost} nominal", "median", "p95", "worst"):
+    for column in ("source", "Kp", "Ki", "Kd", "nominal", "stable", "Ms median", "Ms p95",
+                   "Ms worst", f"{cost} nominal", "median", "p95", "worst"):
         table.add_column(column, justify="right")
     for name, entry in summary["sources"].items():
-        table.add_row(name, *(f"{g:.4g}" for g in entry["gains"]),
+        nominal = f"Ms {entry['nominal_ms']:.3g}" if entry["nominal_stable"] else "unstable"
+        table.add_row(name, *(f"{g:.4g}" for g in entry["gains"]), nominal,
                       f"{entry['stable_fraction']:.0%}",
                       *(_fmt(entry[k]) for k in ("ms_median", "ms_p95", "ms_worst",
                                                   "nominal_cost", "cost_median", "cost_p95",
