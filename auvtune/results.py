@@ -138,8 +138,9 @@ def csv_text(frame: pd.DataFrame) -> str:
         values = frame[name].to_numpy()
         if values.dtype == np.float64:  # distinct bit patterns, so -0.0 stays "-0.0"
             unique, inverse = np.unique(values.view(np.int64), return_inverse=True)
-            text = np.array(["" if np.isnan(v) else repr(v)
-                             for v in unique.view(np.float64).tolist()], dtype=object)[inverse]
+            distinct = np.array(["" if np.isnan(v) else repr(v)
+                                 for v in unique.view(np.float64).tolist()], dtype=object)
+            text = distinct[inverse].tolist()
         elif values.dtype.kind in "iu":
             text = [str(v) for v in values.tolist()]
         elif values.dtype.kind == "O" and all(isinstance(v, str) for v in pd.unique(values)):

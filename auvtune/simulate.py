@@ -1,10 +1,14 @@
-"""Batched closed-loop simulation: every candidate of a population on every scenario at once.
+"""Batched closed-loop simulation: every candidate of a population on every scenario (and
+every plant) at once.
 
 This is the GA's hot path. The loop plant is discretised once (exact zero-order hold); all
-``P`` candidates times ``S`` scenarios are stepped with the sampled PID of
-:mod:`auvtune.pid` (saturation and clamping anti-windup optional) by one compiled kernel
-(numba), which accumulates the four integral costs as it goes, so no history is stored
-unless asked for. No python-control call happens inside the time loop.
+``P`` candidates times ``K`` plants times ``S`` scenarios are stepped with the sampled PID
+of :mod:`auvtune.pid` (saturation and clamping anti-windup optional) by one compiled kernel
+(numba), which accumulates the integral costs as it goes, so no history is stored unless
+asked for. Rows run in blocks of :data:`LANES` across vector lanes, blocks in parallel
+over the cores (:func:`set_threads`); each row does the operations of a one-row scalar
+loop in the same order, so results are the same bits for any thread count and row order.
+No python-control call happens inside the time loop.
 """
 
 from __future__ import annotations
@@ -269,8 +273,8 @@ def _simulate_blocks(ad, first_column, order, bu, bd, c, limit, kp, ki, kdn, sce
                      noise, noisy, step_index, band, last_outside):  # pragma: no cover - numba
     """Step every (plant, row) through the horizon, LANES rows per block, blocks in parallel.
 
-    Kernel row ``p * W + q`` is plant p's row q (``W = kp.size``, a multiple of LANES); row
-    q is candidate-scenario pair given by the caller (``scenario[q]`` is its scenario; its
+    Kernel row ``p * W + q`` is plant p's row q (``W = kp.size``, a multiple of LANES),
+    the candidate-scenario pair the caller put there (``scenario[q]`` is its scenario, its
     gains are ``kp[q], ki[q], kdn[q]``). A block is LANES consecutive rows of one plant, so
     the plant's matrices are shared by the block and every per-row update runs across its
     rows in vector lanes. Every row does exactly the operations of a scalar, one-row
