@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import inspect
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -35,12 +36,21 @@ VehicleOption = Annotated[
 JsonOption = Annotated[bool, typer.Option("--json", help="Print a machine-readable JSON report.")]
 ForceOption = Annotated[bool, typer.Option(
     "--force", help="Replace an existing output folder (only one that auvtune wrote).")]
+ThreadsOption = Annotated[int | None, typer.Option(
+    help="Cores for the evaluator (default: all, or NUMBA_NUM_THREADS); results do not "
+         "depend on it.")]
 
 
 def _console() -> Console:
     # wide tables stay readable when the output goes to a file or a pipe
     width = None if sys.stdout.isatty() else 180
     return Console(file=sys.stdout, highlight=False, soft_wrap=True, width=width)
+
+
+def _set_threads(threads: int | None) -> None:
+    from auvtune.simulate import set_threads
+
+    set_threads(threads)
 
 
 def _vehicle(path: Path | None):
@@ -180,6 +190,8 @@ def _print_analysis(report) -> None:
                             _fmt(m.gain_crossover_rad_s))
     console.print(margins)
 
+    _print_paper_loops(report.paper_loops, console)
+
     console.print("\n[bold]Lyapunov certificate (Eqs. 55-56, Q = I)[/bold]")
     for name in ("coupled", "coupled_stabilised"):
         lyap = report.systems[name].lyapunov
@@ -197,6 +209,23 @@ def _print_analysis(report) -> None:
         f"\nTheodorsen approximation '{th['approximation']}': worst |C_approx - C| = "
         f"{th['max_abs_error']:.4f} at k = {th['at_k']:.3f} over 0 < k <= {th['k_max']:.3f}"
     )
+
+
+def _print_paper_loops(entries, console: Console) -> None:
+    first = entries[0]
+    table = Table(title=f"Sampled loops with the paper's gains (dt = {first.dt:g} s, "
+                        f"N = {first.filter_bandwidth:g} rad/s, no saturation)")
+    for column in ("loop", "gains", "Kp, Ki, Kd", "stable", "max |z|", "Ms", "Mt", "GM [dB]",
+                   "PM [deg]", "delay margin [s]", "w_gc [rad/s]", "bandwidth [rad/s]"):
+        table.add_column(column, justify="right")
+    for entry in entries:
+        m = entry.margins
+        table.add_row(entry.loop, entry.equation, ", ".join(f"{g:.4g}" for g in entry.gains),
+                      "yes" if m.closed_loop_stable else "no",
+                      *(_fmt(v) for v in (m.spectral_radius, m.ms, m.mt, m.gain_margin_db,
+                                          m.phase_margin_deg, m.delay_margin_s,
+                                          m.crossover_rad_s, m.bandwidth_rad_s)))
+    console.print(table)
 
 
 # each actuator's own channel in the stabilised coupled system (Bode plot and margins)
@@ -349,7 +378,8 @@ def _tuning_options(loop: str | None):
             help=f"GA generations (1 to {limits.MAX_GENERATIONS:,}).")] = 25,
         bounds: Annotated[str | None, typer.Option(
             help="Gain bounds LOW:HIGH for kp,ki,kd, e.g. 0:100,0:20,0:50 "
-                 "(default: 0 to 4x the baseline or paper gains).")] = None,
+                 "(default: 0, and 1e-3x to 10x the baseline or paper gains on a log "
+                 "scale).")] = None,
         cost: Annotated[str, typer.Option(help="itae, iae, ise or itse.")] = "itae",
         effort_weight: Annotated[float, typer.Option(
             help="Add this weight times the actuator command's total variation to the cost "
@@ -367,6 +397,27 @@ def _tuning_options(loop: str | None):
         inner: Annotated[str | None, typer.Option(
             help="Caudal fin's inner loop: placement, lqr or none (default: the vehicle "
                  "file's caudal_fin.inner).")] = None,
+        max_ms: Annotated[float, typer.Option(
+            help="Constraint: sensitivity peak Ms = max|S| of the sampled loop.")] = 2.0,
+        min_gm: Annotated[float | None, typer.Option(
+            help="Constraint: least gain margin [dB] of the sampled loop.")] = None,
+        min_pm: Annotated[float | None, typer.Option(
+            help="Constraint: least phase margin [deg] of the sampled loop.")] = None,
+        max_mt: Annotated[float | None, typer.Option(
+            help="Constraint: complementary sensitivity peak Mt = max|T|.")] = None,
+        max_recovery: Annotated[float | None, typer.Option(
+            help="Constraint: recovery time [s] after the current step (|e| back within "
+                 "2 % of the reference).")] = None,
+        no_constraints: Annotated[bool, typer.Option(
+            "--no-constraints", help="Unconstrained search: no margin, peak or stability "
+                                     "constraint.")] = False,
+        sensor_noise: Annotated[float, typer.Option(
+            help="Std of seeded white noise on the measured output [m/s or rad].")] = 0.0,
+        derivative: Annotated[str, typer.Option(
+            help="Derivative on the error or on the measurement (no reference kick).")
+        ] = "error",
+        setpoint_weight: Annotated[float, typer.Option(
+            help="Setpoint weight b in [0, 1]: proportional term on b*r - y.")] = 1.0,
         gains: Annotated[list[str] | None, typer.Option(
             help="Gains KP,KI,KD to evaluate beside the others (repeatable, at most "
                  f"{limits.MAX_GAIN_SETS} times; each gain at most {limits.MAX_GAIN:g}).")] = None,
@@ -375,11 +426,13 @@ def _tuning_options(loop: str | None):
             help="New run folder (default: results/LOOP-TIME-seedN).")] = None,
         force: ForceOption = False,
         no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip PNG plots.")] = False,
+        threads: ThreadsOption = None,
         loop_name: str = "",
     ) -> None:
         given = {k: v for k, v in locals().items()
                  if k not in ("ctx", "loop_name", "loop", "config", "resume", "out", "force",
-                              "no_plots")}
+                              "no_plots", "threads")}
+        _set_threads(threads)
         explicit = {k: v for k, v in given.items() if _from_command_line(ctx, k)}
         if explicit.get("vehicle") is not None:
             explicit["vehicle"] = str(explicit["vehicle"])
@@ -461,22 +514,21 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
                              optimise=optimise, command_line=["auvtune", *sys.argv[1:]],
                              plots=plots, on_generation=on_generation, loop=loop)
     _print_gains(result, console)
-    if "ga" in result.gain_sets:
-        best = result.gain_sets["ga"].as_array()
-        upper = result.bounds[:, 1]
-        pinned = [name for name, value, high in zip(("kp", "ki", "kd"), best, upper, strict=True)
-                  if value >= high * (1 - 1e-3)]
-        if pinned:
-            console.print(f"note: GA gains at their upper bound: {', '.join(pinned)} (bounds "
-                          f"{', '.join(f'{h:.4g}' for h in upper)}); widen --bounds to search "
-                          "further")
+    for note in result.notes:
+        console.print(f"note: {note}")
+    for near in result.near_bounds:
+        console.print(f"note: {near['source']} {near['gain']} = {near['value']:.4g} is within "
+                      f"1 % of its {near['bound']} bound {near['limit']:.4g}; change --bounds "
+                      "to search further")
     console.print(f"{result.elapsed_s:.1f} s, {result.evaluations} evaluations; "
                   f"results in {folder}")
 
 
 def _print_gains(result, console: Console) -> None:
     unit = result.loop.units[result.loop.output]
-    table = Table(title=f"{result.loop.name} loop, scenarios: {', '.join(result.scenarios.names)}")
+    table = Table(title=f"{result.loop.name} loop, scenarios: {', '.join(result.scenarios.names)}",
+                  caption="stable, Ms, GM, PM: the linear sampled loop (zero-order-hold plant, "
+                          "sampled PID, no saturation)")
     cost_label = f"{result.settings.cost.upper()}, {result.settings.combine}"
     columns = [("source", "source", "s"), ("kp", "Kp", ".4g"), ("ki", "Ki", ".4g"),
                ("kd", "Kd", ".4g"), ("cost", f"cost ({cost_label})", ".4g"),
@@ -484,7 +536,9 @@ def _print_gains(result, console: Console) -> None:
                ("rise_time_s", "rise [s]", ".3g"), ("settling_time_s", "settling [s]", ".3g"),
                ("steady_state_error", f"ss error [{unit}]", ".2g"),
                ("peak_control", "peak u", ".3g"), ("saturation_time_s", "sat [s]", ".3g"),
-               ("control_tv", "TV(u)", ".3g"),
+               ("control_tv", "TV(u)", ".3g"), ("control_rms", "RMS(u)", ".3g"),
+               ("recovery_time_s", "recovery [s]", ".3g"), ("feasible", "feasible", "yes/no"),
+               ("closed_loop_stable", "stable", "yes/no"), ("ms", "Ms", ".3g"),
                ("gain_margin_db", "GM [dB]", ".3g"), ("phase_margin_deg", "PM [deg]", ".3g")]
     for _, title, _ in columns:
         table.add_column(title, justify="right")
@@ -493,7 +547,10 @@ def _print_gains(result, console: Console) -> None:
         for key, _, fmt in columns:
             value = row[key]
             missing = isinstance(value, float) and np.isnan(value)
-            cells.append("—" if missing else format(value, fmt))
+            if fmt == "yes/no":
+                cells.append("yes" if value else "no")
+            else:
+                cells.append("—" if missing else format(value, fmt))
         table.add_row(*cells)
     console.print(table)
 
@@ -596,25 +653,29 @@ def robust(
     spread: Annotated[str, typer.Option(
         help="Coefficient spread: each factor uniform in [1-s, 1+s], e.g. 20%.")] = "20%",
     seed: Annotated[int, typer.Option(help="Seed of the perturbations.")] = 0,
-    source: Annotated[str, typer.Option(help="Gain set of gains.csv to assess.")] = "ga",
+    source: Annotated[list[str] | None, typer.Option(
+        help="Gain set of gains.csv to assess (repeatable; default: all of them).")] = None,
     out: Annotated[Path | None, typer.Option(
         help="New folder for the results (default: RUNDIR/robust).")] = None,
     force: ForceOption = False,
+    threads: ThreadsOption = None,
 ) -> None:
     """Evaluate a run's gains on vehicles with perturbed hydrodynamic and fin coefficients.
 
-    Reports the fraction that stay stable, the cost's median, 95th percentile and worst case,
-    and the coefficients that hurt most; writes robust.csv, sensitivity.csv, summary.json
-    and robust.png."""
+    For each gain set side by side (GA, baseline, paper, user): the fraction of vehicles
+    whose sampled loop stays stable, the distribution of its Ms, the cost's median, 95th
+    percentile and worst case, and the coefficients that hurt most; writes robust.csv,
+    sensitivity.csv, summary.json and robust.png."""
     from auvtune.plots import robustness_png
     from auvtune.results import refuse_existing, run_folder, write_csv, write_json
     from auvtune.robust import assess_robustness, parse_spread
 
+    _set_threads(threads)
     fraction = parse_spread(spread)
     folder = out or run_dir / "robust"
     refuse_existing(folder, force=force)  # before the Monte Carlo, not after it
     report = assess_robustness(run_dir, samples=samples, spread=fraction, seed=seed,
-                               source=source)
+                               sources=source)
     summary = report.summary
     with run_folder(folder, force=force, kind="robust") as staging:
         write_csv(staging / "robust.csv", report.samples)
@@ -624,16 +685,32 @@ def robust(
                        f"{samples} vehicles, spread ±{fraction:.0%}",
                        summary["cost_name"].upper())
     console = _console()
-    console.print(
-        f"{samples} vehicles, coefficients within ±{fraction:.0%}: "
-        f"{summary['stable_fraction']:.0%} stable; {summary['cost_name'].upper()} nominal "
-        f"{summary['nominal_cost']:.4g}, median {summary['cost_median']:.4g}, "
-        f"95th percentile {summary['cost_p95']:.4g}, worst {summary['cost_worst']:.4g}")
-    table = Table(title="coefficients that hurt most")
+    cost = summary["cost_name"].upper()
+    table = Table(title=f"{samples} vehicles, coefficients within ±{fraction:.0%}",
+                  caption="stable and Ms: the linear sampled loop of each perturbed vehicle; "
+                          "Ms over the stable ones")
+    for column in ("source", "Kp", "Ki", "Kd", "nominal", "stable", "Ms median", "Ms p95",
+                   "Ms worst", f"{cost} nominal", "median", "p95", "worst"):
+        table.add_column(column, justify="right")
+    for name, entry in summary["sources"].items():
+        nominal = f"Ms {entry['nominal_ms']:.3g}" if entry["nominal_stable"] else "unstable"
+        table.add_row(name, *(f"{g:.4g}" for g in entry["gains"]), nominal,
+                      f"{entry['stable_fraction']:.0%}",
+                      *(_fmt(entry[k]) for k in ("ms_median", "ms_p95", "ms_worst",
+                                                  "nominal_cost", "cost_median", "cost_p95",
+                                                  "cost_worst")))
+    console.print(table)
+    first = next(iter(summary["sources"]))
+    table = Table(title=f"coefficients that hurt most ({first}'s ranking)")
     table.add_column("coefficient")
-    table.add_column("Spearman rho", justify="right")
-    for row in report.sensitivity.head(8).to_dict("records"):
-        table.add_row(row["coefficient"], f"{row['spearman_rho']:+.3f}")
+    ranks = report.sensitivity.pivot(index="coefficient", columns="source",
+                                     values="spearman_rho")
+    for name in summary["sources"]:
+        table.add_column(f"Spearman rho, {name}", justify="right")
+    for row in report.sensitivity[report.sensitivity["source"] == first].head(8).to_dict(
+            "records"):
+        table.add_row(row["coefficient"], *(f"{ranks.loc[row['coefficient'], name]:+.3f}"
+                                            for name in summary["sources"]))
     console.print(table)
     console.print(f"results in {folder}")
 
@@ -734,6 +811,8 @@ def main(argv: list[str] | None = None) -> None:
     Exit codes: 0 success, 1 an auvtune error (bad file, bad value, existing output),
     2 a command-line usage error, 130 interrupted.
     """
+    # idle evaluator threads sleep instead of spinning between GA generations (CPU time)
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     try:
         command = typer.main.get_command(app)
         code = command.main(args=argv, prog_name="auvtune", standalone_mode=False)

@@ -16,6 +16,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
+from auvtune.constraints import Constraints
 from auvtune.disturbances import TABLE3_PEAK_PERIOD, WaveSpec
 from auvtune.errors import AuvtuneError, ConfigError
 from auvtune.files import read_toml, schema_error
@@ -79,6 +80,15 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "gains": [],
     "effort_weight": 0.0,
     "inner": None,
+    "max_ms": 2.0,
+    "min_gm": None,
+    "min_pm": None,
+    "max_mt": None,
+    "max_recovery": None,
+    "no_constraints": False,
+    "sensor_noise": 0.0,
+    "derivative": "error",
+    "setpoint_weight": 1.0,
 }
 
 
@@ -105,6 +115,7 @@ class _Scenario(_Strict):
     spectrum: Literal["pm", "jonswap"] = "pm"
     gamma: float = Field(default=3.3, gt=0)
     depth: float = Field(default=5.0, ge=0)
+    sensor_noise: float = Field(default=0.0, ge=0)
 
 
 def _ordered(pair: list[float]) -> list[float]:
@@ -126,6 +137,17 @@ class _GA(_Strict):
 class _Controller(_Strict):
     filter_bandwidth: float = Field(default=20.0, gt=0)
     saturate: bool = True
+    derivative: Literal["error", "measurement"] = "error"
+    setpoint_weight: float = Field(default=1.0, ge=0, le=1)
+
+
+class _Constraints(_Strict):
+    enabled: bool = True
+    max_ms: float | None = Field(default=2.0, gt=1)
+    min_gm: float | None = Field(default=None, gt=0)
+    min_pm: float | None = Field(default=None, gt=0, lt=180)
+    max_mt: float | None = Field(default=None, gt=1)
+    max_recovery: float | None = Field(default=None, gt=0)
 
 
 class _RunConfig(_Strict):
@@ -139,6 +161,7 @@ class _RunConfig(_Strict):
     scenario: _Scenario = Field(default_factory=_Scenario)
     ga: _GA = Field(default_factory=_GA)
     controller: _Controller = Field(default_factory=_Controller)
+    constraints: _Constraints = Field(default_factory=_Constraints)
     vehicle_overrides: dict[str, float] = Field(default_factory=dict)
     gains: list[str] = Field(default_factory=list)
 
@@ -160,11 +183,13 @@ def _flatten(config: _RunConfig, base: Path, given: dict) -> dict[str, Any]:
     if "vehicle" in given and config.vehicle is not None:
         vehicle = Path(config.vehicle)
         flat["vehicle"] = str(vehicle if vehicle.is_absolute() else base / vehicle)
-    for section in ("scenario", "ga", "controller"):
+    for section in ("scenario", "ga", "controller", "constraints"):
         for key in given.get(section, {}):
             value = getattr(getattr(config, section), key)
             if section == "controller" and key == "saturate":
                 flat["no_saturation"] = not value
+            elif section == "constraints" and key == "enabled":
+                flat["no_constraints"] = not value
             elif key == "current" and value is not None:
                 flat["current"] = str(value)
             elif key == "bounds" and value is not None:
@@ -206,13 +231,14 @@ def run_settings(options: dict[str, Any]) -> RunSettings:
     Every option is checked, whether or not it is used (the wave options without
     ``wave``, say), against its range and the size limits of :mod:`auvtune.limits`,
     and the whole run against the memory limit; the loop's scenario rules too, so a
-    batch is refused before any run starts.
+    batch is refused before any run starts. Keys it lacks take their defaults.
 
     Raises
     ------
     ConfigError
         Naming the first bad option.
     """
+    options = {**DEFAULT_OPTIONS, **options}
     loop = options.get("loop")
     if loop is None:
         raise ConfigError("no loop given: expected velocity, roll or pitch")
@@ -239,7 +265,8 @@ def run_settings(options: dict[str, Any]) -> RunSettings:
                             reference=options["reference"], currents=currents,
                             current_time=options["current_time"],
                             wave=wave if options["wave"] else None,
-                            wave_realisations=options["wave_realisations"])
+                            wave_realisations=options["wave_realisations"],
+                            sensor_noise=options["sensor_noise"])
     scenario.check_loop(loop)
     if scenario.scenario_count > MAX_SCENARIOS:
         raise ConfigError(f"--current-levels x --wave-realisations = {scenario.scenario_count:,} "
@@ -256,6 +283,12 @@ def run_settings(options: dict[str, Any]) -> RunSettings:
         bounds=parse_bounds(options["bounds"]) if options["bounds"] is not None else None,
         effort_weight=options["effort_weight"],
         inner=options.get("inner"),
+        constraints=Constraints(enabled=not options["no_constraints"],
+                                max_ms=options["max_ms"], max_mt=options["max_mt"],
+                                min_gm_db=options["min_gm"], min_pm_deg=options["min_pm"],
+                                max_recovery_s=options["max_recovery"]),
+        derivative=options["derivative"],
+        setpoint_weight=options["setpoint_weight"],
     )
     run_estimate(settings, len(options["gains"]))  # refuses a run beyond the memory limit
     return settings

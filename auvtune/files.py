@@ -23,7 +23,15 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import pandas as pd
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError
 
 from auvtune.errors import ConfigError
 from auvtune.limits import MAX_CSV_FILE_BYTES, MAX_JSON_FILE_BYTES, MAX_TEXT_FILE_BYTES
@@ -164,20 +172,43 @@ class OptionsSchema(_Schema):
     gains: list[str]
     effort_weight: float
     inner: Literal["placement", "lqr", "none"] | None
+    max_ms: float | None
+    min_gm: float | None
+    min_pm: float | None
+    max_mt: float | None
+    max_recovery: float | None
+    no_constraints: bool
+    sensor_noise: float
+    derivative: Literal["error", "measurement"]
+    setpoint_weight: float
 
 
 _Word = Annotated[int, Field(ge=0, lt=2**32)]
-# a GA individual as the checkpoint stores it: kp, ki, kd and its cost, all finite
-_Row = Annotated[list[float], Field(min_length=4, max_length=4)]
+
+
+def _not_nan(value: float) -> float:
+    if math.isnan(value):
+        raise PydanticCustomError("nan_number", "expected a number, got NaN")
+    return value
+
+
+# a cost or violation: inf is a candidate that was not simulated (infeasible), NaN is corrupt
+_Score = Annotated[float, Field(allow_inf_nan=True), AfterValidator(_not_nan)]
+# a GA individual as the checkpoint stores it: its three genes (auvtune.genes), then its
+# fitness (constraint violation, cost) as auvtune.tuning writes it
+_Row = Annotated[list[_Score], Field(min_length=5, max_length=5)]
 
 
 class _LogEntry(_Schema):
     generation: int = Field(ge=0)
     evaluations: int = Field(ge=0)
-    best: float
-    mean: float
-    std: float
-    worst: float
+    best: _Score
+    # statistics of the simulated (feasible) candidates: NaN when there is none yet
+    mean: Annotated[float, Field(allow_inf_nan=True)]
+    std: Annotated[float, Field(allow_inf_nan=True)]
+    worst: Annotated[float, Field(allow_inf_nan=True)]
+    feasible: int = Field(ge=0)
+    best_violation: _Score
 
 
 class _GAState(_Schema):

@@ -6,6 +6,9 @@
   (NaN if it never settles inside the window).
 - steady_state_error: mean error over the last 10 % of the window [output unit].
 - peak_control: largest |u| [actuator unit]; saturation_time_s: time spent at the limit.
+- recovery_time_s (:func:`recovery_time`): from the disturbance (current) step until |e|
+  stays within 2 % of |r|: the last sample outside that band, plus one sample, minus the
+  step time (0 if it never leaves the band, NaN if still outside at the end).
 
 The window ends at the current step when there is one, so the step metrics describe the
 reference step and not the disturbance.
@@ -15,7 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["step_metrics"]
+__all__ = ["RECOVERY_BAND", "recovery_time", "step_metrics"]
+
+RECOVERY_BAND = 0.02  # of |r|, as the kernel's (auvtune.simulate)
 
 
 def step_metrics(
@@ -56,19 +61,16 @@ def step_metrics(
     return metrics
 
 
-def recovery_time(
-    time: np.ndarray, output: np.ndarray, reference: float, step_time: float,
-    band: float = 0.02,
-) -> float:
-    """Time after a disturbance step at ``step_time`` until the output stays in the band.
-
-    The band is ``band * |reference|`` around the reference; 0 if the output never leaves
-    it, NaN if it is outside at the end of the record.
-    """
+def recovery_time(time: np.ndarray, output: np.ndarray, reference: float,
+                  step_time: float, band: float = RECOVERY_BAND) -> float:
+    """Recovery time [s] after a disturbance step at ``step_time`` until the output stays
+    within ``band * |reference|``; see the module docstring."""
     start = int(np.searchsorted(time, step_time))
-    outside = np.flatnonzero(np.abs(output[start:] - reference) > band * abs(reference))
+    error = np.abs(reference - output[start:])
+    outside = np.flatnonzero(~(error <= band * abs(reference)))  # NaN is outside
     if outside.size == 0:
         return 0.0
-    if start + outside[-1] >= time.size - 1:
+    if outside[-1] == error.size - 1:
         return float("nan")
-    return float(time[start + outside[-1] + 1] - step_time)
+    dt = float(time[1] - time[0])
+    return float((outside[-1] + 1) * dt)

@@ -8,8 +8,10 @@ import control as ct
 import numpy as np
 import pandas as pd
 
-__all__ = ["bode_png", "convergence_png", "readings_png", "response_png", "robustness_png",
-           "validation_png"]
+__all__ = ["bode_png", "convergence_png", "envelope", "readings_png", "response_png",
+           "robustness_png", "validation_png"]
+
+_DPI = 110
 
 _UNITS = {
     "F_a": "N", "tau_a": "N·m", "F_a_cmd": "N", "tau_a_cmd": "N·m", "tau_X": "N",
@@ -63,25 +65,65 @@ def bode_png(
     plt.close(fig)
 
 
+def envelope(time: np.ndarray, values: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """A trace decimated to ``bins`` columns of pixels, keeping each column's extremes.
+
+    Each of ``bins`` equal runs of samples is replaced by its first sample, its minimum and
+    its maximum (in time order), so that the drawn line covers the same pixels as the full
+    trace: peaks and oscillations stay visible. Traces of at most ``3 bins`` samples are
+    returned unchanged.
+    """
+    time, values = np.asarray(time), np.asarray(values, dtype=float)
+    if values.size <= 3 * bins:
+        return time, values
+    width = -(-values.size // bins)  # samples per column
+    columns = -(-values.size // width)
+    padded = np.full(columns * width, np.nan)
+    padded[: values.size] = values
+    padded = padded.reshape(columns, width)
+    finite = np.isfinite(padded)
+    start = np.arange(columns)[:, None] * width
+    picks = start + np.column_stack([
+        np.zeros(columns, dtype=int),
+        np.argmin(np.where(finite, padded, np.inf), axis=1),
+        np.argmax(np.where(finite, padded, -np.inf), axis=1),
+    ])
+    picks = np.unique(np.append(np.minimum(picks, values.size - 1), values.size - 1))
+    return time[picks], values[picks]
+
+
+def _pixel_columns(fig, ax) -> int:
+    return max(1, int(ax.get_position().width * fig.get_figwidth() * _DPI))
+
+
 def response_png(response: pd.DataFrame, path: Path, title: str, output_label: str) -> None:
-    """Time responses, one panel per scenario, one line per gain source."""
+    """Time responses, one panel per scenario, one line per gain source.
+
+    Each line is drawn from its :func:`envelope` at the figure's resolution (the CSV keeps
+    every sample).
+    """
     plt = _pyplot()
     scenarios = list(dict.fromkeys(response["scenario"]))
     fig, axes = plt.subplots(len(scenarios), 1, figsize=(9, 2.6 * len(scenarios)), squeeze=False)
-    for ax, scenario in zip(axes[:, 0], scenarios, strict=True):
-        part = response[response["scenario"] == scenario]
+    for ax, (scenario, part) in zip(axes[:, 0], response.groupby("scenario", sort=False),
+                                    strict=True):
+        bins = _pixel_columns(fig, ax)
         first = part[part["source"] == part["source"].iloc[0]]
-        ax.plot(first["time_s"], first["reference"], "k--", lw=1, label="reference")
+        ax.plot(*envelope(first["time_s"], first["reference"], bins), "k--", lw=1,
+                label="reference")
         for source, group in part.groupby("source", sort=False):
-            ax.plot(group["time_s"], group["output"], lw=1.2, label=source)
+            ax.plot(*envelope(group["time_s"], group["output"], bins), lw=1.2, label=source)
         ax.set_title(scenario, fontsize=9)
         ax.set_ylabel(output_label, fontsize=8)
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("time [s]")
     axes[0, 0].legend(fontsize=8, loc="best")
     fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    # fixed margins [in]: tight_layout would draw the figure once more only to measure it
+    height = fig.get_figheight()
+    fig.subplots_adjust(left=0.08, right=0.98, top=1 - 0.8 / height, bottom=0.5 / height,
+                        hspace=0.5)
+    fig.savefig(path, dpi=_DPI)
     plt.close(fig)
 
 
@@ -96,26 +138,48 @@ def convergence_png(log: pd.DataFrame, path: Path, title: str, cost_label: str) 
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
     ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.subplots_adjust(left=0.12, right=0.97, top=0.91, bottom=0.13)  # see response_png
+    fig.savefig(path, dpi=_DPI)
     plt.close(fig)
 
 
 def robustness_png(samples: pd.DataFrame, sensitivity: pd.DataFrame, path: Path,
                    title: str, cost_label: str) -> None:
-    """Cost distribution over the perturbed vehicles and the coefficients that hurt most."""
+    """Per gain source over the perturbed vehicles: the cost distribution, the Ms
+    distribution of the stable sampled loops (stable fraction in the legend), and the
+    coefficients that hurt the first source most."""
     plt = _pyplot()
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
-    left.hist(samples["cost"], bins=min(30, max(5, len(samples) // 3)))
+    fig, (left, middle, right) = plt.subplots(1, 3, figsize=(15, 4))
+    sources = list(dict.fromkeys(samples["source"]))
+    bins = min(30, max(5, len(samples) // (3 * len(sources))))
+    low, high = samples["cost"].min(), samples["cost"].max()
+    wide = low > 0 and high > 100 * low  # diverged runs' penalties: a log axis shows both
+    cost_bins = np.geomspace(low, high, bins + 1) if wide else bins
+    for source in sources:
+        part = samples[samples["source"] == source]
+        left.hist(part["cost"], bins=cost_bins, histtype="step", lw=1.5, label=source)
+        stable = part[part["stable"].astype(bool)]
+        label = f"{source} ({len(stable)}/{len(part)} stable)"
+        if len(stable):
+            middle.hist(stable["ms"], bins=bins, histtype="step", lw=1.5, label=label)
+        else:
+            middle.plot([], [], label=label)
+    if wide:
+        left.set_xscale("log")
     left.set_xlabel(cost_label)
     left.set_ylabel("samples")
     left.set_title("cost over perturbed vehicles", fontsize=9)
-    top = sensitivity.head(10).iloc[::-1]
+    left.legend(fontsize=8)
+    middle.axvline(2.0, color="k", ls="--", lw=1, label="Ms = 2")
+    middle.set_xlabel("Ms = max |1/(1+L)| of the sampled loop [-]")
+    middle.set_title("sensitivity peak of the stable samples", fontsize=9)
+    middle.legend(fontsize=8)
+    top = sensitivity[sensitivity["source"] == sources[0]].head(10).iloc[::-1]
     right.barh(top["coefficient"], top["spearman_rho"])
     right.set_xlabel("Spearman rank correlation with cost [-]")
-    right.set_title("coefficients that hurt most", fontsize=9)
+    right.set_title(f"coefficients that hurt {sources[0]} most", fontsize=9)
     right.tick_params(labelsize=7)
-    for ax in (left, right):
+    for ax in (left, middle, right):
         ax.grid(True, alpha=0.3)
     fig.suptitle(title)
     fig.tight_layout()

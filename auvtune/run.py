@@ -17,31 +17,43 @@ import pandas as pd
 import scipy.signal
 
 from auvtune.baseline import imc_baseline
+from auvtune.constraints import Constraints, violation
 from auvtune.cost import COMBINE, COSTS, combine_costs, penalised
 from auvtune.errors import ConfigError
+from auvtune.genes import GeneMap
+from auvtune.genes import default_bounds as gene_default_bounds
 from auvtune.limits import MAX_GAIN
 from auvtune.loops import LoopPlant, build_loop
-from auvtune.metrics import step_metrics
+from auvtune.metrics import recovery_time, step_metrics
 from auvtune.model import INNER_LOOPS
-from auvtune.pid import PIDGains, pid_transfer_function
-from auvtune.results import write_csv, write_json
+from auvtune.pid import PIDGains
+from auvtune.results import csv_text, write_csv, write_json, write_text
+from auvtune.sampled import constraint_metrics, sampled_margins
 from auvtune.scenario import ScenarioSpec, build_scenarios
-from auvtune.simulate import DiscreteLoop, Scenarios, discretise, simulate_batch
+from auvtune.simulate import DERIVATIVE_MODES, DiscreteLoop, Scenarios, discretise, simulate_batch
 from auvtune.tuning import GASettings, run_ga
 from auvtune.vehicle import Vehicle
 
 __all__ = ["RunSettings", "RunResult", "GAINS_COLUMNS", "RESPONSE_COLUMNS", "GA_LOG_COLUMNS",
-           "default_bounds", "make_evaluator", "parse_bounds", "tune", "write_run"]
+           "GENE_BOUNDS", "MARGIN_COLUMNS", "TuningProblem", "default_bounds", "make_evaluator",
+           "make_fitness", "tuning_problem", "parse_bounds", "tune", "write_run"]
 
+# the sampled loop's figures (fields of auvtune.sampled.SampledMargins)
+MARGIN_COLUMNS = ["closed_loop_stable", "spectral_radius", "ms", "mt", "gain_margin_db",
+                  "phase_margin_deg", "delay_margin_s", "crossover_rad_s"]
 GAINS_COLUMNS = [
     "loop", "source", "kp", "ki", "kd", "cost", "cost_name", "itae", "iae", "ise", "itse",
     "control_tv", "overshoot_pct", "rise_time_s", "settling_time_s", "steady_state_error",
-    "peak_control", "saturation_time_s", "gain_margin_db", "phase_margin_deg", "diverged",
-    "seed",
+    "peak_control", "saturation_time_s", *MARGIN_COLUMNS, "diverged",
+    "recovery_time_s", "control_rms", "feasible", "violation", "seed",
 ]
 RESPONSE_COLUMNS = ["time_s", "source", "scenario", "reference", "output", "control",
                     "disturbance"]
-GA_LOG_COLUMNS = ["generation", "evaluations", "best", "mean", "std", "worst"]
+GA_LOG_COLUMNS = ["generation", "evaluations", "best", "mean", "std", "worst", "feasible",
+                  "best_violation"]
+# multiples of a seed's gains tried, largest first: 1e3 down to 1e-3, 1 among them
+_SEED_SCALES = np.geomspace(1e3, 1e-3, 49)
+GENE_BOUNDS = np.array([[0.0, 1.0]] * 3)
 
 
 @dataclass(frozen=True)
@@ -59,8 +71,19 @@ class RunSettings:
     bounds: tuple[tuple[float, float], ...] | None = None
     effort_weight: float = 0.0
     inner: str | None = None  # caudal fin's inner loop; None: the vehicle file's
+    constraints: Constraints = field(default_factory=Constraints)
+    derivative: str = "error"
+    setpoint_weight: float = 1.0
 
     def __post_init__(self) -> None:
+        if self.derivative not in DERIVATIVE_MODES:
+            raise ConfigError(f"--derivative {self.derivative!r}: expected one of "
+                              f"{', '.join(DERIVATIVE_MODES)}")
+        if not (math.isfinite(self.setpoint_weight) and 0 <= self.setpoint_weight <= 1):
+            raise ConfigError(f"--setpoint-weight must be in [0, 1], got {self.setpoint_weight:g}")
+        if self.constraints.needs_recovery and not self.scenario.currents:
+            raise ConfigError("--max-recovery needs a current step (--current): recovery is "
+                              "measured from it")
         if self.cost not in COSTS:
             raise ConfigError(f"--cost {self.cost!r}: expected one of {', '.join(COSTS)}")
         if self.combine not in COMBINE:
@@ -87,6 +110,8 @@ class RunResult:
     bounds: np.ndarray
     elapsed_s: float
     evaluations: int
+    near_bounds: list[dict] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
 
 
 def parse_bounds(text: str | list) -> tuple[tuple[float, float], ...]:
@@ -114,28 +139,36 @@ def parse_bounds(text: str | list) -> tuple[tuple[float, float], ...]:
 
 
 def default_bounds(baseline: PIDGains, paper: PIDGains | None) -> np.ndarray:
-    """[0, 4 x the larger of the baseline's and the paper's gain] for each gain."""
+    """Bounds of :func:`auvtune.genes.default_bounds` around the larger of the baseline's
+    and the paper's gain, gain by gain."""
     reference = baseline.as_array()
     if paper is not None:
         reference = np.maximum(reference, paper.as_array())
-    return np.column_stack([np.zeros(3), 4.0 * np.maximum(reference, 1e-3)])
+    return gene_default_bounds(reference)
 
 
-def make_evaluator(model: DiscreteLoop, scenarios: Scenarios, settings: RunSettings):
+def make_evaluator(model: DiscreteLoop | list[DiscreteLoop], scenarios: Scenarios,
+                   settings: RunSettings):
     """``evaluate(gains, record=False) -> (BatchResult, costs by name)``.
+
+    Costs are ``(P, S)``, or ``(P, K, S)`` for a list of ``K`` plants (one call).
 
     Each integral cost ``J`` becomes ``J + effort_weight * TV(u)`` (the actuator command's
     total variation, a penalty on chatter), then diverged runs get the finite penalty of
     :func:`auvtune.cost.penalised`. With saturation, ``TV <= 2 limit steps``, which is
     added to the penalty's bound so that it stays worse than every bounded run.
     """
-    horizon = scenarios.time[-1] + model.dt
+    models = [model] if isinstance(model, DiscreteLoop) else list(model)  # or K plants
+    horizon = scenarios.time[-1] + models[0].dt
     weight = settings.effort_weight
-    tv_bound = 2 * model.limit * scenarios.time.size if settings.saturate else 0.0
+    limit = max(m.limit for m in models)
+    tv_bound = 2 * limit * scenarios.time.size if settings.saturate else 0.0
 
     def evaluate(gains: np.ndarray, record: bool = False):
         result = simulate_batch(model, gains, scenarios, filter_bandwidth=settings.filter_bandwidth,
-                                saturate=settings.saturate, record=record)
+                                saturate=settings.saturate, record=record,
+                                setpoint_weight=settings.setpoint_weight,
+                                derivative=settings.derivative)
         tv = result.costs["control_tv"]
         costs = {name: penalised(result.costs[name] + weight * tv, result.diverged,
                                  result.divergence_time, name, scenarios.error_bound, horizon,
@@ -147,15 +180,117 @@ def make_evaluator(model: DiscreteLoop, scenarios: Scenarios, settings: RunSetti
     return evaluate
 
 
-def _margins(loop: LoopPlant, gains: PIDGains, bandwidth: float) -> tuple[float, float]:
-    import warnings
+def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
+    """``fitness(gains (P, 3)) -> (P, 2)`` rows ``[violation, cost]`` for the GA.
 
-    open_loop = ct.series(ct.ss(pid_transfer_function(gains, bandwidth)), loop.plant[0, 0])
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        gm, pm, *_ = ct.stability_margins(open_loop)
-    gm_db = 20 * math.log10(gm) if gm and math.isfinite(gm) and gm > 0 else float("nan")
-    return gm_db, float(pm) if math.isfinite(pm) else float("nan")
+    The violation (:func:`auvtune.constraints.violation`) comes from the sampled loop's
+    margins of the whole population at once, and the worst scenario's recovery time.
+    The feasibility rules never compare the costs of candidates that violate the margin
+    constraints, so those are not simulated: their cost is ``inf`` (unless a recovery
+    constraint needs every simulation).
+    """
+    constraints = settings.constraints
+
+    def cost_of(gains: np.ndarray):
+        result, costs = evaluate(gains)
+        return result, combine_costs(costs[settings.cost], settings.combine)
+
+    def fitness(gains: np.ndarray) -> np.ndarray:
+        gains = np.atleast_2d(gains)
+        if not constraints.enabled:
+            cost = cost_of(gains)[1]
+            return np.column_stack([np.zeros(cost.size), cost])
+        metrics = constraint_metrics(model, gains, settings.filter_bandwidth)
+        if constraints.needs_recovery:
+            result, cost = cost_of(gains)
+            excess = violation(constraints, metrics, result.recovery_time.max(axis=1))
+            return np.column_stack([excess, cost])
+        excess = violation(constraints, metrics)
+        cost = np.full(excess.size, np.inf)
+        feasible = excess == 0.0
+        if feasible.any():
+            cost[feasible] = cost_of(gains[feasible])[1]
+        return np.column_stack([excess, cost])
+
+    return fitness
+
+
+def seed_scalings(fitness, gains: np.ndarray) -> dict[str, tuple[float, float]]:
+    """Feasible multiples ``s * gains`` (s geometric from 1e3 down to 1e-3) to seed the GA.
+
+    Returns ``{"feasible": (s, violation), "best": (s, violation)}``: the largest
+    ``s <= 1`` that is feasible (the gains made feasible), and the feasible ``s`` of least
+    cost (a one-dimensional search that places a seed near the constraint boundary). With
+    no feasible ``s``, both are the least violating one, with its positive violation.
+    """
+    values = fitness(np.outer(_SEED_SCALES, gains))
+    feasible = values[:, 0] == 0.0
+    if not feasible.any():
+        least = int(np.argmin(values[:, 0]))
+        pick = (float(_SEED_SCALES[least]), float(values[least, 0]))
+        return {"feasible": pick, "best": pick}
+    down = np.flatnonzero(feasible & (_SEED_SCALES <= 1.0))
+    index = int(down[0]) if down.size else int(np.flatnonzero(feasible)[-1])
+    best = int(np.argmin(np.where(feasible, values[:, 1], np.inf)))
+    return {"feasible": (float(_SEED_SCALES[index]), 0.0),
+            "best": (float(_SEED_SCALES[best]), 0.0)}
+
+
+@dataclass(frozen=True)
+class TuningProblem:
+    """A run's optimisation problem: the sampled loop, scenarios, reference gains, genes.
+
+    ``fitness(gains (P, 3)) -> (P, 2)`` rows ``[violation, cost]`` (:func:`make_fitness`);
+    ``evaluate`` is :func:`make_evaluator`'s.
+    """
+
+    loop: LoopPlant
+    model: DiscreteLoop
+    scenarios: Scenarios
+    evaluate: Callable
+    fitness: Callable[[np.ndarray], np.ndarray]
+    baseline: PIDGains
+    paper: PIDGains | None
+    gene_map: GeneMap
+
+    def gene_fitness(self, genes: np.ndarray) -> np.ndarray:
+        """The fitness of genes ``(P, 3)`` (:mod:`auvtune.genes`)."""
+        return self.fitness(self.gene_map.gains(genes))
+
+    def seeds(self) -> tuple[list[np.ndarray], list[str]]:
+        """Genes of the GA's seeds (:func:`seed_scalings` of the baseline and the paper's
+        gains) and notes on how they were made feasible."""
+        genes, notes = [], []
+        for name, gains in (("baseline", self.baseline), ("paper", self.paper)):
+            if gains is None:
+                continue
+            picks = seed_scalings(self.fitness, gains.as_array())
+            scale, excess = picks["feasible"]
+            if excess > 0:
+                notes.append(f"no feasible seed from the {name} gains (least violation "
+                             f"{excess:.3g} at {scale:.3g}x); the GA seeds that one")
+            elif scale != 1:
+                notes.append(f"{name} gains scaled by {scale:.3g} to seed the GA feasibly")
+            genes += [self.gene_map.genes(s * gains.as_array())
+                      for s in dict.fromkeys(scale for scale, _ in picks.values())]
+        return genes, notes
+
+
+def tuning_problem(vehicle: Vehicle, settings: RunSettings) -> TuningProblem:
+    """Build the loop, scenarios, evaluator, fitness, baseline and gene map of a run."""
+    loop = build_loop(vehicle, settings.loop, inner=settings.inner)
+    rng = np.random.default_rng(settings.seed)
+    scenarios = build_scenarios(loop, settings.scenario, vehicle.environment.cruise_speed, rng)
+    model = discretise(loop, settings.scenario.dt)
+    evaluate = make_evaluator(model, scenarios, settings)
+    disturbed = bool(settings.scenario.currents) or settings.scenario.wave is not None
+    baseline = imc_baseline(loop)
+    paper = loop.paper_gains(disturbed)
+    bounds = (np.array(settings.bounds, dtype=float) if settings.bounds is not None
+              else default_bounds(baseline, paper))
+    return TuningProblem(loop=loop, model=model, scenarios=scenarios, evaluate=evaluate,
+                         fitness=make_fitness(model, settings, evaluate), baseline=baseline,
+                         paper=paper, gene_map=GeneMap(bounds))
 
 
 def tune(
@@ -186,28 +321,24 @@ def tune(
         a state to continue from.
     """
     started = clock.perf_counter()
-    loop = build_loop(vehicle, settings.loop, inner=settings.inner)
-    rng = np.random.default_rng(settings.seed)
-    scenarios = build_scenarios(loop, settings.scenario, vehicle.environment.cruise_speed, rng)
-    model = discretise(loop, settings.scenario.dt)
-    evaluate = make_evaluator(model, scenarios, settings)
-    disturbed = bool(settings.scenario.currents) or settings.scenario.wave is not None
-    baseline = imc_baseline(loop)
-    paper = loop.paper_gains(disturbed)
-    bounds = (np.array(settings.bounds, dtype=float) if settings.bounds is not None
-              else default_bounds(baseline, paper))
-
+    problem = tuning_problem(vehicle, settings)
+    loop, model, scenarios = problem.loop, problem.model, problem.scenarios
+    evaluate, fitness, gene_map = problem.evaluate, problem.fitness, problem.gene_map
+    baseline, paper, bounds = problem.baseline, problem.paper, gene_map.bounds
     gain_sets: dict[str, PIDGains] = {}
     log: list[dict] = []
+    notes: list[str] = []
     evaluations = 0
     if optimise:
-        def fitness(candidates: np.ndarray) -> np.ndarray:
-            return combine_costs(evaluate(candidates)[1][settings.cost], settings.combine)
-
-        ga = run_ga(fitness, bounds, settings.ga, settings.seed, initial=[baseline.as_array()],
-                    on_generation=on_generation, checkpoint=checkpoint, resume=resume)
-        gain_sets["ga"] = PIDGains(*ga.best)
+        seeds, notes = problem.seeds()
+        ga = run_ga(problem.gene_fitness, GENE_BOUNDS, settings.ga, settings.seed,
+                    initial=seeds, on_generation=on_generation, checkpoint=checkpoint,
+                    resume=resume)
+        gain_sets["ga"] = PIDGains(*gene_map.gains(ga.best))
         log, evaluations = ga.log, ga.evaluations
+        if ga.best_violation > 0:
+            notes.append(f"no feasible gains found: the GA's best violates the constraints "
+                         f"by {ga.best_violation:.3g}")
     gain_sets["baseline"] = baseline
     if paper is not None:
         gain_sets["paper"] = paper
@@ -217,6 +348,7 @@ def tune(
     sources = list(gain_sets)
     matrix = np.array([gain_sets[s].as_array() for s in sources])
     result, costs = evaluate(matrix, record=True)
+    fitness_values = fitness(matrix)
     reference = float(scenarios.reference[0, 0])
     window = settings.scenario.current_time if settings.scenario.currents else None
     rows = []
@@ -226,21 +358,42 @@ def tune(
                                      reference, loop.limit, window)
                         for s in range(len(scenarios.names))]
         worst = {key: _worst(key, [m[key] for m in per_scenario]) for key in per_scenario[0]}
-        gm_db, pm = _margins(loop, gains, settings.filter_bandwidth)
+        margins = asdict(sampled_margins(model, gains, settings.filter_bandwidth))
+        recovery = [recovery_time(scenarios.time, result.outputs[i, s], reference,
+                                  settings.scenario.current_time)
+                    for s in range(len(scenarios.names))] if settings.scenario.currents else []
         row = {"loop": loop.name, "source": source, "kp": gains.kp, "ki": gains.ki,
                "kd": gains.kd, "cost_name": settings.cost,
                "cost": float(combine_costs(costs[settings.cost][i:i + 1], settings.combine)[0]),
                **{name: float(result.costs[name][i].mean()) for name in (*COSTS, "control_tv")},
                **worst,
-               "gain_margin_db": gm_db, "phase_margin_deg": pm,
-               "diverged": bool(result.diverged[i].any()), "seed": settings.seed}
+               **{name: margins[name] for name in MARGIN_COLUMNS},
+               "diverged": bool(result.diverged[i].any()),
+               # NaN: no current step, or not recovered within the horizon
+               "recovery_time_s": float(np.max(recovery)) if recovery else float("nan"),
+               "control_rms": float(result.costs["control_rms"][i].max()),
+               "feasible": bool(fitness_values[i, 0] == 0.0),
+               "violation": float(fitness_values[i, 0]), "seed": settings.seed}
         rows.append(row)
     gains_frame = pd.DataFrame(rows, columns=GAINS_COLUMNS)
     response = _response_frame(loop, scenarios, sources, result, model)
     ga_log = pd.DataFrame(log, columns=GA_LOG_COLUMNS)
+    near = [{"source": source, "gain": ("kp", "ki", "kd")[index], "bound": side,
+             "value": float(gain_sets[source].as_array()[index]),
+             "limit": _bound_value(gene_map, gain_sets[source].as_array(), index, side)}
+            for source in sources if source == "ga" or source.startswith("user")
+            for index, side in gene_map.near_bounds(gain_sets[source].as_array())]
     return RunResult(settings=settings, loop=loop, scenarios=scenarios, gain_sets=gain_sets,
                      gains=gains_frame, response=response, ga_log=ga_log, bounds=bounds,
-                     elapsed_s=clock.perf_counter() - started, evaluations=evaluations)
+                     elapsed_s=clock.perf_counter() - started, evaluations=evaluations,
+                     near_bounds=near, notes=notes)
+
+
+def _bound_value(gene_map: GeneMap, gains: np.ndarray, index: int, side: str) -> float:
+    """The bound a gain is near: the upper bound, zero, or the log segment's floor."""
+    if side == "upper":
+        return float(gene_map.high[index])
+    return 0.0 if gains[index] == 0.0 else float(gene_map.floor[index])
 
 
 def _worst(key: str, values: list[float]) -> float:
@@ -256,12 +409,14 @@ def _open_loop(loop: LoopPlant, model: DiscreteLoop, scenarios: Scenarios):
     """Command held at the value that gives the reference in steady state (clipped)."""
     dc = float(ct.dcgain(loop.plant[0, 0]))
     command = float(np.clip(scenarios.reference[0, 0] / dc, -loop.limit, loop.limit))
-    system = (model.ad, np.column_stack([model.bu, model.bd]), model.c[None, :],
-              np.zeros((1, 2)), model.dt)
-    outputs = np.empty(scenarios.reference.shape)
-    for s, disturbance in enumerate(scenarios.disturbance):
-        inputs = np.column_stack([np.full(disturbance.size, command), disturbance])
-        outputs[s] = scipy.signal.dlsim(system, inputs)[1][:, 0]
+    # every scenario at once: one block of the block-diagonal system per scenario
+    blocks = np.eye(len(scenarios.disturbance))
+    system = (np.kron(blocks, model.ad), np.kron(blocks, np.column_stack([model.bu, model.bd])),
+              np.kron(blocks, model.c[None, :]), np.zeros((len(blocks), 2 * len(blocks))),
+              model.dt)
+    inputs = np.column_stack([column for disturbance in scenarios.disturbance
+                              for column in (np.full(disturbance.size, command), disturbance)])
+    outputs = scipy.signal.dlsim(system, inputs)[1].T
     return outputs, np.full(scenarios.reference.shape, command)
 
 
@@ -300,7 +455,7 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
     settings = result.settings
     folder.mkdir(parents=True, exist_ok=True)
     write_csv(folder / "gains.csv", result.gains)
-    write_csv(folder / "response.csv", result.response)
+    write_text(folder / "response.csv", csv_text(result.response))  # fast, same bytes
     write_csv(folder / "ga_log.csv", result.ga_log)
     if plots:
         from auvtune.plots import convergence_png, response_png
@@ -319,6 +474,6 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
         "settings": resolved, "options": options, "seed": settings.seed,
         "vehicle": vehicle_path, "versions": _versions(), "elapsed_s": result.elapsed_s,
         "evaluations": result.evaluations, "command_line": command_line,
-        "units": result.loop.units,
+        "units": result.loop.units, "near_bounds": result.near_bounds, "notes": result.notes,
     })
     return folder

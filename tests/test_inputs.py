@@ -132,10 +132,11 @@ DEEP_JSON = "[" * 50_000 + "]" * 50_000
 
 
 def _checkpoint(**ga_changes) -> str:
-    ga = {"generation": 0, "population": [[1.0, 0.1, 1.0, 2.5]] * 40,
-          "hall_of_fame": [[1.0, 0.1, 1.0, 2.5]] * 2,
+    # rows as auvtune.tuning writes them: three genes, then (violation, cost)
+    ga = {"generation": 0, "population": [[0.5, 0.1, 0.5, 0.0, 2.5]] * 40,
+          "hall_of_fame": [[0.5, 0.1, 0.5, 0.0, 2.5]] * 2,
           "log": [{"generation": 0, "evaluations": 40, "best": 2.5, "mean": 2.5, "std": 0.0,
-                   "worst": 2.5}],
+                   "worst": 2.5, "feasible": 40, "best_violation": 0.0}],
           "evaluations": 40, "random_state": [3, [1] * 624 + [624], None]}
     ga.update(ga_changes)
     # NaN as the writer's json.dumps would spell it
@@ -175,10 +176,10 @@ FILE_CASES = [
      "checkpoint {tmp}/run/checkpoint.json: not valid JSON (Expecting value: line 1 column 13 "
      "(char 12))"),
     ("run/checkpoint.json",
-     _checkpoint(population=[[1.0, 0.1, 1.0, float("nan")]] * 40),
+     _checkpoint(population=[[0.5, 0.1, 0.5, 0.0, float("nan")]] * 40),
      ["velocity", "--resume", "{tmp}/run"],
-     "checkpoint {tmp}/run/checkpoint.json: key 'ga.population.0.3': expected a finite "
-     "number, got NaN or infinity"),
+     "checkpoint {tmp}/run/checkpoint.json: key 'ga.population.0.4': expected a number, "
+     "got NaN"),
     ("run/checkpoint.json", _checkpoint(population=[]), ["velocity", "--resume", "{tmp}/run"],
      "checkpoint {tmp}/run/checkpoint.json: key 'ga.population': List should have at least 1 "
      "item after validation, not 0"),
@@ -186,7 +187,7 @@ FILE_CASES = [
      ["velocity", "--resume", "{tmp}/run"],
      "checkpoint {tmp}/run/checkpoint.json: key 'ga.random_state.1.0': Input should be less "
      "than 4294967296"),
-    ("run/checkpoint.json", _checkpoint(population=[[1.0, 0.1, 1.0, 2.5]] * 39),
+    ("run/checkpoint.json", _checkpoint(population=[[0.5, 0.1, 0.5, 0.0, 2.5]] * 39),
      ["velocity", "--resume", "{tmp}/run"],
      "checkpoint {tmp}/run/checkpoint.json: Value error, population holds 39 individuals, "
      "options.population is 40"),

@@ -526,14 +526,14 @@ def test_a_failed_write_names_the_path_and_keeps_the_checkpoint(
         run_cli, tmp_path, monkeypatch, whole, code_, text):
     import auvtune.run
 
-    real = auvtune.run.write_csv
+    real = auvtune.run.write_text
 
-    def failing(path, frame, **kwargs):
+    def failing(path, text, **kwargs):
         if path.name == "response.csv":
             raise OSError(code_, os.strerror(code_), str(path))
-        return real(path, frame, **kwargs)
+        return real(path, text, **kwargs)
 
-    monkeypatch.setattr(auvtune.run, "write_csv", failing)
+    monkeypatch.setattr(auvtune.run, "write_text", failing)
     out = tmp_path / "run"
     code, _, err = run_cli("pitch", *TINY, "--out", str(out))
     assert (code, err) == (1, f"error: cannot write {out / 'response.csv'}: {text}; the "

@@ -17,8 +17,8 @@ overflow warning reaches the terminal.
 from __future__ import annotations
 
 import dataclasses
-import math
 import functools
+import math
 from collections.abc import Callable
 from typing import TypeVar
 
