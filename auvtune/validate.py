@@ -2,8 +2,10 @@
 
 The nonlinear loop is the linear evaluation's in every respect but the plant: the same
 sample time ``dt``, the same sampled PID (forward-rectangle integrator, exactly discretised
-derivative filter, saturation at the loop's limit with clamping anti-windup), the command
-held over each sample, the caudal fin closed by the same pole-placement loop, and the same
+derivative filter on the error or the measurement, the setpoint weight of the proportional
+term, saturation at the loop's limit with clamping anti-windup on the measured error), the
+same sensor-noise record on the measured output, the command held over each sample,
+the caudal fin closed by the same pole-placement loop, and the same
 scenarios (reference, current steps, seeded waves). Between samples the plant is integrated
 by fixed-step RK4 with ``substeps`` steps per sample, chosen so that ``h |lambda| <= 0.5``
 for the fastest fin pole; every gain set and scenario runs in one compiled (numba) kernel.
@@ -164,12 +166,19 @@ def nonlinear_scenarios(loop: LoopPlant, settings: RunSettings, cruise_speed: fl
 
 
 @njit(cache=True)
-def _closed_loop(x0, held, command_index, output_index, wave_index, bias, kp, ki, kdn, decay,
-                 dt, substeps, limit, saturate, reference, current, wave, n_scen, bound,
-                 minv, m_rb, m_a, munk, entries, d_lin, d_quad, r_g, r_b, weight, buoyancy,
+def _closed_loop(x0, held, command_index, output_index, wave_index, bias, operating, kp, ki,
+                 kdn, decay, dt, substeps, limit, saturate, setpoint_weight, on_measurement,
+                 noise, noisy, reference, current, wave, n_scen, bound, minv,
+                 m_rb, m_a, munk, entries, d_lin, d_quad, r_g, r_b, weight, buoyancy,
                  fin_a, fin_b, fin_c, limits, outputs, controls, thrust, moment, roll, pitch,
                  diverged):  # pragma: no cover - compiled by numba
-    """Sampled PID on the nonlinear plant, RK4 between samples; row = cand * n_scen + s."""
+    """Sampled PID on the nonlinear plant, RK4 between samples; row = cand * n_scen + s.
+
+    The controller is the linear kernel's (:func:`auvtune.simulate._step_block`), step for
+    step, on deviations from ``operating``: it sees y_m = y + noise, proportional on
+    b r - y_m, integral on r - y_m (clamped when saturated with r - y_m pushing further
+    out), derivative on r - y_m or -y_m; divergence is judged on the true error r - y.
+    """
     rows = kp.size
     n = x0.size
     steps = reference.shape[1]
@@ -200,15 +209,20 @@ def _closed_loop(x0, held, command_index, output_index, wave_index, bias, kp, ki
                     roll[row, j] = np.nan
                     pitch[row, j] = np.nan
                 break
-            u = bias + kp[row] * e + ki[row] * integral + kdn[row] * (e - filt)
+            r = reference[s, k] - operating
+            y_m = y - operating + noise[s, k] if noisy else y - operating
+            e_m = r - y_m  # the error the controller sees (e itself without noise)
+            e_d = -y_m if on_measurement else e_m
+            u = bias + (kp[row] * (setpoint_weight * r - y_m) + ki[row] * integral
+                        + kdn[row] * (e_d - filt))
             if saturate:
                 u_sat = min(max(u, -limit), limit)
-                if u_sat == u or e * u < 0.0:
-                    integral += e * dt
+                if u_sat == u or e_m * u < 0.0:
+                    integral += e_m * dt
                 u = u_sat
             else:
-                integral += e * dt
-            filt = decay * filt + (1.0 - decay) * e
+                integral += e_m * dt
+            filt = decay * filt + (1.0 - decay) * e_d
             for i in range(held.size):
                 inputs[i] = held[i]
             inputs[command_index] = u
@@ -261,7 +275,10 @@ def simulate_nonlinear(
     saturate: bool = True,
     initial: tuple[np.ndarray, np.ndarray] | None = None,
     bias: float = 0.0,
+    operating: float = 0.0,
     substeps: int | None = None,
+    setpoint_weight: float = 1.0,
+    derivative: str = "error",
 ) -> NonlinearResult:
     """Simulate ``P`` gain sets on ``S`` scenarios on the nonlinear model.
 
@@ -285,8 +302,17 @@ def simulate_nonlinear(
     bias : float
         Command added to the PID's output [N or N*m] (the trim command when starting at
         trim with a PID at rest).
+    operating : float
+        Output at the linear loop's operating point [m/s or rad]: the PID acts on the
+        deviations of reference and measured output from it, as the linear loop does.
     substeps : int, optional
         RK4 steps per sample (:func:`substeps_for` by default).
+    setpoint_weight : float
+        b of the proportional term Kp (b r - y_m), as :func:`auvtune.simulate.simulate_batch`.
+    derivative : {"error", "measurement"}
+        What the derivative term differentiates, as :func:`auvtune.simulate.simulate_batch`.
+        The sensor noise is ``scenarios.linear.noise`` (none if ``None``), the linear
+        evaluation's record.
 
     Raises
     ------
@@ -309,11 +335,15 @@ def simulate_nonlinear(
     rows = n_cand * n_scen
     histories = [np.empty((rows, steps)) for _ in range(6)]
     diverged = np.zeros(rows, dtype=np.bool_)
+    noisy = linear.noise is not None
+    noise = np.ascontiguousarray(linear.noise) if noisy else np.zeros((1, 1))
     _closed_loop(
-        x0, held, command, output, wave_index, float(bias), np.repeat(gains[:, 0], n_scen),
-        np.repeat(gains[:, 1], n_scen), np.repeat(gains[:, 2] * filter_bandwidth, n_scen),
-        math.exp(-filter_bandwidth * dt), dt, substeps, float(limit), saturate,
-        np.ascontiguousarray(linear.reference), np.ascontiguousarray(scenarios.current),
+        x0, held, command, output, wave_index, float(bias), float(operating),
+        np.repeat(gains[:, 0], n_scen), np.repeat(gains[:, 1], n_scen),
+        np.repeat(gains[:, 2] * filter_bandwidth, n_scen), math.exp(-filter_bandwidth * dt),
+        dt, substeps, float(limit), saturate, float(setpoint_weight),
+        derivative == "measurement", noise, noisy, np.ascontiguousarray(linear.reference),
+        np.ascontiguousarray(scenarios.current),
         np.ascontiguousarray(scenarios.wave), n_scen, linear.error_bound, *model.arrays(),
         *histories, diverged)
     shape = (n_cand, n_scen, steps)
@@ -461,7 +491,9 @@ def validate_run(run_dir: Path, overrides: dict | None = None) -> Validation:
     linear_run, _ = make_evaluator(discretise(loop, dt), linear, settings)(matrix, record=True)
     nonlinear = simulate_nonlinear(model, loop.name, matrix, scenarios,
                                    filter_bandwidth=settings.filter_bandwidth, limit=loop.limit,
-                                   saturate=settings.saturate)
+                                   saturate=settings.saturate,
+                                   setpoint_weight=settings.setpoint_weight,
+                                   derivative=settings.derivative)
     time = linear.time
     rows, frames = [], []
     low, high = model.fin_limits[:2]

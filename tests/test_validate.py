@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -22,12 +24,13 @@ def _step(time, value):
                      disturbance=np.zeros((1, time.size)), names=["step"], error_bound=1e3)
 
 
-@pytest.mark.parametrize("loop_name", ["velocity", "roll", "pitch"])
-def test_small_signal_step_agrees_with_the_linear_loop(vehicle, loop_name):
-    """A 1 % step about the cruise trim (1 % of U; 1 % of the 5 deg attitude step): the
-    nonlinear loop and the linear evaluator agree to 1 % of the step. The velocity loop's
-    linear plant takes the drag's tangent at cruise, X_u + X_u|u| U, the one documented
-    difference of the linearisation (docs/model.md)."""
+def _small_signal_runs(vehicle, loop_name, horizon=HORIZON, noise=None, **controller):
+    """A 1 % step about the cruise trim (1 % of U; 1 % of the 5 deg attitude step) on the
+    linear evaluator and on the nonlinear loop, with the same controller options and the
+    same sensor-noise record ``noise`` (relative to the step); returns (linear output,
+    nonlinear output's deviation from trim, step). The velocity loop's linear plant takes
+    the drag's tangent at cruise, X_u + X_u|u| U, the one documented difference of the
+    linearisation (docs/model.md)."""
     model = nonlinear_model(vehicle)
     state, held = trim(model)
     speed = vehicle.environment.cruise_speed
@@ -40,18 +43,42 @@ def test_small_signal_step_agrees_with_the_linear_loop(vehicle, loop_name):
         step, operating, bias = 0.01 * DEFAULT_ATTITUDE_STEP, 0.0, 0.0
     loop = build_loop(linear_vehicle, loop_name)
     gains = imc_baseline(loop).as_array()[None, :]
-    time = np.arange(round(HORIZON / DT)) * DT
-    linear = simulate_batch(discretise(loop, DT), gains, _step(time, step),
-                            filter_bandwidth=BANDWIDTH, record=True)
-    scenarios = NonlinearScenarios(linear=_step(time, operating + step),
-                                   current=np.zeros((1, time.size)),
+    time = np.arange(round(horizon / DT)) * DT
+    noise = None if noise is None else step * noise[None, :time.size]
+    about_zero = dataclasses.replace(_step(time, step), noise=noise)
+    linear = simulate_batch(discretise(loop, DT), gains, about_zero,
+                            filter_bandwidth=BANDWIDTH, record=True, **controller)
+    about_trim = dataclasses.replace(_step(time, operating + step), noise=noise)
+    scenarios = NonlinearScenarios(linear=about_trim, current=np.zeros((1, time.size)),
                                    wave=np.zeros((1, time.size)), current_time=None)
     nonlinear = simulate_nonlinear(model, loop_name, gains, scenarios,
                                    filter_bandwidth=BANDWIDTH, limit=loop.limit,
-                                   initial=(state, held), bias=bias)
-    deviation = nonlinear.outputs[0, 0] - operating
-    assert np.max(np.abs(linear.outputs[0, 0])) > 0.5 * step  # the step is followed
-    assert np.max(np.abs(deviation - linear.outputs[0, 0])) < 0.01 * step
+                                   initial=(state, held), bias=bias, operating=operating,
+                                   **controller)
+    return linear.outputs[0, 0], nonlinear.outputs[0, 0] - operating, step
+
+
+@pytest.mark.parametrize(("loop_name", "controller"), [
+    ("velocity", {}), ("roll", {}), ("pitch", {}),
+    ("velocity", {"derivative": "measurement", "setpoint_weight": 0.5}),
+])
+def test_small_signal_step_agrees_with_the_linear_loop(vehicle, loop_name, controller):
+    """The nonlinear loop and the linear evaluator agree to 1 % of a 1 % step about trim,
+    also with the derivative on the measurement and half the reference in the P term."""
+    linear, deviation, step = _small_signal_runs(vehicle, loop_name, **controller)
+    assert np.max(np.abs(linear)) > 0.5 * step  # the step is followed
+    assert np.max(np.abs(deviation - linear)) < 0.01 * step
+
+
+def test_sensor_noise_enters_the_nonlinear_loop_as_the_linear_one(vehicle):
+    """With one noise record (0.3 of the step per sample) on both loops they still agree to
+    1 % of the step, while the noise moves the linear output by far more than that."""
+    noise = 0.3 * np.random.default_rng(5).standard_normal(round(10.0 / DT))
+    options = {"derivative": "measurement", "setpoint_weight": 0.5}
+    linear, deviation, step = _small_signal_runs(vehicle, "velocity", 10.0, noise, **options)
+    quiet, _, _ = _small_signal_runs(vehicle, "velocity", 10.0, **options)
+    assert np.max(np.abs(linear - quiet)) > 0.05 * step
+    assert np.max(np.abs(deviation - linear)) < 0.01 * step
 
 
 @pytest.fixture(scope="module")
@@ -133,3 +160,34 @@ def test_with_the_munk_moment_the_pitch_loop_is_lost(tmp_path):
     assert (table["max_pitch_deg"] > 90).all()
     assert table["linear_itae"].isna().all()
     assert table["disagreement"].str.contains("linear run diverged").all()
+
+
+def test_validate_replays_the_runs_sensor_noise_on_both_loops(tmp_path):
+    """A roll run with a 1 % attitude step about trim and sensor noise (0.3 of the step,
+    derivative on the measurement, b = 0.5), replayed with the IMC baseline: validate's
+    nonlinear replay agrees with its linear one to 1 % of the step although the noise
+    changes the ITAE several-fold, so both see one noise record; another seed changes both
+    alike. (The paper's roll gains are left out: they hold the loop in a saturated limit
+    cycle, where the two plants part whatever the noise.)"""
+    from auvtune.config import DEFAULT_OPTIONS
+    from auvtune.runner import execute_run
+    from auvtune.validate import validate_run
+
+    step = 0.01 * DEFAULT_ATTITUDE_STEP
+    options = {**DEFAULT_OPTIONS, "loop": "roll", "reference": step, "horizon": 10.0,
+               "sensor_noise": 0.3 * step, "derivative": "measurement",
+               "setpoint_weight": 0.5}
+    execute_run(options, tmp_path / "run", optimise=False, plots=False)
+
+    def baseline(overrides=None):
+        table = validate_run(tmp_path / "run", overrides).table
+        return table[table["source"] == "baseline"].iloc[0]
+
+    first, other, quiet = baseline(), baseline({"seed": 7}), baseline({"sensor_noise": 0.0})
+    assert first["linear_itae"] > 2 * quiet["linear_itae"]  # the noise matters
+    for row in (first, other):
+        assert row["disagreement"] == "agree"
+        assert row["max_output_diff"] < 0.01 * step
+        assert row["nonlinear_itae"] == pytest.approx(row["linear_itae"], rel=0.01)
+    for kind in ("linear", "nonlinear"):
+        assert abs(other[f"{kind}_itae"] - first[f"{kind}_itae"]) > 0.1 * first[f"{kind}_itae"]
