@@ -344,7 +344,9 @@ def _tuning_options(loop: str | None):
         combine: Annotated[str, typer.Option(
             help="Combine scenario costs: mean, or max (worst case).")] = "mean",
         wave: Annotated[bool, typer.Option(
-            "--wave", help="Second-order wave disturbance on roll/pitch (Eq. 46).")] = False,
+            "--wave", help="Wave disturbance (--wave-form: a sea state by default, or "
+                           "Table 3's set-up): a moment on roll/pitch, a surge force on "
+                           "velocity.")] = False,
         omega0: Annotated[float, typer.Option(help="Wave dominant frequency [rad/s].")] = 0.7302,
         wave_intensity: Annotated[float, typer.Option(help="Wave intensity sigma.")] = 1639.98,
         wave_damping: Annotated[float, typer.Option(help="Wave damping ratio lambda.")] = 0.1,
@@ -378,8 +380,8 @@ def _tuning_options(loop: str | None):
             help=f"GA generations (1 to {limits.MAX_GENERATIONS:,}).")] = 25,
         bounds: Annotated[str | None, typer.Option(
             help="Gain bounds LOW:HIGH for kp,ki,kd, e.g. 0:100,0:20,0:50 "
-                 "(default: 0, and 1e-3x to 10x the baseline or paper gains on a log "
-                 "scale).")] = None,
+                 "(default: 0, and 1e-3x to 1000x the larger of the baseline and paper "
+                 "gains on a log scale).")] = None,
         cost: Annotated[str, typer.Option(help="itae, iae, ise or itse.")] = "itae",
         effort_weight: Annotated[float, typer.Option(
             help="Add this weight times the actuator command's total variation to the cost "

@@ -10,9 +10,9 @@ moves a gain by a constant *factor*, not a constant step. For a gain bounded by
   ``[floor, high]`` with ``floor = high * FLOOR_RATIO``:
   ``k = floor (high / floor)^((g - ZERO_GENE) / (1 - ZERO_GENE))``.
 
-The default bounds of a run (:func:`default_bounds`) are ``[0, 10 r]`` with ``r`` the larger
-of the baseline's and the paper's gain: the log segment then runs from ``1e-3 r`` to
-``10 r``, three decades below the reference gain and one above it.
+The default bounds of a run (:func:`default_bounds`) are ``[0, 1000 r]`` with ``r`` the
+larger of the baseline's and the paper's gain: the log segment then runs from ``1e-3 r`` to
+``1000 r``, three decades either side of the reference gain.
 """
 
 from __future__ import annotations
