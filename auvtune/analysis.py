@@ -284,14 +284,18 @@ def analyze(vehicle: Vehicle, poles: tuple[complex, ...] | None = None,
     k_max = reduced_frequency_max(vehicle)
     worst, at_k = approximation_error(vehicle.theodorsen, k_max)
     munk = {}
-    for setting in (False, True):
-        variant = subsystems(vehicle.with_overrides({"hull.munk": setting}))
-        munk["with" if setting else "without"] = {
+    # without and with the Munk moment, and with the Munk moment and the fins' lift
+    for label, munk_on, lift_on in (("without", False, False), ("with", True, False),
+                                    ("with_fin_lift", True, True)):
+        variant = subsystems(vehicle.with_overrides({"hull.munk": munk_on,
+                                                     "hull.fin_lift": lift_on}))
+        munk[label] = {
             name: {"poles": _complex_list(np.linalg.eigvals(variant[name].A)),
                    "asymptotically_stable": bool(np.all(np.linalg.eigvals(variant[name].A).real
                                                         < -1e-9))}
             for name in ("pectoral", "dorsal")}
     munk["vehicle_file"] = vehicle.hull.munk
+    munk["vehicle_file_fin_lift"] = vehicle.hull.fin_lift
     return AnalysisReport(
         vehicle=vehicle.name,
         systems=systems,

@@ -197,13 +197,16 @@ def _print_analysis(report) -> None:
         lyap = report.systems[name].lyapunov
         detail = f"min eig(P) = {lyap.p_min_eigenvalue:.4g}; " if lyap.hurwitz else ""
         console.print(f"  {name}: {detail}{lyap.note}")
-    console.print("\n[bold]Munk moment and added-mass cross terms (hull.munk = "
-                  f"{str(report.munk['vehicle_file']).lower()} in the vehicle file)[/bold]")
-    for label in ("without", "with"):
+    console.print("\n[bold]Munk moment and added-mass cross terms, fins' lift (hull.munk = "
+                  f"{str(report.munk['vehicle_file']).lower()}, hull.fin_lift = "
+                  f"{str(report.munk['vehicle_file_fin_lift']).lower()} in the vehicle "
+                  "file)[/bold]")
+    for label, text in (("without", "without Munk"), ("with", "with Munk"),
+                        ("with_fin_lift", "with Munk + fin lift")):
         for name, entry in report.munk[label].items():
             poles = ", ".join(_fmt(complex(re, im), 4) for re, im in entry["poles"])
             stable = "stable" if entry["asymptotically_stable"] else "UNSTABLE"
-            console.print(f"  {label} Munk, {name}: {stable}; poles {poles}")
+            console.print(f"  {text}, {name}: {stable}; poles {poles}")
     th = report.theodorsen
     console.print(
         f"\nTheodorsen approximation '{th['approximation']}': worst |C_approx - C| = "

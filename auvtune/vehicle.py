@@ -44,6 +44,7 @@ _WATER = (900.0, 1300.0)  # liquid water: hot fresh water ~958, Dead Sea brine ~
 _EARTH = (9.7, 9.9)  # Earth's surface gravity: 9.78 (equator) to 9.83 (poles) m/s^2
 _SPEED = (0.0, 100.0)  # m/s; no underwater vehicle exceeds ~100 (supercavitating torpedoes)
 _SIZE = (0.01, 200.0)  # m; from a 1 cm model to beyond the largest submarine (~175 m)
+_SIZE_SIGNED = (-200.0, 200.0)  # m; a position along a hull at most _SIZE long
 _MASS = (0.0, 1e8)  # kg; the largest submarine displaces ~4.8e7 kg
 _FLAPPING = (0.0, 100.0)  # Hz; fish and robotic fins beat below ~30 Hz
 _AMPLITUDE = (0.0, math.pi)  # rad; a fin cannot swing further than half a turn either way
@@ -131,6 +132,8 @@ class Hull:
                                                      "limits": (0.0, 200.0)})
     # optional: add the Munk moment and added-mass cross terms (docs/model.md)
     munk: bool = field(default=False, metadata={"unit": "-", "rule": "flag", "limits": None})
+    # optional: add the pectoral and dorsal fins' lift as damping and restoring terms
+    fin_lift: bool = field(default=False, metadata={"unit": "-", "rule": "flag", "limits": None})
 
 
 @dataclass(frozen=True)
@@ -176,6 +179,12 @@ class _SideFin:
     max_frequency: float = _coef("Hz", _POSITIVE, _FLAPPING)
     max_force: float = _coef("N", _POSITIVE)
     max_moment: float = _coef("N*m", _POSITIVE)
+    # Lift of the fins held at zero incidence (used with hull.fin_lift; zero: no lift): total
+    # planform area of the fins, lift-curve slope (at most thin-airfoil theory's 2 pi) and
+    # longitudinal position of their centre of pressure from the body origin.
+    lift_area: float = _coef("m^2", _NONNEGATIVE, default=0.0)
+    lift_slope: float = _coef("1/rad", _NONNEGATIVE, (0.0, 2 * math.pi), default=0.0)
+    x_cp: float = _coef("m", _ANY, _SIZE_SIGNED, default=0.0)
 
     @property
     def half_chord(self) -> float:

@@ -36,6 +36,13 @@ def _block_close(actual, expected, rtol=1e-6):
     np.testing.assert_allclose(actual, expected, rtol=0, atol=rtol * scale)
 
 
+def _side_blocks_close(a, pitch_vehicle, yaw_vehicle):
+    """Heave-pitch and sway-yaw blocks of ``a`` against the linear models of the vehicles."""
+    heave_pitch, sway_yaw = _index(["w", "q", "theta"]), _index(["v", "r"])
+    _block_close(a[np.ix_(heave_pitch, heave_pitch)], pectoral_fin(pitch_vehicle).A)
+    _block_close(a[np.ix_(sway_yaw, sway_yaw)], dorsal_fin(yaw_vehicle).A)
+
+
 @pytest.fixture(scope="module")
 def linearised(vehicle):
     model = nonlinear_model(vehicle)
@@ -101,16 +108,56 @@ def test_full_added_mass_coriolis_gives_the_munk_moment(vehicle):
                                     "hull.M_w": h.M_w + (h.X_udot - h.Z_wdot) * speed})
     yaw = vehicle.with_overrides({"hull.Y_r": h.Y_r + h.X_udot * speed,
                                   "hull.N_v": h.N_v + (h.Y_vdot - h.X_udot) * speed})
+    _side_blocks_close(a, pitch, yaw)
+    # and the linear plant factory's own consistent-hull option, built separately
+    _side_blocks_close(a, full, full)
     heave_pitch = _index(["w", "q", "theta"])
     sway_yaw = _index(["v", "r"])
-    _block_close(a[np.ix_(heave_pitch, heave_pitch)], pectoral_fin(pitch).A)
-    _block_close(a[np.ix_(sway_yaw, sway_yaw)], dorsal_fin(yaw).A)
-    # and the linear plant factory's own consistent-hull option, built separately
-    _block_close(a[np.ix_(heave_pitch, heave_pitch)], pectoral_fin(full).A)
-    _block_close(a[np.ix_(sway_yaw, sway_yaw)], dorsal_fin(full).A)
     # the bare hull is unstable with the Munk moments (docs/model.md)
     assert np.max(np.linalg.eigvals(a[np.ix_(heave_pitch, heave_pitch)]).real) > 1.0
     assert np.max(np.linalg.eigvals(a[np.ix_(sway_yaw, sway_yaw)]).real) > 1.0
+
+
+def test_fin_lift_linearises_to_the_linear_model(vehicle):
+    """With hull.munk and hull.fin_lift, the linearisation at trim has the Munk terms above
+    plus the fin lift of tests/test_munk.py's hand calculation (k = 1/2 rho S a U):
+    Z_w -= k, Z_q += k x_f, M_w += k x_f, M_q -= k x_f^2 (pectoral), Y_v -= k,
+    Y_r -= k x_f, N_v -= k x_f, N_r -= k x_f^2 (dorsal)."""
+    full = vehicle.with_overrides({"hull.munk": True, "hull.fin_lift": True})
+    model = nonlinear_model(full)
+    a, _ = linearise(model, *trim(model))
+    h, speed = full.hull, full.environment.cruise_speed
+    pec, dor = full.pectoral_fin, full.dorsal_fin
+    k_p = 0.5 * 1000.0 * pec.lift_area * pec.lift_slope * speed
+    k_d = 0.5 * 1000.0 * dor.lift_area * dor.lift_slope * speed
+    pitch = vehicle.with_overrides({
+        "hull.Z_w": h.Z_w - k_p, "hull.Z_q": h.Z_q - h.X_udot * speed + k_p * pec.x_cp,
+        "hull.M_w": h.M_w + (h.X_udot - h.Z_wdot) * speed + k_p * pec.x_cp,
+        "hull.M_q": h.M_q - k_p * pec.x_cp**2})
+    yaw = vehicle.with_overrides({
+        "hull.Y_v": h.Y_v - k_d, "hull.Y_r": h.Y_r + h.X_udot * speed - k_d * dor.x_cp,
+        "hull.N_v": h.N_v + (h.Y_vdot - h.X_udot) * speed - k_d * dor.x_cp,
+        "hull.N_r": h.N_r - k_d * dor.x_cp**2})
+    _side_blocks_close(a, pitch, yaw)
+    _side_blocks_close(a, full, full)
+
+
+def test_fin_lift_acts_on_the_cross_flow_at_the_fin(vehicle):
+    """A pitch rate with w = x_f q leaves no cross-flow at the pectoral fins (x_f = 0.075 m),
+    so lift on and off give the same heave and pitch accelerations; w alone does not."""
+    on = nonlinear_model(vehicle.with_overrides({"hull.fin_lift": True}))
+    off = nonlinear_model(vehicle)
+    state, inputs = trim(off)
+    x_f = vehicle.pectoral_fin.x_cp
+    moving = state.copy()
+    moving[STATES.index("q")] = 0.2
+    moving[STATES.index("w")] = x_f * 0.2
+    rows = _index(["w", "q"])
+    np.testing.assert_allclose(derivatives(on, moving, inputs)[rows],
+                               derivatives(off, moving, inputs)[rows], rtol=0, atol=1e-12)
+    moving[STATES.index("q")] = 0.0
+    lift_accel = derivatives(on, moving, inputs) - derivatives(off, moving, inputs)
+    assert np.max(np.abs(lift_accel[rows])) > 1e-3
 
 
 def test_trim_needs_the_thrust_the_drag_implies(vehicle):

@@ -20,7 +20,7 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from auvtune.model.hull import munk_terms
+from auvtune.model.hull import fin_lift_terms, munk_terms
 from auvtune.model.scales import guarded_builder
 from auvtune.vehicle import Vehicle
 
@@ -49,10 +49,11 @@ def dorsal_fin(vehicle: Vehicle) -> ct.StateSpace:
         ]
     )
     munk = munk_terms(vehicle)  # zeros unless hull.munk
+    lift = fin_lift_terms(vehicle)  # zeros unless hull.fin_lift
     forces = np.array(
         [
-            [h.Y_v, h.Y_r + munk["Y_r"] - h.mass * speed],
-            [h.N_v + munk["N_v"], h.N_r - h.mass * h.x_g * speed],
+            [h.Y_v + lift["Y_v"], h.Y_r + munk["Y_r"] + lift["Y_r"] - h.mass * speed],
+            [h.N_v + munk["N_v"] + lift["N_v"], h.N_r + lift["N_r"] - h.mass * h.x_g * speed],
         ]
     )
     return ct.ss(

@@ -22,7 +22,7 @@ import numpy as np
 from auvtune.model.scales import guarded_builder
 from auvtune.vehicle import Vehicle
 
-__all__ = ["hull_surge_roll", "munk_terms"]
+__all__ = ["fin_lift_terms", "hull_surge_roll", "munk_terms"]
 
 
 def munk_terms(vehicle: Vehicle) -> dict[str, float]:
@@ -45,6 +45,42 @@ def munk_terms(vehicle: Vehicle) -> dict[str, float]:
         "Y_r": h.X_udot * speed,
         "M_w": -(h.Z_wdot - h.X_udot) * speed,
         "N_v": -(h.X_udot - h.Y_vdot) * speed,
+    }
+
+
+def fin_lift_terms(vehicle: Vehicle) -> dict[str, float]:
+    """The pectoral and dorsal fins' lift linearised about cruise, if ``hull.fin_lift``.
+
+    Zeros when ``hull.fin_lift`` is false.
+
+    A fin of planform area ``S`` and lift-curve slope ``a`` with its centre of pressure at
+    ``r_f = (x_f, 0, 0)`` from the body origin meets the water at the velocity of that point,
+    ``v + omega x r_f`` (Fossen 2011, Ch. 2): heave ``w - x_f q`` for a horizontal (pectoral)
+    fin, sway ``v + x_f r`` for a vertical (dorsal) one. At cruise speed ``U`` its angle of
+    attack is ``alpha = (w - x_f q) / U`` and its lift ``1/2 rho S a U^2 alpha`` opposes the
+    cross-flow (Prestero 2001, fin lift; Fossen 2011, Ch. 7), so with ``k = 1/2 rho S a U``
+
+    * heave force ``Z = -k (w - x_f q)``: ``Z_w = -k``, ``Z_q = +k x_f``;
+    * pitch moment ``M = (r_f x F)_y = -x_f Z``: ``M_w = +k x_f``, ``M_q = -k x_f^2``;
+    * sway force ``Y = -k (v + x_f r)``: ``Y_v = -k``, ``Y_r = -k x_f``;
+    * yaw moment ``N = (r_f x F)_z = +x_f Y``: ``N_v = -k x_f``, ``N_r = -k x_f^2``
+
+    [SI, dimensional, SNAME signs], with the pectoral fins' ``S, a, x_f`` in heave-pitch and
+    the dorsal fins' in sway-yaw. A fin aft of the origin (``x_f < 0``) gives ``M_w < 0`` and
+    ``N_v > 0``, restoring against the Munk moments of :func:`munk_terms`. A pair of fins at
+    ``y = +-b`` has no roll-induced cross-flow in sum; the fins' own lift-slope change with
+    incidence, stall and the hull's interference are not modelled.
+    """
+    names = ("Z_w", "Z_q", "M_w", "M_q", "Y_v", "Y_r", "N_v", "N_r")
+    if not vehicle.hull.fin_lift:
+        return dict.fromkeys(names, 0.0)
+    half_rho_u = 0.5 * vehicle.environment.water_density * vehicle.environment.cruise_speed
+    pec, dor = vehicle.pectoral_fin, vehicle.dorsal_fin
+    k_p = half_rho_u * pec.lift_area * pec.lift_slope
+    k_d = half_rho_u * dor.lift_area * dor.lift_slope
+    return {
+        "Z_w": -k_p, "Z_q": k_p * pec.x_cp, "M_w": k_p * pec.x_cp, "M_q": -k_p * pec.x_cp**2,
+        "Y_v": -k_d, "Y_r": -k_d * dor.x_cp, "N_v": -k_d * dor.x_cp, "N_r": -k_d * dor.x_cp**2,
     }
 
 

@@ -50,6 +50,7 @@ from numba import njit
 
 from auvtune.errors import ModelError
 from auvtune.model.caudal import CAUDAL_STATES, PolePlacement, stabilised_caudal_fin
+from auvtune.model.hull import fin_lift_terms
 from auvtune.vehicle import Vehicle
 
 __all__ = ["STATES", "INPUTS", "NonlinearModel", "nonlinear_model", "derivatives",
@@ -166,6 +167,13 @@ def nonlinear_model(vehicle: Vehicle, placement: PolePlacement | None = None) ->
         [0, 0, h.M_w, 0, h.M_q, 0],
         [0, h.N_v, 0, 0, 0, h.N_r],
     ], dtype=float)
+    # the side fins' lift (hull.fin_lift) acts on the relative velocity at each fin,
+    # w_r - x_f q and v_r + x_f r, with the speed factor of the angle of attack at cruise
+    lift = fin_lift_terms(vehicle)
+    for (row, col), name in {(2, 2): "Z_w", (2, 4): "Z_q", (4, 2): "M_w", (4, 4): "M_q",
+                             (1, 1): "Y_v", (1, 5): "Y_r", (5, 1): "N_v",
+                             (5, 5): "N_r"}.items():
+        damping[row, col] += lift[name]
     quadratic = np.array([h.X_u_abs_u, h.Y_v_abs_v, h.Z_w_abs_w, h.K_p_abs_p, h.M_q_abs_q,
                           h.N_r_abs_r])
     fin = stabilised_caudal_fin(vehicle, placement)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from auvtune.model.hull import munk_terms
+from auvtune.model.hull import fin_lift_terms, munk_terms
 from auvtune.model.scales import guarded_builder
 from auvtune.vehicle import Vehicle
 
@@ -53,10 +53,12 @@ def pectoral_fin(vehicle: Vehicle) -> ct.StateSpace:
         ]
     )
     munk = munk_terms(vehicle)  # zeros unless hull.munk
+    lift = fin_lift_terms(vehicle)  # zeros unless hull.fin_lift
     forces = np.array(
         [
-            [h.Z_w, h.Z_q + munk["Z_q"] + h.mass * speed, 0.0],
-            [h.M_w + munk["M_w"], h.M_q - h.mass * h.x_g * speed, -vehicle.weight * h.z_gb],
+            [h.Z_w + lift["Z_w"], h.Z_q + munk["Z_q"] + lift["Z_q"] + h.mass * speed, 0.0],
+            [h.M_w + munk["M_w"] + lift["M_w"],
+             h.M_q + lift["M_q"] - h.mass * h.x_g * speed, -vehicle.weight * h.z_gb],
         ]
     )
     a = np.zeros((3, 3))
