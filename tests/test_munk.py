@@ -62,7 +62,7 @@ LIFT = {"hull.munk": True, "hull.fin_lift": True}
 
 def test_fin_lift_slope_and_terms_match_a_hand_calculation(vehicle):
     """Helmbold's slope 2 pi A / (2 + sqrt(A^2 + 4)) (Anderson, Fundamentals of Aerodynamics,
-    Sec. 5.3) with A = 0.0976 / 0.0718 = 1.3593 gives 1.9331 1/rad; a pair of fins has
+    Ch. 5) with A = 0.0976 / 0.0718 = 1.3593 gives 1.9331 1/rad; a pair of fins has
     S = 2 x 0.0718 x 0.0976 = 0.014015 m^2. At U = 2.57 m/s, k = 1/2 rho S a U
     = 500 x 0.014015 x 1.9331 x 2.57 = 34.81 kg/s. A fin at x_f meets the cross-flow
     w - x_f q (v + x_f r), so Z = -k (w - x_f q), M = -x_f Z, Y = -k (v + x_f r), N = x_f Y:
