@@ -190,6 +190,7 @@ def _analysis_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
                    for m in rep.margins if (m.input, m.output) in _MAIN_CHANNELS)
 
     munk = base.munk
+    lifted = munk["with_fin_lift"]
     claims = [
         Claim("C10", "Sec. 4.2, Eq. 50", "Caudal fin controllability rank", "7",
               {"model": str(caudal.controllability_rank)},
@@ -252,11 +253,15 @@ def _analysis_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
               {"munk off (default)": "stable" if munk["without"]["pectoral"]
                ["asymptotically_stable"] else "unstable",
                "munk on": "heave-pitch largest real part "
-                          f"{max(p[0] for p in munk['with']['pectoral']['poles']):.3g} 1/s"},
+                          f"{max(p[0] for p in munk['with']['pectoral']['poles']):.3g} 1/s",
+               "munk + fin lift": "heave-pitch largest real part "
+                                  f"{max(p[0] for p in lifted['pectoral']['poles']):.3g} 1/s"},
               "partial",
               "Stable only without the Munk moment; the same added masses give "
               "M_w = -(Z_wdot - X_udot) U and then heave-pitch diverges, as a bare body of "
-              "revolution does. The fins' stabilising lift is not in the paper (docs/model.md)."),
+              "revolution does. The paper gives no fin lift; the side fins' lift from their "
+              "size (Helmbold's slope) does not balance the Munk moment at any position on the "
+              "hull (docs/model.md)."),
     ]
 
     def fig9(folder: Path) -> None:
