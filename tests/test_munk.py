@@ -1,4 +1,5 @@
-"""The consistent-hull option: Munk moment and added-mass cross terms (hull.munk = true)."""
+"""The consistent-hull options: Munk moment and added-mass cross terms (hull.munk), fins' lift
+(hull.fin_lift)."""
 
 from __future__ import annotations
 
@@ -7,8 +8,10 @@ import json
 import numpy as np
 import pytest
 
+from auvtune.errors import ConfigError
 from auvtune.model import dorsal_fin, pectoral_fin
 from auvtune.model.hull import fin_lift_terms
+from auvtune.vehicle import default_vehicle_path, load_vehicle
 
 
 def test_munk_heave_pitch_eigenvalues_match_a_hand_calculation(vehicle):
@@ -132,3 +135,18 @@ def test_analyze_reports_munk_with_fin_lift(run_cli):
     assert not munk["with_fin_lift"]["dorsal"]["asymptotically_stable"]
     code, text, _ = run_cli("analyze")
     assert "with Munk + fin lift, pectoral: UNSTABLE" in text
+
+
+def test_fin_lift_entries_are_optional(tmp_path):
+    """A vehicle file without the fin-lift entries loads with no lift; the switch on such a
+    file adds nothing, and an out-of-range slope (above thin-airfoil theory's 2 pi) is refused."""
+    names = {"fin_lift", "lift_area", "lift_slope", "x_cp"}
+    text = default_vehicle_path().read_text(encoding="utf-8")
+    kept = [line for line in text.splitlines() if line.split("=")[0].strip() not in names]
+    path = tmp_path / "old.toml"
+    path.write_text("\n".join(kept) + "\n", encoding="utf-8")
+    old = load_vehicle(path)
+    assert old.hull.fin_lift is False and old.sources["pectoral_fin.lift_slope"] == "default"
+    assert set(fin_lift_terms(old.with_overrides({"hull.fin_lift": True})).values()) == {0.0}
+    with pytest.raises(ConfigError, match="lift_slope"):
+        old.with_overrides({"dorsal_fin.lift_slope": 7.0})
