@@ -30,6 +30,7 @@ import control as ct
 import numpy as np
 import scipy.signal
 
+from auvtune import limits
 from auvtune.errors import ConfigError
 from auvtune.seastate import SPECTRA, FilterFit, fit_wave_filter
 
@@ -86,6 +87,21 @@ class WaveSpec:
                 raise ConfigError(f"wave {name.replace('_', '-')} must be > 0, got {value:g}")
         if not (math.isfinite(self.depth) and self.depth >= 0):
             raise ConfigError(f"--depth must be >= 0 m, got {self.depth:g}")
+        for flag, value, most, unit, why in (
+                ("--hs", self.hs, limits.MAX_SIGNIFICANT_HEIGHT, " m", "above any sea state"),
+                ("--wave-height", self.height, limits.MAX_SIGNIFICANT_HEIGHT, " m",
+                 "above any sea state"),
+                ("--tp", self.tp, limits.MAX_PEAK_PERIOD, " s", "longer than any swell"),
+                ("--gamma", self.gamma, limits.MAX_JONSWAP_GAMMA, "",
+                 "DNV-RP-C205's range is 1 to 7"),
+                ("--depth", self.depth, limits.MAX_DEPTH, " m", "the deepest ocean"),
+                ("--wave-damping", self.damping_ratio, limits.MAX_WAVE_DAMPING, "",
+                 "the wave filter is a resonance"),
+                ("--wave-intensity", self.intensity, limits.MAX_WAVE_INTENSITY, "",
+                 "larger overflow the wave record")):
+            if value > most:
+                raise ConfigError(f"{flag} must be at most {most:g}{unit} ({why}), got "
+                                  f"{value:g}")
         if self.form not in WAVE_FORMS:
             raise ConfigError(f"wave form must be one of {', '.join(WAVE_FORMS)}, "
                               f"got {self.form!r}")

@@ -34,7 +34,12 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from auvtune.errors import ConfigError
-from auvtune.limits import MAX_CSV_FILE_BYTES, MAX_JSON_FILE_BYTES, MAX_TEXT_FILE_BYTES
+from auvtune.limits import (
+    MAX_CSV_FILE_BYTES,
+    MAX_GAIN,
+    MAX_JSON_FILE_BYTES,
+    MAX_TEXT_FILE_BYTES,
+)
 
 __all__ = [
     "GAINS_REQUIRED_COLUMNS",
@@ -307,12 +312,14 @@ def read_gains(path: str | Path) -> pd.DataFrame:
         raise ConfigError(f"{where}: source {repeated.iloc[0]!r} appears twice")
     for column in ("kp", "ki", "kd", "cost", "itae"):
         values = pd.to_numeric(frame[column], errors="coerce")
-        bad = ~values.map(math.isfinite) | (values < 0 if column in ("kp", "ki", "kd") else False)
+        gain = column in ("kp", "ki", "kd")
+        bad = ~values.map(math.isfinite) | (((values < 0) | (values > MAX_GAIN)) if gain
+                                            else False)
         if bad.any():
             row = int(bad.to_numpy().nonzero()[0][0])
             raw = frame[column].iloc[row]
             shown = repr(raw) if isinstance(raw, str) else str(raw)
-            sign = " >= 0" if column in ("kp", "ki", "kd") else ""
+            sign = f" in [0, {MAX_GAIN:g}]" if gain else ""
             raise ConfigError(f"{where}: row {row + 1}, column '{column}': expected a finite "
                               f"number{sign}, got {shown}")
         frame[column] = values.astype(float)

@@ -56,6 +56,12 @@ __all__ = [
     "MAX_FILTER_BANDWIDTH",
     "MAX_GAIN",
     "MAX_SPEED_REFERENCE",
+    "MAX_EFFORT_WEIGHT",
+    "MAX_JONSWAP_GAMMA",
+    "MAX_PEAK_PERIOD",
+    "MAX_SIGNIFICANT_HEIGHT",
+    "MAX_WAVE_DAMPING",
+    "MAX_WAVE_INTENSITY",
     "MEMORY_LIMIT_BYTES",
     "NS_PER_STEP",
     "RunEstimate",
@@ -177,3 +183,10 @@ MAX_SPEED_REFERENCE = 100.0  # m/s; beyond any underwater vehicle (supercavitati
 MAX_ANGLE_REFERENCE = 1.5707963267948966  # rad (90 deg); the loops are linearised about level
 MAX_FILTER_BANDWIDTH = 1e6  # rad/s; exp(-N dt) = 0 already for dt >= 0.1 ms: a pure difference
 MAX_GAIN = 1e12  # drives a 1000 N actuator to its limit at an error of 1e-9; larger overflow
+# sea-state waves (auvtune.seastate): beyond these the spectrum overflows or is no sea
+MAX_SIGNIFICANT_HEIGHT = 30.0  # m; the highest measured Hs is about 19 m (North Atlantic)
+MAX_PEAK_PERIOD = 30.0  # s; the longest ocean swell peaks near 25 s
+MAX_JONSWAP_GAMMA = 7.0  # -; DNV-RP-C205, Sec. 3.5.5: the peak enhancement lies in 1..7
+MAX_WAVE_DAMPING = 10.0  # -; the wave filter is a resonance (lambda about 0.1)
+MAX_WAVE_INTENSITY = 1e6  # sigma; 600 times Table 3's 1639.98, the record stays finite
+MAX_EFFORT_WEIGHT = 1e6  # times the command's total variation; larger overflow the cost

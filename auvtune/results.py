@@ -96,6 +96,9 @@ def refuse_existing(path: Path, *, force: bool = False) -> None:
         If ``path`` exists and ``force`` is false, or it is not a folder auvtune wrote.
     """
     path = Path(path)
+    if not path.resolve().name or path.name in ("", ".", ".."):  # '', '.', '..' or '/'
+        raise ResultsError(f"--out {str(path)!r}: expected a new folder's name such as "
+                           "results/run1, not the current, parent or root folder")
     if not (path.exists() or path.is_symlink()) or is_empty(path):
         return
     if not force:

@@ -22,7 +22,7 @@ from auvtune.cost import COMBINE, COSTS, combine_costs, penalised
 from auvtune.errors import ConfigError
 from auvtune.genes import GeneMap
 from auvtune.genes import default_bounds as gene_default_bounds
-from auvtune.limits import MAX_GAIN
+from auvtune.limits import MAX_EFFORT_WEIGHT, MAX_GAIN
 from auvtune.loops import LoopPlant, build_loop
 from auvtune.metrics import recovery_time, step_metrics
 from auvtune.model import INNER_LOOPS
@@ -90,6 +90,9 @@ class RunSettings:
             raise ConfigError(f"--combine {self.combine!r}: expected one of {', '.join(COMBINE)}")
         if not (math.isfinite(self.effort_weight) and self.effort_weight >= 0):
             raise ConfigError(f"--effort-weight must be >= 0, got {self.effort_weight:g}")
+        if self.effort_weight > MAX_EFFORT_WEIGHT:
+            raise ConfigError(f"--effort-weight must be at most {MAX_EFFORT_WEIGHT:g} (larger "
+                              f"overflow the cost), got {self.effort_weight:g}")
         if self.inner is not None and self.inner not in INNER_LOOPS:
             raise ConfigError(f"--inner {self.inner!r}: expected one of {', '.join(INNER_LOOPS)}")
         if not (math.isfinite(self.filter_bandwidth) and self.filter_bandwidth > 0):

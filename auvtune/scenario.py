@@ -119,10 +119,18 @@ class ScenarioSpec:
             )
         if not (math.isfinite(self.sensor_noise) and self.sensor_noise >= 0):
             raise ConfigError(f"--sensor-noise must be >= 0, got {self.sensor_noise:g}")
+        if self.sensor_noise > MAX_SPEED_REFERENCE:  # the largest reference in m/s or rad
+            raise ConfigError(f"--sensor-noise must be at most {MAX_SPEED_REFERENCE:g} (m/s or "
+                              f"rad), got {self.sensor_noise:g}")
         check_count("--wave-realisations", self.wave_realisations, MAX_WAVE_REALISATIONS)
         if self.wave is not None and self.wave.omega0 >= math.pi / self.dt:
             raise ConfigError(f"--omega0 {self.wave.omega0:g} rad/s: must be below the Nyquist "
                               f"frequency pi/dt = {math.pi / self.dt:.4g} rad/s")
+        if (self.wave is not None and self.wave.form == "sea-state"
+                and 2 * math.pi / self.wave.tp >= math.pi / self.dt):
+            raise ConfigError(f"--tp {self.wave.tp:g} s: the peak frequency 2 pi/tp must be "
+                              f"below the Nyquist frequency pi/dt, so tp above 2 dt = "
+                              f"{2 * self.dt:g} s")
 
     @property
     def steps(self) -> int:

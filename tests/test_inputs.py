@@ -228,8 +228,8 @@ RESULT_CASES = [
     ("loop,source,kp\nvelocity,ga,1\n", None,
      "gains table {tmp}/run/gains.csv: missing column 'ki'"),
     (GAINS_HEADER + "velocity,ga,nan,1,1,1,1\n", None,
-     "gains table {tmp}/run/gains.csv: row 1, column 'kp': expected a finite number >= 0, "
-     "got nan"),
+     "gains table {tmp}/run/gains.csv: row 1, column 'kp': expected a finite number in [0, "
+     "1e+12], got nan"),
     (GAINS_HEADER + "velocity,ga,1,1,1,oops,1\n", None,
      "gains table {tmp}/run/gains.csv: row 1, column 'cost': expected a finite number, got "
      "'oops'"),
@@ -449,3 +449,166 @@ def test_help_states_the_limits(run_cli):
         assert limit in text, limit
     _, out, _ = run_cli("batch", "--help")
     assert "at most 10,000 runs" in " ".join(out.split())
+
+
+# --------------------------------------------------------------------------- merged options
+# the options of the constrained GA, the 2-DOF PID, the inner-loop choice and the sea-state
+# waves, through each way in: the command line, a run config, a batch, a vehicle file and
+# a finished run's record
+
+NEW_OPTION_CASES = [
+    (["--max-ms", "0.5"], 1, "--max-ms must be > 1, got 0.5"),  # Ms = max|S| >= 1 always
+    (["--max-mt", "nan"], 1, "--max-mt must be > 1, got nan"),
+    (["--min-gm", "-inf"], 1, "--min-gm must be > 0 dB, got -inf"),
+    (["--min-pm", "180"], 1, "--min-pm must be below 180 deg, got 180"),
+    (["--max-recovery", "0"], 1, "--max-recovery must be > 0 s, got 0"),
+    (["--max-recovery", "5"], 1,
+     "--max-recovery needs a current step (--current): recovery is measured from it"),
+    (["--setpoint-weight", "5"], 1, "--setpoint-weight must be in [0, 1], got 5"),
+    (["--derivative", "foo"], 1, "--derivative 'foo': expected one of error, measurement"),
+    (["--inner", "foo"], 1, "--inner 'foo': expected one of placement, lqr, none"),
+    (["--sensor-noise", "-1"], 1, "--sensor-noise must be >= 0, got -1"),
+    (["--sensor-noise", "1e308"], 1, "--sensor-noise must be at most 100 (m/s or rad), got "
+     "1e+308"),
+    (["--effort-weight", "1e308"], 1,
+     "--effort-weight must be at most 1e+06 (larger overflow the cost), got 1e+308"),
+    (["--spectrum", "foo"], 1, "--spectrum 'foo': expected one of pm, jonswap"),
+    (["--wave-form", "fossen"], 1,
+     "wave form must be one of sea-state, paper, eq46, got 'fossen'"),
+    (["--gamma", "0"], 1, "wave gamma must be > 0, got 0"),
+    (["--hs", "-1"], 1, "wave hs must be > 0, got -1"),
+    (["--tp", "nan"], 1, "wave tp must be > 0, got nan"),
+    (["--depth", "-5"], 1, "--depth must be >= 0 m, got -5"),
+    # beyond these the spectrum overflowed into a traceback (hs, tp, gamma) or a wave
+    # record of no sea
+    (["--wave", "--hs", "1e308"], 1, "--hs must be at most 30 m (above any sea state), got "
+     "1e+308"),
+    (["--wave", "--tp", "1e308"], 1, "--tp must be at most 30 s (longer than any swell), got "
+     "1e+308"),
+    (["--wave", "--spectrum", "jonswap", "--gamma", "1e308"], 1,
+     "--gamma must be at most 7 (DNV-RP-C205's range is 1 to 7), got 1e+308"),
+    (["--wave", "--depth", "1e308"], 1,
+     "--depth must be at most 11000 m (the deepest ocean), got 1e+308"),
+    (["--wave", "--wave-form", "paper", "--wave-damping", "1e308"], 1,
+     "--wave-damping must be at most 10 (the wave filter is a resonance), got 1e+308"),
+    (["--wave", "--wave-form", "paper", "--wave-intensity", "1e308"], 1,
+     "--wave-intensity must be at most 1e+06 (larger overflow the wave record), got 1e+308"),
+    # a peak at 628 rad/s, above the Nyquist frequency of dt = 0.05 s (62.8 rad/s)
+    (["--wave", "--tp", "0.01"], 1, "--tp 0.01 s: the peak frequency 2 pi/tp must be below "
+     "the Nyquist frequency pi/dt, so tp above 2 dt = 0.1 s"),
+    (["--max-ms", "abc"], 2, "Invalid value for '--max-ms': Input should be a valid number, "
+     "unable to parse string as a number (see 'auvtune --help')"),
+]
+
+
+@pytest.mark.parametrize("args, code, message", NEW_OPTION_CASES, ids=lambda v: str(v)[:40])
+def test_bad_merged_options(refused, args, code, message):
+    refused(["roll", *args, "--out", "{tmp}/out"], code, message)
+
+
+@pytest.mark.parametrize("out", ["", ".", ".."])
+def test_out_is_a_new_folder_not_the_current_one(refused, out):
+    # '' is the current folder; staging beside it used to fail with a traceback
+    refused(["reproduce", "--out", out], 1, f"--out {out or '.'!r}: expected a new folder's "
+            "name such as results/run1, not the current, parent or root folder")
+
+
+NEW_CONFIG_CASES = [
+    ("[constraints]\nmax_ms = 0.5\n", "key 'constraints.max_ms': Input should be greater than 1"),
+    ("[constraints]\nmin_pm = 400\n", "key 'constraints.min_pm': Input should be less than 180"),
+    ("[constraints]\nenabled = 1\n", "key 'constraints.enabled': Input should be a valid "
+     "boolean"),
+    ("[controller]\nderivative = \"foo\"\n",
+     "key 'controller.derivative': expected 'error' or 'measurement'"),
+    ("[controller]\nsetpoint_weight = 5\n",
+     "key 'controller.setpoint_weight': Input should be less than or equal to 1"),
+    ("inner = \"foo\"\n", "key 'inner': expected 'placement', 'lqr' or 'none'"),
+    ("[scenario]\nwave_form = \"fossen\"\n",
+     "key 'scenario.wave_form': expected 'sea-state', 'paper' or 'eq46'"),
+    ("[scenario]\ngamma = 0\n", "key 'scenario.gamma': Input should be greater than 0"),
+    ("[scenario]\ndepth = -5\n",
+     "key 'scenario.depth': Input should be greater than or equal to 0"),
+    ("[ga]\nthreads = 2\n", "key 'ga.threads': unknown key"),
+]
+
+
+@pytest.mark.parametrize("text, message", NEW_CONFIG_CASES, ids=lambda v: str(v)[:30])
+def test_bad_merged_config_keys(refused, tmp_path, text, message):
+    _write(tmp_path / "c.toml", text)
+    refused(["velocity", "--config", "{tmp}/c.toml", "--out", "{tmp}/out"], 1,
+            "config file {tmp}/c.toml: " + message)
+
+
+@pytest.mark.parametrize("text, message", [
+    ('[[run]]\nloop = "velocity"\n[run.constraints]\nmax_ms = 0.5\n',
+     "key 'run.0.constraints.max_ms': Input should be greater than 1"),
+    ('[defaults.controller]\nderivative = "foo"\n[[matrix]]\nloop = ["velocity"]\n',
+     "key 'defaults.controller.derivative': expected 'error' or 'measurement'"),
+    ('[defaults.scenario]\nhs = 1e308\n[[matrix]]\nloop = ["roll"]\n',
+     "run 'roll-none-seed0': --hs must be at most 30 m (above any sea state), got 1e+308"),
+], ids=["run", "defaults", "matrix"])
+def test_bad_merged_batch_keys(refused, tmp_path, text, message):
+    _write(tmp_path / "b.toml", text)
+    refused(["batch", "{tmp}/b.toml", "--out", "{tmp}/out"], 1, "batch file {tmp}/b.toml: "
+            + message)
+
+
+VEHICLE_ENTRY_CASES = [
+    ('inner = { value = "placement"', 'inner = { value = "foo"',
+     "key 'caudal_fin.inner': expected one of placement, lqr, none, got 'foo'"),
+    ("munk = { value = false", "munk = { value = 3", "key 'hull.munk': expected true or false, "
+     "got 3"),
+    ("ring_spacing = { value = 0.0", "ring_spacing = { value = -1",
+     "key 'hull.ring_spacing': must be >= 0 m, got -1"),
+    ("X_u_abs_u = { value = -3.95758", "X_u_abs_u = { value = 5",
+     "key 'hull.X_u_abs_u': must be <= 0 kg/m (SNAME sign convention), got 5"),
+]
+
+
+@pytest.mark.parametrize("old, new, message", VEHICLE_ENTRY_CASES, ids=lambda v: str(v)[:20])
+def test_bad_optional_vehicle_entries(refused, tmp_path, old, new, message):
+    text = VEHICLE_TEXT.replace(old, new)
+    assert text != VEHICLE_TEXT
+    _write(tmp_path / "v.toml", text)
+    refused(["analyze", "--vehicle", "{tmp}/v.toml"], 1, "vehicle file {tmp}/v.toml: " + message)
+
+
+def test_quadratic_drag_is_on_the_vehicles_scale(refused, tmp_path):
+    # rho/2 L^2 = 1025/2 x 1.185^2 = 720 kg/m is the scale of a force per speed squared
+    # (Fossen 2021, Sec. 8.1); -1e308 used to pass into the nonlinear model
+    _write(tmp_path / "c.toml", '[vehicle_overrides]\n"hull.X_u_abs_u" = -1e308\n')
+    refused(["velocity", "--config", "{tmp}/c.toml", "--out", "{tmp}/out"], 1,
+            "vehicle coefficient hull.X_u_abs_u = -1e+308 kg/m is 1.4e+305 times its scale "
+            "720 kg/m (from the hull length, cruise speed and water density): outside "
+            "1e-9..1e9 times, where the model is numerically meaningful")
+
+
+RECORD_CASES = [
+    ({"inner": "foo"}, GAINS_HEADER + "velocity,ga,1,1,1,1,1\n",
+     "run record {tmp}/run/run.json: key 'options.inner': expected 'placement', 'lqr' or "
+     "'none'"),
+    ({"derivative": "foo"}, GAINS_HEADER + "velocity,ga,1,1,1,1,1\n",
+     "run record {tmp}/run/run.json: key 'options.derivative': expected 'error' or "
+     "'measurement'"),
+    ({"setpoint_weight": 5}, GAINS_HEADER + "velocity,ga,1,1,1,1,1\n",
+     "--setpoint-weight must be in [0, 1], got 5"),
+    ({}, GAINS_HEADER + "velocity,ga,1e308,1,1,1,1\n",
+     "gains table {tmp}/run/gains.csv: row 1, column 'kp': expected a finite number in [0, "
+     "1e+12], got 1e+308"),
+]
+
+
+@pytest.mark.parametrize("command", ["robust", "validate"])
+@pytest.mark.parametrize("changes, gains, message", RECORD_CASES, ids=lambda v: str(v)[:20])
+def test_bad_records_of_merged_options(refused, tmp_path, command, changes, gains, message):
+    _finished_run(tmp_path / "run", gains, {**DEFAULT_OPTIONS, "loop": "velocity", **changes})
+    extra = ["--samples", "2"] if command == "robust" else []
+    refused([command, "{tmp}/run", *extra, "--out", "{tmp}/out"], 1, message)
+
+
+def test_run_record_in_latin_1_is_refused(refused, tmp_path):
+    _write(tmp_path / "run" / "run.json", '{"options": "caf\xe9"}'.encode("latin-1"))
+    _write(tmp_path / "run" / "gains.csv", GAINS_HEADER + "velocity,ga,1,1,1,1,1\n")
+    refused(["validate", "{tmp}/run", "--out", "{tmp}/out"], 1,
+            "run record {tmp}/run/run.json: line 1: byte 0xe9 is not UTF-8: save the file as "
+            "UTF-8")

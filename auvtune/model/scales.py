@@ -43,6 +43,8 @@ _SCALES = {
     "kg/s": (2, 1, True), "kg*m/s": (3, 1, True), "kg*m^2/s": (4, 1, True),
     "N*m*s/rad": (4, 1, True), "N": (2, 2, True), "N*m": (3, 2, True), "N/m": (1, 2, True),
     "N*m/rad": (3, 2, True),
+    # quadratic drags: a force per speed squared, a moment per rate squared
+    "kg/m": (2, 0, True), "kg*m^2/rad^2": (5, 0, True),
 }
 _SECTIONS = ("hull", "caudal_fin", "pectoral_fin", "dorsal_fin")
 
