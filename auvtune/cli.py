@@ -108,7 +108,7 @@ def analyze(
     from auvtune.analysis import analyze as run_analysis
 
     model = _vehicle(vehicle)
-    report = run_analysis(model, parse_poles(poles) if poles else None, inner)
+    report = run_analysis(model, parse_poles(poles) if poles is not None else None, inner)
     if plots is not None:
         _write_bode_plots(model, report, plots, force)
     if json_out:

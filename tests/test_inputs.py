@@ -344,6 +344,8 @@ PARSE_CASES = [
      "depth must be at most 11000 m (see README, Limits), got 1e+308"),
     (["analyze", "--poles", "nan,-1,-2,-3,-4,-5,-6"],
      "--poles 'nan,-1,-2,-3,-4,-5,-6': expected finite poles within 1e9 1/s"),
+    (["analyze", "--poles", ""],  # used to run with the vehicle file's poles
+     "--poles '': expected comma-separated numbers such as -40,-20+20j,-20-20j"),
     (["simulate", "velocity", "--gains", "1,1,1", "--filter", "1e308"],
      "--filter must be at most 1e+06 rad/s, got 1e+308"),
 ]
