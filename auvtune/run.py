@@ -28,7 +28,7 @@ from auvtune.metrics import recovery_time, step_metrics
 from auvtune.model import INNER_LOOPS
 from auvtune.pid import PIDGains
 from auvtune.results import csv_text, write_csv, write_json, write_text
-from auvtune.sampled import constraint_metrics, sampled_margins
+from auvtune.sampled import constraint_metrics, plant_on_grid, sampled_margins
 from auvtune.scenario import ScenarioSpec, build_scenarios
 from auvtune.simulate import DERIVATIVE_MODES, DiscreteLoop, Scenarios, discretise, simulate_batch
 from auvtune.tuning import GASettings, run_ga
@@ -193,6 +193,7 @@ def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
     constraint needs every simulation).
     """
     constraints = settings.constraints
+    plant = plant_on_grid(model)  # the gains change every generation, the plant does not
 
     def cost_of(gains: np.ndarray):
         result, costs = evaluate(gains)
@@ -203,7 +204,7 @@ def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
         if not constraints.enabled:
             cost = cost_of(gains)[1]
             return np.column_stack([np.zeros(cost.size), cost])
-        metrics = constraint_metrics(model, gains, settings.filter_bandwidth)
+        metrics = constraint_metrics(plant, gains, settings.filter_bandwidth)
         if constraints.needs_recovery:
             result, cost = cost_of(gains)
             excess = violation(constraints, metrics, result.recovery_time.max(axis=1))

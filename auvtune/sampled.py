@@ -41,8 +41,9 @@ import scipy.optimize
 from auvtune.pid import PIDGains
 from auvtune.simulate import DiscreteLoop
 
-__all__ = ["SampledMargins", "closed_loop_matrices", "constraint_metrics", "frequency_grid",
-           "loop_frequency_response", "sampled_margins", "spectral_radius"]
+__all__ = ["PlantOnGrid", "SampledMargins", "closed_loop_matrices", "constraint_metrics",
+           "frequency_grid", "loop_frequency_response", "plant_on_grid", "sampled_margins",
+           "spectral_radius"]
 
 # Log-spaced grid: points per decade and decades below the Nyquist frequency. At 200 points
 # per decade a peak of |S| with the sharpness of Ms ~ 4 is sampled within 1e-3 of its top;
@@ -69,6 +70,29 @@ def _complex_schur(model: DiscreteLoop) -> tuple[np.ndarray, np.ndarray, np.ndar
     """Upper-triangular complex form ``(T, b, c)`` of the plant for back substitution."""
     t, z = scipy.linalg.rsf2csf(model.ad, np.eye(model.ad.shape[0]))
     return t, z.conj().T @ model.bu, model.c @ z
+
+
+@dataclass(frozen=True)
+class PlantOnGrid:
+    """A loop plant prepared once for :func:`constraint_metrics` (see :func:`plant_on_grid`).
+
+    Everything here depends on the plant alone, not on the gains, so a tuning run builds it
+    once and every generation reuses it.
+    """
+
+    model: DiscreteLoop
+    omega: np.ndarray  # (W,) frequency grid [rad/s]
+    schur: tuple[np.ndarray, np.ndarray, np.ndarray]  # :func:`_complex_schur`
+    response: np.ndarray  # (W,) P(exp(j w dt)) on the grid
+
+
+def plant_on_grid(model: DiscreteLoop, omega: np.ndarray | None = None) -> PlantOnGrid:
+    """The plant's triangular form and frequency response on ``omega`` (default
+    :func:`frequency_grid`), for :func:`constraint_metrics`."""
+    omega = frequency_grid(model.dt) if omega is None else np.asarray(omega, dtype=float)
+    schur = _complex_schur(model)
+    return PlantOnGrid(model=model, omega=omega, schur=schur,
+                       response=_plant_response(model, omega, schur))
 
 
 def _plant_response(model: DiscreteLoop, omega: np.ndarray, schur=None) -> np.ndarray:
@@ -266,13 +290,16 @@ def _phase_margin_deg(loop: np.ndarray) -> np.ndarray:
     return np.remainder(np.angle(loop, deg=True), 360.0) - 180.0
 
 
-def constraint_metrics(model: DiscreteLoop, gains: np.ndarray, filter_bandwidth: float,
+def constraint_metrics(model: DiscreteLoop | PlantOnGrid, gains: np.ndarray,
+                       filter_bandwidth: float,
                        omega: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Stability and robustness figures of every candidate, for the GA's constraints.
 
     Parameters
     ----------
-    model : DiscreteLoop
+    model : DiscreteLoop or PlantOnGrid
+        The loop plant, or the plant prepared once on its grid by :func:`plant_on_grid`
+        (what a tuning run passes every generation; then ``omega`` must be ``None``).
     gains : (P, 3) ndarray
         Rows ``[kp, ki, kd]``.
     filter_bandwidth : float
@@ -299,9 +326,15 @@ def constraint_metrics(model: DiscreteLoop, gains: np.ndarray, filter_bandwidth:
     grid points.
     """
     gains = _as_gains(gains)
-    omega = frequency_grid(model.dt) if omega is None else np.asarray(omega, dtype=float)
-    schur = _complex_schur(model)
-    loop = _loop_at(model, schur, gains, filter_bandwidth, omega)
+    if isinstance(model, PlantOnGrid):
+        if omega is not None:
+            raise ValueError("omega is the prepared plant's own grid: pass omega=None")
+        prepared = model
+    else:
+        prepared = plant_on_grid(model, omega)
+    model, omega, schur = prepared.model, prepared.omega, prepared.schur
+    loop = (_controller_response(gains, filter_bandwidth, model.dt, omega)
+            * prepared.response)
     radius = spectral_radius(model, gains, filter_bandwidth)
     n_rows = gains.shape[0]
     sensitivity = 1.0 / (1.0 + loop)

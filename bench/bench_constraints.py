@@ -19,7 +19,7 @@ import numpy as np
 from auvtune.baseline import imc_baseline
 from auvtune.disturbances import WaveSpec
 from auvtune.loops import LOOPS, build_loop
-from auvtune.sampled import constraint_metrics
+from auvtune.sampled import constraint_metrics, plant_on_grid
 from auvtune.scenario import ScenarioSpec, build_scenarios, parse_current
 from auvtune.simulate import discretise, simulate_batch
 from auvtune.vehicle import load_vehicle
@@ -60,8 +60,11 @@ def main() -> None:
         def simulate(model=model, gains=gains, scenarios=scenarios):
             simulate_batch(model, gains, scenarios, filter_bandwidth=20.0)
 
-        def constraints(model=model, gains=gains):
-            constraint_metrics(model, gains, 20.0)
+        # as a tuning run does: the plant's grid response once, the gains every generation
+        plant = plant_on_grid(model)
+
+        def constraints(plant=plant, gains=gains):
+            constraint_metrics(plant, gains, 20.0)
 
         simulate()  # compile or load the kernel
         constraints()
