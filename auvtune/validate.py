@@ -46,7 +46,7 @@ from auvtune.disturbances import current_step, wave_realisation
 from auvtune.errors import ConfigError, ModelError, ResultsError
 from auvtune.files import read_gains, read_run_record
 from auvtune.loops import LoopPlant, build_loop
-from auvtune.metrics import step_metrics
+from auvtune.metrics import recovery_time, step_metrics
 from auvtune.model.caudal import inner_feedback
 from auvtune.model.nonlinear import (
     INPUTS,
@@ -69,7 +69,6 @@ __all__ = ["ITAE_THRESHOLD", "OUTPUT_THRESHOLD", "LARGE_ANGLE_DEG", "VALIDATE_CO
 ITAE_THRESHOLD = 0.10
 OUTPUT_THRESHOLD = 0.05
 LARGE_ANGLE_DEG = 10.0
-RECOVERY_BAND = 0.02  # recovery: back within 2 % of the reference, as the settling band
 
 _METRICS = ("itae", "overshoot_pct", "settling_time_s", "recovery_time_s", "peak_control",
             "saturation_time_s")
@@ -365,16 +364,11 @@ class Validation:
 
 
 def _recovery_time(time, output, reference, start) -> float:
-    """Seconds after ``start`` until the output is back within the band for good."""
+    """Seconds after ``start`` until the output is back within the band for good, as the
+    linear run measures it (:func:`auvtune.metrics.recovery_time`); NaN without a step."""
     if start is None or reference == 0.0:
         return float("nan")
-    after = time >= start
-    outside = np.flatnonzero(after & (np.abs(output - reference) > RECOVERY_BAND * abs(reference)))
-    if outside.size == 0:
-        return 0.0
-    if outside[-1] >= time.size - 1:
-        return float("nan")
-    return float(time[outside[-1]] + (time[1] - time[0]) - start)
+    return recovery_time(time, output, reference, start)
 
 
 def _metrics(time, output, control, reference, limit, current_time) -> dict[str, float]:
