@@ -197,7 +197,7 @@ def build_scenarios(
         For a current on roll/pitch (the current makes no rotation, paper Sec. 7.2), or a
         roll/pitch run with neither waves nor a reference step.
     """
-    steps = int(round(spec.horizon / spec.dt))
+    steps = spec.steps
     time = np.arange(steps) * spec.dt
     reference = spec.reference_for(loop, cruise_speed)
     spec.check_loop(loop.name)
