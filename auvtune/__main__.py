@@ -10,7 +10,7 @@ import sys
 def main() -> None:
     """Load the command line and run it."""
     try:
-        from auvtune.cli import main as cli_main
+        from auvtune.cli.main import main as cli_main
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         sys.exit(130)

@@ -142,7 +142,7 @@ class OptionsSchema(_Schema):
     """A run's resolved options as the runner records them (keys of ``DEFAULT_OPTIONS``).
 
     Values are checked for type and finiteness here; their ranges by
-    :func:`auvtune.config.run_settings` when the run is rebuilt from them.
+    :func:`auvtune.runs.config.run_settings` when the run is rebuilt from them.
     """
 
     loop: Literal["velocity", "roll", "pitch"] | None
@@ -199,8 +199,8 @@ def _not_nan(value: float) -> float:
 
 # a cost or violation: inf is a candidate that was not simulated (infeasible), NaN is corrupt
 _Score = Annotated[float, Field(allow_inf_nan=True), AfterValidator(_not_nan)]
-# a GA individual as the checkpoint stores it: its three genes (auvtune.genes), then its
-# fitness (constraint violation, cost) as auvtune.tuning writes it
+# a GA individual as the checkpoint stores it: its three genes (auvtune.tuning.genes), then its
+# fitness (constraint violation, cost) as auvtune.tuning.ga writes it
 _Row = Annotated[list[_Score], Field(min_length=5, max_length=5)]
 
 

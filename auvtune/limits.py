@@ -183,7 +183,7 @@ MAX_SPEED_REFERENCE = 100.0  # m/s; beyond any underwater vehicle (supercavitati
 MAX_ANGLE_REFERENCE = 1.5707963267948966  # rad (90 deg); the loops are linearised about level
 MAX_FILTER_BANDWIDTH = 1e6  # rad/s; exp(-N dt) = 0 already for dt >= 0.1 ms: a pure difference
 MAX_GAIN = 1e12  # drives a 1000 N actuator to its limit at an error of 1e-9; larger overflow
-# sea-state waves (auvtune.seastate): beyond these the spectrum overflows or is no sea
+# sea-state waves (auvtune.sim.seastate): beyond these the spectrum overflows or is no sea
 MAX_SIGNIFICANT_HEIGHT = 30.0  # m; the highest measured Hs is about 19 m (North Atlantic)
 MAX_PEAK_PERIOD = 30.0  # s; the longest ocean swell peaks near 25 s
 MAX_JONSWAP_GAMMA = 7.0  # -; DNV-RP-C205, Sec. 3.5.5: the peak enhancement lies in 1..7

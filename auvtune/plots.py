@@ -216,9 +216,9 @@ def validation_png(response: pd.DataFrame, path: Path, title: str, output_label:
 def readings_png(readings: dict, path: Path) -> None:
     """Surge speed under Eq. 60 (top) and Eq. 61 (bottom), one column per inner-loop reading.
 
-    ``readings`` maps a reading to a :class:`auvtune.readings.ReadingResult`.
+    ``readings`` maps a reading to a :class:`auvtune.analysis.readings.ReadingResult`.
     """
-    from auvtune.readings import paper_outputs
+    from auvtune.analysis.readings import paper_outputs
 
     plt = _pyplot()
     fig, axes = plt.subplots(2, len(readings), figsize=(4.2 * len(readings), 6.4),

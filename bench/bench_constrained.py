@@ -7,12 +7,12 @@ options (Ms <= 2 and a stable sampled loop, default bounds and gene map), it run
 - the GA (auvtune's defaults: population 40, 25 generations, seeds of the run), and
 - ``scipy.optimize.differential_evolution`` on the same genes, the same constraints handled
   by the same feasibility rules (an infeasible candidate scores the cost bound of
-  :func:`auvtune.cost.cost_bound` doubled plus its violation, above every feasible cost),
+  :func:`auvtune.sim.cost.cost_bound` doubled plus its violation, above every feasible cost),
   the same seeds in its initial population, at ``--factor`` (10) times the GA's evaluations,
 
 and prints both costs and the GA's relative gap. It then times one generation's fitness
 (the GA's first and last population, 40 candidates) without constraints (every candidate
-simulated) and with them (:func:`auvtune.sampled.constraint_metrics` for all, then only
+simulated) and with them (:func:`auvtune.loop.sampled.constraint_metrics` for all, then only
 the feasible ones simulated) and prints both times and the overhead.
 
 Run: PYTHONPATH=. python bench/bench_constrained.py [--factor 10] [--seed 0] [--repeat 5]
@@ -27,11 +27,11 @@ import time
 import numpy as np
 import scipy.optimize
 
-from auvtune.config import DEFAULT_OPTIONS, run_settings
-from auvtune.cost import combine_costs, cost_bound
-from auvtune.run import GENE_BOUNDS, tuning_problem
-from auvtune.tuning import run_ga
-from auvtune.vehicle import load_vehicle
+from auvtune.model.vehicle import load_vehicle
+from auvtune.runs.config import DEFAULT_OPTIONS, run_settings
+from auvtune.sim.cost import combine_costs, cost_bound
+from auvtune.tuning.ga import run_ga
+from auvtune.tuning.tune import GENE_BOUNDS, tuning_problem
 
 CASES = {
     "velocity, no disturbance": {"loop": "velocity"},
@@ -70,7 +70,8 @@ def _generation_times(problem, settings, genes: np.ndarray, repeat: int) -> tupl
     """Median times [s] of one generation's fitness without and with the constraints.
 
     Without: every candidate simulated. With: the constraint metrics of all, then only the
-    candidates that meet them simulated (the run's fitness, :func:`auvtune.run.make_fitness`).
+    candidates that meet them simulated (the run's fitness,
+    :func:`auvtune.tuning.tune.make_fitness`).
     """
     gains = problem.gene_map.gains(genes)
     plain, constrained = [], []

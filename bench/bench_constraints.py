@@ -16,13 +16,14 @@ import time
 
 import numpy as np
 
-from auvtune.baseline import imc_baseline
-from auvtune.disturbances import WaveSpec
-from auvtune.loops import LOOPS, build_loop
-from auvtune.sampled import constraint_metrics, plant_on_grid
-from auvtune.scenario import ScenarioSpec, build_scenarios, parse_current
-from auvtune.simulate import discretise, simulate_batch
-from auvtune.vehicle import load_vehicle
+from auvtune.loop.baseline import imc_baseline
+from auvtune.loop.discrete import discretise
+from auvtune.loop.plants import LOOPS, build_loop
+from auvtune.loop.sampled import constraint_metrics, plant_on_grid
+from auvtune.model.vehicle import load_vehicle
+from auvtune.sim.disturbances import WaveSpec
+from auvtune.sim.scenarios import ScenarioSpec, build_scenarios, parse_current
+from auvtune.sim.simulate import simulate_batch
 
 
 def _best_times(functions, repeats: int) -> list[float]:

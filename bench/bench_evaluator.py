@@ -3,7 +3,7 @@
 From one run, on the velocity loop (5 current levels 0.1-4 m/s, 300 s at 50 ms, saturation
 off so that the python-control reference applies): row-steps per second of the parallel,
 vectorised kernel, of the previous release's scalar kernel (kept below verbatim as the
-baseline), and of the python-control reference (:mod:`auvtune.reference`); the FLOPs per
+baseline), and of the python-control reference (:mod:`auvtune.sim.reference`); the FLOPs per
 row-step of the loop, counted from its Schur structure, times the kernel's rate against the
 peak measured in the same run (a large float64 matrix product on all threads); and the
 scaling over population 40, 200, 1000 x 5 scenarios x 1 and 20 plants. A row-step is one
@@ -23,18 +23,19 @@ import numba
 import numpy as np
 from numba import njit
 
-from auvtune.loops import build_loop
+from auvtune.analysis.robust import PERTURBED
+from auvtune.loop.discrete import DiscreteLoop, discretise
+from auvtune.loop.plants import build_loop
 from auvtune.model import place_caudal_poles
-from auvtune.reference import reference_costs
-from auvtune.robust import PERTURBED
-from auvtune.scenario import ScenarioSpec, build_scenarios, parse_current
-from auvtune.simulate import DiscreteLoop, discretise, set_threads, simulate_batch
-from auvtune.vehicle import load_vehicle
+from auvtune.model.vehicle import load_vehicle
+from auvtune.sim.reference import reference_costs
+from auvtune.sim.scenarios import ScenarioSpec, build_scenarios, parse_current
+from auvtune.sim.simulate import set_threads, simulate_batch
 
 FILTER = 20.0
 SCALAR_COSTS = ("iae", "ise", "itae", "itse", "control_tv")
 # add, subtract or multiply per row-step of the PID, saturation and cost updates (see
-# auvtune.simulate._step_block): error 1, measured error 1, P, I, D terms and their sum 8,
+# auvtune.sim.simulate._step_block): error 1, measured error 1, P, I, D terms and their sum 8,
 # clamping test and integral 3, derivative filter 4, u^2 sum 2, IAE 2, ISE 3, ITAE 3,
 # ITSE 4, total variation 2
 PID_FLOPS = 33
@@ -46,7 +47,7 @@ def _simulate_rows(ad, first_column, bu, bd, c, kp, ki, kdn, decay, dt, limit, s
                    divergence_step, outputs, controls):  # pragma: no cover - compiled by numba
     """Step every (candidate, scenario) row through the horizon; row = cand * n_scen + s.
 
-    Accumulates IAE, ISE, ITAE, ITSE (rectangle rule, :mod:`auvtune.cost`) and the total
+    Accumulates IAE, ISE, ITAE, ITSE (rectangle rule, :mod:`auvtune.sim.cost`) and the total
     variation of the actuator command, sum |u_k - u_(k-1)|, in ``costs``.
     After divergence the error is held at ``bound`` for the rest of the horizon.
     """

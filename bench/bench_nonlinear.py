@@ -13,14 +13,15 @@ import time
 
 import numpy as np
 
-from auvtune.loops import build_loop
+from auvtune.analysis.validate import nonlinear_scenarios, simulate_nonlinear, substeps_for
+from auvtune.loop.discrete import discretise
+from auvtune.loop.plants import build_loop
 from auvtune.model import place_caudal_poles
 from auvtune.model.nonlinear import nonlinear_model
-from auvtune.run import RunSettings
-from auvtune.scenario import ScenarioSpec, parse_current
-from auvtune.simulate import discretise, simulate_batch
-from auvtune.validate import nonlinear_scenarios, simulate_nonlinear, substeps_for
-from auvtune.vehicle import load_vehicle
+from auvtune.model.vehicle import load_vehicle
+from auvtune.sim.scenarios import ScenarioSpec, parse_current
+from auvtune.sim.simulate import simulate_batch
+from auvtune.tuning.tune import RunSettings
 
 
 def main() -> None:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from auvtune.cli import main
-from auvtune.vehicle import default_vehicle_path, load_vehicle
+from auvtune.cli.main import main
+from auvtune.model.vehicle import default_vehicle_path, load_vehicle
 
 
 @pytest.fixture(scope="session")

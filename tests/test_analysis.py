@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from auvtune.analysis import analyze, controllability_rank, lyapunov_certificate
+from auvtune.analysis.stability import analyze, controllability_rank, lyapunov_certificate
+from auvtune.analysis.stress import assess_stress
 from auvtune.errors import ConfigError
-from auvtune.stress import assess_stress
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +58,7 @@ def test_controllability_rank_detects_uncontrollable_modes():
 def test_margin_of_a_known_loop():
     import control as ct
 
-    from auvtune.analysis import channel_margins
+    from auvtune.analysis.stability import channel_margins
 
     # L(s) = 1 / (s (s + 1)^2): phase crossover at 1 rad/s, |L| = 1/2 there -> GM = 6.02 dB
     system = ct.ss(ct.tf([1.0], [1.0, 2.0, 1.0, 0.0]))

@@ -13,9 +13,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from auvtune.batch import SUMMARY_COLUMNS, run_batch
-from auvtune.config import load_batch, load_run_config
 from auvtune.errors import ConfigError
+from auvtune.runs.batch import SUMMARY_COLUMNS, run_batch
+from auvtune.runs.config import load_batch, load_run_config
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -196,11 +196,11 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
 
 
 def test_resume_checks_the_loop(run_cli, tmp_path):
-    from auvtune.results import write_json
+    from auvtune.runs.folders import write_json
 
     folder = tmp_path / "pitch-run"
     folder.mkdir()
-    from auvtune.config import DEFAULT_OPTIONS
+    from auvtune.runs.config import DEFAULT_OPTIONS
 
     write_json(folder / "checkpoint.json", {"options": {**DEFAULT_OPTIONS, "loop": "pitch"},
                                             "ga": None})

@@ -7,7 +7,7 @@ import json
 import pandas as pd
 import pytest
 
-from auvtune.cli import app
+from auvtune.cli.main import app
 
 COMMANDS = [c.name or c.callback.__name__ for c in app.registered_commands]
 
@@ -104,7 +104,7 @@ def test_bad_arguments(run_cli, args, code, message):
 def test_atomic_write_leaves_nothing_on_failure(tmp_path, monkeypatch):
     import os
 
-    from auvtune.results import run_folder, write_text
+    from auvtune.runs.folders import run_folder, write_text
 
     target = tmp_path / "out.csv"
     write_text(target, "old\n")

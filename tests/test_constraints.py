@@ -7,16 +7,17 @@ import math
 import numpy as np
 import pytest
 
-from auvtune.config import DEFAULT_OPTIONS, run_settings
-from auvtune.constraints import Constraints, violation
-from auvtune.genes import FLOOR_RATIO, ZERO_GENE, GeneMap
-from auvtune.loops import build_loop
-from auvtune.metrics import recovery_time
-from auvtune.reference import reference_costs
-from auvtune.sampled import constraint_metrics
-from auvtune.scenario import ScenarioSpec, build_scenarios
-from auvtune.simulate import DiscreteLoop, Scenarios, discretise, simulate_batch
-from auvtune.tuning import FeasibilityFitness, GASettings, run_ga
+from auvtune.loop.discrete import DiscreteLoop, discretise
+from auvtune.loop.plants import build_loop
+from auvtune.loop.sampled import constraint_metrics
+from auvtune.runs.config import DEFAULT_OPTIONS, run_settings
+from auvtune.sim.metrics import recovery_time
+from auvtune.sim.reference import reference_costs
+from auvtune.sim.scenarios import ScenarioSpec, build_scenarios
+from auvtune.sim.simulate import Scenarios, simulate_batch
+from auvtune.tuning.constraints import Constraints, violation
+from auvtune.tuning.ga import FeasibilityFitness, GASettings, run_ga
+from auvtune.tuning.genes import FLOOR_RATIO, ZERO_GENE, GeneMap
 
 
 def _fitness(violation_value: float, cost: float) -> FeasibilityFitness:
@@ -102,7 +103,7 @@ PAPER_CASES = {"velocity-none": {"loop": "velocity"},
 @pytest.mark.parametrize("case", list(PAPER_CASES))
 def test_paper_cases_with_defaults_give_feasible_interior_gains(vehicle, case):
     """configs/batch/paper.toml's four cases, full default options (seed 0)."""
-    from auvtune.run import tune
+    from auvtune.tuning.tune import tune
 
     settings = run_settings({**DEFAULT_OPTIONS, **PAPER_CASES[case]})
     result = tune(vehicle, settings)
@@ -121,7 +122,7 @@ def test_paper_cases_with_defaults_give_feasible_interior_gains(vehicle, case):
     assert (feasible["cost"] >= table.loc["ga", "cost"]).all()
     # roll: neither the IMC baseline (Ms 2.27) nor the paper's gains (unstable) is
     # feasible; the GA also beats every feasible multiple of them (1 down to 1e-2)
-    from auvtune.run import tuning_problem
+    from auvtune.tuning.tune import tuning_problem
 
     problem = tuning_problem(vehicle, settings)
     scales = np.geomspace(1.0, 1e-2, 33)[:, None]
@@ -284,7 +285,7 @@ def test_sensor_noise_is_seeded_and_the_same_for_every_candidate(vehicle):
 
 
 def test_config_file_sets_constraints_noise_and_derivative(tmp_path):
-    from auvtune.config import load_run_config
+    from auvtune.runs.config import load_run_config
 
     path = tmp_path / "run.toml"
     path.write_text('loop = "velocity"\n[scenario]\ncurrent = "1"\nsensor_noise = 0.01\n'

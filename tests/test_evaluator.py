@@ -15,11 +15,12 @@ import numpy as np
 import pytest
 from numba import njit
 
-from auvtune.loops import build_loop
-from auvtune.metrics import RECOVERY_BAND
+from auvtune.loop.discrete import discretise
+from auvtune.loop.plants import build_loop
 from auvtune.model import place_caudal_poles
-from auvtune.scenario import ScenarioSpec, build_scenarios, parse_current
-from auvtune.simulate import discretise, simulate_batch
+from auvtune.sim.metrics import RECOVERY_BAND
+from auvtune.sim.scenarios import ScenarioSpec, build_scenarios, parse_current
+from auvtune.sim.simulate import simulate_batch
 
 NAMES = ("iae", "ise", "itae", "itse", "control_tv", "control_rms")
 
@@ -32,7 +33,7 @@ def _simulate_rows(ad, first_column, bu, bd, c, kp, ki, kdn, decay, dt, limit, s
     """Step every (candidate, scenario) row through the horizon; row = cand * n_scen + s.
 
     Accumulates IAE, ISE, ITAE, ITSE of the true error r - y (rectangle rule,
-    :mod:`auvtune.cost`), the total variation of the actuator command,
+    :mod:`auvtune.sim.cost`), the total variation of the actuator command,
     sum |u_k - u_(k-1)|, and sum u_k^2 in ``costs``.
     After divergence the error is held at ``bound`` for the rest of the horizon.
     The controller sees y_m = y + noise: proportional on b r - y_m, integral on r - y_m,
@@ -247,7 +248,7 @@ def test_many_plants_in_one_call_equal_per_plant_calls(vehicle):
 def test_fast_csv_writer_gives_the_bytes_of_pandas():
     import pandas as pd
 
-    from auvtune.results import csv_text
+    from auvtune.runs.folders import csv_text
 
     rng = np.random.default_rng(4)
     values = rng.standard_normal(500) * 10.0 ** rng.integers(-300, 300, 500)

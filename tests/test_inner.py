@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from auvtune.errors import ConfigError, ModelError
-from auvtune.loops import PAPER_GAINS, build_loop, closed_loop_poles
-from auvtune.metrics import recovery_time
+from auvtune.loop.plants import PAPER_GAINS, build_loop, closed_loop_poles
 from auvtune.model import caudal_fin, inner_feedback
-from auvtune.run import RunSettings, tune
-from auvtune.scenario import ScenarioSpec, parse_current
-from auvtune.vehicle import load_vehicle
+from auvtune.model.vehicle import load_vehicle
+from auvtune.sim.metrics import recovery_time
+from auvtune.sim.scenarios import ScenarioSpec, parse_current
+from auvtune.tuning.tune import RunSettings, tune
 
 
 def test_literal_reading_recovers_eq61_within_80_s_of_every_current_step(vehicle):

@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auvtune.config import DEFAULT_OPTIONS, load_run_config, run_settings
 from auvtune.errors import ConfigError, ResultsError
 from auvtune.files import OptionsSchema, read_text
 from auvtune.limits import BYTES_PER_RESPONSE_ROW, MAX_TEXT_FILE_BYTES
-from auvtune.scenario import parse_current
+from auvtune.runs.config import DEFAULT_OPTIONS, load_run_config, run_settings
+from auvtune.sim.scenarios import parse_current
 
 
 def _tree(root: Path) -> list[tuple[str, int]]:
@@ -111,12 +111,12 @@ def test_batch_matrix_is_counted_before_it_is_expanded(refused, tmp_path):
 
 
 def test_large_runs_print_their_estimate(run_cli, tmp_path, monkeypatch):
-    import auvtune.runner
+    import auvtune.runs.execute
 
     def stop(*args, **kwargs):
         raise ResultsError("stopped")  # the estimate is printed before the run starts
 
-    monkeypatch.setattr(auvtune.runner, "execute_run", stop)
+    monkeypatch.setattr(auvtune.runs.execute, "execute_run", stop)
     code, out, _ = run_cli("velocity", "--horizon", "20000", "--out", str(tmp_path / "out"))
     assert code == 1
     assert "note: a large run, about " in out and "of memory and " in out
@@ -132,7 +132,7 @@ DEEP_JSON = "[" * 50_000 + "]" * 50_000
 
 
 def _checkpoint(**ga_changes) -> str:
-    # rows as auvtune.tuning writes them: three genes, then (violation, cost)
+    # rows as auvtune.tuning.ga writes them: three genes, then (violation, cost)
     ga = {"generation": 0, "population": [[0.5, 0.1, 0.5, 0.0, 2.5]] * 40,
           "hall_of_fame": [[0.5, 0.1, 0.5, 0.0, 2.5]] * 2,
           "log": [{"generation": 0, "evaluations": 40, "best": 2.5, "mean": 2.5, "std": 0.0,

@@ -6,14 +6,14 @@ import control as ct
 import numpy as np
 import pytest
 
-from auvtune.baseline import imc_baseline, integrator_count
-from auvtune.disturbances import WaveSpec
 from auvtune.errors import ModelError
-from auvtune.loops import LoopPlant, build_loop
-from auvtune.pid import PIDGains
-from auvtune.reference import reference_costs
-from auvtune.run import RunSettings, tune
-from auvtune.scenario import ScenarioSpec
+from auvtune.loop.baseline import imc_baseline, integrator_count
+from auvtune.loop.pid import PIDGains
+from auvtune.loop.plants import LoopPlant, build_loop
+from auvtune.sim.disturbances import WaveSpec
+from auvtune.sim.reference import reference_costs
+from auvtune.sim.scenarios import ScenarioSpec
+from auvtune.tuning.tune import RunSettings, tune
 
 
 def _loop(plant: ct.StateSpace) -> LoopPlant:
@@ -25,7 +25,7 @@ def _loop(plant: ct.StateSpace) -> LoopPlant:
 def test_literal_hull_roll_itae_is_positive_and_matches_python_control(vehicle):
     """hull.z_gb = 0 makes the roll plant integrate; the ITAE of a stabilising gain set
     against waves must equal python-control's c2d of the full (unreduced) plant stepped with
-    the same sampled PID (auvtune.reference), not collapse to zero. (The paper's Eq. 62
+    the same sampled PID (auvtune.sim.reference), not collapse to zero. (The paper's Eq. 62
     gains destabilise the unsaturated sampled loop here.)"""
     literal = vehicle.with_overrides({"hull.z_gb": 0.0})
     assert integrator_count(build_loop(literal, "roll")) == 1

@@ -16,7 +16,7 @@ from auvtune.model import (
     place_caudal_poles,
     stabilised_caudal_fin,
 )
-from auvtune.theodorsen import (
+from auvtune.model.theodorsen import (
     approximation_error,
     theodorsen_exact,
     theodorsen_rational,
@@ -91,7 +91,7 @@ def test_theodorsen_state_space_matches_transfer_function(vehicle):
 
 def test_caudal_fin_open_loop(vehicle):
     """model-notes: rank(Co) = 7 (paper Eq. 50) and two eigenvalues at the origin."""
-    from auvtune.analysis import controllability_rank
+    from auvtune.analysis.stability import controllability_rank
 
     caudal = caudal_fin(vehicle)
     assert controllability_rank(caudal.A, caudal.B) == 7

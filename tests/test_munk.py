@@ -11,7 +11,7 @@ import pytest
 from auvtune.errors import ConfigError
 from auvtune.model import dorsal_fin, pectoral_fin
 from auvtune.model.hull import fin_lift_terms
-from auvtune.vehicle import default_vehicle_path, load_vehicle
+from auvtune.model.vehicle import default_vehicle_path, load_vehicle
 
 
 def test_munk_heave_pitch_eigenvalues_match_a_hand_calculation(vehicle):

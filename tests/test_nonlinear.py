@@ -18,7 +18,7 @@ from auvtune.model.nonlinear import (
     nonlinear_model,
     trim,
 )
-from auvtune.vehicle import default_vehicle_path, load_vehicle
+from auvtune.model.vehicle import default_vehicle_path, load_vehicle
 
 NEW_ENTRIES = ("X_u_abs_u", "Y_v_abs_v", "Z_w_abs_w", "K_p_abs_p", "M_q_abs_q", "N_r_abs_r",
                "max_thrust", "min_thrust", "max_roll_moment")

@@ -23,11 +23,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from auvtune import runner
-from auvtune.batch import BatchStopped, run_batch
-from auvtune.config import BatchRun, load_batch
 from auvtune.errors import ResultsError
-from auvtune.results import MARKER, first_collision, locked
+from auvtune.runs import execute as runner
+from auvtune.runs.batch import BatchStopped, run_batch
+from auvtune.runs.config import BatchRun, load_batch
+from auvtune.runs.folders import MARKER, first_collision, locked
 
 TINY = ["--wave", "--population", "8", "--generations", "3", "--horizon", "20", "--no-plots"]
 RESULTS = ("gains.csv", "ga_log.csv", "response.csv")
@@ -213,7 +213,7 @@ def test_run_batch_checks_names_and_folders_itself(tmp_path):
 @pytest.fixture(scope="module")
 def finished_run(tmp_path_factory):
     """A finished tiny run folder, for ``robust``."""
-    from auvtune.cli import main
+    from auvtune.cli.main import main
 
     out = tmp_path_factory.mktemp("finished") / "run"
     with pytest.raises(SystemExit) as info:
@@ -309,7 +309,7 @@ def test_a_folder_in_use_is_refused(run_cli, tmp_path, finished_batch):
 def test_a_second_forced_run_onto_a_running_one_is_refused(tmp_path, whole):
     import threading
 
-    from auvtune.config import DEFAULT_OPTIONS
+    from auvtune.runs.config import DEFAULT_OPTIONS
 
     options = {**DEFAULT_OPTIONS, "loop": "pitch", "wave": True, "population": 8,
                "generations": 3, "horizon": 20.0}
@@ -361,7 +361,7 @@ def test_simulate_cannot_resume_a_tuning_run(run_cli, tmp_path, interrupt_at):
 @pytest.fixture(scope="module")
 def whole(tmp_path_factory):
     """Uninterrupted tiny runs, seeds 0 and 5, to compare resumed ones with."""
-    from auvtune.cli import main
+    from auvtune.cli.main import main
 
     folders = {}
     for seed in (0, 5):
@@ -375,7 +375,7 @@ def whole(tmp_path_factory):
 @pytest.fixture(scope="module")
 def finished_batch(tmp_path_factory):
     """A finished batch of runs a, b, c and its file (copy it before changing it)."""
-    from auvtune.cli import main
+    from auvtune.cli.main import main
 
     root = tmp_path_factory.mktemp("batch")
     batch = _batch_file(root, "".join(_run_table(name) for name in "abc"))
@@ -437,7 +437,7 @@ def test_ctrl_c_in_simulate_and_during_start_up_prints_one_line(run_cli, tmp_pat
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("auvtune.config.load_run_config", interrupted)
+    monkeypatch.setattr("auvtune.runs.config.load_run_config", interrupted)
     code, out_text, err = run_cli("pitch", "--config", str(tmp_path / "c.toml"))
     assert (code, err, out_text) == (130, "error: interrupted\n", "")
     assert snapshot(tmp_path) == before
@@ -448,11 +448,11 @@ def test_ctrl_c_while_the_libraries_load_prints_one_line(monkeypatch, capsys):
 
     class Interrupting:  # an import finder that is "interrupted" loading the CLI
         def find_spec(self, name, path=None, target=None):
-            if name == "auvtune.cli":
+            if name == "auvtune.cli.main":
                 raise KeyboardInterrupt
             return None
 
-    monkeypatch.delitem(sys.modules, "auvtune.cli")
+    monkeypatch.delitem(sys.modules, "auvtune.cli.main")
     monkeypatch.setattr(sys, "meta_path", [Interrupting(), *sys.meta_path])
     with pytest.raises(SystemExit) as info:
         entry.main()
@@ -524,16 +524,16 @@ def test_batch_resume_refuses_a_changed_batch_file_unless_forced(run_cli, tmp_pa
 ])
 def test_a_failed_write_names_the_path_and_keeps_the_checkpoint(
         run_cli, tmp_path, monkeypatch, whole, code_, text):
-    import auvtune.run
+    import auvtune.tuning.tune
 
-    real = auvtune.run.write_text
+    real = auvtune.tuning.tune.write_text
 
     def failing(path, text, **kwargs):
         if path.name == "response.csv":
             raise OSError(code_, os.strerror(code_), str(path))
         return real(path, text, **kwargs)
 
-    monkeypatch.setattr(auvtune.run, "write_text", failing)
+    monkeypatch.setattr(auvtune.tuning.tune, "write_text", failing)
     out = tmp_path / "run"
     code, _, err = run_cli("pitch", *TINY, "--out", str(out))
     assert (code, err) == (1, f"error: cannot write {out / 'response.csv'}: {text}; the "
@@ -563,16 +563,16 @@ def test_the_file_size_limit_is_a_clean_error(run_cli, tmp_path, whole):
 
 
 def test_a_failed_write_of_a_results_folder_leaves_nothing(run_cli, tmp_path, monkeypatch):
-    import auvtune.results
+    import auvtune.runs.folders
 
-    real = auvtune.results.write_text
+    real = auvtune.runs.folders.write_text
 
     def failing(path, text):
         if path.name == "coupled_A.csv":
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
         real(path, text)
 
-    monkeypatch.setattr(auvtune.results, "write_text", failing)
+    monkeypatch.setattr(auvtune.runs.folders, "write_text", failing)
     out = tmp_path / "m"
     before = snapshot(tmp_path)
     code, _, err = run_cli("model", "--out", str(out))

@@ -6,8 +6,8 @@ import json
 
 import pytest
 
+from auvtune.analysis.reproduce import GROUPS, VERDICTS, Claim, reproduce, write_report
 from auvtune.errors import ConfigError
-from auvtune.reproduce import GROUPS, VERDICTS, Claim, reproduce, write_report
 
 
 @pytest.fixture(scope="module")

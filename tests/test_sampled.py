@@ -1,8 +1,8 @@
 """Analysis of the sampled loop against python-control and against matrices built here.
 
-The references never use auvtune.sampled: the plant is python-control's ``c2d`` (zero-order
+The references never use auvtune.loop.sampled: the plant is python-control's ``c2d`` (zero-order
 hold) of the full loop plant, not the simulator's reduced Schur form, and the PID is either
-:func:`auvtune.pid.discrete_pid` or the difference equations written out below.
+:func:`auvtune.loop.pid.discrete_pid` or the difference equations written out below.
 """
 
 from __future__ import annotations
@@ -14,16 +14,16 @@ import control as ct
 import numpy as np
 import pytest
 
-from auvtune.baseline import imc_baseline
-from auvtune.loops import LOOPS, PAPER_GAINS, build_loop
-from auvtune.pid import PIDGains, discrete_pid
-from auvtune.sampled import (
+from auvtune.loop.baseline import imc_baseline
+from auvtune.loop.discrete import discretise
+from auvtune.loop.pid import PIDGains, discrete_pid
+from auvtune.loop.plants import LOOPS, PAPER_GAINS, build_loop
+from auvtune.loop.sampled import (
     constraint_metrics,
     loop_frequency_response,
     sampled_margins,
     spectral_radius,
 )
-from auvtune.simulate import discretise
 
 DT = 0.05  # [s], the default sample time
 FILTER = 20.0  # [rad/s], the default derivative filter
@@ -47,7 +47,7 @@ def _c2d_plant(loop) -> ct.StateSpace:
 
 def _closed_loop_matrix(plant: ct.StateSpace, gains: PIDGains) -> np.ndarray:
     """State [x, I, f] of x+ = A x + B u, e = -C x, I+ = I + dt e, f+ = a f + (1 - a) e and
-    u = kp e + ki I + kd N (e - f): the loop the simulator steps (auvtune.pid)."""
+    u = kp e + ki I + kd N (e - f): the loop the simulator steps (auvtune.loop.pid)."""
     a = math.exp(-FILTER * DT)
     kdn = gains.kd * FILTER
     A, B, C = plant.A, plant.B, plant.C

@@ -9,9 +9,9 @@ import pytest
 import scipy.integrate
 import scipy.signal
 
-from auvtune.disturbances import WaveSpec, wave_realisation
-from auvtune.loops import build_loop
-from auvtune.seastate import energetic_band, filter_spectrum, fit_wave_filter, wave_spectrum
+from auvtune.loop.plants import build_loop
+from auvtune.sim.disturbances import WaveSpec, wave_realisation
+from auvtune.sim.seastate import energetic_band, filter_spectrum, fit_wave_filter, wave_spectrum
 
 HS, TP = 4.1, 2 * math.pi / 0.7302  # Table 3's height as Hs, its omega0 as the peak
 
@@ -104,7 +104,7 @@ def test_cli_sea_state_options(run_cli, tmp_path):
 
 
 def test_run_config_carries_sea_state_and_inner(tmp_path):
-    from auvtune.config import DEFAULT_OPTIONS, load_run_config, run_settings
+    from auvtune.runs.config import DEFAULT_OPTIONS, load_run_config, run_settings
 
     path = tmp_path / "run.toml"
     path.write_text('loop = "pitch"\ninner = "lqr"\n[scenario]\nwave = true\n'

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from auvtune.stress import assess_stress, buckling_pressure, fin_hydrodynamic_force
+from auvtune.analysis.stress import assess_stress, buckling_pressure, fin_hydrodynamic_force
 
 
 def test_long_tube_buckling_matches_roarks_worked_example():

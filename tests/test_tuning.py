@@ -7,14 +7,15 @@ import pandas as pd
 import pytest
 import scipy.signal
 
-from auvtune.cost import cost_bound, integral_costs, penalised
-from auvtune.disturbances import WaveSpec, wave_filter, wave_realisation
-from auvtune.loops import build_loop
-from auvtune.reference import reference_costs
-from auvtune.run import GA_LOG_COLUMNS, GAINS_COLUMNS, RESPONSE_COLUMNS, RunSettings, tune
-from auvtune.scenario import ScenarioSpec, build_scenarios, parse_current
-from auvtune.simulate import DiscreteLoop, Scenarios, discretise, simulate_batch
-from auvtune.tuning import GASettings, run_ga
+from auvtune.loop.discrete import DiscreteLoop, discretise
+from auvtune.loop.plants import build_loop
+from auvtune.sim.cost import cost_bound, integral_costs, penalised
+from auvtune.sim.disturbances import WaveSpec, wave_filter, wave_realisation
+from auvtune.sim.reference import reference_costs
+from auvtune.sim.scenarios import ScenarioSpec, build_scenarios, parse_current
+from auvtune.sim.simulate import Scenarios, simulate_batch
+from auvtune.tuning.ga import GASettings, run_ga
+from auvtune.tuning.tune import GA_LOG_COLUMNS, GAINS_COLUMNS, RESPONSE_COLUMNS, RunSettings, tune
 
 SMALL_GA = GASettings(population=12, generations=4)
 
@@ -200,7 +201,7 @@ def test_effort_weight_adds_the_control_variation(vehicle):
 
 
 def test_same_seed_identical_gains_csv(vehicle, tmp_path):
-    from auvtune.run import write_run
+    from auvtune.tuning.tune import write_run
 
     settings = RunSettings(loop="pitch", scenario=ScenarioSpec(horizon=40.0, wave=WaveSpec()),
                            ga=SMALL_GA, seed=11)
@@ -262,7 +263,7 @@ def test_bad_tuning_options_write_nothing(run_cli, tmp_path, args, message):
 
 
 def test_minimal_realisation_keeps_the_input_output_map(vehicle):
-    from auvtune.linalg import minimal_realisation
+    from auvtune.model.linalg import minimal_realisation
 
     loop = build_loop(vehicle, "velocity")
     a, b, c = minimal_realisation(loop.plant.A, loop.plant.B, loop.plant.C)

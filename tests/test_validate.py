@@ -9,12 +9,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from auvtune.baseline import imc_baseline
-from auvtune.loops import build_loop
+from auvtune.analysis.validate import VALIDATE_COLUMNS, NonlinearScenarios, simulate_nonlinear
+from auvtune.loop.baseline import imc_baseline
+from auvtune.loop.discrete import discretise
+from auvtune.loop.plants import build_loop
 from auvtune.model.nonlinear import nonlinear_model, trim
-from auvtune.scenario import DEFAULT_ATTITUDE_STEP
-from auvtune.simulate import Scenarios, discretise, simulate_batch
-from auvtune.validate import VALIDATE_COLUMNS, NonlinearScenarios, simulate_nonlinear
+from auvtune.sim.scenarios import DEFAULT_ATTITUDE_STEP
+from auvtune.sim.simulate import Scenarios, simulate_batch
 
 DT, HORIZON, BANDWIDTH = 0.05, 30.0, 20.0
 
@@ -84,7 +85,7 @@ def test_sensor_noise_enters_the_nonlinear_loop_as_the_linear_one(vehicle):
 @pytest.fixture(scope="module")
 def pitch_run(tmp_path_factory):
     """A short pitch run with waves (baseline, paper and one user gain set)."""
-    from auvtune.cli import main
+    from auvtune.cli.main import main
 
     folder = tmp_path_factory.mktemp("runs") / "pitch"
     with pytest.raises(SystemExit) as exit_info:
@@ -149,9 +150,9 @@ def test_with_the_munk_moment_the_pitch_loop_is_lost(tmp_path):
     the same terms in the linear one) the bare hull's heave-pitch is unstable (+3.86 1/s,
     docs/model.md) and the pitch loop cannot hold it with 1 N*m: the linear run diverges and
     the nonlinear vehicle tumbles past 90 deg, which validate names."""
-    from auvtune.config import DEFAULT_OPTIONS
-    from auvtune.runner import execute_run
-    from auvtune.validate import validate_run
+    from auvtune.analysis.validate import validate_run
+    from auvtune.runs.config import DEFAULT_OPTIONS
+    from auvtune.runs.execute import execute_run
 
     options = {**DEFAULT_OPTIONS, "loop": "pitch", "wave": True, "horizon": 20.0,
                "gains": ["11.789,4.04,23.83"]}
@@ -169,9 +170,9 @@ def test_validate_replays_the_runs_sensor_noise_on_both_loops(tmp_path):
     changes the ITAE several-fold, so both see one noise record; another seed changes both
     alike. (The paper's roll gains are left out: they hold the loop in a saturated limit
     cycle, where the two plants part whatever the noise.)"""
-    from auvtune.config import DEFAULT_OPTIONS
-    from auvtune.runner import execute_run
-    from auvtune.validate import validate_run
+    from auvtune.analysis.validate import validate_run
+    from auvtune.runs.config import DEFAULT_OPTIONS
+    from auvtune.runs.execute import execute_run
 
     step = 0.01 * DEFAULT_ATTITUDE_STEP
     options = {**DEFAULT_OPTIONS, "loop": "roll", "reference": step, "horizon": 10.0,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from auvtune.errors import ConfigError
-from auvtune.vehicle import load_vehicle
+from auvtune.model.vehicle import load_vehicle
 
 
 def test_every_entry_has_value_unit_source(vehicle):

@@ -17,7 +17,7 @@ Equations (per unit span, then times the span: model-notes erratum 2)::
     m (Zddot + b alphaddot) = L + F_a
     J alphaddot             = M + tau_a - b F_a
 
-where ``C{.}`` is the Theodorsen filter of :mod:`auvtune.theodorsen`.
+where ``C{.}`` is the Theodorsen filter of :mod:`auvtune.model.theodorsen`.
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ import numpy as np
 
 from auvtune.errors import ModelError
 from auvtune.model.scales import guarded_builder
-from auvtune.theodorsen import theodorsen_state_space
-from auvtune.vehicle import Vehicle
+from auvtune.model.theodorsen import theodorsen_state_space
+from auvtune.model.vehicle import Vehicle
 
 __all__ = [
     "INNER_LOOPS",

@@ -13,7 +13,7 @@ from auvtune.model.caudal import PolePlacement, caudal_fin, stabilised_caudal_fi
 from auvtune.model.dorsal import dorsal_fin
 from auvtune.model.hull import hull_surge_roll
 from auvtune.model.pectoral import pectoral_fin
-from auvtune.vehicle import Vehicle
+from auvtune.model.vehicle import Vehicle
 
 __all__ = ["COUPLED_OUTPUTS", "coupled_system", "subsystems"]
 

@@ -20,7 +20,7 @@ import control as ct
 import numpy as np
 
 from auvtune.model.scales import guarded_builder
-from auvtune.vehicle import Vehicle
+from auvtune.model.vehicle import Vehicle
 
 __all__ = ["fin_lift_terms", "hull_surge_roll", "munk_terms"]
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from auvtune.vehicle import Vehicle
+from auvtune.model.vehicle import Vehicle
 
 __all__ = ["fin_kinematics"]
 

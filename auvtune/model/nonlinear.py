@@ -51,7 +51,7 @@ from numba import njit
 from auvtune.errors import ModelError
 from auvtune.model.caudal import CAUDAL_STATES, PolePlacement, stabilised_caudal_fin
 from auvtune.model.hull import fin_lift_terms
-from auvtune.vehicle import Vehicle
+from auvtune.model.vehicle import Vehicle
 
 __all__ = ["STATES", "INPUTS", "NonlinearModel", "nonlinear_model", "derivatives",
            "kinetic_energy", "trim", "linearise", "fin_forces"]

@@ -24,7 +24,7 @@ import numpy as np
 
 from auvtune.model.hull import fin_lift_terms, munk_terms
 from auvtune.model.scales import guarded_builder
-from auvtune.vehicle import Vehicle
+from auvtune.model.vehicle import Vehicle
 
 __all__ = ["pectoral_fin"]
 

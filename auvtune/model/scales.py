@@ -26,7 +26,7 @@ import control as ct
 import numpy as np
 
 from auvtune.errors import ModelError
-from auvtune.vehicle import Vehicle
+from auvtune.model.vehicle import Vehicle
 
 __all__ = ["MAX_RATE", "SCALE_RANGE", "check_scales", "guarded_builder"]
 

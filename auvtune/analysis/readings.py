@@ -13,12 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auvtune.loops import closed_loop_poles
-from auvtune.metrics import recovery_time
+from auvtune.loop.plants import closed_loop_poles
 from auvtune.model import INNER_LOOPS
-from auvtune.run import RunResult, RunSettings, tune
-from auvtune.scenario import ScenarioSpec, parse_current
-from auvtune.vehicle import Vehicle
+from auvtune.model.vehicle import Vehicle
+from auvtune.sim.metrics import recovery_time
+from auvtune.sim.scenarios import ScenarioSpec, parse_current
+from auvtune.tuning.tune import RunResult, RunSettings, tune
 
 __all__ = ["PAPER_CURRENTS", "ReadingResult", "paper_outputs", "paper_velocity_runs"]
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import hankel2
 
-from auvtune.vehicle import Theodorsen
+from auvtune.model.vehicle import Theodorsen
 
 __all__ = [
     "theodorsen_exact",

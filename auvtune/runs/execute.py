@@ -1,6 +1,6 @@
 """Execute one tuning run into its folder: checkpoints every generation, resumable, atomic.
 
-Folder life cycle: the folder is locked (:func:`auvtune.results.locked`) for the whole run
+Folder life cycle: the folder is locked (:func:`auvtune.runs.folders.locked`) for the whole run
 and created with auvtune's marker; an existing folder is refused unless ``force`` (and it
 is auvtune's), and then the new run fills a staging folder ``.NAME.<pid>.new`` beside it
 that replaces it only once complete. ``checkpoint.json`` holds the kind of run, its
@@ -21,11 +21,12 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from auvtune.config import DEFAULT_OPTIONS, run_settings
 from auvtune.errors import ConfigError, Interrupted, ResultsError
 from auvtune.files import read_checkpoint
-from auvtune.pid import parse_gains
-from auvtune.results import (
+from auvtune.loop.pid import parse_gains
+from auvtune.model.vehicle import Vehicle, default_vehicle_path, load_vehicle
+from auvtune.runs.config import DEFAULT_OPTIONS, run_settings
+from auvtune.runs.folders import (
     MARKER,
     cannot_write,
     claimed,
@@ -35,8 +36,7 @@ from auvtune.results import (
     move_into_place,
     write_json,
 )
-from auvtune.run import RunResult, tune, write_run
-from auvtune.vehicle import Vehicle, default_vehicle_path, load_vehicle
+from auvtune.tuning.tune import RunResult, tune, write_run
 
 __all__ = ["CHECKPOINT", "complete_options", "execute_run", "find_checkpoint", "input_digest",
            "is_complete", "load_vehicle_for"]
@@ -136,7 +136,7 @@ def execute_run(
     Parameters
     ----------
     options : dict or None
-        Complete options (:data:`auvtune.config.DEFAULT_OPTIONS` keys); ``None`` with
+        Complete options (:data:`auvtune.runs.config.DEFAULT_OPTIONS` keys); ``None`` with
         ``resume`` takes them from the checkpoint.
     folder : Path
     force : bool

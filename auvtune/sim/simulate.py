@@ -3,7 +3,7 @@ every plant) at once.
 
 This is the GA's hot path. The loop plant is discretised once (exact zero-order hold); all
 ``P`` candidates times ``K`` plants times ``S`` scenarios are stepped with the sampled PID
-of :mod:`auvtune.pid` (saturation and clamping anti-windup optional) by one compiled kernel
+of :mod:`auvtune.loop.pid` (saturation and clamping anti-windup optional) by one compiled kernel
 (numba), which accumulates the integral costs as it goes, so no history is stored unless
 asked for. Rows run in blocks of :data:`LANES` across vector lanes, blocks in parallel
 over the cores (:func:`set_threads`); each row does the operations of a one-row scalar
@@ -19,40 +19,19 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-import scipy.linalg
-import scipy.signal
 from numba import njit, prange
 
 from auvtune.errors import ConfigError, ModelError
-from auvtune.linalg import minimal_realisation
-from auvtune.loops import LoopPlant
-from auvtune.metrics import RECOVERY_BAND
+from auvtune.loop.discrete import DiscreteLoop
+from auvtune.sim.metrics import RECOVERY_BAND
 
-__all__ = ["DiscreteLoop", "Scenarios", "BatchResult", "discretise", "set_threads",
-           "simulate_batch"]
+__all__ = ["Scenarios", "BatchResult", "set_threads", "simulate_batch"]
 
 _COST_ORDER = ("iae", "ise", "itae", "itse", "control_tv", "control_rms")
 DERIVATIVE_MODES = ("error", "measurement")
 
-# |e| beyond this multiple of the scenario's scale counts as divergence (see auvtune.cost)
+# |e| beyond this multiple of the scenario's scale counts as divergence (see auvtune.sim.cost)
 ERROR_BOUND_FACTOR = 1e3
-
-
-@dataclass(frozen=True)
-class DiscreteLoop:
-    """Zero-order-hold discretisation of a loop plant: x+ = Ad x + bu u + bd d, y = c x.
-
-    ``first_column[i]`` is the first non-zero column of row i of ``ad``: the matrix is in
-    real Schur form (quasi upper triangular), so the kernel skips the zeros below it.
-    """
-
-    ad: np.ndarray
-    bu: np.ndarray
-    bd: np.ndarray
-    c: np.ndarray
-    dt: float
-    limit: float
-    first_column: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -101,30 +80,6 @@ class BatchResult:
     recovery_time: np.ndarray | None = None
     outputs: np.ndarray | None = None
     controls: np.ndarray | None = None
-
-
-def discretise(loop: LoopPlant, dt: float) -> DiscreteLoop:
-    """Exact zero-order-hold discretisation of the loop plant, in few and cheap states.
-
-    The plant is first reduced to its minimal realisation (the velocity loop's roll states,
-    for one, do not reach its output), discretised with one matrix exponential, and put in
-    real Schur form by an orthogonal change of state: the same input-output map with about
-    half the multiplications per step.
-    """
-    a, b, c = minimal_realisation(loop.plant.A, loop.plant.B, loop.plant.C)
-    a_d, b_d, *_ = scipy.signal.cont2discrete((a, b, c, np.zeros((1, 2))), dt, "zoh")
-    schur, z = scipy.linalg.schur(a_d, output="real")
-    schur = np.triu(schur, -1)  # rounding below the quasi-triangle is exactly zero now
-    first = [i - 1 if i > 0 and schur[i, i - 1] != 0.0 else i for i in range(len(schur))]
-    return DiscreteLoop(
-        ad=np.ascontiguousarray(schur),
-        bu=z.T @ b_d[:, 0],
-        bd=z.T @ b_d[:, 1],
-        c=z.T @ np.asarray(c[0]),
-        dt=dt,
-        limit=loop.limit,
-        first_column=np.array(first, dtype=np.int64),
-    )
 
 
 # Rows stepped together by one thread. Each of the kernel's per-row loops runs over the
@@ -282,7 +237,7 @@ def _simulate_blocks(ad, first_column, order, bu, bd, c, limit, kp, ki, kdn, sce
     row's result does not depend on its block, its thread or the number of threads.
 
     Accumulates IAE, ISE, ITAE, ITSE of the true error r - y (rectangle rule,
-    :mod:`auvtune.cost`), the total variation of the actuator command,
+    :mod:`auvtune.sim.cost`), the total variation of the actuator command,
     sum |u_k - u_(k-1)|, and sum u_k^2 in ``costs``.
     After divergence the error is held at ``bound`` for the rest of the horizon.
     The controller sees y_m = y + noise: proportional on b r - y_m, integral on r - y_m,

@@ -25,10 +25,17 @@ from pathlib import Path
 
 import pandas as pd
 
-from auvtune.config import BatchRun
 from auvtune.errors import AuvtuneError, Interrupted, ResultsError
 from auvtune.files import read_gains, read_json
-from auvtune.results import (
+from auvtune.runs.config import BatchRun
+from auvtune.runs.execute import (
+    complete_options,
+    execute_run,
+    find_checkpoint,
+    input_digest,
+    is_complete,
+)
+from auvtune.runs.folders import (
     MARKER,
     cannot_write,
     check_folder_name,
@@ -38,13 +45,6 @@ from auvtune.results import (
     mark,
     write_csv,
     write_json,
-)
-from auvtune.runner import (
-    complete_options,
-    execute_run,
-    find_checkpoint,
-    input_digest,
-    is_complete,
 )
 
 __all__ = ["SUMMARY_COLUMNS", "BatchStopped", "execute_batch_run", "run_batch"]

@@ -1,6 +1,6 @@
 """A plain reference evaluator: each candidate's closed loop built with python-control.
 
-It builds the same sampled loop as :func:`auvtune.simulate.simulate_batch` (ZOH plant,
+It builds the same sampled loop as :func:`auvtune.sim.simulate.simulate_batch` (ZOH plant,
 sampled PID, no saturation) one candidate at a time, from the loop's continuous plant
 with python-control alone (``c2d``, ``interconnect``, ``forced_response``), so that it
 shares none of the batched evaluator's reduction, discretisation or stepping. Slow by
@@ -12,10 +12,10 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from auvtune.cost import integral_costs
-from auvtune.loops import LoopPlant
-from auvtune.pid import PIDGains, discrete_pid_2dof
-from auvtune.simulate import Scenarios
+from auvtune.loop.pid import PIDGains, discrete_pid_2dof
+from auvtune.loop.plants import LoopPlant
+from auvtune.sim.cost import integral_costs
+from auvtune.sim.simulate import Scenarios
 
 __all__ = ["reference_costs"]
 
@@ -26,7 +26,7 @@ def reference_costs(
 ) -> dict[str, np.ndarray]:
     """Costs ``(P, S)`` of the linear (unsaturated) loops, candidate by candidate.
 
-    The PID is :func:`auvtune.pid.discrete_pid_2dof` (the error form by default).
+    The PID is :func:`auvtune.loop.pid.discrete_pid_2dof` (the error form by default).
     """
     gains = np.atleast_2d(gains)
     plant = ct.c2d(ct.ss(loop.plant.A, loop.plant.B, loop.plant.C, loop.plant.D), dt, "zoh")

@@ -49,7 +49,7 @@ from dataclasses import dataclass
 
 from auvtune.errors import ConfigError
 from auvtune.limits import MAX_CURRENT_SPEED, MAX_DEPTH, MAX_SPEED_REFERENCE
-from auvtune.vehicle import Vehicle
+from auvtune.model.vehicle import Vehicle
 
 __all__ = [
     "BUCKLING_SAFETY_FACTOR",

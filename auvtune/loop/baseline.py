@@ -31,9 +31,9 @@ import control as ct
 import numpy as np
 
 from auvtune.errors import ModelError
-from auvtune.linalg import minimal_realisation
-from auvtune.loops import LoopPlant
-from auvtune.pid import PIDGains
+from auvtune.loop.pid import PIDGains
+from auvtune.loop.plants import LoopPlant
+from auvtune.model.linalg import minimal_realisation
 
 __all__ = ["FirstOrderFit", "fit_first_order", "imc_baseline", "integrator_count"]
 

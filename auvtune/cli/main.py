@@ -48,13 +48,13 @@ def _console() -> Console:
 
 
 def _set_threads(threads: int | None) -> None:
-    from auvtune.simulate import set_threads
+    from auvtune.sim.simulate import set_threads
 
     set_threads(threads)
 
 
 def _vehicle(path: Path | None):
-    from auvtune.vehicle import load_vehicle
+    from auvtune.model.vehicle import load_vehicle
 
     return load_vehicle(path)
 
@@ -105,7 +105,7 @@ def analyze(
     Poles, controllability rank, margins per channel, the caudal fin's transfer matrix and
     pole placement, the Lyapunov certificate and the Theodorsen approximation error
     (paper Sec. 4)."""
-    from auvtune.analysis import analyze as run_analysis
+    from auvtune.analysis.stability import analyze as run_analysis
 
     model = _vehicle(vehicle)
     report = run_analysis(model, parse_poles(poles) if poles is not None else None, inner)
@@ -122,7 +122,7 @@ def analyze(
 def _write_bode_plots(model, report, folder: Path, force: bool) -> None:
     from auvtune.model import caudal_fin, coupled_system
     from auvtune.plots import bode_png
-    from auvtune.results import run_folder
+    from auvtune.runs.folders import run_folder
 
     caudal = caudal_fin(model)
     coupled = coupled_system(model, stabilised=True, placement=report.pole_placement)
@@ -248,7 +248,7 @@ def model(
 
     Rows and columns carry the signal names."""
     from auvtune.model import coupled_system, subsystems
-    from auvtune.results import run_folder, state_space_frames, write_csv
+    from auvtune.runs.folders import run_folder, state_space_frames, write_csv
 
     model_ = _vehicle(vehicle)
     systems = subsystems(model_)
@@ -283,7 +283,7 @@ def stress(
     governing mode and the hull's collapse depth."""
     from dataclasses import asdict
 
-    from auvtune.stress import PAPER_STRESS_MPA, assess_stress
+    from auvtune.analysis.stress import PAPER_STRESS_MPA, assess_stress
 
     report = assess_stress(
         _vehicle(vehicle), depth=depth, speed=speed, current=current, material=material
@@ -468,9 +468,9 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from auvtune.config import DEFAULT_OPTIONS, load_run_config, run_estimate, run_settings
     from auvtune.model.scales import check_scales
-    from auvtune.runner import execute_run
+    from auvtune.runs.config import DEFAULT_OPTIONS, load_run_config, run_estimate, run_settings
+    from auvtune.runs.execute import execute_run
 
     if resume is not None:
         if config is not None or explicit:
@@ -604,8 +604,8 @@ def batch(
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from auvtune.batch import BatchStopped, run_batch
-    from auvtune.config import load_batch
+    from auvtune.runs.batch import BatchStopped, run_batch
+    from auvtune.runs.config import load_batch
 
     runs = load_batch(file)
     folder = out or Path("results") / f"batch-{file.stem}"
@@ -671,9 +671,9 @@ def robust(
     whose sampled loop stays stable, the distribution of its Ms, the cost's median, 95th
     percentile and worst case, and the coefficients that hurt most; writes robust.csv,
     sensitivity.csv, summary.json and robust.png."""
+    from auvtune.analysis.robust import assess_robustness, parse_spread
     from auvtune.plots import robustness_png
-    from auvtune.results import refuse_existing, run_folder, write_csv, write_json
-    from auvtune.robust import assess_robustness, parse_spread
+    from auvtune.runs.folders import refuse_existing, run_folder, write_csv, write_json
 
     _set_threads(threads)
     fraction = parse_spread(spread)
@@ -738,9 +738,9 @@ def validate(
     Same sampled PID, saturation, inner loop and scenarios as the linear evaluation; writes
     validate.csv (linear and nonlinear metrics, their differences and where they disagree),
     response_nonlinear.csv and validate.png."""
+    from auvtune.analysis.validate import ITAE_THRESHOLD, OUTPUT_THRESHOLD, validate_run
     from auvtune.plots import validation_png
-    from auvtune.results import refuse_existing, run_folder, write_csv
-    from auvtune.validate import ITAE_THRESHOLD, OUTPUT_THRESHOLD, validate_run
+    from auvtune.runs.folders import refuse_existing, run_folder, write_csv
 
     folder = out or run_dir / "validate"
     refuse_existing(folder, force=force)  # before the simulation, not after it
@@ -785,9 +785,9 @@ def reproduce(
     For each claim: the paper's value, auvtune's value under each inner-loop reading, a
     verdict and the explanation; writes report.md, report.json and the analogues of the
     paper's Figs. 9 and 12-16 (short GA runs included; well under two minutes)."""
-    from auvtune.reproduce import reproduce as run_reproduce
-    from auvtune.reproduce import write_report
-    from auvtune.results import refuse_existing
+    from auvtune.analysis.reproduce import reproduce as run_reproduce
+    from auvtune.analysis.reproduce import write_report
+    from auvtune.runs.folders import refuse_existing
 
     refuse_existing(out, force=force)  # before the work, not after it
     report = run_reproduce(_vehicle(vehicle))

@@ -3,7 +3,7 @@
 A run's settings pass through one flat dict of *options*, keyed like the command-line
 options (``current``, ``population``, ``wave_damping``, ...). Defaults, then a config file,
 then the options given on the command line fill it in that order; :func:`run_settings`
-turns it into a validated :class:`~auvtune.run.RunSettings`. Config files are data: they
+turns it into a validated :class:`~auvtune.tuning.tune.RunSettings`. Config files are data: they
 are parsed as TOML and validated, never executed.
 """
 
@@ -16,8 +16,6 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
-from auvtune.constraints import Constraints
-from auvtune.disturbances import TABLE3_PEAK_PERIOD, WaveSpec
 from auvtune.errors import AuvtuneError, ConfigError
 from auvtune.files import read_toml, schema_error
 from auvtune.limits import (
@@ -32,11 +30,13 @@ from auvtune.limits import (
     check_count,
     estimate_run,
 )
-from auvtune.loops import LOOPS
-from auvtune.results import check_folder_name, first_collision
-from auvtune.run import RunSettings, parse_bounds
-from auvtune.scenario import ScenarioSpec, parse_current
-from auvtune.tuning import GASettings
+from auvtune.loop.plants import LOOPS
+from auvtune.runs.folders import check_folder_name, first_collision
+from auvtune.sim.disturbances import TABLE3_PEAK_PERIOD, WaveSpec
+from auvtune.sim.scenarios import ScenarioSpec, parse_current
+from auvtune.tuning.constraints import Constraints
+from auvtune.tuning.ga import GASettings
+from auvtune.tuning.tune import RunSettings, parse_bounds
 
 __all__ = [
     "DEFAULT_OPTIONS",
@@ -434,7 +434,7 @@ def load_batch(path: str | Path) -> list[BatchRun]:
                           "would share one folder (names must differ beyond case and "
                           "Unicode form)")
     from auvtune.model.scales import check_scales
-    from auvtune.runner import load_vehicle_for
+    from auvtune.runs.execute import load_vehicle_for
 
     checked: set[str] = set()
     for run in runs:  # validate every run, and every vehicle it names, before any starts

@@ -10,8 +10,8 @@ Each constraint is normalised by its own limit, so that the terms add up without
 Each term is capped at ``TERM_CAP``; a sampled closed loop that is not stable (spectral
 radius >= 1) has violation ``UNSTABLE * spectral radius``, above every stable candidate's
 violation and smaller the closer it is to stability. Margins are those of the sampled loop
-(:mod:`auvtune.sampled`). Feasible means a violation of exactly 0. The GA ranks candidates
-by Deb's feasibility rules (:mod:`auvtune.tuning`): feasible before infeasible, feasible by
+(:mod:`auvtune.loop.sampled`). Feasible means a violation of exactly 0. The GA ranks candidates
+by Deb's feasibility rules (:mod:`auvtune.tuning.ga`): feasible before infeasible, feasible by
 cost, infeasible by violation.
 """
 
@@ -86,7 +86,7 @@ def violation(constraints: Constraints, metrics: dict[str, np.ndarray],
               recovery_s: np.ndarray | None = None) -> np.ndarray:
     """Total normalised violation ``(P,)`` (0 = feasible); see the module docstring.
 
-    ``metrics`` is :func:`auvtune.sampled.constraint_metrics`'s result; ``recovery_s`` the
+    ``metrics`` is :func:`auvtune.loop.sampled.constraint_metrics`'s result; ``recovery_s`` the
     worst recovery time per candidate (needed with ``max_recovery_s``).
     """
     rho = np.asarray(metrics["spectral_radius"], dtype=float)

@@ -11,9 +11,9 @@ Forms (``WaveSpec.form``):
 
 - ``"sea-state"`` (default): omega_0, lambda, sigma fitted to a Pierson-Moskowitz or
   JONSWAP spectrum of significant height ``hs`` and peak period ``tp``
-  (:mod:`auvtune.seastate`); the output is the surface elevation [m], and the loads follow
+  (:mod:`auvtune.sim.seastate`); the output is the surface elevation [m], and the loads follow
   from the vehicle's inertia with depth attenuation
-  (:meth:`auvtune.loops.LoopPlant.sea_wave_gain`).
+  (:meth:`auvtune.loop.plants.LoopPlant.sea_wave_gain`).
 - ``"paper"``: Table 3's numbers as the paper prints them, omega_0 = 0.7302 rad/s and
   sigma = 1639.98, with lambda = 0.1 (assumed); 1639.98 is Table 3's wave *intensity*
   [W/m^2], not a filter gain, and the loads are the vehicle file's ``wave_*_gain`` per unit
@@ -32,7 +32,7 @@ import scipy.signal
 
 from auvtune import limits
 from auvtune.errors import ConfigError
-from auvtune.seastate import SPECTRA, FilterFit, fit_wave_filter
+from auvtune.sim.seastate import SPECTRA, FilterFit, fit_wave_filter
 
 __all__ = ["WAVE_FORMS", "WaveSpec", "current_step", "wave_filter", "wave_realisation"]
 

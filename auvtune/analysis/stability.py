@@ -1,5 +1,5 @@
 """Stability analysis (paper Sec. 4): poles, controllability, margins, pole placement, Lyapunov;
-and the sampled loops closed by the paper's gains (:mod:`auvtune.sampled`)."""
+and the sampled loops closed by the paper's gains (:mod:`auvtune.loop.sampled`)."""
 
 from __future__ import annotations
 
@@ -10,16 +10,16 @@ import control as ct
 import numpy as np
 import scipy.linalg
 
-from auvtune.linalg import controllable_basis
-from auvtune.loops import PAPER_GAINS, build_loop
+from auvtune.loop.discrete import discretise
+from auvtune.loop.plants import PAPER_GAINS, build_loop
+from auvtune.loop.sampled import SampledMargins, sampled_margins
 from auvtune.model import coupled_system, inner_feedback, subsystems
 from auvtune.model.caudal import PolePlacement
-from auvtune.run import RunSettings
-from auvtune.sampled import SampledMargins, sampled_margins
-from auvtune.scenario import ScenarioSpec
-from auvtune.simulate import discretise
-from auvtune.theodorsen import approximation_error
-from auvtune.vehicle import Vehicle
+from auvtune.model.linalg import controllable_basis
+from auvtune.model.theodorsen import approximation_error
+from auvtune.model.vehicle import Vehicle
+from auvtune.sim.scenarios import ScenarioSpec
+from auvtune.tuning.tune import RunSettings
 
 __all__ = [
     "ChannelMargin",
@@ -77,7 +77,7 @@ class SystemReport:
 
 @dataclass(frozen=True)
 class PaperLoopMargins:
-    """One loop closed by one of the paper's gain sets, as sampled (auvtune.sampled)."""
+    """One loop closed by one of the paper's gain sets, as sampled (auvtune.loop.sampled)."""
 
     loop: str
     equation: str
@@ -87,7 +87,7 @@ class PaperLoopMargins:
     margins: SampledMargins
 
 
-# the paper's equation of each gain set of auvtune.loops.PAPER_GAINS
+# the paper's equation of each gain set of auvtune.loop.plants.PAPER_GAINS
 _PAPER_EQUATIONS = {("velocity", False): "Eq. 60", ("velocity", True): "Eq. 61",
                     ("roll", True): "Eq. 62", ("pitch", True): "Eq. 63"}
 
@@ -167,7 +167,7 @@ def channel_margins(system: ct.StateSpace) -> list[ChannelMargin]:
 
 
 def controllability_rank(a: np.ndarray, b: np.ndarray) -> int:
-    """Dimension of the controllable subspace (see :func:`auvtune.linalg.controllable_basis`)."""
+    """Dimension of the controllable subspace (:func:`auvtune.model.linalg.controllable_basis`)."""
     return int(controllable_basis(a, b).shape[1])
 
 

@@ -98,7 +98,7 @@ def discrete_pid_2dof(gains: PIDGains, filter_bandwidth: float, dt: float, *,
                       setpoint_weight: float = 1.0, derivative: str = "error") -> ct.StateSpace:
     """The sampled two-degree-of-freedom PID without saturation (inputs r, y; output u).
 
-    As the kernel of :mod:`auvtune.simulate` steps it: integral of r - y (forward
+    As the kernel of :mod:`auvtune.sim.simulate` steps it: integral of r - y (forward
     rectangle), derivative filter on r - y (``derivative="error"``) or on -y
     (``"measurement"``), proportional on b r - y.
     """

@@ -2,7 +2,7 @@
 selection, elitism through a hall of fame. DEAP is imported only here.
 
 Each generation's new individuals are evaluated in one batch call, so the whole
-population is simulated together (:mod:`auvtune.simulate`). DEAP's operators draw from
+population is simulated together (:mod:`auvtune.sim.simulate`). DEAP's operators draw from
 the global ``random`` module, which other threads of the process (a Dask worker's, say)
 draw from too; a run therefore owns a private ``random.Random(seed)`` and lends it to
 DEAP's operator modules only while it selects and varies, under a lock (DEAP issue #75).

@@ -40,13 +40,11 @@ import numpy as np
 import pandas as pd
 from numba import njit
 
-from auvtune.config import DEFAULT_OPTIONS, run_settings
-from auvtune.cost import integral_costs
-from auvtune.disturbances import current_step, wave_realisation
 from auvtune.errors import ConfigError, ModelError, ResultsError
 from auvtune.files import read_gains, read_run_record
-from auvtune.loops import LoopPlant, build_loop
-from auvtune.metrics import recovery_time, step_metrics
+from auvtune.loop.discrete import discretise
+from auvtune.loop.pid import PIDGains
+from auvtune.loop.plants import LoopPlant, build_loop
 from auvtune.model.caudal import inner_feedback
 from auvtune.model.nonlinear import (
     INPUTS,
@@ -56,11 +54,14 @@ from auvtune.model.nonlinear import (
     nonlinear_model,
     trim,
 )
-from auvtune.pid import PIDGains
-from auvtune.run import RunSettings, make_evaluator
-from auvtune.runner import is_complete, load_vehicle_for
-from auvtune.scenario import build_scenarios, wave_disturbance_gain
-from auvtune.simulate import Scenarios, discretise
+from auvtune.runs.config import DEFAULT_OPTIONS, run_settings
+from auvtune.runs.execute import is_complete, load_vehicle_for
+from auvtune.sim.cost import integral_costs
+from auvtune.sim.disturbances import current_step, wave_realisation
+from auvtune.sim.metrics import recovery_time, step_metrics
+from auvtune.sim.scenarios import build_scenarios, wave_disturbance_gain
+from auvtune.sim.simulate import Scenarios
+from auvtune.tuning.tune import RunSettings, make_evaluator
 
 __all__ = ["ITAE_THRESHOLD", "OUTPUT_THRESHOLD", "LARGE_ANGLE_DEG", "VALIDATE_COLUMNS",
            "NonlinearScenarios", "NonlinearResult", "Validation", "nonlinear_scenarios",
@@ -136,7 +137,7 @@ def nonlinear_scenarios(loop: LoopPlant, settings: RunSettings, cruise_speed: fl
     Raises
     ------
     ConfigError
-        As :func:`auvtune.scenario.build_scenarios`.
+        As :func:`auvtune.sim.scenarios.build_scenarios`.
     ModelError
         If current and waves do not add up to the linear scenarios' disturbance.
     """
@@ -158,7 +159,7 @@ def nonlinear_scenarios(loop: LoopPlant, settings: RunSettings, cruise_speed: fl
     rebuilt = current + gain * wave
     if not np.allclose(rebuilt, linear.disturbance, rtol=0, atol=1e-12):
         raise ModelError("cannot split the run's disturbance into current and waves: "
-                         "auvtune.scenario builds them differently from auvtune.validate")
+                         "the scenarios module builds them differently from this one")
     return NonlinearScenarios(linear=linear, current=current,
                               wave=force_per_disturbance * gain * wave,
                               current_time=spec.current_time if spec.currents else None)
@@ -173,7 +174,7 @@ def _closed_loop(x0, held, command_index, output_index, wave_index, bias, operat
                  diverged):  # pragma: no cover - compiled by numba
     """Sampled PID on the nonlinear plant, RK4 between samples; row = cand * n_scen + s.
 
-    The controller is the linear kernel's (:func:`auvtune.simulate._step_block`), step for
+    The controller is the linear kernel's (:func:`auvtune.sim.simulate._step_block`), step for
     step, on deviations from ``operating``: it sees y_m = y + noise, proportional on
     b r - y_m, integral on r - y_m (clamped when saturated with r - y_m pushing further
     out), derivative on r - y_m or -y_m; divergence is judged on the true error r - y.
@@ -307,9 +308,9 @@ def simulate_nonlinear(
     substeps : int, optional
         RK4 steps per sample (:func:`substeps_for` by default).
     setpoint_weight : float
-        b of the proportional term Kp (b r - y_m), as :func:`auvtune.simulate.simulate_batch`.
+        b of the proportional term Kp (b r - y_m), as :func:`auvtune.sim.simulate.simulate_batch`.
     derivative : {"error", "measurement"}
-        What the derivative term differentiates, as :func:`auvtune.simulate.simulate_batch`.
+        What the derivative term differentiates, as :func:`auvtune.sim.simulate.simulate_batch`.
         The sensor noise is ``scenarios.linear.noise`` (none if ``None``), the linear
         evaluation's record.
 
@@ -365,7 +366,7 @@ class Validation:
 
 def _recovery_time(time, output, reference, start) -> float:
     """Seconds after ``start`` until the output is back within the band for good, as the
-    linear run measures it (:func:`auvtune.metrics.recovery_time`); NaN without a step."""
+    linear run measures it (:func:`auvtune.sim.metrics.recovery_time`); NaN without a step."""
     if start is None or reference == 0.0:
         return float("nan")
     return recovery_time(time, output, reference, start)
@@ -444,7 +445,7 @@ def validate_run(run_dir: Path, overrides: dict | None = None) -> Validation:
         A folder written by a tuning command or ``simulate``.
     overrides : dict, optional
         Scenario options replacing the run's (``current``, ``wave``, ``reference`` and the
-        other keys of :data:`auvtune.config.DEFAULT_OPTIONS`).
+        other keys of :data:`auvtune.runs.config.DEFAULT_OPTIONS`).
 
     Returns
     -------

@@ -6,7 +6,7 @@ set of the run (GA, baseline, paper, user) is evaluated on the same perturbed ve
 the run's own scenarios; the caudal fin keeps the nominal vehicle's pole-placement gain,
 as a real controller would. A sample is stable when the linear sampled closed loop (the
 perturbed vehicle's zero-order-hold plant at the run's dt and the sampled PID,
-:mod:`auvtune.sampled`) has spectral radius < 1; its sensitivity peak Ms is that loop's
+:mod:`auvtune.loop.sampled`) has spectral radius < 1; its sensitivity peak Ms is that loop's
 max |1/(1 + L)|. The coefficients that hurt most are those whose factor correlates most
 with the cost (Spearman rank correlation).
 """
@@ -22,18 +22,18 @@ import numpy as np
 import pandas as pd
 import scipy.stats
 
-from auvtune.config import run_settings
-from auvtune.cost import combine_costs
 from auvtune.errors import ConfigError, ResultsError
 from auvtune.files import read_gains, read_run_record
 from auvtune.limits import MAX_SAMPLES, check_count
-from auvtune.loops import build_loop
+from auvtune.loop.discrete import discretise
+from auvtune.loop.plants import build_loop
+from auvtune.loop.sampled import constraint_metrics
 from auvtune.model import inner_feedback
-from auvtune.run import make_evaluator
-from auvtune.runner import is_complete, load_vehicle_for
-from auvtune.sampled import constraint_metrics
-from auvtune.scenario import build_scenarios
-from auvtune.simulate import discretise
+from auvtune.runs.config import run_settings
+from auvtune.runs.execute import is_complete, load_vehicle_for
+from auvtune.sim.cost import combine_costs
+from auvtune.sim.scenarios import build_scenarios
+from auvtune.tuning.tune import make_evaluator
 
 __all__ = ["PERTURBED", "RobustnessReport", "assess_robustness", "parse_spread"]
 

@@ -1,8 +1,8 @@
 """Analysis of the sampled loop: stability, margins and sensitivity peaks of the loop as the
 simulator steps it.
 
-The loop is the zero-order-hold plant of :func:`auvtune.simulate.discretise` closed by the
-sampled PID of :mod:`auvtune.pid` (no saturation), with ``y_k = c x_k`` and
+The loop is the zero-order-hold plant of :func:`auvtune.sim.simulate.discretise` closed by the
+sampled PID of :mod:`auvtune.loop.pid` (no saturation), with ``y_k = c x_k`` and
 
 .. math::
 
@@ -38,8 +38,8 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-from auvtune.pid import PIDGains
-from auvtune.simulate import DiscreteLoop
+from auvtune.loop.discrete import DiscreteLoop
+from auvtune.loop.pid import PIDGains
 
 __all__ = ["PlantOnGrid", "SampledMargins", "closed_loop_matrices", "constraint_metrics",
            "frequency_grid", "loop_frequency_response", "plant_on_grid", "sampled_margins",

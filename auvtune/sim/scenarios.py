@@ -8,7 +8,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from auvtune.disturbances import WaveSpec, current_step, wave_realisation
 from auvtune.errors import ConfigError
 from auvtune.limits import (
     BYTES_PER_RESPONSE_ROW,
@@ -21,8 +20,9 @@ from auvtune.limits import (
     check_count,
     human_bytes,
 )
-from auvtune.loops import LoopPlant
-from auvtune.simulate import ERROR_BOUND_FACTOR, Scenarios
+from auvtune.loop.plants import LoopPlant
+from auvtune.sim.disturbances import WaveSpec, current_step, wave_realisation
+from auvtune.sim.simulate import ERROR_BOUND_FACTOR, Scenarios
 
 __all__ = ["ScenarioSpec", "build_scenarios", "parse_current", "wave_disturbance_gain",
            "DEFAULT_ATTITUDE_STEP"]

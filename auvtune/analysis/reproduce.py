@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from auvtune.errors import ConfigError
-from auvtune.vehicle import Vehicle
+from auvtune.model.vehicle import Vehicle
 
 __all__ = ["GROUPS", "VERDICTS", "Claim", "ReproduceReport", "reproduce", "write_report"]
 
@@ -91,7 +91,7 @@ def _g(value: float, digits: int = 4, unit: str = "") -> str:
 
 
 def _stress_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
-    from auvtune.stress import PAPER_STRESS_MPA, assess_stress
+    from auvtune.analysis.stress import PAPER_STRESS_MPA, assess_stress
 
     report = assess_stress(vehicle)
     fast = assess_stress(vehicle, current=4.0)
@@ -154,7 +154,7 @@ def _stress_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
 def _analysis_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
     import control as ct
 
-    from auvtune.analysis import analyze
+    from auvtune.analysis.stability import analyze
     from auvtune.model import caudal_fin, coupled_system
 
     reports = {inner: analyze(vehicle, inner=inner) for inner in READINGS}
@@ -171,7 +171,7 @@ def _analysis_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
               for inner in READINGS}
 
     def margins_positive(inner: str) -> str:
-        from auvtune.cli import _MAIN_CHANNELS
+        from auvtune.cli.main import _MAIN_CHANNELS
 
         rep = reports[inner].systems["coupled_stabilised"]
         main = [m for m in rep.margins if (m.input, m.output) in _MAIN_CHANNELS]
@@ -182,7 +182,7 @@ def _analysis_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
         return f"min GM {_g(worst_gm, 3, 'dB')}, min PM {_g(worst_pm, 3, 'deg')}"
 
     def positive(inner: str) -> bool:
-        from auvtune.cli import _MAIN_CHANNELS
+        from auvtune.cli.main import _MAIN_CHANNELS
 
         rep = reports[inner].systems["coupled_stabilised"]
         return all((m.gain_margin_db is None or m.gain_margin_db > 0)
@@ -272,7 +272,7 @@ def _analysis_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
                  folder / "fig09_caudal_bode.png", "Caudal fin MIMO Bode (analogue of Fig. 9)")
 
     def fig12(folder: Path) -> None:
-        from auvtune.cli import _MAIN_CHANNELS
+        from auvtune.cli.main import _MAIN_CHANNELS
         from auvtune.plots import bode_png
 
         system = coupled_system(vehicle, stabilised=True, placement=placement)
@@ -285,9 +285,9 @@ def _analysis_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
 
 
 def _model_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
-    from auvtune.loops import build_loop
+    from auvtune.loop.plants import build_loop
     from auvtune.model import inner_feedback
-    from auvtune.seastate import fit_wave_filter
+    from auvtune.sim.seastate import fit_wave_filter
 
     h = vehicle.hull
     speed = vehicle.environment.cruise_speed
@@ -307,8 +307,8 @@ def _model_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
         dc = fin.C @ np.linalg.solve(-a_cl, fin.B @ feedback.reference_gain)
         thrust[inner] = (f"{dc[0, 0] * vehicle.caudal_fin.max_force:.4g} N, "
                          f"{dc[1, 1] * vehicle.caudal_fin.max_torque:.4g} N*m")
-    from auvtune.linalg import controllable_basis
     from auvtune.model import coupled_system
+    from auvtune.model.linalg import controllable_basis
 
     coupled = coupled_system(vehicle, stabilised=True)
     reach = controllable_basis(coupled.A, coupled.B[:, [coupled.input_labels.index("u_c")]])
@@ -352,7 +352,7 @@ def _model_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
 
 
 def _velocity_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
-    from auvtune.readings import paper_velocity_runs
+    from auvtune.analysis.readings import paper_velocity_runs
 
     readings = paper_velocity_runs(vehicle)
 
@@ -402,10 +402,10 @@ def _readings_figure(readings, folder: Path) -> None:
 
 
 def _attitude_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
-    from auvtune.disturbances import WaveSpec
-    from auvtune.loops import PAPER_GAINS, closed_loop_poles
-    from auvtune.run import RunSettings, tune
-    from auvtune.scenario import ScenarioSpec
+    from auvtune.loop.plants import PAPER_GAINS, closed_loop_poles
+    from auvtune.sim.disturbances import WaveSpec
+    from auvtune.sim.scenarios import ScenarioSpec
+    from auvtune.tuning.tune import RunSettings, tune
 
     claims = []
     for number, loop, eq, fig in (("C29", "roll", "62", "15"), ("C30", "pitch", "63", "16")):
@@ -462,9 +462,9 @@ def _response_figure(run, fig: str, loop: str) -> Callable[[Path], None]:
 
 
 def _ga_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
-    from auvtune.run import RunSettings, tune
-    from auvtune.scenario import ScenarioSpec, parse_current
-    from auvtune.tuning import GASettings
+    from auvtune.sim.scenarios import ScenarioSpec, parse_current
+    from auvtune.tuning.ga import GASettings
+    from auvtune.tuning.tune import RunSettings, tune
 
     ga = GASettings(population=16, generations=6)
     settings = RunSettings(loop="velocity", ga=ga,
@@ -549,7 +549,7 @@ def _markdown(report: ReproduceReport) -> str:
 
 def write_report(report: ReproduceReport, folder: Path, *, force: bool = False) -> Path:
     """Write report.md, report.json and the figures into a new folder, atomically."""
-    from auvtune.results import run_folder, write_json, write_text
+    from auvtune.runs.folders import run_folder, write_json, write_text
 
     with run_folder(Path(folder), force=force) as staging:
         for draw in report.figures.values():

@@ -25,7 +25,7 @@ import control as ct
 import numpy as np
 
 from auvtune.errors import ConfigError
-from auvtune.linalg import minimal_realisation
+from auvtune.loop.pid import PIDGains, pid_transfer_function
 from auvtune.model import (
     PolePlacement,
     hull_surge_roll,
@@ -33,8 +33,8 @@ from auvtune.model import (
     pectoral_fin,
     stabilised_caudal_fin,
 )
-from auvtune.pid import PIDGains, pid_transfer_function
-from auvtune.vehicle import Vehicle
+from auvtune.model.linalg import minimal_realisation
+from auvtune.model.vehicle import Vehicle
 
 __all__ = ["LOOPS", "PAPER_GAINS", "LoopPlant", "build_loop", "closed_loop_poles"]
 

@@ -16,29 +16,30 @@ import numpy as np
 import pandas as pd
 import scipy.signal
 
-from auvtune.baseline import imc_baseline
-from auvtune.constraints import Constraints, violation
-from auvtune.cost import COMBINE, COSTS, combine_costs, penalised
 from auvtune.errors import ConfigError
-from auvtune.genes import GeneMap
-from auvtune.genes import default_bounds as gene_default_bounds
 from auvtune.limits import MAX_EFFORT_WEIGHT, MAX_GAIN
-from auvtune.loops import LoopPlant, build_loop
-from auvtune.metrics import recovery_time, step_metrics
+from auvtune.loop.baseline import imc_baseline
+from auvtune.loop.discrete import DiscreteLoop, discretise
+from auvtune.loop.pid import PIDGains
+from auvtune.loop.plants import LoopPlant, build_loop
+from auvtune.loop.sampled import constraint_metrics, plant_on_grid, sampled_margins
 from auvtune.model import INNER_LOOPS
-from auvtune.pid import PIDGains
-from auvtune.results import csv_text, write_csv, write_json, write_text
-from auvtune.sampled import constraint_metrics, plant_on_grid, sampled_margins
-from auvtune.scenario import ScenarioSpec, build_scenarios
-from auvtune.simulate import DERIVATIVE_MODES, DiscreteLoop, Scenarios, discretise, simulate_batch
-from auvtune.tuning import GASettings, run_ga
-from auvtune.vehicle import Vehicle
+from auvtune.model.vehicle import Vehicle
+from auvtune.runs.folders import csv_text, write_csv, write_json, write_text
+from auvtune.sim.cost import COMBINE, COSTS, combine_costs, penalised
+from auvtune.sim.metrics import recovery_time, step_metrics
+from auvtune.sim.scenarios import ScenarioSpec, build_scenarios
+from auvtune.sim.simulate import DERIVATIVE_MODES, Scenarios, simulate_batch
+from auvtune.tuning.constraints import Constraints, violation
+from auvtune.tuning.ga import GASettings, run_ga
+from auvtune.tuning.genes import GeneMap
+from auvtune.tuning.genes import default_bounds as gene_default_bounds
 
 __all__ = ["RunSettings", "RunResult", "GAINS_COLUMNS", "RESPONSE_COLUMNS", "GA_LOG_COLUMNS",
            "GENE_BOUNDS", "MARGIN_COLUMNS", "TuningProblem", "default_bounds", "make_evaluator",
            "make_fitness", "tuning_problem", "parse_bounds", "tune", "write_run"]
 
-# the sampled loop's figures (fields of auvtune.sampled.SampledMargins)
+# the sampled loop's figures (fields of auvtune.loop.sampled.SampledMargins)
 MARGIN_COLUMNS = ["closed_loop_stable", "spectral_radius", "ms", "mt", "gain_margin_db",
                   "phase_margin_deg", "delay_margin_s", "crossover_rad_s"]
 GAINS_COLUMNS = [
@@ -142,7 +143,7 @@ def parse_bounds(text: str | list) -> tuple[tuple[float, float], ...]:
 
 
 def default_bounds(baseline: PIDGains, paper: PIDGains | None) -> np.ndarray:
-    """Bounds of :func:`auvtune.genes.default_bounds` around the larger of the baseline's
+    """Bounds of :func:`auvtune.tuning.genes.default_bounds` around the larger of the baseline's
     and the paper's gain, gain by gain."""
     reference = baseline.as_array()
     if paper is not None:
@@ -158,7 +159,7 @@ def make_evaluator(model: DiscreteLoop | list[DiscreteLoop], scenarios: Scenario
 
     Each integral cost ``J`` becomes ``J + effort_weight * TV(u)`` (the actuator command's
     total variation, a penalty on chatter), then diverged runs get the finite penalty of
-    :func:`auvtune.cost.penalised`. With saturation, ``TV <= 2 limit steps``, which is
+    :func:`auvtune.sim.cost.penalised`. With saturation, ``TV <= 2 limit steps``, which is
     added to the penalty's bound so that it stays worse than every bounded run.
     """
     models = [model] if isinstance(model, DiscreteLoop) else list(model)  # or K plants
@@ -186,7 +187,7 @@ def make_evaluator(model: DiscreteLoop | list[DiscreteLoop], scenarios: Scenario
 def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
     """``fitness(gains (P, 3)) -> (P, 2)`` rows ``[violation, cost]`` for the GA.
 
-    The violation (:func:`auvtune.constraints.violation`) comes from the sampled loop's
+    The violation (:func:`auvtune.tuning.constraints.violation`) comes from the sampled loop's
     margins of the whole population at once, and the worst scenario's recovery time.
     The feasibility rules never compare the costs of candidates that violate the margin
     constraints, so those are not simulated: their cost is ``inf`` (unless a recovery
@@ -258,7 +259,7 @@ class TuningProblem:
     gene_map: GeneMap
 
     def gene_fitness(self, genes: np.ndarray) -> np.ndarray:
-        """The fitness of genes ``(P, 3)`` (:mod:`auvtune.genes`)."""
+        """The fitness of genes ``(P, 3)`` (:mod:`auvtune.tuning.genes`)."""
         return self.fitness(self.gene_map.gains(genes))
 
     def seeds(self) -> tuple[list[np.ndarray], list[str]]:
@@ -321,7 +322,7 @@ def tune(
     on_generation : callable, optional
         Progress callback with each generation's log record.
     checkpoint, resume :
-        Passed to :func:`auvtune.tuning.run_ga`: the GA's state after every generation, and
+        Passed to :func:`auvtune.tuning.ga.run_ga`: the GA's state after every generation, and
         a state to continue from.
     """
     started = clock.perf_counter()

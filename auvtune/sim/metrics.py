@@ -20,7 +20,7 @@ import numpy as np
 
 __all__ = ["RECOVERY_BAND", "recovery_time", "step_metrics"]
 
-RECOVERY_BAND = 0.02  # of |r|, as the kernel's (auvtune.simulate)
+RECOVERY_BAND = 0.02  # of |r|, as the kernel's (auvtune.sim.simulate)
 
 
 def step_metrics(

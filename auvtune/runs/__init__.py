@@ -1,0 +1,2 @@
+"""Runs on disk: config files, run folders and atomic writes, checkpoints and resume,
+batches."""
