@@ -216,20 +216,21 @@ def validation_png(response: pd.DataFrame, path: Path, title: str, output_label:
 def readings_png(readings: dict, path: Path) -> None:
     """Surge speed under Eq. 60 (top) and Eq. 61 (bottom), one column per inner-loop reading.
 
-    ``readings`` maps a reading to a :class:`auvtune.analysis.readings.ReadingResult`.
+    ``readings`` maps a reading to a pair ``(eq60, eq61)``; each is ``(scenarios, outputs)``,
+    the run's :class:`auvtune.sim.simulate.Scenarios` and the surge speed [m/s] of each
+    scenario (:func:`auvtune.analysis.readings.paper_outputs`).
     """
-    from auvtune.analysis.readings import paper_outputs
-
     plt = _pyplot()
     fig, axes = plt.subplots(2, len(readings), figsize=(4.2 * len(readings), 6.4),
                              squeeze=False, sharex=True)
     for col, (inner, result) in enumerate(readings.items()):
-        for row, (run, label) in enumerate(((result.eq60, "Eq. 60, no disturbance"),
-                                            (result.eq61, "Eq. 61, current 0.1-4 m/s at 150 s"))):
+        for row, ((scenarios, outputs), label) in enumerate(
+                zip(result, ("Eq. 60, no disturbance", "Eq. 61, current 0.1-4 m/s at 150 s"),
+                    strict=True)):
             ax = axes[row, col]
-            for name, output in zip(run.scenarios.names, paper_outputs(run), strict=True):
-                ax.plot(run.scenarios.time, output, lw=1, label=name.split(" at ")[0])
-            ax.axhline(run.scenarios.reference[0, 0], color="k", lw=0.6, ls="--")
+            for name, output in zip(scenarios.names, outputs, strict=True):
+                ax.plot(scenarios.time, output, lw=1, label=name.split(" at ")[0])
+            ax.axhline(scenarios.reference[0, 0], color="k", lw=0.6, ls="--")
             ax.set_ylim(-0.5, 4.5)
             ax.set_title(f"inner = {inner}: {label}", fontsize=9)
             ax.grid(True, alpha=0.3)

@@ -524,16 +524,16 @@ def test_batch_resume_refuses_a_changed_batch_file_unless_forced(run_cli, tmp_pa
 ])
 def test_a_failed_write_names_the_path_and_keeps_the_checkpoint(
         run_cli, tmp_path, monkeypatch, whole, code_, text):
-    import auvtune.tuning.tune
+    import auvtune.runs.record
 
-    real = auvtune.tuning.tune.write_text
+    real = auvtune.runs.record.write_text
 
     def failing(path, text, **kwargs):
         if path.name == "response.csv":
             raise OSError(code_, os.strerror(code_), str(path))
         return real(path, text, **kwargs)
 
-    monkeypatch.setattr(auvtune.tuning.tune, "write_text", failing)
+    monkeypatch.setattr(auvtune.runs.record, "write_text", failing)
     out = tmp_path / "run"
     code, _, err = run_cli("pitch", *TINY, "--out", str(out))
     assert (code, err) == (1, f"error: cannot write {out / 'response.csv'}: {text}; the "

@@ -201,7 +201,7 @@ def test_effort_weight_adds_the_control_variation(vehicle):
 
 
 def test_same_seed_identical_gains_csv(vehicle, tmp_path):
-    from auvtune.tuning.tune import write_run
+    from auvtune.runs.record import write_run
 
     settings = RunSettings(loop="pitch", scenario=ScenarioSpec(horizon=40.0, wave=WaveSpec()),
                            ga=SMALL_GA, seed=11)

@@ -171,10 +171,10 @@ def _analysis_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
               for inner in READINGS}
 
     def margins_positive(inner: str) -> str:
-        from auvtune.cli.main import _MAIN_CHANNELS
+        from auvtune.model.coupled import MAIN_CHANNELS
 
         rep = reports[inner].systems["coupled_stabilised"]
-        main = [m for m in rep.margins if (m.input, m.output) in _MAIN_CHANNELS]
+        main = [m for m in rep.margins if (m.input, m.output) in MAIN_CHANNELS]
         gm = [m.gain_margin_db for m in main if m.gain_margin_db is not None]
         pm = [m.phase_margin_deg for m in main if m.phase_margin_deg is not None]
         worst_gm = min(gm) if gm else float("nan")
@@ -182,12 +182,12 @@ def _analysis_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
         return f"min GM {_g(worst_gm, 3, 'dB')}, min PM {_g(worst_pm, 3, 'deg')}"
 
     def positive(inner: str) -> bool:
-        from auvtune.cli.main import _MAIN_CHANNELS
+        from auvtune.model.coupled import MAIN_CHANNELS
 
         rep = reports[inner].systems["coupled_stabilised"]
         return all((m.gain_margin_db is None or m.gain_margin_db > 0)
                    and (m.phase_margin_deg is None or m.phase_margin_deg > 0)
-                   for m in rep.margins if (m.input, m.output) in _MAIN_CHANNELS)
+                   for m in rep.margins if (m.input, m.output) in MAIN_CHANNELS)
 
     munk = base.munk
     lifted = munk["with_fin_lift"]
@@ -272,11 +272,11 @@ def _analysis_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
                  folder / "fig09_caudal_bode.png", "Caudal fin MIMO Bode (analogue of Fig. 9)")
 
     def fig12(folder: Path) -> None:
-        from auvtune.cli.main import _MAIN_CHANNELS
+        from auvtune.model.coupled import MAIN_CHANNELS
         from auvtune.plots import bode_png
 
         system = coupled_system(vehicle, stabilised=True, placement=placement)
-        bode_png(ct.ss(system), list(_MAIN_CHANNELS), folder / "fig12_coupled_bode.png",
+        bode_png(ct.ss(system), list(MAIN_CHANNELS), folder / "fig12_coupled_bode.png",
                  "Coupled AUV, caudal fin with pole placement (analogue of Fig. 12)")
 
     figures["fig09_caudal_bode"] = fig9
@@ -396,9 +396,12 @@ def _velocity_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
 
 
 def _readings_figure(readings, folder: Path) -> None:
+    from auvtune.analysis.readings import paper_outputs
     from auvtune.plots import readings_png
 
-    readings_png(readings, folder / "fig13_14_velocity.png")
+    panels = {inner: [(run.scenarios, paper_outputs(run)) for run in (result.eq60, result.eq61)]
+              for inner, result in readings.items()}
+    readings_png(panels, folder / "fig13_14_velocity.png")
 
 
 def _attitude_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:

@@ -121,6 +121,7 @@ def analyze(
 
 def _write_bode_plots(model, report, folder: Path, force: bool) -> None:
     from auvtune.model import caudal_fin, coupled_system
+    from auvtune.model.coupled import MAIN_CHANNELS
     from auvtune.plots import bode_png
     from auvtune.runs.folders import run_folder
 
@@ -135,13 +136,15 @@ def _write_bode_plots(model, report, folder: Path, force: bool) -> None:
         )
         bode_png(
             coupled,
-            list(_MAIN_CHANNELS),
+            list(MAIN_CHANNELS),
             staging / "coupled_bode.png",
             "Coupled biomimetic AUV, stabilised caudal fin (paper Fig. 12)",
         )
 
 
 def _print_analysis(report) -> None:
+    from auvtune.model.coupled import MAIN_CHANNELS
+
     console = _console()
     table = Table(title=f"Stability analysis: {report.vehicle}")
     for column in ("system", "states", "inputs", "outputs", "stable", "ctrb rank"):
@@ -183,7 +186,7 @@ def _print_analysis(report) -> None:
         margins.add_column(column)
     for name in ("caudal", "coupled_stabilised"):
         for m in report.systems[name].margins:
-            if name == "coupled_stabilised" and (m.input, m.output) not in _MAIN_CHANNELS:
+            if name == "coupled_stabilised" and (m.input, m.output) not in MAIN_CHANNELS:
                 continue
             margins.add_row(name, f"{m.input} → {m.output}", _fmt(m.gain_margin_db),
                             _fmt(m.phase_margin_deg), _fmt(m.phase_crossover_rad_s),
@@ -232,12 +235,6 @@ def _print_paper_loops(entries, console: Console) -> None:
 
 
 # each actuator's own channel in the stabilised coupled system (Bode plot and margins)
-_MAIN_CHANNELS = (
-    ("F_a_cmd", "u"), ("tau_a_cmd", "phi"), ("tau_Y", "v"), ("tau_N", "r"), ("tau_Z", "w"),
-    ("tau_M", "theta"),
-)
-
-
 @app.command()
 def model(
     out: Annotated[Path, typer.Option(help="New folder for the matrices (CSV).")],

@@ -15,9 +15,15 @@ from auvtune.model.hull import hull_surge_roll
 from auvtune.model.pectoral import pectoral_fin
 from auvtune.model.vehicle import Vehicle
 
-__all__ = ["COUPLED_OUTPUTS", "coupled_system", "subsystems"]
+__all__ = ["COUPLED_OUTPUTS", "MAIN_CHANNELS", "coupled_system", "subsystems"]
 
 COUPLED_OUTPUTS = ["u", "p", "phi", "v", "r", "w", "q", "theta"]
+# Each actuator's own channel (input, output) of the coupled system: the channels whose
+# margins the stability report and the paper's Bode plots (Fig. 12) are about.
+MAIN_CHANNELS = (
+    ("F_a_cmd", "u"), ("tau_a_cmd", "phi"), ("tau_Y", "v"), ("tau_N", "r"), ("tau_Z", "w"),
+    ("tau_M", "theta"),
+)
 DISTURBANCE_INPUTS = ["u_c", "K_wave", "M_wave"]
 
 

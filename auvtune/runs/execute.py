@@ -36,7 +36,8 @@ from auvtune.runs.folders import (
     move_into_place,
     write_json,
 )
-from auvtune.tuning.tune import RunResult, tune, write_run
+from auvtune.runs.record import write_run
+from auvtune.tuning.tune import RunResult, tune
 
 __all__ = ["CHECKPOINT", "complete_options", "execute_run", "find_checkpoint", "input_digest",
            "is_complete", "load_vehicle_for"]

@@ -4,12 +4,9 @@ the tables written to the run folder. Pure: returns data, prints nothing."""
 from __future__ import annotations
 
 import math
-import platform
 import time as clock
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
-from importlib import metadata
-from pathlib import Path
 
 import control as ct
 import numpy as np
@@ -25,7 +22,6 @@ from auvtune.loop.plants import LoopPlant, build_loop
 from auvtune.loop.sampled import constraint_metrics, plant_on_grid, sampled_margins
 from auvtune.model import INNER_LOOPS
 from auvtune.model.vehicle import Vehicle
-from auvtune.runs.folders import csv_text, write_csv, write_json, write_text
 from auvtune.sim.cost import COMBINE, COSTS, combine_costs, penalised
 from auvtune.sim.metrics import recovery_time, step_metrics
 from auvtune.sim.scenarios import ScenarioSpec, build_scenarios
@@ -37,7 +33,7 @@ from auvtune.tuning.genes import default_bounds as gene_default_bounds
 
 __all__ = ["RunSettings", "RunResult", "GAINS_COLUMNS", "RESPONSE_COLUMNS", "GA_LOG_COLUMNS",
            "GENE_BOUNDS", "MARGIN_COLUMNS", "TuningProblem", "default_bounds", "make_evaluator",
-           "make_fitness", "tuning_problem", "parse_bounds", "tune", "write_run"]
+           "make_fitness", "tuning_problem", "parse_bounds", "tune"]
 
 # the sampled loop's figures (fields of auvtune.loop.sampled.SampledMargins)
 MARGIN_COLUMNS = ["closed_loop_stable", "spectral_radius", "ms", "mt", "gain_margin_db",
@@ -437,48 +433,3 @@ def _response_frame(loop, scenarios, sources, result, model) -> pd.DataFrame:
                 "reference": scenarios.reference[s], "output": outputs[s],
                 "control": controls[s], "disturbance": scenarios.disturbance[s]}))
     return pd.concat(frames, ignore_index=True)[RESPONSE_COLUMNS]
-
-
-def _versions() -> dict[str, str]:
-    names = ["auvtune", "numpy", "scipy", "control", "deap", "pandas", "typer", "rich",
-             "matplotlib", "pydantic"]
-    versions = {"python": platform.python_version()}
-    for name in names:
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            versions[name] = "not installed"
-    return versions
-
-
-def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehicle_path: str,
-              options: dict | None = None, plots: bool = True) -> Path:
-    """Write gains.csv, response.csv, ga_log.csv, plots, then run.json, each atomically.
-
-    ``run.json`` comes last: a folder that has it holds a complete run.
-    """
-    settings = result.settings
-    folder.mkdir(parents=True, exist_ok=True)
-    write_csv(folder / "gains.csv", result.gains)
-    write_text(folder / "response.csv", csv_text(result.response))  # fast, same bytes
-    write_csv(folder / "ga_log.csv", result.ga_log)
-    if plots:
-        from auvtune.plots import convergence_png, response_png
-
-        unit = result.loop.units[result.loop.output]
-        response_png(result.response, folder / "response.png",
-                     f"{result.loop.name} loop: {result.loop.output} response",
-                     f"{result.loop.output} [{unit}]")
-        if not result.ga_log.empty:
-            convergence_png(result.ga_log, folder / "convergence.png",
-                            f"GA convergence ({result.loop.name})", settings.cost.upper())
-    resolved = asdict(settings)
-    resolved["bounds"] = result.bounds.tolist()
-    resolved["scenario"]["names"] = result.scenarios.names
-    write_json(folder / "run.json", {
-        "settings": resolved, "options": options, "seed": settings.seed,
-        "vehicle": vehicle_path, "versions": _versions(), "elapsed_s": result.elapsed_s,
-        "evaluations": result.evaluations, "command_line": command_line,
-        "units": result.loop.units, "near_bounds": result.near_bounds, "notes": result.notes,
-    })
-    return folder

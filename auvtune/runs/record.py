@@ -1,0 +1,59 @@
+"""What a tuning run's folder holds: gains.csv, response.csv, ga_log.csv, the plots and
+run.json, each written atomically, run.json last."""
+
+from __future__ import annotations
+
+import platform
+from dataclasses import asdict
+from importlib import metadata
+from pathlib import Path
+
+from auvtune.runs.folders import csv_text, write_csv, write_json, write_text
+from auvtune.tuning.tune import RunResult
+
+__all__ = ["write_run"]
+
+
+def _versions() -> dict[str, str]:
+    names = ["auvtune", "numpy", "scipy", "control", "deap", "pandas", "typer", "rich",
+             "matplotlib", "pydantic"]
+    versions = {"python": platform.python_version()}
+    for name in names:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
+
+
+def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehicle_path: str,
+              options: dict | None = None, plots: bool = True) -> Path:
+    """Write gains.csv, response.csv, ga_log.csv, plots, then run.json, each atomically.
+
+    ``run.json`` comes last: a folder that has it holds a complete run.
+    """
+    settings = result.settings
+    folder.mkdir(parents=True, exist_ok=True)
+    write_csv(folder / "gains.csv", result.gains)
+    write_text(folder / "response.csv", csv_text(result.response))  # fast, same bytes
+    write_csv(folder / "ga_log.csv", result.ga_log)
+    if plots:
+        from auvtune.plots import convergence_png, response_png
+
+        unit = result.loop.units[result.loop.output]
+        response_png(result.response, folder / "response.png",
+                     f"{result.loop.name} loop: {result.loop.output} response",
+                     f"{result.loop.output} [{unit}]")
+        if not result.ga_log.empty:
+            convergence_png(result.ga_log, folder / "convergence.png",
+                            f"GA convergence ({result.loop.name})", settings.cost.upper())
+    resolved = asdict(settings)
+    resolved["bounds"] = result.bounds.tolist()
+    resolved["scenario"]["names"] = result.scenarios.names
+    write_json(folder / "run.json", {
+        "settings": resolved, "options": options, "seed": settings.seed,
+        "vehicle": vehicle_path, "versions": _versions(), "elapsed_s": result.elapsed_s,
+        "evaluations": result.evaluations, "command_line": command_line,
+        "units": result.loop.units, "near_bounds": result.near_bounds, "notes": result.notes,
+    })
+    return folder
