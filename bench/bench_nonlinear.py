@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from auvtune.analysis.validate import nonlinear_scenarios, simulate_nonlinear, substeps_for
+from auvtune.analysis.replay import nonlinear_scenarios, simulate_nonlinear, substeps_for
 from auvtune.loop.discrete import discretise
 from auvtune.loop.plants import build_loop
 from auvtune.model import place_caudal_poles

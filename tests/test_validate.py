@@ -9,7 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from auvtune.analysis.validate import VALIDATE_COLUMNS, NonlinearScenarios, simulate_nonlinear
+from auvtune.analysis.replay import NonlinearScenarios, simulate_nonlinear
+from auvtune.analysis.validate import VALIDATE_COLUMNS
 from auvtune.loop.baseline import imc_baseline
 from auvtune.loop.discrete import discretise
 from auvtune.loop.plants import build_loop
