@@ -1,4 +1,9 @@
-"""Figures as PNG (matplotlib, imported lazily with the non-interactive Agg backend)."""
+"""Figures as PNG, drawn on :class:`matplotlib.figure.Figure` objects.
+
+The figures are built with matplotlib's object-oriented API, never through pyplot: saving a
+``Figure`` renders it with the Agg canvas for PNG, so no backend is selected and a library
+user's pyplot backend and open figures stay as they were. matplotlib is imported lazily.
+"""
 
 from __future__ import annotations
 
@@ -21,13 +26,12 @@ _UNITS = {
 }
 
 
-def _pyplot():
-    import matplotlib
+def _figure(rows: int, cols: int, figsize: tuple[float, float], **subplots):
+    """A new figure (not registered with pyplot) and its ``(rows, cols)`` axes."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(rows, cols, **subplots)
 
 
 def bode_png(
@@ -38,9 +42,8 @@ def bode_png(
     omega: np.ndarray | None = None,
 ) -> None:
     """Bode magnitude and phase of the given (input, output) channels, one column each."""
-    plt = _pyplot()
     omega = np.logspace(-3, 3, 600) if omega is None else omega
-    fig, axes = plt.subplots(2, len(channels), figsize=(3.4 * len(channels), 5.5), squeeze=False)
+    fig, axes = _figure(2, len(channels), (3.4 * len(channels), 5.5), squeeze=False)
     for col, (inp, out) in enumerate(channels):
         j = system.input_labels.index(inp)
         i = system.output_labels.index(out)
@@ -62,7 +65,6 @@ def bode_png(
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def envelope(time: np.ndarray, values: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray]:
@@ -102,9 +104,8 @@ def response_png(response: pd.DataFrame, path: Path, title: str, output_label: s
     Each line is drawn from its :func:`envelope` at the figure's resolution (the CSV keeps
     every sample).
     """
-    plt = _pyplot()
     scenarios = list(dict.fromkeys(response["scenario"]))
-    fig, axes = plt.subplots(len(scenarios), 1, figsize=(9, 2.6 * len(scenarios)), squeeze=False)
+    fig, axes = _figure(len(scenarios), 1, (9, 2.6 * len(scenarios)), squeeze=False)
     for ax, (scenario, part) in zip(axes[:, 0], response.groupby("scenario", sort=False),
                                     strict=True):
         bins = _pixel_columns(fig, ax)
@@ -124,13 +125,11 @@ def response_png(response: pd.DataFrame, path: Path, title: str, output_label: s
     fig.subplots_adjust(left=0.08, right=0.98, top=1 - 0.8 / height, bottom=0.5 / height,
                         hspace=0.5)
     fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
 
 
 def convergence_png(log: pd.DataFrame, path: Path, title: str, cost_label: str) -> None:
     """Best and mean cost per generation (log scale)."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = _figure(1, 1, (7, 4))
     ax.semilogy(log["generation"], log["best"], "o-", label="best")
     ax.semilogy(log["generation"], log["mean"], "s--", label="mean", alpha=0.7)
     ax.set_xlabel("generation")
@@ -140,7 +139,6 @@ def convergence_png(log: pd.DataFrame, path: Path, title: str, cost_label: str) 
     ax.set_title(title)
     fig.subplots_adjust(left=0.12, right=0.97, top=0.91, bottom=0.13)  # see response_png
     fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
 
 
 def robustness_png(samples: pd.DataFrame, sensitivity: pd.DataFrame, path: Path,
@@ -148,8 +146,7 @@ def robustness_png(samples: pd.DataFrame, sensitivity: pd.DataFrame, path: Path,
     """Per gain source over the perturbed vehicles: the cost distribution, the Ms
     distribution of the stable sampled loops (stable fraction in the legend), and the
     coefficients that hurt the first source most."""
-    plt = _pyplot()
-    fig, (left, middle, right) = plt.subplots(1, 3, figsize=(15, 4))
+    fig, (left, middle, right) = _figure(1, 3, (15, 4))
     sources = list(dict.fromkeys(samples["source"]))
     bins = min(30, max(5, len(samples) // (3 * len(sources))))
     low, high = samples["cost"].min(), samples["cost"].max()
@@ -184,16 +181,16 @@ def robustness_png(samples: pd.DataFrame, sensitivity: pd.DataFrame, path: Path,
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def validation_png(response: pd.DataFrame, path: Path, title: str, output_label: str) -> None:
     """Nonlinear (solid) over linear (dashed) responses, one panel per scenario, one colour
     per gain source."""
-    plt = _pyplot()
+    import matplotlib
+
     scenarios = list(dict.fromkeys(response["scenario"]))
-    fig, axes = plt.subplots(len(scenarios), 1, figsize=(9, 2.6 * len(scenarios)), squeeze=False)
-    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig, axes = _figure(len(scenarios), 1, (9, 2.6 * len(scenarios)), squeeze=False)
+    colours = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     for ax, scenario in zip(axes[:, 0], scenarios, strict=True):
         part = response[response["scenario"] == scenario]
         for index, (source, group) in enumerate(part.groupby("source", sort=False)):
@@ -210,7 +207,6 @@ def validation_png(response: pd.DataFrame, path: Path, title: str, output_label:
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def readings_png(readings: dict, path: Path) -> None:
@@ -220,9 +216,8 @@ def readings_png(readings: dict, path: Path) -> None:
     the run's :class:`auvtune.sim.simulate.Scenarios` and the surge speed [m/s] of each
     scenario (:func:`auvtune.analysis.readings.paper_outputs`).
     """
-    plt = _pyplot()
-    fig, axes = plt.subplots(2, len(readings), figsize=(4.2 * len(readings), 6.4),
-                             squeeze=False, sharex=True)
+    fig, axes = _figure(2, len(readings), (4.2 * len(readings), 6.4), squeeze=False,
+                        sharex=True)
     for col, (inner, result) in enumerate(readings.items()):
         for row, ((scenarios, outputs), label) in enumerate(
                 zip(result, ("Eq. 60, no disturbance", "Eq. 61, current 0.1-4 m/s at 150 s"),
@@ -242,4 +237,3 @@ def readings_png(readings: dict, path: Path) -> None:
     axes[1, 0].legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
