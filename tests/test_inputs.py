@@ -19,6 +19,7 @@ import pytest
 from auvtune.errors import ConfigError, ResultsError
 from auvtune.files import OptionsSchema, read_text
 from auvtune.limits import BYTES_PER_RESPONSE_ROW, MAX_TEXT_FILE_BYTES
+from auvtune.model.vehicle import default_vehicle_path
 from auvtune.runs.config import DEFAULT_OPTIONS, load_run_config, run_settings
 from auvtune.sim.scenarios import parse_current
 
@@ -125,8 +126,7 @@ def test_large_runs_print_their_estimate(run_cli, tmp_path, monkeypatch):
 
 # --------------------------------------------------------------------------- files
 
-VEHICLE_TEXT = Path(__file__).resolve().parents[1].joinpath(
-    "configs", "vehicles", "baauv.toml").read_text(encoding="utf-8")
+VEHICLE_TEXT = default_vehicle_path().read_text(encoding="utf-8")
 DEEP_TOML = "a = " + "[" * 50_000 + "]" * 50_000 + "\n"
 DEEP_JSON = "[" * 50_000 + "]" * 50_000
 

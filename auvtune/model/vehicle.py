@@ -288,7 +288,10 @@ class _Entry(BaseModel):
 
 
 def default_vehicle_path() -> Path:
-    """Path of the shipped default vehicle, ``configs/vehicles/baauv.toml``."""
+    """Path of the shipped default vehicle, the package data file ``auvtune/vehicles/baauv.toml``.
+
+    Found with :mod:`importlib.resources`, so it is the installed copy in a wheel install.
+    """
     return Path(str(resources.files("auvtune").joinpath("vehicles", "baauv.toml")))
 
 
