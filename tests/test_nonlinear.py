@@ -165,7 +165,7 @@ def test_trim_needs_the_thrust_the_drag_implies(vehicle):
     state, inputs = trim(model)
     thrust = float(model.fin_c[0] @ state[12:])
     # paper Sec. 2: 26.14 N of bare-hull drag at 2.57 m/s; the file keeps 5 digits of X_u
-    assert thrust == pytest.approx(vehicle.hull.bare_hull_drag, rel=1e-4)
+    assert thrust == pytest.approx(26.14, rel=1e-4)
     # the inner loop's reference gain maps a 127 N command to 100 N of thrust (docs/model.md)
     fin = vehicle.caudal_fin
     assert inputs[0] == pytest.approx(thrust * fin.max_force / fin.thrust_gain, rel=1e-9)
@@ -240,7 +240,7 @@ def test_quadratic_drag_entries_recomputed(vehicle):
     assert h.M_q_abs_q == pytest.approx(-0.5 * rho * c_dc * moment, rel=1e-4)
     assert h.N_r_abs_r == h.M_q_abs_q
     speed = vehicle.environment.cruise_speed
-    assert h.X_u_abs_u == pytest.approx(-h.bare_hull_drag / speed**2, rel=1e-4)
+    assert h.X_u_abs_u == pytest.approx(-26.14 / speed**2, rel=1e-4)  # paper Sec. 2 drag
     assert h.X_u - h.X_u_abs_u * speed <= 0  # the linear remainder is a drag
 
 

@@ -23,7 +23,7 @@ def test_every_entry_has_value_unit_source(vehicle):
 def test_paper_numbers(vehicle):
     # paper Table 4, Eq. 27, Table 2, Sec. 3.3, Sec. 5
     c = vehicle.caudal_fin
-    assert (c.chord, c.span, c.area, c.max_frequency) == (0.16, 0.2285, 0.0757, 5.27)
+    assert (c.chord, c.span, c.max_frequency) == (0.16, 0.2285, 5.27)
     assert (c.max_force, c.max_torque, c.thrust_gain, c.roll_moment_gain) == (127, 10.16, 100, 2)
     assert vehicle.hull.x_g == 0.075
     assert vehicle.environment.cruise_speed == 2.57
@@ -58,7 +58,7 @@ def test_derived_hull_coefficients_match_fossen_formulas(vehicle):
     assert h.M_q == pytest.approx(-m55 * 2 * 0.8 * math.sqrt(weight * h.z_gb / m55), rel=rel)
     assert h.Z_w == pytest.approx(-(m - h.Z_wdot) / 20, rel=rel)
     # secant surge damping from the paper's 26.14 N drag at 2.57 m/s
-    assert h.X_u == pytest.approx(-h.bare_hull_drag / vehicle.environment.cruise_speed, rel=rel)
+    assert h.X_u == pytest.approx(-26.14 / vehicle.environment.cruise_speed, rel=rel)
 
 
 def _write(tmp_path, text):

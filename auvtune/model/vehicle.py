@@ -19,6 +19,24 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 
 from auvtune.errors import ConfigError
 from auvtune.files import read_toml
+from auvtune.model.vehicle_rules import (
+    AMPLITUDE,
+    ANY,
+    EARTH,
+    FLAPPING,
+    MASS,
+    NONNEGATIVE,
+    NONPOSITIVE,
+    PHASE,
+    POSITIVE,
+    REMOVED_KEYS,
+    SIZE,
+    SIZE_SIGNED,
+    SPEED,
+    WATER,
+    check_hull,
+    check_value,
+)
 
 __all__ = [
     "Vehicle",
@@ -32,26 +50,8 @@ __all__ = [
     "load_vehicle",
 ]
 
-_POSITIVE = "positive"
-_NONNEGATIVE = "nonnegative"
-_NONPOSITIVE = "nonpositive"
-_ANY = "any"
 
-
-# Physical ranges (inclusive, in the field's unit) where nature or engineering sets one;
-# docs/model.md, "Enforced ranges", gives each reason.
-_WATER = (900.0, 1300.0)  # liquid water: hot fresh water ~958, Dead Sea brine ~1240 kg/m^3
-_EARTH = (9.7, 9.9)  # Earth's surface gravity: 9.78 (equator) to 9.83 (poles) m/s^2
-_SPEED = (0.0, 100.0)  # m/s; no underwater vehicle exceeds ~100 (supercavitating torpedoes)
-_SIZE = (0.01, 200.0)  # m; from a 1 cm model to beyond the largest submarine (~175 m)
-_SIZE_SIGNED = (-200.0, 200.0)  # m; a position along a hull at most _SIZE long
-_MASS = (0.0, 1e8)  # kg; the largest submarine displaces ~4.8e7 kg
-_FLAPPING = (0.0, 100.0)  # Hz; fish and robotic fins beat below ~30 Hz
-_AMPLITUDE = (0.0, math.pi)  # rad; a fin cannot swing further than half a turn either way
-_PHASE = (-2 * math.pi, 2 * math.pi)  # rad; one period each way
-
-
-def _coef(unit: str, rule: str = _ANY, limits: tuple[float, float] | None = None, *,
+def _coef(unit: str, rule: str = ANY, limits: tuple[float, float] | None = None, *,
           default: Any = dataclasses.MISSING) -> Any:
     """A dataclass field carrying its unit, sign rule and physical range as metadata.
 
@@ -74,61 +74,60 @@ def _choice(default: str, *choices: str) -> Any:
 class Environment:
     """Water and cruise condition."""
 
-    water_density: float = _coef("kg/m^3", _POSITIVE, _WATER)
-    gravity: float = _coef("m/s^2", _POSITIVE, _EARTH)
-    cruise_speed: float = _coef("m/s", _POSITIVE, _SPEED)
+    water_density: float = _coef("kg/m^3", POSITIVE, WATER)
+    gravity: float = _coef("m/s^2", POSITIVE, EARTH)
+    cruise_speed: float = _coef("m/s", POSITIVE, SPEED)
 
 
 @dataclass(frozen=True)
 class Hull:
     """Gertler-hull rigid body, added mass, damping (SNAME symbols, SI units)."""
 
-    length: float = _coef("m", _POSITIVE, _SIZE)
-    diameter: float = _coef("m", _POSITIVE, _SIZE)
-    mass: float = _coef("kg", _POSITIVE, _MASS)
-    I_x: float = _coef("kg*m^2", _POSITIVE)
-    I_y: float = _coef("kg*m^2", _POSITIVE)
-    I_z: float = _coef("kg*m^2", _POSITIVE)
+    length: float = _coef("m", POSITIVE, SIZE)
+    diameter: float = _coef("m", POSITIVE, SIZE)
+    mass: float = _coef("kg", POSITIVE, MASS)
+    I_x: float = _coef("kg*m^2", POSITIVE)
+    I_y: float = _coef("kg*m^2", POSITIVE)
+    I_z: float = _coef("kg*m^2", POSITIVE)
     x_g: float = _coef("m")
     y_g: float = _coef("m")
     z_g: float = _coef("m")
-    z_gb: float = _coef("m", _NONNEGATIVE)
+    z_gb: float = _coef("m", NONNEGATIVE)
     x_gb: float = _coef("m")
-    X_udot: float = _coef("kg", _NONPOSITIVE)
-    Y_vdot: float = _coef("kg", _NONPOSITIVE)
-    Z_wdot: float = _coef("kg", _NONPOSITIVE)
-    K_pdot: float = _coef("kg*m^2", _NONPOSITIVE)
-    M_qdot: float = _coef("kg*m^2", _NONPOSITIVE)
-    N_rdot: float = _coef("kg*m^2", _NONPOSITIVE)
+    X_udot: float = _coef("kg", NONPOSITIVE)
+    Y_vdot: float = _coef("kg", NONPOSITIVE)
+    Z_wdot: float = _coef("kg", NONPOSITIVE)
+    K_pdot: float = _coef("kg*m^2", NONPOSITIVE)
+    M_qdot: float = _coef("kg*m^2", NONPOSITIVE)
+    N_rdot: float = _coef("kg*m^2", NONPOSITIVE)
     Y_rdot: float = _coef("kg*m")
     N_vdot: float = _coef("kg*m")
     Z_qdot: float = _coef("kg*m")
     M_wdot: float = _coef("kg*m")
-    bare_hull_drag: float = _coef("N", _POSITIVE)
-    X_u: float = _coef("kg/s", _NONPOSITIVE)
-    K_p: float = _coef("N*m*s/rad", _NONPOSITIVE)
-    Y_v: float = _coef("kg/s", _NONPOSITIVE)
+    X_u: float = _coef("kg/s", NONPOSITIVE)
+    K_p: float = _coef("N*m*s/rad", NONPOSITIVE)
+    Y_v: float = _coef("kg/s", NONPOSITIVE)
     Y_r: float = _coef("kg*m/s")
     N_v: float = _coef("kg*m/s")
-    N_r: float = _coef("kg*m^2/s", _NONPOSITIVE)
-    Z_w: float = _coef("kg/s", _NONPOSITIVE)
+    N_r: float = _coef("kg*m^2/s", NONPOSITIVE)
+    Z_w: float = _coef("kg/s", NONPOSITIVE)
     Z_q: float = _coef("kg*m/s")
     M_w: float = _coef("kg*m/s")
-    M_q: float = _coef("kg*m^2/s", _NONPOSITIVE)
-    wall_thickness: float = _coef("m", _POSITIVE)
-    wave_surge_gain: float = _coef("N", _NONNEGATIVE)
-    wave_roll_gain: float = _coef("N*m", _NONNEGATIVE)
-    wave_pitch_gain: float = _coef("N*m", _NONNEGATIVE)
+    M_q: float = _coef("kg*m^2/s", NONPOSITIVE)
+    wall_thickness: float = _coef("m", POSITIVE)
+    wave_surge_gain: float = _coef("N", NONNEGATIVE)
+    wave_roll_gain: float = _coef("N*m", NONNEGATIVE)
+    wave_pitch_gain: float = _coef("N*m", NONNEGATIVE)
     # Quadratic (cross-flow) drag of the nonlinear model (auvtune.model.nonlinear); zero
     # leaves the axis linear. The surge drag is split so that it equals X_u U at cruise.
-    X_u_abs_u: float = _coef("kg/m", _NONPOSITIVE, default=0.0)
-    Y_v_abs_v: float = _coef("kg/m", _NONPOSITIVE, default=0.0)
-    Z_w_abs_w: float = _coef("kg/m", _NONPOSITIVE, default=0.0)
-    K_p_abs_p: float = _coef("kg*m^2/rad^2", _NONPOSITIVE, default=0.0)
-    M_q_abs_q: float = _coef("kg*m^2/rad^2", _NONPOSITIVE, default=0.0)
-    N_r_abs_r: float = _coef("kg*m^2/rad^2", _NONPOSITIVE, default=0.0)
+    X_u_abs_u: float = _coef("kg/m", NONPOSITIVE, default=0.0)
+    Y_v_abs_v: float = _coef("kg/m", NONPOSITIVE, default=0.0)
+    Z_w_abs_w: float = _coef("kg/m", NONPOSITIVE, default=0.0)
+    K_p_abs_p: float = _coef("kg*m^2/rad^2", NONPOSITIVE, default=0.0)
+    M_q_abs_q: float = _coef("kg*m^2/rad^2", NONPOSITIVE, default=0.0)
+    N_r_abs_r: float = _coef("kg*m^2/rad^2", NONPOSITIVE, default=0.0)
     # optional: spacing of the hull's stiffening rings (0: unstiffened between end closures)
-    ring_spacing: float = field(default=0.0, metadata={"unit": "m", "rule": _NONNEGATIVE,
+    ring_spacing: float = field(default=0.0, metadata={"unit": "m", "rule": NONNEGATIVE,
                                                      "limits": (0.0, 200.0)})
     # optional: add the Munk moment and added-mass cross terms (docs/model.md)
     munk: bool = field(default=False, metadata={"unit": "-", "rule": "flag", "limits": None})
@@ -140,26 +139,25 @@ class Hull:
 class CaudalFin:
     """Caudal flapping foil (paper Table 4, Eqs. 16-36)."""
 
-    chord: float = _coef("m", _POSITIVE)
-    span: float = _coef("m", _POSITIVE)
-    max_thickness: float = _coef("m", _POSITIVE)
-    area: float = _coef("m^2", _POSITIVE)
-    max_frequency: float = _coef("Hz", _POSITIVE, _FLAPPING)
-    mass: float = _coef("kg", _POSITIVE)
-    inertia: float = _coef("kg*m^2", _POSITIVE)
+    chord: float = _coef("m", POSITIVE)
+    span: float = _coef("m", POSITIVE)
+    max_thickness: float = _coef("m", POSITIVE)
+    max_frequency: float = _coef("Hz", POSITIVE, FLAPPING)
+    mass: float = _coef("kg", POSITIVE)
+    inertia: float = _coef("kg*m^2", POSITIVE)
     pivot_offset: float = _coef("m")
-    max_force: float = _coef("N", _POSITIVE)
-    max_torque: float = _coef("N*m", _POSITIVE)
-    thrust_gain: float = _coef("N/m", _POSITIVE)
-    roll_moment_gain: float = _coef("N*m/rad", _POSITIVE)
-    roll_amplitude: float = _coef("rad", _NONNEGATIVE, _AMPLITUDE)
+    max_force: float = _coef("N", POSITIVE)
+    max_torque: float = _coef("N*m", POSITIVE)
+    thrust_gain: float = _coef("N/m", POSITIVE)
+    roll_moment_gain: float = _coef("N*m/rad", POSITIVE)
+    roll_amplitude: float = _coef("rad", NONNEGATIVE, AMPLITUDE)
     poles: tuple[complex, ...] = _coef("1/s", "poles")
     # Output limits of the nonlinear model (auvtune.model.nonlinear): thrust in
     # [min_thrust, max_thrust], roll moment within +-max_roll_moment. The defaults leave the
     # output unlimited and reversible, as in the linear model.
-    max_thrust: float = _coef("N", _POSITIVE, default=math.inf)
-    min_thrust: float = _coef("N", _ANY, default=-math.inf)
-    max_roll_moment: float = _coef("N*m", _POSITIVE, default=math.inf)
+    max_thrust: float = _coef("N", POSITIVE, default=math.inf)
+    min_thrust: float = _coef("N", ANY, default=-math.inf)
+    max_roll_moment: float = _coef("N*m", POSITIVE, default=math.inf)
     # inner loop around the fin: Sec. 4.2.1's pole placement, an LQR, or none (Sec. 6.1)
     inner: str = _choice("placement", "placement", "lqr", "none")
 
@@ -173,18 +171,18 @@ class CaudalFin:
 class _SideFin:
     """Geometry and actuator limits shared by the pectoral and dorsal fins."""
 
-    chord: float = _coef("m", _POSITIVE)
-    span: float = _coef("m", _POSITIVE)
-    max_thickness: float = _coef("m", _POSITIVE)
-    max_frequency: float = _coef("Hz", _POSITIVE, _FLAPPING)
-    max_force: float = _coef("N", _POSITIVE)
-    max_moment: float = _coef("N*m", _POSITIVE)
+    chord: float = _coef("m", POSITIVE)
+    span: float = _coef("m", POSITIVE)
+    max_thickness: float = _coef("m", POSITIVE)
+    max_frequency: float = _coef("Hz", POSITIVE, FLAPPING)
+    max_force: float = _coef("N", POSITIVE)
+    max_moment: float = _coef("N*m", POSITIVE)
     # Lift of the fins held at zero incidence (used with hull.fin_lift; zero: no lift): total
     # planform area of the fins, lift-curve slope (at most thin-airfoil theory's 2 pi) and
     # longitudinal position of their centre of pressure from the body origin.
-    lift_area: float = _coef("m^2", _NONNEGATIVE, default=0.0)
-    lift_slope: float = _coef("1/rad", _NONNEGATIVE, (0.0, 2 * math.pi), default=0.0)
-    x_cp: float = _coef("m", _ANY, _SIZE_SIGNED, default=0.0)
+    lift_area: float = _coef("m^2", NONNEGATIVE, default=0.0)
+    lift_slope: float = _coef("1/rad", NONNEGATIVE, (0.0, 2 * math.pi), default=0.0)
+    x_cp: float = _coef("m", ANY, SIZE_SIGNED, default=0.0)
 
     @property
     def half_chord(self) -> float:
@@ -196,18 +194,18 @@ class _SideFin:
 class PectoralFin(_SideFin):
     """Pectoral fins, heave-pitch actuation (paper Table 6, Eqs. 41-44)."""
 
-    heave_amplitude: float = _coef("m", _NONNEGATIVE)
-    pitch_amplitude: float = _coef("rad", _NONNEGATIVE, _AMPLITUDE)
-    phase: float = _coef("rad", _ANY, _PHASE)
+    heave_amplitude: float = _coef("m", NONNEGATIVE)
+    pitch_amplitude: float = _coef("rad", NONNEGATIVE, AMPLITUDE)
+    phase: float = _coef("rad", ANY, PHASE)
 
 
 @dataclass(frozen=True)
 class DorsalFin(_SideFin):
     """Dorsal fins, sway-yaw actuation (paper Table 5 is missing; Eqs. 37-40)."""
 
-    sway_amplitude: float = _coef("m", _NONNEGATIVE)
-    yaw_amplitude: float = _coef("rad", _NONNEGATIVE, _AMPLITUDE)
-    phase: float = _coef("rad", _ANY, _PHASE)
+    sway_amplitude: float = _coef("m", NONNEGATIVE)
+    yaw_amplitude: float = _coef("rad", NONNEGATIVE, AMPLITUDE)
+    phase: float = _coef("rad", ANY, PHASE)
 
 
 @dataclass(frozen=True)
@@ -219,9 +217,9 @@ class Theodorsen:
     a2: float = _coef("-")
     a1: float = _coef("-")
     a0: float = _coef("-")
-    b2: float = _coef("-", _POSITIVE)
-    b1: float = _coef("-", _POSITIVE)
-    b0: float = _coef("-", _POSITIVE)
+    b2: float = _coef("-", POSITIVE)
+    b1: float = _coef("-", POSITIVE)
+    b0: float = _coef("-", POSITIVE)
 
 
 @dataclass(frozen=True)
@@ -260,11 +258,11 @@ class Vehicle:
                     f"unknown vehicle coefficient {dotted!r}: expected 'section.key', "
                     f"sections {', '.join(_SECTIONS)}"
                 )
-            checked = _check_value(names[key], value, f"override {dotted}")
+            checked = check_value(names[key], value, f"override {dotted}")
             vehicle = dataclasses.replace(
                 vehicle, **{section_name: dataclasses.replace(section, **{key: checked})}
             )
-        _check_inside_hull(vehicle.hull, None)
+        check_hull(vehicle.hull, None)
         return vehicle
 
 
@@ -295,72 +293,16 @@ def default_vehicle_path() -> Path:
     return Path(str(resources.files("auvtune").joinpath("vehicles", "baauv.toml")))
 
 
-def _check_value(spec: dataclasses.Field, value: Any, where: str) -> Any:
-    rule = spec.metadata["rule"]
-    if rule == "choice":
-        if value not in spec.metadata["choices"]:
-            raise ConfigError(f"{where}: expected one of {', '.join(spec.metadata['choices'])}, "
-                              f"got {value!r}")
-        return value
-    if rule == "flag":
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where}: expected true or false, got {value!r}")
-        return value
-    if rule == "text":
-        if not isinstance(value, str) or not value:
-            raise ConfigError(f"{where}: expected a non-empty string, got {value!r}")
-        return value
-    if rule == "poles":
-        if not isinstance(value, list | tuple) or not value:
-            raise ConfigError(f"{where}: expected a list of [re, im] pairs")
-        poles = []
-        for pair in value:
-            if isinstance(pair, complex):
-                poles.append(pair)
-                continue
-            if not isinstance(pair, list | tuple) or len(pair) != 2:
-                raise ConfigError(f"{where}: expected a list of [re, im] pairs, got {pair!r}")
-            poles.append(complex(float(pair[0]), float(pair[1])))
-        if any(not (math.isfinite(p.real) and math.isfinite(p.imag)) for p in poles):
-            raise ConfigError(f"{where}: poles must be finite")
-        return tuple(poles)
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ConfigError(f"{where}: expected a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ConfigError(f"{where}: expected a finite number, got {value!r}")
-    if rule == _POSITIVE and value <= 0:
-        raise ConfigError(f"{where}: must be > 0 {spec.metadata['unit']}, got {value:g}")
-    if rule == _NONNEGATIVE and value < 0:
-        raise ConfigError(f"{where}: must be >= 0 {spec.metadata['unit']}, got {value:g}")
-    if rule == _NONPOSITIVE and value > 0:
-        raise ConfigError(
-            f"{where}: must be <= 0 {spec.metadata['unit']} (SNAME sign convention), got {value:g}"
-        )
-    limits = spec.metadata["limits"]
-    if limits is not None and not limits[0] <= value <= limits[1]:
-        raise ConfigError(f"{where}: must lie in [{limits[0]:.4g}, {limits[1]:.4g}] "
-                          f"{spec.metadata['unit']} (see docs/model.md, Enforced ranges), got "
-                          f"{value:g}")
-    return value
-
-
-def _check_inside_hull(hull: Hull, path: Path | None) -> None:
-    """Centres of gravity and buoyancy lie inside the hull: offsets at most its length."""
-    for key in ("x_g", "y_g", "z_g", "x_gb", "z_gb"):
-        value = getattr(hull, key)
-        where = f"vehicle file {path}: key 'hull.{key}'" if path else f"override hull.{key}"
-        if abs(value) > hull.length:
-            raise ConfigError(f"{where}: must be within +-hull.length = "
-                              f"{hull.length:g} m (the centres of gravity and buoyancy lie "
-                              f"inside the hull), got {value:g}")
-
-
 def _parse_section(cls: type, raw: Any, path: Path, name: str, sources: dict[str, str]) -> Any:
     if not isinstance(raw, dict):
         raise ConfigError(f"vehicle file {path}: [{name}] must be a table")
     specs = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(raw) - set(specs))
+    removed = [key for key in unknown if f"{name}.{key}" in REMOVED_KEYS]
+    if removed:
+        raise ConfigError(f"vehicle file {path}: key '{name}.{removed[0]}' is no longer read: "
+                          f"{REMOVED_KEYS[f'{name}.{removed[0]}']}; remove it "
+                          "(docs/model.md, Vehicle keys)")
     if unknown:
         raise ConfigError(
             f"vehicle file {path}: unknown key '{name}.{unknown[0]}' (expected one of: "
@@ -390,7 +332,7 @@ def _parse_section(cls: type, raw: Any, path: Path, name: str, sources: dict[str
             )
         if not entry.source.strip():
             raise ConfigError(f"{where}: source must name where the value comes from")
-        values[key] = _check_value(spec, entry.value, where)
+        values[key] = check_value(spec, entry.value, where)
         sources[f"{name}.{key}"] = entry.source
     return cls(**values)
 
@@ -428,5 +370,5 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
     sections = {
         name: _parse_section(cls, raw[name], path, name, sources) for name, cls in _SECTIONS.items()
     }
-    _check_inside_hull(sections["hull"], path)
+    check_hull(sections["hull"], path)
     return Vehicle(name=str(raw.get("name", path.stem)), sources=sources, **sections)
