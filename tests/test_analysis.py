@@ -28,7 +28,7 @@ def test_report_keys(report):
 
 
 def test_open_loop_caudal_is_not_asymptotically_stable(report):
-    # model-notes: two eigenvalues at the origin; the paper calls the fin unstable
+    # two eigenvalues at the origin (docs/model.md, Caudal fin); the paper calls the fin unstable
     assert not report.systems["caudal"].asymptotically_stable
     assert not report.systems["coupled"].lyapunov.hurwitz
     assert report.systems["coupled"].lyapunov.p_min_eigenvalue is None

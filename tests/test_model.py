@@ -54,7 +54,7 @@ def test_coupled_signals(vehicle):
 
 
 def test_theodorsen_exact_limits_and_table():
-    # C(0) = 1 and C(inf) = 0.5 (Theodorsen 1935); F, G from parameters.md Sec. 2 (scipy)
+    # C(0) = 1 and C(inf) = 0.5 (Theodorsen 1935); F, G computed with scipy's Hankel functions
     assert theodorsen_exact(0.0)[0] == 1.0
     assert theodorsen_exact(1e4)[0] == pytest.approx(0.5, abs=1e-4)
     table = {0.1: (0.8319, -0.1723), 0.5: (0.5979, -0.1507), 2.0: (0.5130, -0.0577)}
@@ -65,13 +65,13 @@ def test_theodorsen_exact_limits_and_table():
 
 def test_theodorsen_approximation_limits_and_error(vehicle):
     coef = vehicle.theodorsen
-    # quasi-steady limit a0/b0 = 1; high-frequency limit a3 = 0.501 (parameters.md Sec. 2b)
+    # quasi-steady limit a0/b0 = 1; high-frequency limit a3 = 0.501 (docs/coefficients.md#theodorsen)
     assert theodorsen_rational(coef, 1e-9)[0] == pytest.approx(1.0, abs=1e-6)
     assert theodorsen_rational(coef, 1e6)[0] == pytest.approx(0.501, abs=1e-5)
-    # parameters.md Sec. 2b: max error 0.022 over k in [0, 5]; the fins need k <= 1.03
+    # docs/coefficients.md#theodorsen: max error 0.022 over k in [0, 5]; the fins need k <= 1.03
     worst, _ = approximation_error(coef, 1.0307)
     assert 0.015 < worst < 0.023
-    # at k = 1.03 the set gives 0.5388 - 0.0993i (parameters.md Sec. 2e)
+    # at k = 1.03 the set gives 0.5388 - 0.0993i (docs/coefficients.md#theodorsen)
     c = theodorsen_rational(coef, 1.03)[0]
     assert (c.real, c.imag) == pytest.approx((0.5388, -0.0993), abs=2e-4)
 
@@ -80,7 +80,7 @@ def test_theodorsen_state_space_matches_transfer_function(vehicle):
     """The canonical realisation in physical s equals Eq. 20 with s_bar = s a / U."""
     a_half, speed = vehicle.caudal_fin.half_chord, vehicle.environment.cruise_speed
     a, b, c, d = theodorsen_state_space(vehicle.theodorsen, a_half, speed)
-    # parameters.md Sec. 2e: C = [248.710, 87.931, 3.990], D = 0.501, A row -498.416 ...
+    # docs/coefficients.md#theodorsen: C = [248.710, 87.931, 3.990], D = 0.501, A row -498.416 ...
     assert c.ravel() == pytest.approx([248.710, 87.931, 3.990], rel=1e-4)
     assert -a[2] == pytest.approx([498.416, 294.323, 36.3976], rel=1e-4)  # 6 figures there
     for omega in (0.3, 5.0, 60.0):
@@ -90,7 +90,8 @@ def test_theodorsen_state_space_matches_transfer_function(vehicle):
 
 
 def test_caudal_fin_open_loop(vehicle):
-    """model-notes: rank(Co) = 7 (paper Eq. 50) and two eigenvalues at the origin."""
+    """rank(Co) = 7 (paper Eq. 50) and two eigenvalues at the origin: the free fin has no plunge
+    stiffness (docs/model.md, Caudal fin)."""
     from auvtune.analysis.stability import controllability_rank
 
     caudal = caudal_fin(vehicle)
@@ -101,7 +102,7 @@ def test_caudal_fin_open_loop(vehicle):
 
 
 def test_caudal_fin_added_mass(vehicle):
-    """Strip-theory added mass times the span (parameters.md Sec. 1: 4.594 kg)."""
+    """Strip-theory added mass times the span (docs/errata.md#E2: pi rho a^2 s = 4.594 kg)."""
     caudal = caudal_fin(vehicle)
     fin = vehicle.caudal_fin
     # B row of Zddot for F_a: 1 / (m + pi rho a^2 span) once the moment row is removed

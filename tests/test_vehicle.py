@@ -31,7 +31,8 @@ def test_paper_numbers(vehicle):
 
 
 def test_derived_hull_coefficients_match_fossen_formulas(vehicle):
-    """Recompute the spheroid mass, inertia, added mass and damping (parameters.md Sec. 4)."""
+    """Recompute the spheroid mass, inertia, added mass and damping (Fossen 2021 Sec. 8.4.2;
+    Lamb 1932; PythonVehicleSimulator remus100: docs/coefficients.md)."""
     h, rho = vehicle.hull, vehicle.environment.water_density
     a, b = h.length / 2, h.diameter / 2
     m = 4 / 3 * np.pi * rho * a * b**2
@@ -41,7 +42,7 @@ def test_derived_hull_coefficients_match_fossen_formulas(vehicle):
     beta0 = 1 / e**2 - (1 - e**2) / (2 * e**3) * log
     k1, k2 = alpha0 / (2 - alpha0), beta0 / (2 - beta0)
     kp = e**4 * (beta0 - alpha0) / ((2 - e**2) * (2 * e**2 - (2 - e**2) * (beta0 - alpha0)))
-    assert k1 == pytest.approx(0.08156, rel=1e-3)  # parameters.md Sec. 4 table, L/D = 4
+    assert k1 == pytest.approx(0.08156, rel=1e-3)  # docs/coefficients.md#added-mass, L/D = 4
     assert k2 == pytest.approx(0.8598, rel=1e-3)
     assert kp == pytest.approx(0.6079, rel=1e-3)
     iy = m * (a**2 + b**2) / 5

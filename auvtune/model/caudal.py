@@ -9,9 +9,9 @@ F_a : actuator force [N]; tau_a : actuator torque [N*m] (Eqs. 16-17).
 a : half chord [m]; b : pivot offset along the chord [m]; U : free stream [m/s].
 tau_X : thrust [N]; tau_K : roll moment [N*m] delivered to the hull (Eq. 36).
 
-Equations (per unit span, then times the span: model-notes erratum 2)::
+Equations (per unit span, then times the span: docs/errata.md#E2)::
 
-    w_c   = -Zdot + U alpha + (a/2 - b) alphadot            (downwash, erratum 4)
+    w_c   = -Zdot + U alpha + (a/2 - b) alphadot            (downwash, docs/errata.md#E4)
     L     = 2 pi rho a U C{w_c} + pi rho a^2 (-Zddot + U alphadot - b alphaddot)
     M     = -pi rho a^3 U / 2 alphadot + pi rho a^2 U C{w_c} - pi/8 rho a^4 alphaddot
     m (Zddot + b alphaddot) = L + F_a
@@ -60,8 +60,8 @@ def caudal_fin(vehicle: Vehicle) -> ct.StateSpace:
     """Open-loop caudal-fin model (7 states, 2 inputs, 2 outputs).
 
     The matrices are derived from Eqs. 16-22 directly: the printed Eqs. 33-35 swap the
-    roles of ``F_1``/``F_2`` and use an undefined ``K_f`` (model-notes erratum 3), and the
-    printed ``C`` has six columns for seven states (erratum 5).
+    roles of ``F_1``/``F_2`` and use an undefined ``K_f`` (docs/errata.md#E3), and the
+    printed ``C`` has six columns for seven states (docs/errata.md#E5).
 
     Returns
     -------

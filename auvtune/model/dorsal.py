@@ -32,7 +32,7 @@ def dorsal_fin(vehicle: Vehicle) -> ct.StateSpace:
     """Sway-yaw dynamics driven by the dorsal fins, linearised about cruise speed U.
 
     Eq. 38 keeps the Coriolis terms ``m U r`` and ``m x_g U r`` but drops the linear damping;
-    auvtune keeps both (model-notes erratum 7). The coefficients are dimensional, so the
+    auvtune keeps both (docs/errata.md#E7). The coefficients are dimensional, so the
     ``rho/2 l^n`` factors of Eq. 38's primed coefficients are already in them.
 
     Returns

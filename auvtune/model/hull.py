@@ -89,7 +89,7 @@ def hull_surge_roll(vehicle: Vehicle) -> ct.StateSpace:
     """Surge-roll hull dynamics as a ``StateSpace``.
 
     The paper's Eq. 12 writes ``M_p`` in the roll row; it is the roll damping ``K_p``
-    (model-notes erratum 6). The restoring moment ``W z_gb phi`` is not in the paper
+    (docs/errata.md#E6). The restoring moment ``W z_gb phi`` is not in the paper
     (docs/model.md explains why auvtune adds it).
 
     Returns

@@ -52,7 +52,7 @@ def theodorsen_state_space(
 
     With ``r = U / a`` the coefficients in physical ``s`` are ``a_i r^(3-i)`` and
     ``b_i r^(3-i)``. The output row is ``[a0 - a3 b0, a1 - a3 b1, a2 - a3 b2]`` and the
-    feed-through ``a3`` (model-notes erratum 1; the printed Eq. 30 row is wrong).
+    feed-through ``a3`` (the printed Eq. 30 row is wrong: docs/errata.md#E1).
 
     Returns
     -------
