@@ -31,8 +31,8 @@ def stress_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
         Claim("C02", "Sec. 5, Eq. 58", "Dynamic pressure at 2.57 m/s", "3.302 kPa",
               {"model": fmt(report.dynamic_pressure_pa / 1e3, 4, "kPa")},
               "match" if abs(report.dynamic_pressure_pa - 3302.45) < 1 else "mismatch",
-              "P_d = rho v^2 / 2; the paper's printed formula drops the square but its number "
-              "has it."),
+              "P_d = rho v^2 / 2; the paper's substitution after Eq. 58 drops the square but "
+              "its number has it (docs/errata.md#E10)."),
         Claim("C03", "Sec. 5.1", "Hull stress", f"{PAPER_STRESS_MPA['hull']} MPa",
               {"model": fmt(parts["hull"], 4, "MPa")}, "mismatch",
               f"Thin-cylinder hoop stress p D / (2 t) with the assumed D = {h.diameter} m and "

@@ -2,8 +2,10 @@
 
 A vehicle file is TOML. Each coefficient is an inline table
 ``key = { value = ..., unit = "...", source = "..." }``; the schema below names every
-key, its unit and the range it must lie in. Unknown keys, missing keys, another unit or a
-non-physical value are :class:`~auvtune.errors.ConfigError` naming the file and the key.
+key, its unit and the range it must lie in (the rules: :mod:`auvtune.model.vehicle_rules`).
+Unknown keys, missing keys, another unit, a non-physical value or one the model does not
+assume (docs/model.md, "Vehicle keys") are :class:`~auvtune.errors.ConfigError` naming the
+file and the key.
 """
 
 from __future__ import annotations
@@ -90,6 +92,7 @@ class Hull:
     I_y: float = _coef("kg*m^2", POSITIVE)
     I_z: float = _coef("kg*m^2", POSITIVE)
     x_g: float = _coef("m")
+    # y_g, z_g and x_gb must be 0: the linear model's assumptions (vehicle_rules.ZERO_OFFSETS)
     y_g: float = _coef("m")
     z_g: float = _coef("m")
     z_gb: float = _coef("m", NONNEGATIVE)
