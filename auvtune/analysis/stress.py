@@ -87,7 +87,8 @@ MATERIALS = {
         240.0,
         503.0,
         "yield of 6061-T6-class (about 240 MPa) to 7075-T6 (503 MPa) alloys; the paper's "
-        "Sec. 7.1 range is garbled. E = 68.9 GPa, nu = 0.33 (6061-T6, ASM Handbook Vol. 2)",
+        "Sec. 7.1 range is garbled (docs/errata.md#E17). E = 68.9 GPa, nu = 0.33 (6061-T6, "
+        "ASM Handbook Vol. 2)",
         68.9,
         0.33,
     ),
