@@ -43,11 +43,9 @@ from auvtune.limits import (
 
 __all__ = [
     "GAINS_REQUIRED_COLUMNS",
-    "OptionsSchema",
-    "read_checkpoint",
+    "GAState",
     "read_gains",
     "read_json",
-    "read_run_record",
     "read_text",
     "read_toml",
     "schema_error",
@@ -138,56 +136,6 @@ class _Schema(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 
-class OptionsSchema(_Schema):
-    """A run's resolved options as the runner records them (keys of ``DEFAULT_OPTIONS``).
-
-    Values are checked for type and finiteness here; their ranges by
-    :func:`auvtune.runs.config.run_settings` when the run is rebuilt from them.
-    """
-
-    loop: Literal["velocity", "roll", "pitch"] | None
-    current: str | float | None
-    current_levels: int
-    current_time: float
-    combine: str
-    wave: bool
-    omega0: float
-    wave_intensity: float
-    wave_damping: float
-    wave_height: float
-    wave_form: str
-    wave_realisations: int
-    hs: float
-    tp: float
-    spectrum: str
-    gamma: float
-    depth: float
-    reference: float | None
-    seed: int
-    population: int
-    generations: int
-    bounds: str | list[list[float]] | None
-    cost: str
-    horizon: float
-    dt: float
-    filter_bandwidth: float
-    no_saturation: bool
-    vehicle: str | None
-    vehicle_overrides: dict[str, float]
-    gains: list[str]
-    effort_weight: float
-    inner: Literal["placement", "lqr", "none"] | None
-    max_ms: float | None
-    min_gm: float | None
-    min_pm: float | None
-    max_mt: float | None
-    max_recovery: float | None
-    no_constraints: bool
-    sensor_noise: float
-    derivative: Literal["error", "measurement"]
-    setpoint_weight: float
-
-
 _Word = Annotated[int, Field(ge=0, lt=2**32)]
 
 
@@ -216,7 +164,9 @@ class _LogEntry(_Schema):
     best_violation: _Score
 
 
-class _GAState(_Schema):
+class GAState(_Schema):
+    """The GA's state as ``checkpoint.json`` stores it (:func:`auvtune.tuning.ga.run_ga`)."""
+
     generation: int = Field(ge=0)
     population: list[_Row] = Field(min_length=1)
     hall_of_fame: list[_Row] = Field(min_length=1)
@@ -229,58 +179,10 @@ class _GAState(_Schema):
                                   float | None], Field(strict=False)]
 
     @model_validator(mode="after")
-    def _position(self) -> _GAState:
+    def _position(self) -> GAState:
         if self.random_state[1][-1] > 624:
             raise ValueError("random_state: the Mersenne Twister position must be <= 624")
         return self
-
-
-class _Checkpoint(BaseModel):
-    # further keys are allowed: they describe the run (input hashes, its kind) for resume
-    model_config = ConfigDict(extra="allow", strict=True, allow_inf_nan=False)
-    options: OptionsSchema
-    ga: _GAState | None = None
-
-    @model_validator(mode="after")
-    def _consistent(self) -> _Checkpoint:
-        if self.ga is not None:
-            if len(self.ga.population) != self.options.population:
-                raise ValueError(f"population holds {len(self.ga.population)} individuals, "
-                                 f"options.population is {self.options.population}")
-            if self.ga.generation > self.options.generations:
-                raise ValueError(f"generation {self.ga.generation} is beyond "
-                                 f"options.generations {self.options.generations}")
-        return self
-
-
-class _RunRecord(BaseModel):
-    model_config = ConfigDict(extra="allow", strict=True, allow_inf_nan=False)
-    options: OptionsSchema
-
-
-def _validated(data: Any, schema: type[BaseModel], where: str) -> Any:
-    try:
-        schema.model_validate(data)
-    except ValidationError as exc:
-        raise schema_error(exc, where) from None
-    return data
-
-
-def read_checkpoint(path: str | Path) -> dict[str, Any]:
-    """A run's ``checkpoint.json``, as written: ``{"options": ..., "ga": ...}``.
-
-    Raises
-    ------
-    ConfigError
-        For an unreadable file or one that does not match what the runner writes
-        (NaN costs, an empty population, a population of another size than the options').
-    """
-    return _validated(read_json(path, "checkpoint"), _Checkpoint, f"checkpoint {path}")
-
-
-def read_run_record(path: str | Path) -> dict[str, Any]:
-    """A finished run's ``run.json`` (at least its ``options``)."""
-    return _validated(read_json(path, "run record"), _RunRecord, f"run record {path}")
 
 
 GAINS_REQUIRED_COLUMNS = ("loop", "source", "kp", "ki", "kd", "cost", "itae")

@@ -28,16 +28,16 @@ import numpy as np
 import scipy.optimize
 
 from auvtune.model.vehicle import load_vehicle
-from auvtune.runs.config import DEFAULT_OPTIONS, run_settings
+from auvtune.settings import GAOptions, run_settings
 from auvtune.sim.cost import combine_costs, cost_bound
-from auvtune.tuning.ga import run_ga
+from auvtune.tuning.ga import GASettings, run_ga
 from auvtune.tuning.tune import GENE_BOUNDS, tuning_problem
 
 CASES = {
     "velocity, no disturbance": {"loop": "velocity"},
-    "velocity, current 0.1-4 m/s": {"loop": "velocity", "current": "0.1-4"},
-    "roll, waves": {"loop": "roll", "wave": True},
-    "pitch, waves": {"loop": "pitch", "wave": True},
+    "velocity, current 0.1-4 m/s": {"loop": "velocity", "scenario": {"current": "0.1-4"}},
+    "roll, waves": {"loop": "roll", "scenario": {"wave": True}},
+    "pitch, waves": {"loop": "pitch", "scenario": {"wave": True}},
 }
 
 
@@ -90,7 +90,8 @@ def main() -> None:
     parser.add_argument("--factor", type=int, default=10, help="DE evaluations / GA's")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeat", type=int, default=5, help="timings per case")
-    parser.add_argument("--generations", type=int, default=DEFAULT_OPTIONS["generations"],
+    parser.add_argument("--generations", type=int,
+                        default=GAOptions.model_fields["generations"].default,
                         help="GA generations (the DE budget follows)")
     args = parser.parse_args()
     vehicle = load_vehicle()
@@ -98,12 +99,13 @@ def main() -> None:
           f"{'DE evals':>9s}  GA gains (kp, ki, kd)")
     timings = []
     for name, case in CASES.items():
-        settings = run_settings({**DEFAULT_OPTIONS, **case, "seed": args.seed,
-                                 "generations": args.generations})
+        settings = run_settings(case, seed=args.seed, ga={"generations": args.generations})
         problem = tuning_problem(vehicle, settings)
         seeds, _ = problem.seeds()
         states = []
-        ga = run_ga(problem.gene_fitness, GENE_BOUNDS, settings.ga, settings.seed,
+        size = GASettings(population=settings.ga.population,
+                          generations=settings.ga.generations)
+        ga = run_ga(problem.gene_fitness, GENE_BOUNDS, size, settings.seed,
                     initial=seeds, checkpoint=states.append)
         ga_cost = ga.best_cost if ga.best_violation == 0 else float("nan")
         de_cost, _, de_evals = _differential_evolution(problem, settings,

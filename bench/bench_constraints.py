@@ -21,8 +21,8 @@ from auvtune.loop.discrete import discretise
 from auvtune.loop.plants import LOOPS, build_loop
 from auvtune.loop.sampled import constraint_metrics, plant_on_grid
 from auvtune.model.vehicle import load_vehicle
-from auvtune.sim.disturbances import WaveSpec
-from auvtune.sim.scenarios import ScenarioSpec, build_scenarios, parse_current
+from auvtune.settings import ScenarioSettings
+from auvtune.sim.scenarios import build_scenarios
 from auvtune.sim.simulate import simulate_batch
 
 
@@ -44,8 +44,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=15)
     args = parser.parse_args()
     vehicle = load_vehicle()
-    specs = {"velocity": ScenarioSpec(currents=parse_current("0.1-4", 5)),
-             "roll": ScenarioSpec(wave=WaveSpec(), wave_realisations=5)}
+    specs = {"velocity": ScenarioSettings(current="0.1-4", current_levels=5),
+             "roll": ScenarioSettings(wave=True, wave_realisations=5)}
     specs["pitch"] = specs["roll"]
     rng = np.random.default_rng(1)
     print(f"population {args.population}, best of {args.repeats} repeats")

@@ -28,8 +28,9 @@ from auvtune.loop.discrete import DiscreteLoop, discretise
 from auvtune.loop.plants import build_loop
 from auvtune.model import place_caudal_poles
 from auvtune.model.vehicle import load_vehicle
+from auvtune.settings import ScenarioSettings
 from auvtune.sim.reference import reference_costs
-from auvtune.sim.scenarios import ScenarioSpec, build_scenarios, parse_current
+from auvtune.sim.scenarios import build_scenarios
 from auvtune.sim.simulate import set_threads, simulate_batch
 
 FILTER = 20.0
@@ -197,7 +198,7 @@ def main() -> None:
     threads = set_threads(args.threads)
     vehicle = load_vehicle()
     loop = build_loop(vehicle, "velocity")
-    spec = ScenarioSpec(horizon=300.0, dt=0.05, currents=parse_current("0.1-4", 5))
+    spec = ScenarioSettings(horizon=300.0, dt=0.05, current="0.1-4", current_levels=5)
     scenarios = build_scenarios(loop, spec, vehicle.environment.cruise_speed,
                                 np.random.default_rng(0))
     model = discretise(loop, spec.dt)

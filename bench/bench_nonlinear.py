@@ -19,9 +19,8 @@ from auvtune.loop.plants import build_loop
 from auvtune.model import place_caudal_poles
 from auvtune.model.nonlinear import nonlinear_model
 from auvtune.model.vehicle import load_vehicle
-from auvtune.sim.scenarios import ScenarioSpec, parse_current
+from auvtune.settings import RunSettings, ScenarioSettings
 from auvtune.sim.simulate import simulate_batch
-from auvtune.tuning.tune import RunSettings
 
 
 def main() -> None:
@@ -31,8 +30,8 @@ def main() -> None:
     vehicle = load_vehicle()
     placement = place_caudal_poles(vehicle)
     loop = build_loop(vehicle, "velocity", placement)
-    settings = RunSettings(loop="velocity", scenario=ScenarioSpec(
-        horizon=300.0, dt=0.05, currents=parse_current("0.1-4", 5)))
+    settings = RunSettings(loop="velocity", scenario=ScenarioSettings(
+        horizon=300.0, dt=0.05, current="0.1-4", current_levels=5))
     scenarios = nonlinear_scenarios(loop, settings, vehicle.environment.cruise_speed,
                                     -vehicle.hull.X_u)
     model = nonlinear_model(vehicle, placement)

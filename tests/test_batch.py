@@ -46,11 +46,11 @@ def test_paper_batch_expands_to_the_four_cases():
     runs = load_batch(REPO / "configs" / "batch" / "paper.toml")
     by_name = {run.name: run for run in runs}
     assert len(runs) == 12  # 4 cases x 3 seeds
-    assert by_name["velocity-none-seed0"].options["current"] is None
-    assert by_name["velocity-current-seed1"].options["current"] == "0.1-4"
-    assert by_name["velocity-current-seed1"].options["current_time"] == 150.0
-    assert by_name["roll-wave-seed2"].options["wave"] is True
-    assert {run.options["loop"] for run in runs} == {"velocity", "roll", "pitch"}
+    assert by_name["velocity-none-seed0"].settings.scenario.current is None
+    assert by_name["velocity-current-seed1"].settings.scenario.current == "0.1-4"
+    assert by_name["velocity-current-seed1"].settings.scenario.current_time == 150.0
+    assert by_name["roll-wave-seed2"].settings.scenario.wave_enabled is True
+    assert {run.settings.loop for run in runs} == {"velocity", "roll", "pitch"}
 
 
 def test_run_config_and_command_line_override(run_cli, tmp_path):
@@ -67,19 +67,19 @@ generations = 3
     code, _, err = run_cli("pitch", "--config", str(config), "--generations", "1",
                            "--out", str(out), "--no-plots")
     assert code == 0, err
-    options = json.loads((out / "run.json").read_text())["options"]
-    assert options["seed"] == 4 and options["population"] == 6  # from the file
-    assert options["generations"] == 1  # the command line wins
+    settings = json.loads((out / "run.json").read_text())["settings"]
+    assert settings["seed"] == 4 and settings["ga"]["population"] == 6  # from the file
+    assert settings["ga"]["generations"] == 1  # the command line wins
     assert len(pd.read_csv(out / "ga_log.csv")) == 2
 
 
 @pytest.mark.parametrize("text, message", [
     ("populaton = 3", "key 'populaton': unknown key"),
     ("[ga]\npopulation = 'many'", "key 'ga.population': Input should be a valid integer"),
-    ("[ga]\npopulation = 2", "key 'ga.population': Input should be greater than or equal to 4"),
-    ("[scenario]\nwave_form = 'sine'", "key 'scenario.wave_form': expected 'sea-state', 'paper' or 'eq46'"),
-    ("[scenario]\ndt = -0.1", "key 'scenario.dt': Input should be greater than 0"),
-    ("[vehicle_overrides]\n'hull.X_u' = 'big'", "key 'vehicle_overrides.hull.X_u': Input should be a valid number"),
+    ("[ga]\npopulation = 2", "key 'ga.population': must be >= 4, got 2"),
+    ("[scenario]\nwave_form = 'sine'", "key 'scenario.wave_form': 'sine': expected one of sea-state, paper, eq46"),
+    ("[scenario]\ndt = -0.1", "key 'scenario.dt': must be > 0 s, got -0.1"),
+    ("[vehicle_overrides]\n'hull.X_u' = 'big'", "key 'vehicle_overrides.hull.X_u': 'big': expected a finite number (or true/false for a switch)"),
     ("loop = ", "not valid TOML"),
 ])
 def test_bad_run_config(tmp_path, text, message):
@@ -106,7 +106,7 @@ def test_batch_with_a_bad_entry_does_not_start(run_cli, tmp_path):
     out = tmp_path / "batch"
     code, _, err = run_cli("batch", str(bad), "--out", str(out))
     assert code == 1
-    assert err.startswith(f"error: batch file {bad}: key 'matrix.1.loop.0': expected")
+    assert err.startswith(f"error: batch file {bad}: key 'matrix.1.loop.0': 'yaw': expected one of velocity, roll, pitch")
     assert not out.exists()
 
 
@@ -200,10 +200,10 @@ def test_resume_checks_the_loop(run_cli, tmp_path):
 
     folder = tmp_path / "pitch-run"
     folder.mkdir()
-    from auvtune.runs.config import DEFAULT_OPTIONS
+    from auvtune.settings import RunSettings
 
-    write_json(folder / "checkpoint.json", {"options": {**DEFAULT_OPTIONS, "loop": "pitch"},
-                                            "ga": None})
+    write_json(folder / "checkpoint.json", {"kind": "tuning", "ga": None,
+                                            "settings": RunSettings(loop="pitch").dump()})
     code, _, err = run_cli("velocity", "--resume", str(folder))
     assert code == 1
     assert err.strip() == (f"error: {folder} holds a pitch run, not velocity: resume it with "

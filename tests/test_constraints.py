@@ -10,10 +10,11 @@ import pytest
 from auvtune.loop.discrete import DiscreteLoop, discretise
 from auvtune.loop.plants import build_loop
 from auvtune.loop.sampled import constraint_metrics
-from auvtune.runs.config import DEFAULT_OPTIONS, run_settings
+from auvtune.runs.config import validated
+from auvtune.settings import ConstraintSettings, ScenarioSettings
 from auvtune.sim.metrics import recovery_time
 from auvtune.sim.reference import reference_costs
-from auvtune.sim.scenarios import ScenarioSpec, build_scenarios
+from auvtune.sim.scenarios import build_scenarios
 from auvtune.sim.simulate import Scenarios, simulate_batch
 from auvtune.tuning.constraints import Constraints, violation
 from auvtune.tuning.ga import FeasibilityFitness, GASettings, run_ga
@@ -92,12 +93,12 @@ def test_ga_finds_known_constrained_optimum():
 
 
 PAPER_CASES = {"velocity-none": {"loop": "velocity"},
-               "velocity-current": {"loop": "velocity", "current": "0.1-4"},
+               "velocity-current": {"loop": "velocity", "scenario": {"current": "0.1-4"}},
                # the paper's waves are Table 3's set-up (configs/batch/paper.toml); with the
                # default sea state a body of revolution feels almost no roll moment (0.04 N*m
                # RMS, docs/model.md) and the roll optimum is a PD (ki = 0, a bound, reported)
-               "roll-wave": {"loop": "roll", "wave": True, "wave_form": "paper"},
-               "pitch-wave": {"loop": "pitch", "wave": True, "wave_form": "paper"}}
+               "roll-wave": {"loop": "roll", "scenario": {"wave": True, "wave_form": "paper"}},
+               "pitch-wave": {"loop": "pitch", "scenario": {"wave": True, "wave_form": "paper"}}}
 
 
 @pytest.mark.parametrize("case", list(PAPER_CASES))
@@ -105,7 +106,7 @@ def test_paper_cases_with_defaults_give_feasible_interior_gains(vehicle, case):
     """configs/batch/paper.toml's four cases, full default options (seed 0)."""
     from auvtune.tuning.tune import tune
 
-    settings = run_settings({**DEFAULT_OPTIONS, **PAPER_CASES[case]})
+    settings = validated(PAPER_CASES[case])
     result = tune(vehicle, settings)
     table = result.gains.set_index("source")
     ga = table.loc["ga", ["kp", "ki", "kd"]].to_numpy(dtype=float)
@@ -239,7 +240,7 @@ def test_two_dof_kernel_matches_plain_python_loop(b, derivative):
 
 def test_default_two_dof_options_reproduce_the_error_form_exactly(vehicle):
     loop = build_loop(vehicle, "velocity")
-    spec = ScenarioSpec(horizon=30.0, currents=(1.0,), current_time=10.0)
+    spec = ScenarioSettings(horizon=30.0, current=1.0, current_time=10.0)
     scenarios = build_scenarios(loop, spec, 2.57, np.random.default_rng(0))
     model = discretise(loop, spec.dt)
     gains = np.array([[40.0, 8.0, 15.0]])
@@ -262,7 +263,7 @@ def test_default_two_dof_options_reproduce_the_error_form_exactly(vehicle):
 
 def test_sensor_noise_is_seeded_and_the_same_for_every_candidate(vehicle):
     loop = build_loop(vehicle, "pitch")
-    spec = ScenarioSpec(horizon=30.0, reference=0.1, sensor_noise=0.002)
+    spec = ScenarioSettings(horizon=30.0, reference=0.1, sensor_noise=0.002)
     first = build_scenarios(loop, spec, 2.57, np.random.default_rng(3))
     again = build_scenarios(loop, spec, 2.57, np.random.default_rng(3))
     other = build_scenarios(loop, spec, 2.57, np.random.default_rng(4))
@@ -276,7 +277,7 @@ def test_sensor_noise_is_seeded_and_the_same_for_every_candidate(vehicle):
     assert together.costs["itae"][1] == alone.costs["itae"][0]  # bit for bit
     # a high derivative gain pays for the noise in the command's RMS (linear loop: the
     # noise adds its own power, roughly ((Kp + Kd N) sigma)^2 at high frequency)
-    quiet = build_scenarios(loop, ScenarioSpec(horizon=30.0, reference=0.1), 2.57,
+    quiet = build_scenarios(loop, ScenarioSettings(horizon=30.0, reference=0.1), 2.57,
                             np.random.default_rng(3))
     noisy = simulate_batch(model, gains, first, filter_bandwidth=20.0, saturate=False)
     silent = simulate_batch(model, gains, quiet, filter_bandwidth=20.0, saturate=False)
@@ -286,19 +287,22 @@ def test_sensor_noise_is_seeded_and_the_same_for_every_candidate(vehicle):
 
 def test_config_file_sets_constraints_noise_and_derivative(tmp_path):
     from auvtune.runs.config import load_run_config
+    from auvtune.tuning.tune import constraints_of
 
     path = tmp_path / "run.toml"
     path.write_text('loop = "velocity"\n[scenario]\ncurrent = "1"\nsensor_noise = 0.01\n'
                     '[controller]\nderivative = "measurement"\nsetpoint_weight = 0.5\n'
                     '[constraints]\nmax_ms = 1.5\nmin_pm = 45.0\nmax_recovery = 20.0\n',
                     encoding="utf-8")
-    settings = run_settings({**DEFAULT_OPTIONS, **load_run_config(path)})
-    assert settings.constraints == Constraints(max_ms=1.5, min_pm_deg=45.0,
-                                               max_recovery_s=20.0)
+    settings = validated(load_run_config(path))
+    assert settings.constraints == ConstraintSettings(max_ms=1.5, min_pm=45.0,
+                                                      max_recovery=20.0)
+    assert constraints_of(settings.constraints) == Constraints(max_ms=1.5, min_pm_deg=45.0,
+                                                               max_recovery_s=20.0)
     assert (settings.derivative, settings.setpoint_weight) == ("measurement", 0.5)
     assert settings.scenario.sensor_noise == 0.01
     path.write_text('loop = "roll"\n[constraints]\nenabled = false\n', encoding="utf-8")
-    assert not run_settings({**DEFAULT_OPTIONS, **load_run_config(path)}).constraints.enabled
+    assert not validated(load_run_config(path)).constraints.enabled
     path.write_text('[constraints]\nmax_ms = 0.5\n', encoding="utf-8")
     with pytest.raises(Exception, match="key 'constraints.max_ms'"):
         load_run_config(path)

@@ -18,8 +18,9 @@ from numba import njit
 from auvtune.loop.discrete import discretise
 from auvtune.loop.plants import build_loop
 from auvtune.model import place_caudal_poles
+from auvtune.settings import ScenarioSettings
 from auvtune.sim.metrics import RECOVERY_BAND
-from auvtune.sim.scenarios import ScenarioSpec, build_scenarios, parse_current
+from auvtune.sim.scenarios import build_scenarios
 from auvtune.sim.simulate import simulate_batch
 
 NAMES = ("iae", "ise", "itae", "itse", "control_tv", "control_rms")
@@ -148,9 +149,9 @@ def scalar_batch(model, gains, scenarios, *, filter_bandwidth, saturate, setpoin
 
 def _case(vehicle, loop_name, noise=0.01):
     loop = build_loop(vehicle, loop_name)
-    currents = parse_current("0.1-4", 3) if loop_name == "velocity" else ()
-    spec = ScenarioSpec(horizon=40.0, currents=currents, current_time=20.0,
-                        sensor_noise=noise)
+    current = "0.1-4" if loop_name == "velocity" else None
+    spec = ScenarioSettings(horizon=40.0, current=current, current_levels=3, current_time=20.0,
+                            sensor_noise=noise)
     scenarios = build_scenarios(loop, spec, vehicle.environment.cruise_speed,
                                 np.random.default_rng(3))
     return loop, discretise(loop, spec.dt), scenarios

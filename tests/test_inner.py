@@ -11,18 +11,17 @@ from auvtune.errors import ConfigError, ModelError
 from auvtune.loop.plants import PAPER_GAINS, build_loop, closed_loop_poles
 from auvtune.model import caudal_fin, inner_feedback
 from auvtune.model.vehicle import load_vehicle
+from auvtune.settings import RunSettings, ScenarioSettings
 from auvtune.sim.metrics import recovery_time
-from auvtune.sim.scenarios import ScenarioSpec, parse_current
-from auvtune.tuning.tune import RunSettings, tune
+from auvtune.tuning.tune import tune
 
 
 def test_literal_reading_recovers_eq61_within_80_s_of_every_current_step(vehicle):
     """Paper Sec. 7.2: with Eq. 61 the speed is back at steady state about 70 s after each
     0.1-4 m/s current step. Read literally (the PID drives F_a, no inner state feedback),
     auvtune's model does so within 80 s (2 % band around the 2.57 m/s cruise speed)."""
-    currents = parse_current("0.1-4", 5)
     settings = RunSettings(loop="velocity", inner="none",
-                           scenario=ScenarioSpec(currents=currents))
+                           scenario=ScenarioSettings(current="0.1-4", current_levels=5))
     run = tune(vehicle, settings, user_gains=[PAPER_GAINS[("velocity", True)]], optimise=False)
     frame = run.response[run.response["source"] == "user"]
     recoveries = [recovery_time(group["time_s"].to_numpy(), group["output"].to_numpy(), 2.57,

@@ -17,10 +17,11 @@ import numpy as np
 import pytest
 
 from auvtune.errors import ConfigError, ResultsError
-from auvtune.files import OptionsSchema, read_text
+from auvtune.files import read_text
 from auvtune.limits import BYTES_PER_RESPONSE_ROW, MAX_TEXT_FILE_BYTES
-from auvtune.runs.config import DEFAULT_OPTIONS, load_run_config, run_settings
-from auvtune.sim.scenarios import parse_current
+from auvtune.runs.config import load_run_config, merged, validated
+from auvtune.settings import RunSettings, run_settings
+from auvtune.settings.fields import parse_current
 
 
 def _tree(root: Path) -> list[tuple[str, int]]:
@@ -140,7 +141,7 @@ def _checkpoint(**ga_changes) -> str:
           "evaluations": 40, "random_state": [3, [1] * 624 + [624], None]}
     ga.update(ga_changes)
     # NaN as the writer's json.dumps would spell it
-    return json.dumps({"options": {**DEFAULT_OPTIONS, "loop": "velocity"}, "ga": ga})
+    return json.dumps({"settings": RunSettings(loop="velocity").dump(), "ga": ga})
 
 
 FILE_CASES = [
@@ -190,7 +191,11 @@ FILE_CASES = [
     ("run/checkpoint.json", _checkpoint(population=[[0.5, 0.1, 0.5, 0.0, 2.5]] * 39),
      ["velocity", "--resume", "{tmp}/run"],
      "checkpoint {tmp}/run/checkpoint.json: Value error, population holds 39 individuals, "
-     "options.population is 40"),
+     "settings.ga.population is 40"),
+    ("run/checkpoint.json", json.dumps({"options": {"loop": "velocity"}}),
+     ["velocity", "--resume", "{tmp}/run"],
+     "checkpoint {tmp}/run/checkpoint.json: written by auvtune 0.1 (flat 'options', before "
+     "the settings schema): run it again with this release"),
 ]
 
 
@@ -214,9 +219,9 @@ def test_dev_zero_is_refused_after_the_size_limit(refused):
     assert MAX_TEXT_FILE_BYTES == 1 << 20
 
 
-def _finished_run(folder: Path, gains: str, options: dict | None = None) -> None:
-    record = {"options": options if options is not None else {**DEFAULT_OPTIONS,
-                                                               "loop": "velocity"}}
+def _finished_run(folder: Path, gains: str, settings: dict | None = None) -> None:
+    record = {"settings": settings if settings is not None else
+              RunSettings(loop="velocity").dump()}
     _write(folder / "run.json", json.dumps(record))
     _write(folder / "gains.csv", gains)
 
@@ -235,8 +240,9 @@ RESULT_CASES = [
      "'oops'"),
     ("\xe9".encode("latin-1"), None,
      "gains table {tmp}/run/gains.csv: line 1: byte 0xe9 is not UTF-8: save the file as UTF-8"),
-    (GAINS_HEADER + "velocity,ga,1,1,1,1,1\n", {"loop": "velocity"},
-     "run record {tmp}/run/run.json: key 'options.current': Field required"),
+    (GAINS_HEADER + "velocity,ga,1,1,1,1,1\n", {"loop": "velocity", "scenario": {"dt": "0.1"}},
+     "run record {tmp}/run/run.json: key 'settings.scenario.dt': Input should be a valid "
+     "number"),
 ]
 
 
@@ -246,9 +252,18 @@ def test_bad_run_folders_for_robust(refused, tmp_path, gains, options, message):
     refused(["robust", "{tmp}/run", "--samples", "2", "--out", "{tmp}/out"], 1, message)
 
 
-def test_options_schema_matches_the_options_the_runner_writes():
-    assert set(OptionsSchema.model_fields) == set(DEFAULT_OPTIONS)
-    OptionsSchema.model_validate({**DEFAULT_OPTIONS, "loop": "pitch"})
+def test_every_run_option_is_a_settings_field_and_settings_round_trip():
+    import typer
+
+    from auvtune.cli.main import app
+    from auvtune.settings.options import command_line_fields
+
+    command = typer.main.get_command(app).commands["velocity"]
+    own = {"config", "resume", "out", "force", "no_plots", "threads"}  # not run settings
+    assert {param.name for param in command.params} - own == set(command_line_fields())
+    settings = RunSettings(loop="pitch", ga={"bounds": "0:123.456789,0:1e-7,0:0.1"},
+                           gains=["1.1,2.2,3.3"], scenario={"current": None, "wave": True})
+    assert RunSettings.model_validate(json.loads(json.dumps(settings.dump()))) == settings
 
 
 # --------------------------------------------------------------------------- vehicle numerics
@@ -326,8 +341,8 @@ PARSE_CASES = [
     (["velocity", "--current", "1e-3-4-5"], "--current '1e-3-4-5': expected a speed in m/s "
      "such as 2 or a range LOW-HIGH such as 0.1-4"),
     # wave options are checked without --wave too
-    (["velocity", "--wave-damping", "-1"], "wave damping-ratio must be > 0, got -1"),
-    (["velocity", "--omega0", "nan"], "wave omega0 must be > 0, got nan"),
+    (["velocity", "--wave-damping", "-1"], "--wave-damping must be > 0, got -1"),
+    (["velocity", "--omega0", "nan"], "--omega0 must be > 0 rad/s, got nan"),
     (["roll", "--wave", "--omega0", "100"],
      "--omega0 100 rad/s: must be below the Nyquist frequency pi/dt = 62.83 rad/s"),
     (["velocity", "--bounds", ""],
@@ -370,27 +385,26 @@ def test_currents_in_scientific_notation(text, expected):
 def test_config_bounds_keep_full_precision(tmp_path):
     path = _write(tmp_path / "c.toml",
                   "[ga]\nbounds = [[0, 123.456789], [0.000123456789, 20], [0, 50.5]]\n")
-    options = {**DEFAULT_OPTIONS, **load_run_config(path), "loop": "velocity"}
-    assert run_settings(options).bounds == ((0.0, 123.456789), (0.000123456789, 20.0),
-                                            (0.0, 50.5))
+    settings = validated({**load_run_config(path), "loop": "velocity"})
+    assert settings.bounds == ((0.0, 123.456789), (0.000123456789, 20.0), (0.0, 50.5))
+    assert json.loads(json.dumps(settings.dump()))["ga"]["bounds"][0][1] == 123.456789
 
 
 CONFIG_CASES = [
     ("[scenario]\nhorizon = nan\n",
-     "config file {tmp}/c.toml: key 'scenario.horizon': expected a finite number, got NaN or "
-     "infinity"),
+     "config file {tmp}/c.toml: key 'scenario.horizon': must be > 0 s, got nan"),
     ("[ga]\nbounds = [[0, 1], [2, 1], [0, 1]]\n",
-     "config file {tmp}/c.toml: key 'ga.bounds.1': Value error, expected [LOW, HIGH] with 0 <= "
-     "LOW < HIGH, got [2.0, 1.0]"),
+     "config file {tmp}/c.toml: key 'ga.bounds': [[0, 1], [2, 1], [0, 1]]: need 0 <= LOW < "
+     "HIGH, finite"),
     ("[ga]\nbounds = [[0, 1, 2], [0, 1], [0, 1]]\n",
-     "config file {tmp}/c.toml: key 'ga.bounds.0': List should have at most 2 items after "
-     "validation, not 3"),
+     "config file {tmp}/c.toml: key 'ga.bounds': [[0, 1, 2], [0, 1], [0, 1]]: expected three "
+     "[LOW, HIGH] pairs for kp, ki, kd such as [[0, 100], [0, 20], [0, 50]]"),
     ("[ga]\nbounds = [[-1, 1], [0, 1], [0, 1]]\n",
-     "config file {tmp}/c.toml: key 'ga.bounds.0': Value error, expected [LOW, HIGH] with 0 <= "
-     "LOW < HIGH, got [-1.0, 1.0]"),
+     "config file {tmp}/c.toml: key 'ga.bounds': [[-1, 1], [0, 1], [0, 1]]: need 0 <= LOW < "
+     "HIGH, finite"),
     ("[ga]\nbounds = [[0, inf], [0, 1], [0, 1]]\n",
-     "config file {tmp}/c.toml: key 'ga.bounds.0.1': expected a finite number, got NaN or "
-     "infinity"),
+     "config file {tmp}/c.toml: key 'ga.bounds': [[0, inf], [0, 1], [0, 1]]: need 0 <= LOW < "
+     "HIGH, finite"),
 ]
 
 
@@ -416,11 +430,11 @@ BATCH_CASES = [
      "batch file {tmp}/b.toml: run 'pitch-none-seed0': nothing to tune: give --wave or a "
      "non-zero --reference"),
     ('[defaults.ga]\nbounds = [[0, 1], [0, 1]]\n[[matrix]]\nloop = ["pitch"]\n',
-     "batch file {tmp}/b.toml: key 'defaults.ga.bounds': List should have at least 3 items "
-     "after validation, not 2"),
+     "batch file {tmp}/b.toml: key 'defaults.ga.bounds': [[0, 1], [0, 1]]: expected three "
+     "[LOW, HIGH] pairs for kp, ki, kd such as [[0, 100], [0, 20], [0, 50]]"),
     ('[[run]]\nloop = "velocity"\nga = { bounds = [[0, 1], [0, nan], [0, 1]] }\n',
-     "batch file {tmp}/b.toml: key 'run.0.ga.bounds.1.1': expected a finite number, got NaN "
-     "or infinity"),
+     "batch file {tmp}/b.toml: key 'run.0.ga.bounds': [[0, 1], [0, nan], [0, 1]]: need 0 <= "
+     "LOW < HIGH, finite"),
     ('[[run]]\nloop = "velocity"\nvehicle_overrides = { "caudal_fin.max_force" = 1e-300 }\n',
      "batch file {tmp}/b.toml: run 'velocity-none-seed0': vehicle coefficient "
      "caudal_fin.max_force = 1e-300 N is 2.1e-304 times its scale 4756 N (from the hull "
@@ -437,9 +451,8 @@ def test_bad_batches_do_not_start(refused, tmp_path, text, message):
 
 def test_every_float_option_is_finite_in_the_schema():
     # the same check as the CLI's, for values arriving through a checkpoint
-    nan_horizon = {**DEFAULT_OPTIONS, "loop": "velocity", "horizon": math.nan}
     with pytest.raises(ConfigError, match="--horizon must be > 0 s, got nan"):
-        run_settings(nan_horizon)
+        run_settings(loop="velocity", scenario={"horizon": math.nan})
 
 
 def test_help_states_the_limits(run_cli):
@@ -469,17 +482,17 @@ NEW_OPTION_CASES = [
     (["--setpoint-weight", "5"], 1, "--setpoint-weight must be in [0, 1], got 5"),
     (["--derivative", "foo"], 1, "--derivative 'foo': expected one of error, measurement"),
     (["--inner", "foo"], 1, "--inner 'foo': expected one of placement, lqr, none"),
-    (["--sensor-noise", "-1"], 1, "--sensor-noise must be >= 0, got -1"),
+    (["--sensor-noise", "-1"], 1, "--sensor-noise must be >= 0 (m/s or rad), got -1"),
     (["--sensor-noise", "1e308"], 1, "--sensor-noise must be at most 100 (m/s or rad), got "
      "1e+308"),
     (["--effort-weight", "1e308"], 1,
      "--effort-weight must be at most 1e+06 (larger overflow the cost), got 1e+308"),
     (["--spectrum", "foo"], 1, "--spectrum 'foo': expected one of pm, jonswap"),
     (["--wave-form", "fossen"], 1,
-     "wave form must be one of sea-state, paper, eq46, got 'fossen'"),
-    (["--gamma", "0"], 1, "wave gamma must be > 0, got 0"),
-    (["--hs", "-1"], 1, "wave hs must be > 0, got -1"),
-    (["--tp", "nan"], 1, "wave tp must be > 0, got nan"),
+     "--wave-form 'fossen': expected one of sea-state, paper, eq46"),
+    (["--gamma", "0"], 1, "--gamma must be > 0, got 0"),
+    (["--hs", "-1"], 1, "--hs must be > 0 m, got -1"),
+    (["--tp", "nan"], 1, "--tp must be > 0 s, got nan"),
     (["--depth", "-5"], 1, "--depth must be >= 0 m, got -5"),
     # beyond these the spectrum overflowed into a traceback (hs, tp, gamma) or a wave
     # record of no sea
@@ -516,20 +529,20 @@ def test_out_is_a_new_folder_not_the_current_one(refused, out):
 
 
 NEW_CONFIG_CASES = [
-    ("[constraints]\nmax_ms = 0.5\n", "key 'constraints.max_ms': Input should be greater than 1"),
-    ("[constraints]\nmin_pm = 400\n", "key 'constraints.min_pm': Input should be less than 180"),
+    ("[constraints]\nmax_ms = 0.5\n", "key 'constraints.max_ms': must be > 1, got 0.5"),
+    ("[constraints]\nmin_pm = 400\n",
+     "key 'constraints.min_pm': must be below 180 deg, got 400"),
     ("[constraints]\nenabled = 1\n", "key 'constraints.enabled': Input should be a valid "
      "boolean"),
     ("[controller]\nderivative = \"foo\"\n",
-     "key 'controller.derivative': expected 'error' or 'measurement'"),
+     "key 'controller.derivative': 'foo': expected one of error, measurement"),
     ("[controller]\nsetpoint_weight = 5\n",
-     "key 'controller.setpoint_weight': Input should be less than or equal to 1"),
-    ("inner = \"foo\"\n", "key 'inner': expected 'placement', 'lqr' or 'none'"),
+     "key 'controller.setpoint_weight': must be in [0, 1], got 5"),
+    ("inner = \"foo\"\n", "key 'inner': 'foo': expected one of placement, lqr, none"),
     ("[scenario]\nwave_form = \"fossen\"\n",
-     "key 'scenario.wave_form': expected 'sea-state', 'paper' or 'eq46'"),
-    ("[scenario]\ngamma = 0\n", "key 'scenario.gamma': Input should be greater than 0"),
-    ("[scenario]\ndepth = -5\n",
-     "key 'scenario.depth': Input should be greater than or equal to 0"),
+     "key 'scenario.wave_form': 'fossen': expected one of sea-state, paper, eq46"),
+    ("[scenario]\ngamma = 0\n", "key 'scenario.gamma': must be > 0, got 0"),
+    ("[scenario]\ndepth = -5\n", "key 'scenario.depth': must be >= 0 m, got -5"),
     ("[ga]\nthreads = 2\n", "key 'ga.threads': unknown key"),
 ]
 
@@ -543,11 +556,11 @@ def test_bad_merged_config_keys(refused, tmp_path, text, message):
 
 @pytest.mark.parametrize("text, message", [
     ('[[run]]\nloop = "velocity"\n[run.constraints]\nmax_ms = 0.5\n',
-     "key 'run.0.constraints.max_ms': Input should be greater than 1"),
+     "key 'run.0.constraints.max_ms': must be > 1, got 0.5"),
     ('[defaults.controller]\nderivative = "foo"\n[[matrix]]\nloop = ["velocity"]\n',
-     "key 'defaults.controller.derivative': expected 'error' or 'measurement'"),
+     "key 'defaults.controller.derivative': 'foo': expected one of error, measurement"),
     ('[defaults.scenario]\nhs = 1e308\n[[matrix]]\nloop = ["roll"]\n',
-     "run 'roll-none-seed0': --hs must be at most 30 m (above any sea state), got 1e+308"),
+     "key 'defaults.scenario.hs': must be at most 30 m (above any sea state), got 1e+308"),
 ], ids=["run", "defaults", "matrix"])
 def test_bad_merged_batch_keys(refused, tmp_path, text, message):
     _write(tmp_path / "b.toml", text)
@@ -587,13 +600,14 @@ def test_quadratic_drag_is_on_the_vehicles_scale(refused, tmp_path):
 
 RECORD_CASES = [
     ({"inner": "foo"}, GAINS_HEADER + "velocity,ga,1,1,1,1,1\n",
-     "run record {tmp}/run/run.json: key 'options.inner': expected 'placement', 'lqr' or "
-     "'none'"),
-    ({"derivative": "foo"}, GAINS_HEADER + "velocity,ga,1,1,1,1,1\n",
-     "run record {tmp}/run/run.json: key 'options.derivative': expected 'error' or "
-     "'measurement'"),
-    ({"setpoint_weight": 5}, GAINS_HEADER + "velocity,ga,1,1,1,1,1\n",
-     "--setpoint-weight must be in [0, 1], got 5"),
+     "run record {tmp}/run/run.json: key 'settings.inner': 'foo': expected one of placement, "
+     "lqr, none"),
+    ({"controller": {"derivative": "foo"}}, GAINS_HEADER + "velocity,ga,1,1,1,1,1\n",
+     "run record {tmp}/run/run.json: key 'settings.controller.derivative': 'foo': expected one "
+     "of error, measurement"),
+    ({"controller": {"setpoint_weight": 5}}, GAINS_HEADER + "velocity,ga,1,1,1,1,1\n",
+     "run record {tmp}/run/run.json: key 'settings.controller.setpoint_weight': must be in "
+     "[0, 1], got 5"),
     ({}, GAINS_HEADER + "velocity,ga,1e308,1,1,1,1\n",
      "gains table {tmp}/run/gains.csv: row 1, column 'kp': expected a finite number in [0, "
      "1e+12], got 1e+308"),
@@ -603,13 +617,13 @@ RECORD_CASES = [
 @pytest.mark.parametrize("command", ["robust", "validate"])
 @pytest.mark.parametrize("changes, gains, message", RECORD_CASES, ids=lambda v: str(v)[:20])
 def test_bad_records_of_merged_options(refused, tmp_path, command, changes, gains, message):
-    _finished_run(tmp_path / "run", gains, {**DEFAULT_OPTIONS, "loop": "velocity", **changes})
+    _finished_run(tmp_path / "run", gains, merged(RunSettings(loop="velocity").dump(), changes))
     extra = ["--samples", "2"] if command == "robust" else []
     refused([command, "{tmp}/run", *extra, "--out", "{tmp}/out"], 1, message)
 
 
 def test_run_record_in_latin_1_is_refused(refused, tmp_path):
-    _write(tmp_path / "run" / "run.json", '{"options": "caf\xe9"}'.encode("latin-1"))
+    _write(tmp_path / "run" / "run.json", '{"settings": "caf\xe9"}'.encode("latin-1"))
     _write(tmp_path / "run" / "gains.csv", GAINS_HEADER + "velocity,ga,1,1,1,1,1\n")
     refused(["validate", "{tmp}/run", "--out", "{tmp}/out"], 1,
             "run record {tmp}/run/run.json: line 1: byte 0xe9 is not UTF-8: save the file as "

@@ -10,10 +10,9 @@ from auvtune.errors import ModelError
 from auvtune.loop.baseline import imc_baseline, integrator_count
 from auvtune.loop.pid import PIDGains
 from auvtune.loop.plants import LoopPlant, build_loop
-from auvtune.sim.disturbances import WaveSpec
+from auvtune.settings import RunSettings, ScenarioSettings
 from auvtune.sim.reference import reference_costs
-from auvtune.sim.scenarios import ScenarioSpec
-from auvtune.tuning.tune import RunSettings, tune
+from auvtune.tuning.tune import tune
 
 
 def _loop(plant: ct.StateSpace) -> LoopPlant:
@@ -29,8 +28,8 @@ def test_literal_hull_roll_itae_is_positive_and_matches_python_control(vehicle):
     gains destabilise the unsaturated sampled loop here.)"""
     literal = vehicle.with_overrides({"hull.z_gb": 0.0})
     assert integrator_count(build_loop(literal, "roll")) == 1
-    settings = RunSettings(loop="roll", scenario=ScenarioSpec(horizon=40.0, wave=WaveSpec()),
-                           saturate=False)
+    settings = RunSettings(loop="roll", scenario=ScenarioSettings(horizon=40.0, wave=True),
+                           controller={"saturate": False})
     gains = PIDGains(20.0, 2.0, 10.0)
     result = tune(literal, settings, user_gains=[gains], optimise=False)
     table = result.gains.set_index("source")

@@ -185,10 +185,10 @@ def test_run_batch_checks_names_and_folders_itself(tmp_path):
     sentinel = tmp_path / "sentinel"
     sentinel.mkdir()
     (sentinel / MARKER).write_text("{}\n")
-    options = load_batch(_batch_file(tmp_path, _run_table("ok")))[0].options
+    settings = load_batch(_batch_file(tmp_path, _run_table("ok")))[0].settings
     out = tmp_path / "b"
     before = snapshot(tmp_path)
-    evil = BatchRun(name="../sentinel", disturbance="wave", options=options)
+    evil = BatchRun(name="../sentinel", disturbance="wave", settings=settings)
     with pytest.raises(ResultsError) as info:
         run_batch([evil], out, force=True)
     assert str(info.value) == ("run name '../sentinel' is not a safe folder name (it contains a "
@@ -199,7 +199,7 @@ def test_run_batch_checks_names_and_folders_itself(tmp_path):
     (out / MARKER).write_text("{}\n")
     (out / "ok").symlink_to(sentinel)
     before = snapshot(tmp_path)
-    run = BatchRun(name="ok", disturbance="wave", options=options)
+    run = BatchRun(name="ok", disturbance="wave", settings=settings)
     with pytest.raises(ResultsError) as info:
         run_batch([run], out, force=True, resume=True)
     assert str(info.value) == (f"run 'ok': {out / 'ok'} leads to {sentinel}, outside the batch "
@@ -309,10 +309,10 @@ def test_a_folder_in_use_is_refused(run_cli, tmp_path, finished_batch):
 def test_a_second_forced_run_onto_a_running_one_is_refused(tmp_path, whole):
     import threading
 
-    from auvtune.runs.config import DEFAULT_OPTIONS
+    from auvtune.settings import RunSettings
 
-    options = {**DEFAULT_OPTIONS, "loop": "pitch", "wave": True, "population": 8,
-               "generations": 3, "horizon": 20.0}
+    settings = RunSettings(loop="pitch", ga={"population": 8, "generations": 3},
+                           scenario={"wave": True, "horizon": 20.0})
     out = tmp_path / "run"
     running, refused = threading.Event(), threading.Event()
     outcome = {}
@@ -322,14 +322,15 @@ def test_a_second_forced_run_onto_a_running_one_is_refused(tmp_path, whole):
             running.set()
             refused.wait(60)
 
-        outcome["first"] = runner.execute_run(options, out, force=True, plots=False,
+        outcome["first"] = runner.execute_run(settings, out, force=True, plots=False,
                                               on_generation=wait_for_the_second)
 
     thread = threading.Thread(target=first)
     thread.start()
     assert running.wait(60)
     with pytest.raises(ResultsError) as info:
-        runner.execute_run({**options, "seed": 5}, out, force=True, plots=False)
+        runner.execute_run(settings.model_copy(update={"seed": 5}), out, force=True,
+                           plots=False)
     refused.set()
     thread.join(60)
     assert str(info.value) == (f"{out} is in use by another auvtune process (pid "
@@ -479,7 +480,7 @@ def test_resume_refuses_a_changed_vehicle_unless_forced(run_cli, tmp_path, inter
     interrupt_at(1)
     assert run_cli("pitch", *TINY, "--vehicle", "boat.toml", "--out", str(out))[0] == 130
     saved = json.loads((out / "checkpoint.json").read_text())
-    assert saved["options"]["vehicle"] == str(tmp_path / "boat.toml")  # stored absolute
+    assert saved["settings"]["vehicle"] == str(tmp_path / "boat.toml")  # stored absolute
     Path("boat.toml").write_text(vehicle_text + "\n# edited\n", encoding="utf-8")
     before = snapshot(tmp_path)
     code, _, err = run_cli("pitch", "--resume", str(out))

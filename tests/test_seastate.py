@@ -10,7 +10,8 @@ import scipy.integrate
 import scipy.signal
 
 from auvtune.loop.plants import build_loop
-from auvtune.sim.disturbances import WaveSpec, wave_realisation
+from auvtune.settings import ScenarioSettings
+from auvtune.sim.disturbances import filter_fit, wave_realisation
 from auvtune.sim.seastate import energetic_band, filter_spectrum, fit_wave_filter, wave_spectrum
 
 HS, TP = 4.1, 2 * math.pi / 0.7302  # Table 3's height as Hs, its omega0 as the peak
@@ -60,8 +61,8 @@ def test_spectra_hold_the_significant_height(spectrum):
 def test_filter_output_psd_equals_the_fitted_spectrum(spectrum):
     """Welch estimate (one-sided per Hz, / 2 pi -> per rad/s) of a long seeded record against
     the fitted P(w) = |h(jw)|^2, bin by bin over the energetic band, within 10 %."""
-    spec = WaveSpec(form="sea-state", spectrum=spectrum)
-    fit = spec.filter_fit()
+    spec = ScenarioSettings(wave=True, wave_form="sea-state", spectrum=spectrum)
+    fit = filter_fit(spec)
     dt = 0.1
     time = np.arange(1_000_000) * dt
     record = wave_realisation(spec, time, np.random.default_rng(7))
@@ -104,13 +105,13 @@ def test_cli_sea_state_options(run_cli, tmp_path):
 
 
 def test_run_config_carries_sea_state_and_inner(tmp_path):
-    from auvtune.runs.config import DEFAULT_OPTIONS, load_run_config, run_settings
+    from auvtune.runs.config import load_run_config, validated
 
     path = tmp_path / "run.toml"
     path.write_text('loop = "pitch"\ninner = "lqr"\n[scenario]\nwave = true\n'
                     'spectrum = "jonswap"\nhs = 2.0\ntp = 7.0\ngamma = 2.0\ndepth = 3.0\n')
-    settings = run_settings({**DEFAULT_OPTIONS, **load_run_config(path)})
+    settings = validated(load_run_config(path))
     wave = settings.scenario.wave
     assert settings.inner == "lqr"
-    assert (wave.form, wave.spectrum, wave.hs, wave.tp, wave.gamma, wave.depth) == (
+    assert (wave.wave_form, wave.spectrum, wave.hs, wave.tp, wave.gamma, wave.depth) == (
         "sea-state", "jonswap", 2.0, 7.0, 2.0, 3.0)

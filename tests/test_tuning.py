@@ -7,17 +7,20 @@ import pandas as pd
 import pytest
 import scipy.signal
 
+from auvtune.errors import ConfigError
 from auvtune.loop.discrete import DiscreteLoop, discretise
 from auvtune.loop.plants import build_loop
+from auvtune.settings import GAOptions, RunSettings, ScenarioSettings, run_settings
+from auvtune.settings.fields import parse_current
 from auvtune.sim.cost import cost_bound, integral_costs, penalised
-from auvtune.sim.disturbances import WaveSpec, wave_filter, wave_realisation
+from auvtune.sim.disturbances import wave_filter, wave_gain, wave_realisation
 from auvtune.sim.reference import reference_costs
-from auvtune.sim.scenarios import ScenarioSpec, build_scenarios, parse_current
+from auvtune.sim.scenarios import build_scenarios
 from auvtune.sim.simulate import Scenarios, simulate_batch
 from auvtune.tuning.ga import GASettings, run_ga
-from auvtune.tuning.tune import GA_LOG_COLUMNS, GAINS_COLUMNS, RESPONSE_COLUMNS, RunSettings, tune
+from auvtune.tuning.tune import GA_LOG_COLUMNS, GAINS_COLUMNS, RESPONSE_COLUMNS, tune
 
-SMALL_GA = GASettings(population=12, generations=4)
+SMALL_GA = GAOptions(population=12, generations=4)
 
 
 def test_ga_finds_known_optimum():
@@ -36,8 +39,9 @@ def test_ga_same_seed_same_result_and_no_global_trace():
     before = random.random()
     random.seed(123)
     f = lambda x: np.abs(x - 1).sum(axis=1)  # noqa: E731
-    a = run_ga(f, np.array([[0.0, 3.0]] * 3), SMALL_GA, seed=7)
-    b = run_ga(f, np.array([[0.0, 3.0]] * 3), SMALL_GA, seed=7)
+    size = GASettings(population=12, generations=4)
+    a = run_ga(f, np.array([[0.0, 3.0]] * 3), size, seed=7)
+    b = run_ga(f, np.array([[0.0, 3.0]] * 3), size, seed=7)
     assert np.array_equal(a.best, b.best) and a.log == b.log
     assert random.random() == before  # the caller's random state is restored
 
@@ -84,7 +88,7 @@ def test_penalty_is_finite_and_worse_than_bounded_runs():
 @pytest.fixture(scope="module")
 def velocity_case(vehicle):
     loop = build_loop(vehicle, "velocity")
-    spec = ScenarioSpec(horizon=60.0, currents=parse_current("0.1-4", 3), current_time=30.0)
+    spec = ScenarioSettings(horizon=60.0, current="0.1-4", current_levels=3, current_time=30.0)
     scenarios = build_scenarios(loop, spec, vehicle.environment.cruise_speed,
                                 np.random.default_rng(0))
     return loop, discretise(loop, spec.dt), scenarios
@@ -111,7 +115,7 @@ def test_unstable_candidate_gets_finite_penalty(velocity_case):
 def test_wave_spectrum_matches_filter():
     """Welch estimate of a long record (one-sided, per Hz) against Fossen's convention: the
     one-sided spectrum per rad/s is |h(j w)|^2, i.e. 2 pi |h|^2 per Hz."""
-    spec = WaveSpec(form="paper")
+    spec = ScenarioSettings(wave=True, wave_form="paper")
     dt = 0.1
     time = np.arange(200_000) * dt
     record = wave_realisation(spec, time, np.random.default_rng(1))
@@ -126,11 +130,11 @@ def test_wave_spectrum_matches_filter():
 
 
 def test_paper_wave_form_has_no_zero_at_origin():
-    fossen = wave_filter(WaveSpec(form="paper"))
-    paper = wave_filter(WaveSpec(form="eq46"))
+    fossen = wave_filter(ScenarioSettings(wave=True, wave_form="paper"))
+    paper = wave_filter(ScenarioSettings(wave=True, wave_form="eq46"))
     assert abs(np.asarray(fossen(1e-6j)).item()) < 1e-3
     assert abs(np.asarray(paper(0j)).item()) == pytest.approx(
-        WaveSpec(form="paper").gain / 0.7302**2)
+        wave_gain(ScenarioSettings(wave=True, wave_form="paper")) / 0.7302**2)
 
 
 @pytest.mark.parametrize(
@@ -156,9 +160,9 @@ def test_current_levels():
 
 
 @pytest.mark.parametrize("loop, scenario", [
-    ("velocity", ScenarioSpec(horizon=80.0, currents=(1.0, 3.0), current_time=40.0)),
-    ("roll", ScenarioSpec(horizon=60.0, wave=WaveSpec())),
-    ("pitch", ScenarioSpec(horizon=60.0, wave=WaveSpec())),
+    ("velocity", ScenarioSettings(horizon=80.0, current=(1.0, 3.0), current_time=40.0)),
+    ("roll", ScenarioSettings(horizon=60.0, wave=True)),
+    ("pitch", ScenarioSettings(horizon=60.0, wave=True)),
 ])
 def test_ga_no_worse_than_feasible_baseline_and_paper(vehicle, loop, scenario):
     # the GA is constrained (Ms <= 2, stable): it must beat the seeds that meet the same
@@ -177,8 +181,8 @@ def test_ga_no_worse_than_feasible_baseline_and_paper(vehicle, loop, scenario):
 
 def test_velocity_with_current_and_waves(vehicle):
     loop = build_loop(vehicle, "velocity")
-    spec = ScenarioSpec(horizon=60.0, currents=(0.5, 2.0), current_time=30.0, wave=WaveSpec(),
-                        wave_realisations=2)
+    spec = ScenarioSettings(horizon=60.0, current=(0.5, 2.0), current_time=30.0, wave=True,
+                            wave_realisations=2)
     scenarios = build_scenarios(loop, spec, vehicle.environment.cruise_speed,
                                 np.random.default_rng(0))
     assert scenarios.names[1] == "current 0.5 m/s at 30 s, waves #2"
@@ -191,19 +195,19 @@ def test_velocity_with_current_and_waves(vehicle):
 
 
 def test_effort_weight_adds_the_control_variation(vehicle):
-    scenario = ScenarioSpec(horizon=40.0, wave=WaveSpec())
+    scenario = ScenarioSettings(horizon=40.0, wave=True)
     result = tune(vehicle, RunSettings(loop="pitch", scenario=scenario, ga=SMALL_GA,
                                        effort_weight=2.0))
     for row in result.gains.to_dict("records"):
         assert row["cost"] == pytest.approx(row["itae"] + 2.0 * row["control_tv"], rel=1e-12)
-    with pytest.raises(Exception, match="--effort-weight must be >= 0"):
-        RunSettings(loop="pitch", effort_weight=-1.0)
+    with pytest.raises(ConfigError, match="^--effort-weight must be >= 0, got -1$"):
+        run_settings(loop="pitch", effort_weight=-1.0)
 
 
 def test_same_seed_identical_gains_csv(vehicle, tmp_path):
     from auvtune.runs.record import write_run
 
-    settings = RunSettings(loop="pitch", scenario=ScenarioSpec(horizon=40.0, wave=WaveSpec()),
+    settings = RunSettings(loop="pitch", scenario=ScenarioSettings(horizon=40.0, wave=True),
                            ga=SMALL_GA, seed=11)
     for name in ("a", "b"):
         write_run(tune(vehicle, settings), tmp_path / name, command_line=[],
@@ -230,7 +234,8 @@ def test_cli_tuning_run_writes_documented_files(run_cli, tmp_path):
 
     manifest = json.loads((out / "run.json").read_text())
     assert manifest["seed"] == 0 and "deap" in manifest["versions"]
-    assert manifest["settings"]["scenario"]["currents"] == [0.5, 2.0]
+    assert manifest["settings"]["scenario"]["current"] == "0.5-2"
+    assert manifest["currents"] == [0.5, 2.0]
 
 
 def test_cli_simulate_paper_gains(run_cli, tmp_path):
@@ -252,7 +257,7 @@ def test_cli_simulate_paper_gains(run_cli, tmp_path):
     (["roll", "--current", "1"], "error: --current applies to the velocity loop"),
     (["velocity", "--cost", "foo"], "error: --cost 'foo': expected one of itae, iae, ise, itse"),
     (["velocity", "--bounds", "1:0,0:1,0:1"], "error: --bounds '1:0,0:1,0:1': need 0 <= LOW < HIGH"),
-    (["simulate", "yaw", "--gains", "1,2,3"], "error: unknown loop 'yaw': expected one of velocity, roll, pitch"),
+    (["simulate", "yaw", "--gains", "1,2,3"], "error: unknown loop 'yaw': expected one of velocity, roll, pitch (see 'auvtune simulate --help')"),
 ])
 def test_bad_tuning_options_write_nothing(run_cli, tmp_path, args, message):
     out = tmp_path / "never"

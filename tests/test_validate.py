@@ -151,12 +151,12 @@ def test_with_the_munk_moment_the_pitch_loop_is_lost(tmp_path):
     docs/model.md) and the pitch loop cannot hold it with 1 N*m: the linear run diverges and
     the nonlinear vehicle tumbles past 90 deg, which validate names."""
     from auvtune.analysis.validate import validate_run
-    from auvtune.runs.config import DEFAULT_OPTIONS
     from auvtune.runs.execute import execute_run
+    from auvtune.settings import RunSettings
 
-    options = {**DEFAULT_OPTIONS, "loop": "pitch", "wave": True, "horizon": 20.0,
-               "gains": ["11.789,4.04,23.83"]}
-    execute_run(options, tmp_path / "run", optimise=False, plots=False)
+    settings = RunSettings(loop="pitch", scenario={"wave": True, "horizon": 20.0},
+                           gains=["11.789,4.04,23.83"])
+    execute_run(settings, tmp_path / "run", optimise=False, plots=False)
     table = validate_run(tmp_path / "run", {"vehicle_overrides": {"hull.munk": True}}).table
     assert (table["max_pitch_deg"] > 90).all()
     assert table["linear_itae"].isna().all()
@@ -171,20 +171,21 @@ def test_validate_replays_the_runs_sensor_noise_on_both_loops(tmp_path):
     alike. (The paper's roll gains are left out: they hold the loop in a saturated limit
     cycle, where the two plants part whatever the noise.)"""
     from auvtune.analysis.validate import validate_run
-    from auvtune.runs.config import DEFAULT_OPTIONS
     from auvtune.runs.execute import execute_run
+    from auvtune.settings import RunSettings
 
     step = 0.01 * DEFAULT_ATTITUDE_STEP
-    options = {**DEFAULT_OPTIONS, "loop": "roll", "reference": step, "horizon": 10.0,
-               "sensor_noise": 0.3 * step, "derivative": "measurement",
-               "setpoint_weight": 0.5}
-    execute_run(options, tmp_path / "run", optimise=False, plots=False)
+    settings = RunSettings(loop="roll",
+                           scenario={"reference": step, "horizon": 10.0,
+                                     "sensor_noise": 0.3 * step},
+                           controller={"derivative": "measurement", "setpoint_weight": 0.5})
+    execute_run(settings, tmp_path / "run", optimise=False, plots=False)
 
     def baseline(overrides=None):
         table = validate_run(tmp_path / "run", overrides).table
         return table[table["source"] == "baseline"].iloc[0]
 
-    first, other, quiet = baseline(), baseline({"seed": 7}), baseline({"sensor_noise": 0.0})
+    first, other, quiet = baseline(), baseline({"seed": 7}), baseline({"scenario": {"sensor_noise": 0.0}})
     assert first["linear_itae"] > 2 * quiet["linear_itae"]  # the noise matters
     for row in (first, other):
         assert row["disagreement"] == "agree"

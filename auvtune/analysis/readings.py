@@ -16,9 +16,10 @@ import numpy as np
 from auvtune.loop.plants import closed_loop_poles
 from auvtune.model import INNER_LOOPS
 from auvtune.model.vehicle import Vehicle
+from auvtune.settings import RunSettings, ScenarioSettings
+from auvtune.settings.fields import parse_current
 from auvtune.sim.metrics import recovery_time
-from auvtune.sim.scenarios import ScenarioSpec, parse_current
-from auvtune.tuning.tune import RunResult, RunSettings, tune
+from auvtune.tuning.tune import RunResult, tune
 
 __all__ = ["PAPER_CURRENTS", "ReadingResult", "paper_outputs", "paper_velocity_runs"]
 
@@ -66,11 +67,11 @@ def paper_velocity_runs(
     out = {}
     for inner in inners:
         eq60 = tune(vehicle, RunSettings(loop="velocity", inner=inner,
-                                         scenario=ScenarioSpec(horizon=horizon, dt=dt)),
+                                         scenario=ScenarioSettings(horizon=horizon, dt=dt)),
                     optimise=False)
         eq61 = tune(vehicle, RunSettings(loop="velocity", inner=inner,
-                                         scenario=ScenarioSpec(horizon=horizon, dt=dt,
-                                                               currents=currents)),
+                                         scenario=ScenarioSettings(horizon=horizon, dt=dt,
+                                                                   current=currents)),
                     optimise=False)
         cruise = vehicle.environment.cruise_speed
         recovery = [recovery_time(eq61.scenarios.time, output, cruise,

@@ -406,9 +406,8 @@ def _readings_figure(readings, folder: Path) -> None:
 
 def _attitude_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
     from auvtune.loop.plants import PAPER_GAINS, closed_loop_poles
-    from auvtune.sim.disturbances import WaveSpec
-    from auvtune.sim.scenarios import ScenarioSpec
-    from auvtune.tuning.tune import RunSettings, tune
+    from auvtune.settings import RunSettings, ScenarioSettings
+    from auvtune.tuning.tune import tune
 
     claims = []
     for number, loop, eq, fig in (("C29", "roll", "62", "15"), ("C30", "pitch", "63", "16")):
@@ -417,7 +416,7 @@ def _attitude_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
         inners = READINGS if loop == "roll" else ("model",)
         for inner in inners:
             settings = RunSettings(loop=loop, inner=None if inner == "model" else inner,
-                                   scenario=ScenarioSpec(horizon=200.0, wave=WaveSpec()))
+                                   scenario=ScenarioSettings(horizon=200.0, wave=True))
             run = tune(vehicle, settings, optimise=False)
             runs[inner] = run
             frame = run.response
@@ -465,14 +464,13 @@ def _response_figure(run, fig: str, loop: str) -> Callable[[Path], None]:
 
 
 def _ga_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
-    from auvtune.sim.scenarios import ScenarioSpec, parse_current
-    from auvtune.tuning.ga import GASettings
-    from auvtune.tuning.tune import RunSettings, tune
+    from auvtune.settings import GAOptions, RunSettings, ScenarioSettings
+    from auvtune.tuning.tune import tune
 
-    ga = GASettings(population=16, generations=6)
+    ga = GAOptions(population=16, generations=6)
     settings = RunSettings(loop="velocity", ga=ga,
-                           scenario=ScenarioSpec(horizon=300.0,
-                                                 currents=parse_current("0.1-4", 3)))
+                           scenario=ScenarioSettings(horizon=300.0, current="0.1-4",
+                                                     current_levels=3))
     run = tune(vehicle, settings)
     table = run.gains.set_index("source")
     ga_cost, paper_cost = float(table.loc["ga", "cost"]), float(table.loc["paper", "cost"])

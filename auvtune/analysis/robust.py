@@ -13,7 +13,6 @@ with the cost (Spearman rank correlation).
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,19 +22,19 @@ import pandas as pd
 import scipy.stats
 
 from auvtune.errors import ConfigError, ResultsError
-from auvtune.files import read_gains, read_run_record
+from auvtune.files import read_gains
 from auvtune.limits import MAX_SAMPLES, check_count
 from auvtune.loop.discrete import discretise
 from auvtune.loop.plants import build_loop
 from auvtune.loop.sampled import constraint_metrics
 from auvtune.model import inner_feedback
-from auvtune.runs.config import run_settings
 from auvtune.runs.execute import is_complete, load_vehicle_for
+from auvtune.settings.records import read_run_record
 from auvtune.sim.cost import combine_costs
 from auvtune.sim.scenarios import build_scenarios
 from auvtune.tuning.tune import make_evaluator
 
-__all__ = ["PERTURBED", "RobustnessReport", "assess_robustness", "parse_spread"]
+__all__ = ["PERTURBED", "RobustnessReport", "assess_robustness", "write_robustness"]
 
 PERTURBED = (
     "hull.mass", "hull.I_x", "hull.I_y", "hull.I_z", "hull.z_gb",
@@ -44,18 +43,6 @@ PERTURBED = (
     "caudal_fin.mass", "caudal_fin.inertia", "caudal_fin.pivot_offset",
     "caudal_fin.thrust_gain", "caudal_fin.roll_moment_gain",
 )
-
-
-def parse_spread(text: str) -> float:
-    """``"20%"`` or ``"0.2"`` -> 0.2; must lie in (0, 1)."""
-    raw = text.strip()
-    try:
-        value = float(raw[:-1]) / 100 if raw.endswith("%") else float(raw)
-    except ValueError:
-        raise ConfigError(f"--spread {text!r}: expected a fraction such as 20% or 0.2") from None
-    if not (math.isfinite(value) and 0 < value < 1):
-        raise ConfigError(f"--spread {text!r}: must lie between 0 and 100 %")
-    return value
 
 
 @dataclass(frozen=True)
@@ -101,7 +88,7 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
         raise ConfigError(f"--seed must be >= 0, got {seed}")
     if not is_complete(run_dir):
         raise ResultsError(f"{run_dir} holds no finished run (run.json is missing)")
-    options = read_run_record(run_dir / "run.json")["options"]
+    _, settings = read_run_record(run_dir / "run.json")
     table = read_gains(run_dir / "gains.csv")
     available = list(dict.fromkeys(table["source"]))
     sources = available if not sources else list(dict.fromkeys(sources))
@@ -111,8 +98,7 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
                            f"(it has {', '.join(available)})")
     gains = np.array([table[table["source"] == s].iloc[0][["kp", "ki", "kd"]].astype(float)
                       for s in sources])
-    settings = run_settings(options)
-    nominal = load_vehicle_for(options)
+    nominal = load_vehicle_for(settings)
     placement = inner_feedback(nominal, settings.inner)
     nominal_loop = build_loop(nominal, settings.loop, placement)
     scenarios = build_scenarios(nominal_loop, settings.scenario,
@@ -180,3 +166,19 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
         summary={"run": str(run_dir), "samples": samples, "spread": spread, "seed": seed,
                  "cost_name": settings.cost, "dt": settings.scenario.dt,
                  "filter_bandwidth": settings.filter_bandwidth, "sources": summary})
+
+
+def write_robustness(report: RobustnessReport, folder: Path, *, samples: int, spread: float,
+                     force: bool = False) -> None:
+    """Write robust.csv, sensitivity.csv, summary.json and robust.png into the new folder
+    ``folder`` (atomically: all of them or none)."""
+    from auvtune.plots import robustness_png
+    from auvtune.runs.folders import run_folder, write_csv, write_json
+
+    with run_folder(folder, force=force, kind="robust") as staging:
+        write_csv(staging / "robust.csv", report.samples)
+        write_csv(staging / "sensitivity.csv", report.sensitivity)
+        write_json(staging / "summary.json", report.summary)
+        robustness_png(report.samples, report.sensitivity, staging / "robust.png",
+                       f"{samples} vehicles, spread ±{spread:.0%}",
+                       report.summary["cost_name"].upper())

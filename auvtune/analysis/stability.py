@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import control as ct
 import numpy as np
@@ -18,10 +19,10 @@ from auvtune.model.caudal import PolePlacement
 from auvtune.model.linalg import controllable_basis
 from auvtune.model.theodorsen import approximation_error
 from auvtune.model.vehicle import Vehicle
-from auvtune.sim.scenarios import ScenarioSpec
-from auvtune.tuning.tune import RunSettings
+from auvtune.settings import ControllerSettings, ScenarioSettings
 
 __all__ = [
+    "write_bode_plots",
     "ChannelMargin",
     "SystemReport",
     "LyapunovCertificate",
@@ -243,8 +244,9 @@ def _transfer_matrix(system: ct.StateSpace) -> list[dict]:
 
 
 def paper_loop_margins(vehicle: Vehicle, placement: PolePlacement | None = None, *,
-                       dt: float = ScenarioSpec.dt,
-                       filter_bandwidth: float = RunSettings.filter_bandwidth
+                       dt: float = ScenarioSettings.model_fields["dt"].default,
+                       filter_bandwidth: float = ControllerSettings.model_fields[
+                           "filter_bandwidth"].default
                        ) -> list[PaperLoopMargins]:
     """Stability and margins of each loop closed by the paper's gains (Eqs. 60-63), sampled
     at ``dt`` [s] with the derivative filter ``filter_bandwidth`` [rad/s] as a tuning run
@@ -310,3 +312,29 @@ def analyze(vehicle: Vehicle, poles: tuple[complex, ...] | None = None,
         munk=munk,
         paper_loops=paper_loop_margins(vehicle, placement),
     )
+
+
+def write_bode_plots(vehicle: Vehicle, report: AnalysisReport, folder: Path, *,
+                     force: bool = False) -> None:
+    """Write the caudal fin's and the stabilised coupled system's Bode plots (paper Figs. 9
+    and 12) into the new folder ``folder``."""
+    from auvtune.model import caudal_fin, coupled_system
+    from auvtune.model.coupled import MAIN_CHANNELS
+    from auvtune.plots import bode_png
+    from auvtune.runs.folders import run_folder
+
+    caudal = caudal_fin(vehicle)
+    coupled = coupled_system(vehicle, stabilised=True, placement=report.pole_placement)
+    with run_folder(folder, force=force, kind="plots") as staging:
+        bode_png(
+            caudal,
+            [(i, o) for i in caudal.input_labels for o in caudal.output_labels],
+            staging / "caudal_bode.png",
+            "Caudal fin MIMO Bode (paper Fig. 9)",
+        )
+        bode_png(
+            coupled,
+            list(MAIN_CHANNELS),
+            staging / "coupled_bode.png",
+            "Coupled biomimetic AUV, stabilised caudal fin (paper Fig. 12)",
+        )

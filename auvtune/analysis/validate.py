@@ -41,7 +41,7 @@ import pandas as pd
 from numba import njit
 
 from auvtune.errors import ConfigError, ModelError, ResultsError
-from auvtune.files import read_gains, read_run_record
+from auvtune.files import read_gains
 from auvtune.loop.discrete import discretise
 from auvtune.loop.pid import PIDGains
 from auvtune.loop.plants import LoopPlant, build_loop
@@ -54,14 +54,16 @@ from auvtune.model.nonlinear import (
     nonlinear_model,
     trim,
 )
-from auvtune.runs.config import DEFAULT_OPTIONS, run_settings
+from auvtune.runs.config import merged, validated
 from auvtune.runs.execute import is_complete, load_vehicle_for
+from auvtune.settings import RunSettings
+from auvtune.settings.records import read_run_record
 from auvtune.sim.cost import integral_costs
 from auvtune.sim.disturbances import current_step, wave_realisation
 from auvtune.sim.metrics import recovery_time, step_metrics
 from auvtune.sim.scenarios import build_scenarios, wave_disturbance_gain
 from auvtune.sim.simulate import Scenarios
-from auvtune.tuning.tune import RunSettings, make_evaluator
+from auvtune.tuning.tune import make_evaluator
 
 __all__ = ["ITAE_THRESHOLD", "OUTPUT_THRESHOLD", "LARGE_ANGLE_DEG", "VALIDATE_COLUMNS",
            "NonlinearScenarios", "NonlinearResult", "Validation", "nonlinear_scenarios",
@@ -444,8 +446,8 @@ def validate_run(run_dir: Path, overrides: dict | None = None) -> Validation:
     run_dir : Path
         A folder written by a tuning command or ``simulate``.
     overrides : dict, optional
-        Scenario options replacing the run's (``current``, ``wave``, ``reference`` and the
-        other keys of :data:`auvtune.runs.config.DEFAULT_OPTIONS`).
+        Settings replacing the run's, as nested data (``{"scenario": {"current": "2"}}``;
+        the keys of :class:`auvtune.settings.RunSettings`).
 
     Returns
     -------
@@ -466,14 +468,13 @@ def validate_run(run_dir: Path, overrides: dict | None = None) -> Validation:
     run_dir = Path(run_dir)
     if not is_complete(run_dir):
         raise ResultsError(f"{run_dir} holds no finished run (run.json is missing)")
-    recorded = read_run_record(run_dir / "run.json")
-    options = {**DEFAULT_OPTIONS, **(recorded.get("options") or {}), **(overrides or {})}
-    settings = run_settings(options)
+    _, recorded = read_run_record(run_dir / "run.json")
+    settings = validated(merged(recorded.dump(), overrides or {}))
     table = read_gains(run_dir / "gains.csv")
     sources = [str(s) for s in table["source"]]
     gain_sets = {s: PIDGains(*row) for s, row in
                  zip(sources, table[["kp", "ki", "kd"]].astype(float).to_numpy(), strict=True)}
-    vehicle = load_vehicle_for(options)
+    vehicle = load_vehicle_for(settings)
     placement = inner_feedback(vehicle, settings.inner)  # the run's inner loop
     loop = build_loop(vehicle, settings.loop, placement)
     model = nonlinear_model(vehicle, placement)

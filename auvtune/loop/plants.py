@@ -35,10 +35,10 @@ from auvtune.model import (
 )
 from auvtune.model.linalg import minimal_realisation
 from auvtune.model.vehicle import Vehicle
+from auvtune.settings import LOOPS
 
 __all__ = ["LOOPS", "PAPER_GAINS", "LoopPlant", "build_loop", "closed_loop_poles"]
 
-LOOPS = ("velocity", "roll", "pitch")
 
 # Paper Eqs. 60-63, in the loops' actuator units (N or N*m per unit of output error).
 PAPER_GAINS = {

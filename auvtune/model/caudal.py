@@ -32,6 +32,7 @@ from auvtune.errors import ModelError
 from auvtune.model.scales import guarded_builder
 from auvtune.model.theodorsen import theodorsen_state_space
 from auvtune.model.vehicle import Vehicle
+from auvtune.settings import INNER_LOOPS
 
 __all__ = [
     "INNER_LOOPS",
@@ -47,7 +48,6 @@ __all__ = [
 # Readings of the caudal fin's inner loop (docs/model.md, "Inner loop"):
 # placement = Sec. 4.2.1's pole placement inside the PID loop; lqr = a robust state feedback;
 # none = Sec. 6.1 literally, the PID drives the applied force and torque directly.
-INNER_LOOPS = ("placement", "lqr", "none")
 
 # LQR state weight on every state beyond the Bryson output weights (makes Q > 0)
 LQR_STATE_WEIGHT_FLOOR = 1e-6

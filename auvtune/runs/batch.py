@@ -1,7 +1,7 @@
 """Batch runs: every run of a batch file in its own folder, on local processes or a Dask
 cluster, with a summary; one failing run does not stop the others.
 
-Each run is a pure function of its options (seeded), so where it executes (inline, a
+Each run is a pure function of its settings (seeded), so where it executes (inline, a
 process pool, a Dask worker) does not change its result. The batch folder carries
 auvtune's marker and is locked while the batch runs; ``batch.json`` records the runs and a
 content hash of each run's inputs, so that a resume notices a changed batch or vehicle
@@ -29,7 +29,7 @@ from auvtune.errors import AuvtuneError, Interrupted, ResultsError
 from auvtune.files import read_gains, read_json
 from auvtune.runs.config import BatchRun
 from auvtune.runs.execute import (
-    complete_options,
+    complete_settings,
     execute_run,
     find_checkpoint,
     input_digest,
@@ -73,8 +73,8 @@ class BatchStopped(AuvtuneError):
 
 def _row(run: BatchRun, gains: pd.DataFrame | None, status: str, error: str,
          elapsed: float) -> dict:
-    row = {"run": run.name, "loop": run.options["loop"], "disturbance": run.disturbance,
-           "seed": run.options["seed"], "status": status, "error": error, "elapsed_s": elapsed}
+    row = {"run": run.name, "loop": run.settings.loop, "disturbance": run.disturbance,
+           "seed": run.settings.seed, "status": status, "error": error, "elapsed_s": elapsed}
     if gains is not None:
         best = gains[gains["source"] == "ga"].iloc[0]
         row.update({key: float(best[key]) for key in ("kp", "ki", "kd", "cost", "itae")})
@@ -105,7 +105,7 @@ def execute_batch_run(run: BatchRun, folder: str, resume: bool, force: bool) -> 
     if _stop_request is not None and _stop_request.is_set():
         return _row(run, None, _NOT_STARTED, "", 0.0)
     try:
-        result = execute_run(run.options, path, plots=True, on_generation=_stop_requested,
+        result = execute_run(run.settings, path, plots=True, on_generation=_stop_requested,
                              resume=resume and find_checkpoint(path) is not None,
                              # a finished run whose gains.csv is unreadable runs again
                              force=force or (resume and is_complete(path)))
@@ -160,7 +160,7 @@ def _check_inside(out: Path, runs: list[BatchRun]) -> None:
 
 def _digests(runs: list[BatchRun]) -> dict[str, dict[str, str]]:
     vehicles: dict[str, str] = {}  # each vehicle file is hashed once
-    return {run.name: input_digest(run.options, vehicles) for run in runs}
+    return {run.name: input_digest(run.settings, vehicles) for run in runs}
 
 
 def _changed(out: Path, digests: dict[str, dict[str, str]]) -> list[str]:
@@ -240,7 +240,8 @@ def run_batch(
         raise AuvtuneError(f"--workers must be >= 1, got {workers}")
     _check_names(runs)
     _refuse_existing(out, resume=resume, force=force)
-    runs = [run.model_copy(update={"options": complete_options(run.options)}) for run in runs]
+    runs = [run.model_copy(update={"settings": complete_settings(run.settings)})
+            for run in runs]
     digests = _digests(runs)
     client = _connect(scheduler) if scheduler is not None else None
     dask_log = logging.getLogger("distributed")

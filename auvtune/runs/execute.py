@@ -4,11 +4,11 @@ Folder life cycle: the folder is locked (:func:`auvtune.runs.folders.locked`) fo
 and created with auvtune's marker; an existing folder is refused unless ``force`` (and it
 is auvtune's), and then the new run fills a staging folder ``.NAME.<pid>.new`` beside it
 that replaces it only once complete. ``checkpoint.json`` holds the kind of run, its
-options, a content hash of its inputs and the GA state; it is written before the first
-generation and after each. The result files are written one by one atomically and
-``run.json`` last, then the checkpoint is removed. A folder with ``run.json`` is complete;
-one (or a staging folder beside it) with ``checkpoint.json`` is an interrupted run that
-``resume`` continues.
+settings (:class:`auvtune.settings.RunSettings`, dumped), a content hash of its inputs and
+the GA state; it is written before the first generation and after each. The result files
+are written one by one atomically and ``run.json`` last, then the checkpoint is removed. A
+folder with ``run.json`` is complete; one (or a staging folder beside it) with
+``checkpoint.json`` is an interrupted run that ``resume`` continues.
 """
 
 from __future__ import annotations
@@ -19,13 +19,10 @@ import os
 import shutil
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 from auvtune.errors import ConfigError, Interrupted, ResultsError
-from auvtune.files import read_checkpoint
-from auvtune.loop.pid import parse_gains
+from auvtune.loop.pid import PIDGains
 from auvtune.model.vehicle import Vehicle, default_vehicle_path, load_vehicle
-from auvtune.runs.config import DEFAULT_OPTIONS, run_settings
 from auvtune.runs.folders import (
     MARKER,
     cannot_write,
@@ -37,10 +34,12 @@ from auvtune.runs.folders import (
     write_json,
 )
 from auvtune.runs.record import write_run
+from auvtune.settings import RunSettings
+from auvtune.settings.records import read_checkpoint
 from auvtune.tuning.tune import RunResult, tune
 
-__all__ = ["CHECKPOINT", "complete_options", "execute_run", "find_checkpoint", "input_digest",
-           "is_complete", "load_vehicle_for"]
+__all__ = ["CHECKPOINT", "complete_settings", "execute_run", "find_checkpoint", "input_digest",
+           "is_complete", "load_vehicle_for", "near_bound_notes"]
 
 CHECKPOINT = "checkpoint.json"
 KIND = "tuning"  # the only kind of run that keeps a checkpoint (simulate has nothing to resume)
@@ -51,33 +50,38 @@ def is_complete(folder: Path) -> bool:
     return (Path(folder) / "run.json").is_file()
 
 
-def load_vehicle_for(options: dict[str, Any]) -> Vehicle:
-    """The options' vehicle file with their single-coefficient overrides applied."""
-    return load_vehicle(options.get("vehicle")).with_overrides(
-        options.get("vehicle_overrides") or {})
+def load_vehicle_for(settings: RunSettings) -> Vehicle:
+    """The settings' vehicle file with their single-coefficient overrides applied."""
+    return load_vehicle(settings.vehicle).with_overrides(settings.vehicle_overrides)
 
 
-def complete_options(options: dict[str, Any] | None) -> dict[str, Any]:
-    """Options with every default filled in and the vehicle path made absolute."""
-    options = {**DEFAULT_OPTIONS, **(options or {})}
-    if options.get("vehicle") is not None:
-        options["vehicle"] = os.path.abspath(options["vehicle"])
-    return options
+def complete_settings(settings: RunSettings) -> RunSettings:
+    """The settings with the vehicle path made absolute (a run records where it read it)."""
+    if settings.vehicle is None:
+        return settings
+    return settings.model_copy(update={"vehicle": os.path.abspath(settings.vehicle)})
 
 
-def input_digest(options: dict[str, Any],
+def input_digest(settings: RunSettings,
                  known: dict[str, str] | None = None) -> dict[str, str]:
-    """SHA-256 of the vehicle file's content and of the complete options.
+    """SHA-256 of the vehicle file's content and of the complete settings.
 
     ``known`` caches vehicle files' hashes by path, for many runs on one vehicle.
     """
-    vehicle = str(options.get("vehicle") or default_vehicle_path())
+    vehicle = str(settings.vehicle or default_vehicle_path())
     known = {} if known is None else known
     if vehicle not in known:
         known[vehicle] = hashlib.sha256(Path(vehicle).read_bytes()).hexdigest()
-    text = json.dumps(options, sort_keys=True, default=str)
+    text = json.dumps(settings.dump(), sort_keys=True)
     return {"vehicle_sha256": known[vehicle],
-            "options_sha256": hashlib.sha256(text.encode()).hexdigest()}
+            "settings_sha256": hashlib.sha256(text.encode()).hexdigest()}
+
+
+def near_bound_notes(result: RunResult) -> list[str]:
+    """A note for each tuned gain within 1 % of a bound of its search interval."""
+    return [f"{near['source']} {near['gain']} = {near['value']:.4g} is within 1 % of its "
+            f"{near['bound']} bound {near['limit']:.4g}; change --bounds to search further"
+            for near in result.near_bounds]
 
 
 def _staging_root(folder: Path) -> Path:
@@ -121,7 +125,7 @@ def _hint(loop: str, folder: Path) -> str:
 
 
 def execute_run(
-    options: dict[str, Any] | None,
+    settings: RunSettings | None,
     folder: Path,
     *,
     force: bool = False,
@@ -136,13 +140,12 @@ def execute_run(
 
     Parameters
     ----------
-    options : dict or None
-        Complete options (:data:`auvtune.runs.config.DEFAULT_OPTIONS` keys); ``None`` with
-        ``resume`` takes them from the checkpoint.
+    settings : RunSettings or None
+        The run's settings; ``None`` with ``resume`` takes them from the checkpoint.
     folder : Path
     force : bool
         Replace an existing folder (only one auvtune wrote) once the new run is complete.
-        With ``resume``: start the run again if its vehicle file or options changed.
+        With ``resume``: start the run again if its vehicle file or settings changed.
     resume : bool
         Continue the interrupted run in ``folder`` (or in a staged replacement of it) from
         its checkpoint.
@@ -159,7 +162,7 @@ def execute_run(
         If the folder exists (without ``force`` or ``resume``) or is not auvtune's, is in use
         by another process, cannot be written, or there is nothing to resume.
     ConfigError
-        For bad options, or a checkpoint of another kind of run.
+        For bad settings, or a checkpoint of another kind of run.
     Interrupted
         On Ctrl-C; the message says whether a checkpoint was kept.
     """
@@ -170,8 +173,8 @@ def execute_run(
         with locked(folder):
             return _resume(folder, force=force, optimise=optimise, loop=loop, plots=plots,
                            command_line=command_line, on_generation=on_generation)
-    options = complete_options(options)
-    inputs = _prepare(options)  # validate before anything is created
+    settings = complete_settings(settings)
+    inputs = _prepare(settings)  # the vehicle, before anything is created
     with claimed(folder, force=force):
         _remove_stale(folder)
         replacing = folder.exists() and not is_empty(folder)
@@ -183,7 +186,7 @@ def execute_run(
             mark(staging, "run")
         except OSError as exc:
             raise cannot_write(exc, staging) from None
-        return _fill(options, inputs, staging, folder, state=None, optimise=optimise,
+        return _fill(settings, inputs, staging, folder, state=None, optimise=optimise,
                      created=created, plots=plots, command_line=command_line,
                      on_generation=on_generation, created_run=True)
 
@@ -195,22 +198,21 @@ def _resume(folder: Path, *, force: bool, optimise: bool, loop: str | None, plot
         if is_complete(folder):
             raise ResultsError(f"{folder} holds a finished run: nothing to resume")
         raise ResultsError(f"{folder} has no {CHECKPOINT}: nothing to resume")
-    saved = read_checkpoint(path)
-    saved.setdefault("kind", KIND)  # checkpoints written before kinds were recorded
-    options, state = complete_options(saved["options"]), saved.get("ga")
-    recorded = saved["options"]["loop"]
+    saved, settings = read_checkpoint(path)
+    state = saved.get("ga")
+    recorded = settings.loop
     if saved.get("kind") != KIND or not optimise:
         raise ConfigError(f"{folder} holds an interrupted {recorded} tuning run, which "
                           f"simulate cannot continue: resume it with '{_hint(recorded, folder)}'")
     if loop is not None and recorded != loop:
         raise ConfigError(f"{folder} holds a {recorded} run, not {loop}: resume it "
                           f"with '{_hint(recorded, folder)}'")
-    inputs = _prepare(options)
-    if "inputs" in saved and saved["inputs"] != input_digest(options):
-        if saved["inputs"]["vehicle_sha256"] != input_digest(options)["vehicle_sha256"]:
-            what = f"its vehicle file {options['vehicle'] or default_vehicle_path()}"
+    inputs = _prepare(settings)
+    if "inputs" in saved and saved["inputs"] != input_digest(settings):
+        if saved["inputs"].get("vehicle_sha256") != input_digest(settings)["vehicle_sha256"]:
+            what = f"its vehicle file {settings.vehicle or default_vehicle_path()}"
         else:
-            what = "its options"
+            what = "its settings"
         if not force:
             raise ResultsError(f"{folder}: {what} changed since the run started: pass --force "
                                "to start it again from the first generation")
@@ -220,18 +222,17 @@ def _resume(folder: Path, *, force: bool, optimise: bool, loop: str | None, plot
         mark(staging, "run")
     except OSError as exc:
         raise cannot_write(exc, staging) from None
-    return _fill(options, inputs, staging, folder, state=state or None, optimise=True,
+    return _fill(settings, inputs, staging, folder, state=state or None, optimise=True,
                  created=False, plots=plots and saved.get("plots", True),
                  command_line=command_line, on_generation=on_generation, created_run=False)
 
 
-def _prepare(options: dict[str, Any]) -> tuple:
-    """Validated settings, vehicle and user gains of complete options."""
-    return (run_settings(options), load_vehicle_for(options),
-            [parse_gains(text) for text in options.get("gains") or []])
+def _prepare(settings: RunSettings) -> tuple:
+    """The vehicle and the user's gains of validated settings."""
+    return load_vehicle_for(settings), [PIDGains(*gains) for gains in settings.gains]
 
 
-def _fill(options: dict[str, Any], inputs: tuple, staging: Path, folder: Path, *, state,
+def _fill(settings: RunSettings, inputs: tuple, staging: Path, folder: Path, *, state,
           optimise: bool, created: bool, plots: bool, command_line, on_generation,
           created_run: bool) -> RunResult:
     """Tune into ``staging`` (with ``folder``'s lock held), then move it into place.
@@ -239,9 +240,9 @@ def _fill(options: dict[str, Any], inputs: tuple, staging: Path, folder: Path, *
     ``created`` says that the staging folder is new, ``created_run`` that the run is (not
     resumed): only then is a failure allowed to remove what it wrote.
     """
-    loop = options["loop"]
-    settings, vehicle, user_gains = inputs
-    saved = {"kind": KIND, "options": options, "inputs": input_digest(options),
+    loop = settings.loop
+    vehicle, user_gains = inputs
+    saved = {"kind": KIND, "settings": settings.dump(), "inputs": input_digest(settings),
              "plots": plots}
 
     generations_saved = []
@@ -256,9 +257,9 @@ def _fill(options: dict[str, Any], inputs: tuple, staging: Path, folder: Path, *
         result = tune(vehicle, settings, user_gains=user_gains, optimise=optimise,
                       on_generation=on_generation, checkpoint=checkpoint if optimise else None,
                       resume=state)
-        vehicle_path = str(options.get("vehicle") or default_vehicle_path())
+        vehicle_path = str(settings.vehicle or default_vehicle_path())
         write_run(result, staging, command_line=list(command_line), vehicle_path=vehicle_path,
-                  options=options, plots=plots)
+                  plots=plots)
         if staging != folder:
             move_into_place(staging, folder, old=_staging_root(folder) / f"{os.getpid()}.old")
     except BaseException as exc:

@@ -14,6 +14,7 @@ import os
 import re
 import shutil
 import tempfile
+import time
 import unicodedata
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -25,7 +26,8 @@ import pandas as pd
 from auvtune import __version__
 from auvtune.errors import ResultsError
 
-__all__ = ["MARKER", "cannot_write", "check_folder_name", "claimed", "first_collision",
+__all__ = ["MARKER", "cannot_write", "check_folder_name", "claimed", "default_batch_folder",
+           "default_run_folder", "first_collision",
            "folder_key", "is_empty", "locked", "mark", "move_into_place", "refuse_existing",
            "run_folder", "state_space_frames", "write_csv", "write_json", "write_text"]
 
@@ -37,6 +39,16 @@ _DEVICES = {"con", "prn", "aux", "nul", *(f"com{i}" for i in range(1, 10)),
 _BATCH_FILES = {"summary.csv", "batch.json"}
 _NAME_CHARACTERS = re.compile(r"[\w.-]+")
 MAX_NAME_LENGTH = 100  # leaves room for the staging and lock names within 255 bytes
+
+
+def default_run_folder(loop: str, seed: int) -> Path:
+    """``results/LOOP-YYYYmmdd-HHMMSS-seedN``: a new run's folder when none is given."""
+    return Path("results") / f"{loop}-{time.strftime('%Y%m%d-%H%M%S')}-seed{seed}"
+
+
+def default_batch_folder(batch_file: Path) -> Path:
+    """``results/batch-NAME``: a batch's folder when none is given."""
+    return Path("results") / f"batch-{Path(batch_file).stem}"
 
 
 def write_text(path: Path, text: str) -> None:

@@ -4,7 +4,6 @@ run.json, each written atomically, run.json last."""
 from __future__ import annotations
 
 import platform
-from dataclasses import asdict
 from importlib import metadata
 from pathlib import Path
 
@@ -27,7 +26,7 @@ def _versions() -> dict[str, str]:
 
 
 def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehicle_path: str,
-              options: dict | None = None, plots: bool = True) -> Path:
+              plots: bool = True) -> Path:
     """Write gains.csv, response.csv, ga_log.csv, plots, then run.json, each atomically.
 
     ``run.json`` comes last: a folder that has it holds a complete run.
@@ -47,11 +46,10 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
         if not result.ga_log.empty:
             convergence_png(result.ga_log, folder / "convergence.png",
                             f"GA convergence ({result.loop.name})", settings.cost.upper())
-    resolved = asdict(settings)
-    resolved["bounds"] = result.bounds.tolist()
-    resolved["scenario"]["names"] = result.scenarios.names
     write_json(folder / "run.json", {
-        "settings": resolved, "options": options, "seed": settings.seed,
+        "settings": settings.dump(), "bounds": result.bounds.tolist(),
+        "currents": list(settings.scenario.currents), "scenarios": result.scenarios.names,
+        "seed": settings.seed,
         "vehicle": vehicle_path, "versions": _versions(), "elapsed_s": result.elapsed_s,
         "evaluations": result.evaluations, "command_line": command_line,
         "units": result.loop.units, "near_bounds": result.near_bounds, "notes": result.notes,

@@ -18,11 +18,10 @@ from __future__ import annotations
 import numpy as np
 
 from auvtune.errors import ConfigError
+from auvtune.settings import COMBINE, COSTS  # the names a run may choose
 
 __all__ = ["COSTS", "COMBINE", "combine_costs", "cost_bound", "integral_costs", "penalised"]
 
-COSTS = ("itae", "iae", "ise", "itse")
-COMBINE = ("mean", "max")
 
 
 def integral_costs(error: np.ndarray, time: np.ndarray) -> dict[str, np.ndarray]:

@@ -34,6 +34,7 @@ import numpy as np
 import scipy.optimize
 
 from auvtune.errors import ConfigError
+from auvtune.settings import SPECTRA
 
 __all__ = [
     "SPECTRA",
@@ -44,7 +45,6 @@ __all__ = [
     "wave_spectrum",
 ]
 
-SPECTRA = ("pm", "jonswap")
 _BAND = 0.1  # energetic band: S >= this fraction of the peak
 
 

@@ -28,7 +28,6 @@ from auvtune.sim.metrics import RECOVERY_BAND
 __all__ = ["Scenarios", "BatchResult", "set_threads", "simulate_batch"]
 
 _COST_ORDER = ("iae", "ise", "itae", "itse", "control_tv", "control_rms")
-DERIVATIVE_MODES = ("error", "measurement")
 
 # |e| beyond this multiple of the scenario's scale counts as divergence (see auvtune.sim.cost)
 ERROR_BOUND_FACTOR = 1e3

@@ -49,7 +49,7 @@ class Constraints:
     """
 
     enabled: bool = True
-    max_ms: float | None = 2.0
+    max_ms: float | None = None  # a run's default is auvtune.settings.ConstraintSettings'
     max_mt: float | None = None
     min_gm_db: float | None = None
     min_pm_deg: float | None = None

@@ -84,8 +84,8 @@ class GASettings:
         Best individuals carried unchanged into the next generation.
     """
 
-    population: int = 40
-    generations: int = 25
+    population: int  # the run's settings hold the defaults (auvtune.settings.GAOptions)
+    generations: int
     crossover_prob: float = 0.9
     mutation_prob: float = 0.4
     eta_crossover: float = 15.0

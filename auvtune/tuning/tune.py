@@ -13,19 +13,17 @@ import numpy as np
 import pandas as pd
 import scipy.signal
 
-from auvtune.errors import ConfigError
-from auvtune.limits import MAX_EFFORT_WEIGHT, MAX_GAIN
 from auvtune.loop.baseline import imc_baseline
 from auvtune.loop.discrete import DiscreteLoop, discretise
 from auvtune.loop.pid import PIDGains
 from auvtune.loop.plants import LoopPlant, build_loop
 from auvtune.loop.sampled import constraint_metrics, plant_on_grid, sampled_margins
-from auvtune.model import INNER_LOOPS
 from auvtune.model.vehicle import Vehicle
-from auvtune.sim.cost import COMBINE, COSTS, combine_costs, penalised
+from auvtune.settings import ConstraintSettings, RunSettings
+from auvtune.sim.cost import COSTS, combine_costs, penalised
 from auvtune.sim.metrics import recovery_time, step_metrics
-from auvtune.sim.scenarios import ScenarioSpec, build_scenarios
-from auvtune.sim.simulate import DERIVATIVE_MODES, Scenarios, simulate_batch
+from auvtune.sim.scenarios import build_scenarios
+from auvtune.sim.simulate import Scenarios, simulate_batch
 from auvtune.tuning.constraints import Constraints, violation
 from auvtune.tuning.ga import GASettings, run_ga
 from auvtune.tuning.genes import GeneMap
@@ -33,7 +31,7 @@ from auvtune.tuning.genes import default_bounds as gene_default_bounds
 
 __all__ = ["RunSettings", "RunResult", "GAINS_COLUMNS", "RESPONSE_COLUMNS", "GA_LOG_COLUMNS",
            "GENE_BOUNDS", "MARGIN_COLUMNS", "TuningProblem", "default_bounds", "make_evaluator",
-           "make_fitness", "tuning_problem", "parse_bounds", "tune"]
+           "make_fitness", "tuning_problem", "tune"]
 
 # the sampled loop's figures (fields of auvtune.loop.sampled.SampledMargins)
 MARGIN_COLUMNS = ["closed_loop_stable", "spectral_radius", "ms", "mt", "gain_margin_db",
@@ -53,49 +51,6 @@ _SEED_SCALES = np.geomspace(1e3, 1e-3, 49)
 GENE_BOUNDS = np.array([[0.0, 1.0]] * 3)
 
 
-@dataclass(frozen=True)
-class RunSettings:
-    """Everything a tuning run depends on, besides the vehicle."""
-
-    loop: str
-    scenario: ScenarioSpec = field(default_factory=ScenarioSpec)
-    ga: GASettings = field(default_factory=GASettings)
-    cost: str = "itae"
-    combine: str = "mean"
-    filter_bandwidth: float = 20.0
-    saturate: bool = True
-    seed: int = 0
-    bounds: tuple[tuple[float, float], ...] | None = None
-    effort_weight: float = 0.0
-    inner: str | None = None  # caudal fin's inner loop; None: the vehicle file's
-    constraints: Constraints = field(default_factory=Constraints)
-    derivative: str = "error"
-    setpoint_weight: float = 1.0
-
-    def __post_init__(self) -> None:
-        if self.derivative not in DERIVATIVE_MODES:
-            raise ConfigError(f"--derivative {self.derivative!r}: expected one of "
-                              f"{', '.join(DERIVATIVE_MODES)}")
-        if not (math.isfinite(self.setpoint_weight) and 0 <= self.setpoint_weight <= 1):
-            raise ConfigError(f"--setpoint-weight must be in [0, 1], got {self.setpoint_weight:g}")
-        if self.constraints.needs_recovery and not self.scenario.currents:
-            raise ConfigError("--max-recovery needs a current step (--current): recovery is "
-                              "measured from it")
-        if self.cost not in COSTS:
-            raise ConfigError(f"--cost {self.cost!r}: expected one of {', '.join(COSTS)}")
-        if self.combine not in COMBINE:
-            raise ConfigError(f"--combine {self.combine!r}: expected one of {', '.join(COMBINE)}")
-        if not (math.isfinite(self.effort_weight) and self.effort_weight >= 0):
-            raise ConfigError(f"--effort-weight must be >= 0, got {self.effort_weight:g}")
-        if self.effort_weight > MAX_EFFORT_WEIGHT:
-            raise ConfigError(f"--effort-weight must be at most {MAX_EFFORT_WEIGHT:g} (larger "
-                              f"overflow the cost), got {self.effort_weight:g}")
-        if self.inner is not None and self.inner not in INNER_LOOPS:
-            raise ConfigError(f"--inner {self.inner!r}: expected one of {', '.join(INNER_LOOPS)}")
-        if not (math.isfinite(self.filter_bandwidth) and self.filter_bandwidth > 0):
-            raise ConfigError(f"--filter must be > 0 rad/s, got {self.filter_bandwidth:g}")
-
-
 @dataclass
 class RunResult:
     """What a run produced."""
@@ -112,30 +67,6 @@ class RunResult:
     evaluations: int
     near_bounds: list[dict] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
-
-
-def parse_bounds(text: str | list) -> tuple[tuple[float, float], ...]:
-    """``"0:100,0:20,0:50"`` -> ((0, 100), (0, 20), (0, 50)) for kp, ki, kd.
-
-    A config file's bounds arrive as the pairs of numbers themselves, at full precision.
-    """
-    expected = "expected LOW:HIGH for kp,ki,kd such as 0:100,0:20,0:50"
-    try:
-        if isinstance(text, str):
-            pairs = [tuple(float(v) for v in part.split(":")) for part in text.split(",")]
-        else:
-            pairs = [tuple(float(v) for v in pair) for pair in text]
-            text = ",".join(":".join(repr(v) for v in pair) for pair in pairs)
-    except (TypeError, ValueError):
-        raise ConfigError(f"--bounds {text!r}: {expected}") from None
-    if len(pairs) != 3 or any(len(p) != 2 for p in pairs):
-        raise ConfigError(f"--bounds {text!r}: {expected}")
-    for low, high in pairs:
-        if not (math.isfinite(low) and math.isfinite(high) and 0 <= low < high):
-            raise ConfigError(f"--bounds {text!r}: need 0 <= LOW < HIGH, finite")
-        if high > MAX_GAIN:
-            raise ConfigError(f"--bounds {text!r}: HIGH must be at most {MAX_GAIN:g}")
-    return tuple(pairs)  # type: ignore[return-value]
 
 
 def default_bounds(baseline: PIDGains, paper: PIDGains | None) -> np.ndarray:
@@ -180,6 +111,13 @@ def make_evaluator(model: DiscreteLoop | list[DiscreteLoop], scenarios: Scenario
     return evaluate
 
 
+def constraints_of(limits: ConstraintSettings) -> Constraints:
+    """The constraints of :mod:`auvtune.tuning.constraints` that the settings set."""
+    return Constraints(enabled=limits.enabled, max_ms=limits.max_ms, max_mt=limits.max_mt,
+                       min_gm_db=limits.min_gm, min_pm_deg=limits.min_pm,
+                       max_recovery_s=limits.max_recovery)
+
+
 def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
     """``fitness(gains (P, 3)) -> (P, 2)`` rows ``[violation, cost]`` for the GA.
 
@@ -189,7 +127,7 @@ def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
     constraints, so those are not simulated: their cost is ``inf`` (unless a recovery
     constraint needs every simulation).
     """
-    constraints = settings.constraints
+    constraints = constraints_of(settings.constraints)
     plant = plant_on_grid(model)  # the gains change every generation, the plant does not
 
     def cost_of(gains: np.ndarray):
@@ -332,7 +270,9 @@ def tune(
     evaluations = 0
     if optimise:
         seeds, notes = problem.seeds()
-        ga = run_ga(problem.gene_fitness, GENE_BOUNDS, settings.ga, settings.seed,
+        size = GASettings(population=settings.ga.population,
+                          generations=settings.ga.generations)
+        ga = run_ga(problem.gene_fitness, GENE_BOUNDS, size, settings.seed,
                     initial=seeds, on_generation=on_generation, checkpoint=checkpoint,
                     resume=resume)
         gain_sets["ga"] = PIDGains(*gene_map.gains(ga.best))
