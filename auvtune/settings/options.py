@@ -3,11 +3,11 @@ commands (``analyze --poles``, ``robust --samples/--spread/--seed``)."""
 
 from __future__ import annotations
 
+import cmath
 import functools
 import math
 from typing import Annotated
 
-import numpy as np
 from pydantic import BaseModel, PlainValidator
 
 from auvtune import limits
@@ -66,7 +66,7 @@ def parse_poles(value: object) -> tuple[complex, ...] | None:
     except (TypeError, ValueError):
         raise problem(f"{value!r}: expected comma-separated numbers such as "
                       "-40,-20+20j,-20-20j") from None
-    if not all(np.isfinite(p) and abs(p) <= 1e9 for p in poles):
+    if not all(cmath.isfinite(p) and abs(p) <= 1e9 for p in poles):
         raise problem(f"{value!r}: expected finite poles within 1e9 1/s")
     return poles
 

@@ -57,6 +57,7 @@ WAVE_FORMS, SPECTRA = get_args(WaveForm), get_args(Spectrum)
 
 TABLE3_OMEGA0 = 0.7302  # rad/s, the paper's Table 3 dominant wave frequency
 TABLE3_PEAK_PERIOD = 2 * math.pi / TABLE3_OMEGA0  # s, Table 3's omega_0 read as the peak
+JONSWAP_GAMMA = 3.3  # the JONSWAP peak-enhancement factor's North Sea mean (DNV-RP-C205)
 _MAX_SEED = 2**63 - 1  # seeds are stored in gains.csv as 64-bit integers
 
 
@@ -138,7 +139,7 @@ class ScenarioSettings(Section):
     spectrum: Spectrum = option("pm", "pm or jonswap (sea-state).")
     gamma: Number(0, limits.MAX_JONSWAP_GAMMA, low_open=True,
                   why="DNV-RP-C205's range is 1 to 7") = option(
-        3.3, "JONSWAP peak-enhancement factor.")
+        JONSWAP_GAMMA, "JONSWAP peak-enhancement factor.")
     depth: Number(0, limits.MAX_DEPTH, unit="m", why="the deepest ocean") = option(
         5.0, "Vehicle depth [m] for the waves' e^(-kz) attenuation (sea-state).", unit="m")
     sensor_noise: Number(0, limits.MAX_SPEED_REFERENCE, unit="(m/s or rad)") = option(

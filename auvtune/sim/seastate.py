@@ -35,6 +35,7 @@ import scipy.optimize
 
 from auvtune.errors import ConfigError
 from auvtune.settings import SPECTRA
+from auvtune.settings.schema import JONSWAP_GAMMA
 
 __all__ = [
     "SPECTRA",
@@ -57,7 +58,7 @@ class FilterFit(NamedTuple):
 
 
 def wave_spectrum(omega: np.ndarray, hs: float, tp: float, spectrum: str = "pm",
-                  gamma: float = 3.3) -> np.ndarray:
+                  gamma: float = JONSWAP_GAMMA) -> np.ndarray:
     """One-sided wave spectrum S(w) [m^2 s/rad] (module docstring).
 
     Raises
@@ -89,7 +90,7 @@ def filter_spectrum(omega: np.ndarray, fit: FilterFit) -> np.ndarray:
 
 
 def fit_wave_filter(hs: float, tp: float, spectrum: str = "pm",
-                    gamma: float = 3.3) -> FilterFit:
+                    gamma: float = JONSWAP_GAMMA) -> FilterFit:
     """Fit omega0, lambda, sigma of Fossen's filter to the spectrum (module docstring)."""
     wp = 2 * math.pi / tp
     w, s = _energetic(hs, tp, spectrum, gamma)
@@ -112,7 +113,7 @@ def _energetic(hs: float, tp: float, spectrum: str, gamma: float):
 
 
 def energetic_band(hs: float, tp: float, spectrum: str = "pm",
-                   gamma: float = 3.3) -> tuple[float, float]:
+                   gamma: float = JONSWAP_GAMMA) -> tuple[float, float]:
     """Frequencies [rad/s] between which ``S >= 0.1 max S``, the band the fit uses."""
     omega, _ = _energetic(hs, tp, spectrum, gamma)
     return float(omega[0]), float(omega[-1])
