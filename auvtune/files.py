@@ -11,6 +11,10 @@ Vehicle, run config and batch files (TOML), a run's ``checkpoint.json`` and ``ru
 - invalid TOML/JSON/CSV, nesting too deep for the parser;
 - content that does not match the schema of what auvtune writes (wrong shape or type,
   NaN or infinity, an empty population).
+
+The settings inside run configs, ``checkpoint.json`` and ``run.json`` are validated by the
+settings schema (:mod:`auvtune.settings`; :mod:`auvtune.settings.records` reads the two
+JSON files through :func:`read_json` and :class:`GAState`).
 """
 
 from __future__ import annotations

@@ -60,7 +60,8 @@ def _closed_loop_stable(run: RunResult) -> bool:
 
 def paper_velocity_runs(
     vehicle: Vehicle, inners: tuple[str, ...] = INNER_LOOPS, *, levels: int = 5,
-    horizon: float = 300.0, dt: float = 0.05,
+    horizon: float = ScenarioSettings.model_fields["horizon"].default,
+    dt: float = ScenarioSettings.model_fields["dt"].default,
 ) -> dict[str, ReadingResult]:
     """Evaluate Eqs. 60 and 61 on the velocity loop under each reading in ``inners``."""
     currents = parse_current(PAPER_CURRENTS, levels)

@@ -25,9 +25,8 @@ import control as ct
 import numpy as np
 
 from auvtune.errors import ConfigError
-from auvtune.limits import MAX_GAIN
 
-__all__ = ["PIDGains", "parse_gains", "pid_transfer_function", "discrete_pid",
+__all__ = ["PIDGains", "pid_transfer_function", "discrete_pid",
            "discrete_pid_2dof"]
 
 
@@ -48,22 +47,6 @@ class PIDGains:
     def as_array(self) -> np.ndarray:
         """``[kp, ki, kd]``."""
         return np.array([self.kp, self.ki, self.kd])
-
-
-def parse_gains(text: str) -> PIDGains:
-    """Parse ``"KP,KI,KD"``, e.g. ``"2.8879,3.0501,10.0419"``."""
-    parts = [p.strip() for p in text.split(",")]
-    try:
-        if len(parts) != 3:
-            raise ValueError
-        values = [float(p) for p in parts]
-    except ValueError:
-        raise ConfigError(
-            f"--gains {text!r}: expected three numbers KP,KI,KD such as 2.89,3.05,10.04"
-        ) from None
-    if any(abs(v) > MAX_GAIN for v in values):
-        raise ConfigError(f"--gains {text!r}: each gain must be at most {MAX_GAIN:g}")
-    return PIDGains(*values)
 
 
 def pid_transfer_function(gains: PIDGains, filter_bandwidth: float) -> ct.TransferFunction:
