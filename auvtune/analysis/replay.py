@@ -37,7 +37,7 @@ from auvtune.model.nonlinear import INPUTS, STATES, NonlinearModel, trim
 from auvtune.sim.disturbances import current_step, wave_realisation
 from auvtune.sim.scenarios import build_scenarios, wave_disturbance_gain
 from auvtune.sim.simulate import Scenarios
-from auvtune.tuning.tune import RunSettings
+from auvtune.settings import RunSettings
 
 __all__ = ["NonlinearScenarios", "NonlinearResult", "nonlinear_scenarios", "simulate_nonlinear",
            "substeps_for"]

@@ -24,14 +24,15 @@ import pandas as pd
 
 from auvtune.analysis.replay import nonlinear_scenarios, simulate_nonlinear
 from auvtune.errors import ResultsError
-from auvtune.files import read_gains, read_run_record
+from auvtune.files import read_gains
 from auvtune.loop.discrete import discretise
 from auvtune.loop.pid import PIDGains
 from auvtune.loop.plants import build_loop
 from auvtune.model.caudal import inner_feedback
 from auvtune.model.nonlinear import nonlinear_model
-from auvtune.runs.config import DEFAULT_OPTIONS, run_settings
+from auvtune.runs.config import merged, validated
 from auvtune.runs.execute import is_complete, load_vehicle_for
+from auvtune.settings.records import read_run_record
 from auvtune.sim.cost import integral_costs
 from auvtune.sim.metrics import recovery_time, step_metrics
 from auvtune.tuning.tune import make_evaluator
@@ -145,8 +146,8 @@ def validate_run(run_dir: Path, overrides: dict | None = None) -> Validation:
     run_dir : Path
         A folder written by a tuning command or ``simulate``.
     overrides : dict, optional
-        Scenario options replacing the run's (``current``, ``wave``, ``reference`` and the
-        other keys of :data:`auvtune.runs.config.DEFAULT_OPTIONS`).
+        Settings replacing the run's, as nested data (``{"scenario": {"current": "2"}}``;
+        the keys of :class:`auvtune.settings.RunSettings`).
 
     Returns
     -------
@@ -167,14 +168,13 @@ def validate_run(run_dir: Path, overrides: dict | None = None) -> Validation:
     run_dir = Path(run_dir)
     if not is_complete(run_dir):
         raise ResultsError(f"{run_dir} holds no finished run (run.json is missing)")
-    recorded = read_run_record(run_dir / "run.json")
-    options = {**DEFAULT_OPTIONS, **(recorded.get("options") or {}), **(overrides or {})}
-    settings = run_settings(options)
+    _, recorded = read_run_record(run_dir / "run.json")
+    settings = validated(merged(recorded.dump(), overrides or {}))
     table = read_gains(run_dir / "gains.csv")
     sources = [str(s) for s in table["source"]]
     gain_sets = {s: PIDGains(*row) for s, row in
                  zip(sources, table[["kp", "ki", "kd"]].astype(float).to_numpy(), strict=True)}
-    vehicle = load_vehicle_for(options)
+    vehicle = load_vehicle_for(settings)
     placement = inner_feedback(vehicle, settings.inner)  # the run's inner loop
     loop = build_loop(vehicle, settings.loop, placement)
     model = nonlinear_model(vehicle, placement)
