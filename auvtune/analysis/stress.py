@@ -50,6 +50,9 @@ from dataclasses import dataclass
 from auvtune.errors import ConfigError
 from auvtune.limits import MAX_CURRENT_SPEED, MAX_DEPTH, MAX_SPEED_REFERENCE
 from auvtune.model.vehicle import Vehicle
+from auvtune.settings.options import StressSettings
+
+_DEFAULTS = StressSettings.model_fields  # the command's defaults, written once
 
 __all__ = [
     "BUCKLING_SAFETY_FACTOR",
@@ -182,10 +185,10 @@ def _bending_stress(force: float, span: float, chord: float, thickness: float) -
 def assess_stress(
     vehicle: Vehicle,
     *,
-    depth: float = 40.0,
-    speed: float | None = None,
-    current: float = 0.0,
-    material: str = "aluminium",
+    depth: float = _DEFAULTS["depth"].default,
+    speed: float | None = _DEFAULTS["speed"].default,
+    current: float = _DEFAULTS["current"].default,
+    material: str = _DEFAULTS["material"].default,
 ) -> StressReport:
     """Assess hull and fins at a depth and speed.
 

@@ -13,11 +13,12 @@ from rich.table import Table
 
 from auvtune.cli import options as o
 from auvtune.cli.show import console_for, fmt, vehicle_from
-from auvtune.settings.options import AnalysisSettings
+from auvtune.settings.options import AnalysisSettings, StressSettings
 
 __all__ = ["analyze", "model", "stress"]
 
 _ANALYSIS = AnalysisSettings.model_fields
+_STRESS = StressSettings.model_fields
 
 
 def analyze(
@@ -164,16 +165,13 @@ def model(
 
 
 def stress(
-    depth: Annotated[float, typer.Option(help="Depth below the surface [m].")] = 40.0,
-    speed: Annotated[
-        float | None, typer.Option(help="Vehicle speed [m/s] (default: cruise speed).")
-    ] = None,
-    material: Annotated[
-        str, typer.Option(help="aluminium or titanium (allowable stress ranges).")
-    ] = "aluminium",
-    current: Annotated[
-        float, typer.Option(help="Current speed added to the vehicle's [m/s].")
-    ] = 0.0,
+    depth: Annotated[float, typer.Option(help=_STRESS["depth"].description)] = _STRESS[
+        "depth"].default,
+    speed: Annotated[float | None, typer.Option(help=_STRESS["speed"].description)] = None,
+    material: Annotated[str, typer.Option(help=_STRESS["material"].description)] = _STRESS[
+        "material"].default,
+    current: Annotated[float, typer.Option(help=_STRESS["current"].description)] = _STRESS[
+        "current"].default,
     vehicle: o.Vehicle = None,
     json_out: o.Json = False,
 ) -> None:

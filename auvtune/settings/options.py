@@ -8,14 +8,14 @@ import functools
 import math
 from typing import Annotated
 
-from pydantic import BaseModel, PlainValidator
+from pydantic import BaseModel, ConfigDict, PlainValidator
 
 from auvtune import limits
 from auvtune.settings.fields import Count, flag_of, option, problem
 from auvtune.settings.schema import Inner, RunSettings, Section, Seed
 
-__all__ = ["AnalysisSettings", "RobustSettings", "command_line_fields", "field_info",
-           "parse_poles", "parse_spread"]
+__all__ = ["AnalysisSettings", "RobustSettings", "StressSettings", "command_line_fields",
+           "field_info", "parse_poles", "parse_spread"]
 
 
 _NO_FLAG = ("loop", "vehicle_overrides")  # the command itself; config files only
@@ -104,3 +104,14 @@ class RobustSettings(Section):
         None, "Gain set of gains.csv to assess (repeatable; default: all of them).",
         strict=False)
 
+
+class StressSettings(Section):
+    """Where ``auvtune stress`` assesses the vehicle (ranges checked by
+    :func:`auvtune.analysis.stress.assess_stress`)."""
+
+    model_config = ConfigDict(allow_inf_nan=True)
+    depth: float = option(40.0, "Depth below the surface [m].", unit="m")
+    speed: float | None = option(None, "Vehicle speed [m/s] (default: cruise speed).",
+                                 unit="m/s")
+    material: str = option("aluminium", "aluminium or titanium (allowable stress ranges).")
+    current: float = option(0.0, "Current speed added to the vehicle's [m/s].", unit="m/s")
