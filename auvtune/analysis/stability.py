@@ -23,6 +23,7 @@ from auvtune.settings import ControllerSettings, ScenarioSettings
 
 __all__ = [
     "write_bode_plots",
+    "write_matrices",
     "ChannelMargin",
     "SystemReport",
     "LyapunovCertificate",
@@ -338,3 +339,19 @@ def write_bode_plots(vehicle: Vehicle, report: AnalysisReport, folder: Path, *,
             staging / "coupled_bode.png",
             "Coupled biomimetic AUV, stabilised caudal fin (paper Fig. 12)",
         )
+
+
+def write_matrices(vehicle: Vehicle, folder: Path, *, force: bool = False) -> list[str]:
+    """Write A, B, C, D of every subsystem and of the coupled system (open and with the
+    caudal fin's inner loop) as CSV named by their signals into the new folder ``folder``;
+    return the systems' names."""
+    from auvtune.runs.folders import run_folder, state_space_frames, write_csv
+
+    systems = subsystems(vehicle)
+    systems["coupled"] = coupled_system(vehicle)
+    systems["coupled_stabilised"] = coupled_system(vehicle, stabilised=True)
+    with run_folder(folder, force=force, kind="model") as staging:
+        for name, system in systems.items():
+            for matrix, frame in state_space_frames(system).items():
+                write_csv(staging / f"{name}_{matrix}.csv", frame, index=True)
+    return list(systems)

@@ -150,17 +150,9 @@ def model(
     """Write A, B, C, D of every subsystem and the coupled system to CSV.
 
     Rows and columns carry the signal names."""
-    from auvtune.model import coupled_system, subsystems
-    from auvtune.runs.folders import run_folder, state_space_frames, write_csv
+    from auvtune.analysis.stability import write_matrices
 
-    model_ = vehicle_from(vehicle)
-    systems = subsystems(model_)
-    systems["coupled"] = coupled_system(model_)
-    systems["coupled_stabilised"] = coupled_system(model_, stabilised=True)
-    with run_folder(out, force=force, kind="model") as staging:
-        for name, system in systems.items():
-            for matrix, frame in state_space_frames(system).items():
-                write_csv(staging / f"{name}_{matrix}.csv", frame, index=True)
+    systems = write_matrices(vehicle_from(vehicle), out, force=force)
     console_for().print(f"wrote {4 * len(systems)} matrices of {len(systems)} systems to {out}")
 
 

@@ -3,7 +3,6 @@ learnt from finished ones."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Annotated
 
@@ -44,14 +43,14 @@ def batch(
     on. The exit code is 1 if any run failed."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from auvtune.runs.batch import BatchStopped, run_batch
+    from auvtune.runs.batch import BatchStopped, default_workers, run_batch
     from auvtune.runs.config import load_batch
     from auvtune.runs.folders import default_batch_folder
 
     runs = load_batch(file)
     folder = out or default_batch_folder(file)
     console = console_for()
-    count = workers if workers is not None else (os.cpu_count() or 1)
+    count = workers if workers is not None else default_workers()
     where = f"Dask scheduler {scheduler}" if scheduler else f"{count} local worker(s)"
     console.print(f"{len(runs)} runs from {file} on {where} into {folder}")
     with Progress(TextColumn("[bold]batch"), BarColumn(), TextColumn("{task.completed}/"

@@ -47,7 +47,8 @@ from auvtune.runs.folders import (
     write_json,
 )
 
-__all__ = ["SUMMARY_COLUMNS", "BatchStopped", "execute_batch_run", "run_batch"]
+__all__ = ["SUMMARY_COLUMNS", "BatchStopped", "default_workers", "execute_batch_run",
+           "run_batch"]
 
 SUMMARY_COLUMNS = ["run", "loop", "disturbance", "seed", "kp", "ki", "kd", "cost", "itae",
                    "status", "error", "elapsed_s"]
@@ -60,6 +61,11 @@ _ORPHAN_GRACE_S = 2.0  # an orphaned worker's run gets this long to stop at a ge
 # worker itself when the parent died). A process-wide value is how a pool initializer
 # hands state to the tasks of its process; it stays None in the parent.
 _stop_request = None
+
+
+def default_workers() -> int:
+    """Local worker processes when none are asked for: one per core."""
+    return os.cpu_count() or 1
 
 
 class BatchStopped(AuvtuneError):
