@@ -13,11 +13,12 @@ from rich.table import Table
 
 from auvtune.cli import options as o
 from auvtune.cli.show import console_for, fmt, vehicle_from
-from auvtune.settings.options import AnalysisSettings
+from auvtune.settings.options import AnalysisSettings, StressSettings
 
 __all__ = ["analyze", "model", "stress"]
 
 _ANALYSIS = AnalysisSettings.model_fields
+_STRESS = StressSettings.model_fields
 
 
 def analyze(
@@ -149,31 +150,20 @@ def model(
     """Write A, B, C, D of every subsystem and the coupled system to CSV.
 
     Rows and columns carry the signal names."""
-    from auvtune.model import coupled_system, subsystems
-    from auvtune.runs.folders import run_folder, state_space_frames, write_csv
+    from auvtune.analysis.stability import write_matrices
 
-    model_ = vehicle_from(vehicle)
-    systems = subsystems(model_)
-    systems["coupled"] = coupled_system(model_)
-    systems["coupled_stabilised"] = coupled_system(model_, stabilised=True)
-    with run_folder(out, force=force, kind="model") as staging:
-        for name, system in systems.items():
-            for matrix, frame in state_space_frames(system).items():
-                write_csv(staging / f"{name}_{matrix}.csv", frame, index=True)
+    systems = write_matrices(vehicle_from(vehicle), out, force=force)
     console_for().print(f"wrote {4 * len(systems)} matrices of {len(systems)} systems to {out}")
 
 
 def stress(
-    depth: Annotated[float, typer.Option(help="Depth below the surface [m].")] = 40.0,
-    speed: Annotated[
-        float | None, typer.Option(help="Vehicle speed [m/s] (default: cruise speed).")
-    ] = None,
-    material: Annotated[
-        str, typer.Option(help="aluminium or titanium (allowable stress ranges).")
-    ] = "aluminium",
-    current: Annotated[
-        float, typer.Option(help="Current speed added to the vehicle's [m/s].")
-    ] = 0.0,
+    depth: Annotated[float, typer.Option(help=_STRESS["depth"].description)] = _STRESS[
+        "depth"].default,
+    speed: Annotated[float | None, typer.Option(help=_STRESS["speed"].description)] = None,
+    material: Annotated[str, typer.Option(help=_STRESS["material"].description)] = _STRESS[
+        "material"].default,
+    current: Annotated[float, typer.Option(help=_STRESS["current"].description)] = _STRESS[
+        "current"].default,
     vehicle: o.Vehicle = None,
     json_out: o.Json = False,
 ) -> None:
