@@ -1,9 +1,12 @@
-"""Step-response and actuator metrics of one recorded trajectory, computed by auvtune itself.
+"""Step-response and actuator metrics of one recorded trajectory.
 
-- overshoot_pct: peak beyond the reference step, in % of the step (NaN for a zero step).
-- rise_time_s: from 10 % to 90 % of the step (NaN if not reached).
-- settling_time_s: last time the output is outside a 2 % band around the reference
-  (NaN if it never settles inside the window).
+- overshoot_pct, rise_time_s, settling_time_s: python-control's ``step_info`` on the
+  recorded samples with the reference step as the final value: peak beyond the step in % of
+  it; from the first sample at 10 % to the first at 90 % of the step; the first sample
+  after which the output stays inside a 2 % band around the step. NaN for a zero step, and
+  NaN when the output diverged inside the window (a diverged run has no overshoot or
+  settling time). Rise time is NaN if 90 % is never reached (overshoot is then 0); settling
+  time is NaN if the output is still outside the band at the end of the window.
 - steady_state_error: mean error over the last 10 % of the window [output unit].
 - peak_control: largest |u| [actuator unit]; saturation_time_s: time spent at the limit.
 - recovery_time_s (:func:`recovery_time`): from the disturbance (current) step until |e|
@@ -11,16 +14,20 @@
   step time (0 if it never leaves the band, NaN if still outside at the end).
 
 The window ends at the current step when there is one, so the step metrics describe the
-reference step and not the disturbance.
+reference step and not the disturbance. Over several scenarios (:func:`worst_metrics`) a
+NaN wins: not settled (or diverged) in one scenario is the worst case.
 """
 
 from __future__ import annotations
 
+import control as ct
 import numpy as np
 
-__all__ = ["RECOVERY_BAND", "recovery_time", "step_metrics"]
+__all__ = ["RECOVERY_BAND", "SETTLING_BAND", "recovery_time", "step_metrics", "worst_metrics"]
 
 RECOVERY_BAND = 0.02  # of |r|, as the kernel's (auvtune.sim.simulate)
+SETTLING_BAND = 0.02  # of the step
+RISE_LIMITS = (0.1, 0.9)  # of the step
 
 
 def step_metrics(
@@ -45,20 +52,33 @@ def step_metrics(
         "rise_time_s": nan,
         "settling_time_s": nan,
     }
-    if reference == 0.0:
+    if reference == 0.0 or not np.all(np.isfinite(y)):
         return metrics
-    normalised = y / reference
-    metrics["overshoot_pct"] = float(max(0.0, normalised.max() - 1.0) * 100.0)
-    above10 = np.flatnonzero(normalised >= 0.1)
-    above90 = np.flatnonzero(normalised >= 0.9)
-    if above10.size and above90.size:
-        metrics["rise_time_s"] = float(t[above90[0]] - t[above10[0]])
-    outside = np.flatnonzero(np.abs(normalised - 1.0) > 0.02)
-    if outside.size == 0:
-        metrics["settling_time_s"] = 0.0
-    elif outside[-1] < end - 1:
-        metrics["settling_time_s"] = float(t[outside[-1]] + dt)
+    if not np.any(np.sign(reference) * (y - RISE_LIMITS[1] * reference) >= 0):
+        # never reaches 90 % (step_info would fail): no peak beyond the step, not settled
+        metrics["overshoot_pct"] = 0.0
+        return metrics
+    info = ct.step_info(y, t, yfinal=reference, SettlingTimeThreshold=SETTLING_BAND,
+                        RiseTimeLimits=RISE_LIMITS)
+    metrics["overshoot_pct"] = float(info["Overshoot"])
+    metrics["rise_time_s"] = float(info["RiseTime"])
+    metrics["settling_time_s"] = float(info["SettlingTime"])
     return metrics
+
+
+def worst_metrics(per_scenario: list[dict[str, float]]) -> dict[str, float]:
+    """The worst of each metric over scenarios: the largest (the largest in magnitude for the
+    steady-state error), NaN if any scenario's is NaN (diverged, or not settled)."""
+    worst = {}
+    for key in per_scenario[0]:
+        values = [m[key] for m in per_scenario]
+        if any(np.isnan(values)):
+            worst[key] = float("nan")
+        elif key == "steady_state_error":
+            worst[key] = max(values, key=abs)
+        else:
+            worst[key] = max(values)
+    return worst
 
 
 def recovery_time(time: np.ndarray, output: np.ndarray, reference: float,

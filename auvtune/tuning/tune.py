@@ -23,7 +23,7 @@ from auvtune.loop.sampled import constraint_metrics, plant_on_grid, sampled_marg
 from auvtune.model import INNER_LOOPS
 from auvtune.model.vehicle import Vehicle
 from auvtune.sim.cost import COMBINE, COSTS, combine_costs, penalised
-from auvtune.sim.metrics import recovery_time, step_metrics
+from auvtune.sim.metrics import recovery_time, step_metrics, worst_metrics
 from auvtune.sim.scenarios import ScenarioSpec, build_scenarios
 from auvtune.sim.simulate import DERIVATIVE_MODES, Scenarios, simulate_batch
 from auvtune.tuning.constraints import Constraints, violation
@@ -358,7 +358,7 @@ def tune(
         per_scenario = [step_metrics(scenarios.time, result.outputs[i, s], result.controls[i, s],
                                      reference, loop.limit, window)
                         for s in range(len(scenarios.names))]
-        worst = {key: _worst(key, [m[key] for m in per_scenario]) for key in per_scenario[0]}
+        worst = worst_metrics(per_scenario)
         margins = asdict(sampled_margins(model, gains, settings.filter_bandwidth))
         recovery = [recovery_time(scenarios.time, result.outputs[i, s], reference,
                                   settings.scenario.current_time)
@@ -395,15 +395,6 @@ def _bound_value(gene_map: GeneMap, gains: np.ndarray, index: int, side: str) ->
     if side == "upper":
         return float(gene_map.high[index])
     return 0.0 if gains[index] == 0.0 else float(gene_map.floor[index])
-
-
-def _worst(key: str, values: list[float]) -> float:
-    finite = [v for v in values if not math.isnan(v)]
-    if not finite:
-        return float("nan")
-    if key == "steady_state_error":
-        return max(finite, key=abs)
-    return max(finite)
 
 
 def _open_loop(loop: LoopPlant, model: DiscreteLoop, scenarios: Scenarios):
