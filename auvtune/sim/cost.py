@@ -11,6 +11,13 @@ A candidate whose error leaves the bound ``|e| <= E`` (or whose state overflows)
 diverged. Every other candidate's cost is at most the cost of ``|e| = E`` over the whole
 horizon (``bound``), so the penalty ``bound * (2 - t_div / T)`` is finite, worse than any
 non-diverged candidate, and still prefers candidates that diverge later.
+
+A weighted effort term ``w TV(u)`` added to the cost (:func:`effort_term`) is kept below
+``w 2 C``, with ``C = 2 u_max T/dt`` the total variation of a saturated command reversing
+every sample: up to ``C`` it is ``w TV`` itself (a saturated command never exceeds ``C``),
+beyond it ``w C (2 - C/TV)``, still rising with TV. ``w 2 C`` is added to the bound, so a
+diverged run costs more than every bounded one even without saturation, where the variation
+of a bounded but chattering command has no limit of its own.
 """
 
 from __future__ import annotations
@@ -19,7 +26,8 @@ import numpy as np
 
 from auvtune.errors import ConfigError
 
-__all__ = ["COSTS", "COMBINE", "combine_costs", "cost_bound", "integral_costs", "penalised"]
+__all__ = ["COSTS", "COMBINE", "combine_costs", "cost_bound", "effort_term", "integral_costs",
+           "penalised"]
 
 COSTS = ("itae", "iae", "ise", "itse")
 COMBINE = ("mean", "max")
@@ -46,6 +54,15 @@ def cost_bound(cost: str, error_bound: float, horizon: float) -> float:
         "itae": error_bound * horizon**2 / 2,
         "itse": error_bound**2 * horizon**2 / 2,
     }[cost]
+
+
+def effort_term(control_tv: np.ndarray, weight: float, tv_cap: float) -> np.ndarray:
+    """The effort ``weight * TV`` added to a cost, bent above ``tv_cap`` so that it stays below
+    ``2 weight tv_cap`` (pass that as ``extra_bound`` to :func:`penalised`); see above."""
+    tv = np.asarray(control_tv, dtype=float)
+    beyond = tv > tv_cap
+    bent = tv_cap * (2.0 - tv_cap / np.where(beyond, tv, tv_cap))
+    return weight * np.where(beyond, bent, tv)
 
 
 def penalised(

@@ -22,7 +22,7 @@ from auvtune.loop.plants import LoopPlant, build_loop
 from auvtune.loop.sampled import constraint_metrics, plant_on_grid, sampled_margins
 from auvtune.model import INNER_LOOPS
 from auvtune.model.vehicle import Vehicle
-from auvtune.sim.cost import COMBINE, COSTS, combine_costs, penalised
+from auvtune.sim.cost import COMBINE, COSTS, combine_costs, effort_term, penalised
 from auvtune.sim.metrics import recovery_time, step_metrics, worst_metrics
 from auvtune.sim.scenarios import ScenarioSpec, build_scenarios
 from auvtune.sim.simulate import DERIVATIVE_MODES, Scenarios, simulate_batch
@@ -155,14 +155,16 @@ def make_evaluator(model: DiscreteLoop | list[DiscreteLoop], scenarios: Scenario
 
     Each integral cost ``J`` becomes ``J + effort_weight * TV(u)`` (the actuator command's
     total variation, a penalty on chatter), then diverged runs get the finite penalty of
-    :func:`auvtune.sim.cost.penalised`. With saturation, ``TV <= 2 limit steps``, which is
-    added to the penalty's bound so that it stays worse than every bounded run.
+    :func:`auvtune.sim.cost.penalised`. Above ``2 limit steps``, the most a saturated command
+    can vary, the effort term bends to stay bounded (:func:`auvtune.sim.cost.effort_term`), and
+    its bound is added to the penalty's, so a diverged run costs more than every bounded one,
+    with or without saturation.
     """
     models = [model] if isinstance(model, DiscreteLoop) else list(model)  # or K plants
     horizon = scenarios.time[-1] + models[0].dt
     weight = settings.effort_weight
     limit = max(m.limit for m in models)
-    tv_bound = 2 * limit * scenarios.time.size if settings.saturate else 0.0
+    tv_bound = 2 * limit * scenarios.time.size
 
     def evaluate(gains: np.ndarray, record: bool = False):
         result = simulate_batch(model, gains, scenarios, filter_bandwidth=settings.filter_bandwidth,
@@ -170,9 +172,10 @@ def make_evaluator(model: DiscreteLoop | list[DiscreteLoop], scenarios: Scenario
                                 setpoint_weight=settings.setpoint_weight,
                                 derivative=settings.derivative)
         tv = result.costs["control_tv"]
-        costs = {name: penalised(result.costs[name] + weight * tv, result.diverged,
+        effort = effort_term(tv, weight, tv_bound)
+        costs = {name: penalised(result.costs[name] + effort, result.diverged,
                                  result.divergence_time, name, scenarios.error_bound, horizon,
-                                 extra_bound=weight * tv_bound)
+                                 extra_bound=2 * weight * tv_bound)
                  for name in COSTS}
         costs["control_tv"] = tv
         return result, costs
