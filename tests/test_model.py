@@ -53,14 +53,28 @@ def test_coupled_signals(vehicle):
     assert coupled_system(vehicle, stabilised=True).input_labels[:2] == ["F_a_cmd", "tau_a_cmd"]
 
 
+# Theodorsen's function C(k) = F(k) + i G(k), as tabulated in the classical sources
+# (Theodorsen 1935, NACA Report 496; Bisplinghoff, Ashley & Halfman 1955, Aeroelasticity,
+# table of F and G against k), four decimals.
+THEODORSEN_TABLE = {
+    10.0: (0.5006, -0.0124), 6.0: (0.5017, -0.0206), 4.0: (0.5037, -0.0305),
+    3.0: (0.5063, -0.0400), 2.0: (0.5129, -0.0577), 1.5: (0.5210, -0.0736),
+    1.2: (0.5300, -0.0877), 1.0: (0.5394, -0.1003), 0.8: (0.5541, -0.1165),
+    0.66: (0.5699, -0.1308), 0.5: (0.5979, -0.1507), 0.4: (0.6250, -0.1650),
+    0.34: (0.6469, -0.1738), 0.3: (0.6650, -0.1793), 0.2: (0.7276, -0.1886),
+    0.16: (0.7628, -0.1876), 0.12: (0.8063, -0.1801), 0.1: (0.8319, -0.1723),
+    0.08: (0.8604, -0.1604), 0.06: (0.8920, -0.1426), 0.04: (0.9267, -0.1160),
+}
+
+
 def test_theodorsen_exact_limits_and_table():
-    # C(0) = 1 and C(inf) = 0.5 (Theodorsen 1935); F, G from parameters.md Sec. 2 (scipy)
+    """C(0) = 1 and C(inf) = 1/2 (Theodorsen 1935); the table to its last digit (1e-4: the
+    table's rounding plus one unit)."""
     assert theodorsen_exact(0.0)[0] == 1.0
     assert theodorsen_exact(1e4)[0] == pytest.approx(0.5, abs=1e-4)
-    table = {0.1: (0.8319, -0.1723), 0.5: (0.5979, -0.1507), 2.0: (0.5130, -0.0577)}
-    for k, (f, g) in table.items():
+    for k, (f, g) in THEODORSEN_TABLE.items():
         c = theodorsen_exact(k)[0]
-        assert (c.real, c.imag) == pytest.approx((f, g), abs=1e-4)
+        assert (c.real, c.imag) == pytest.approx((f, g), abs=1e-4), k
 
 
 def test_theodorsen_approximation_limits_and_error(vehicle):
