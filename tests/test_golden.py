@@ -19,6 +19,7 @@ settling time read from the time grid, ``t[k + 1]``, instead of ``t[k] + dt``).
 from __future__ import annotations
 
 import hashlib
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -72,3 +73,28 @@ def test_ga_row_cost_is_the_best_fitness_of_the_ga_log(golden_runs, loop):
     assert gains.loc["ga", "feasible"]
     assert gains.loc["ga", "cost"] == log["best"].iloc[-1]
     assert log["best"].iloc[-1] == log["best"].min()  # elitism: the last best is the best
+
+
+# The run folder's columns as README.md's Results table documents them, written out here
+# (not taken from the constants the code builds its frames from).
+DOCUMENTED_COLUMNS = {
+    "gains.csv": "loop, source, kp, ki, kd, cost, cost_name, itae, iae, ise, itse, control_tv, "
+                 "overshoot_pct, rise_time_s, settling_time_s, steady_state_error, "
+                 "peak_control, saturation_time_s, closed_loop_stable, spectral_radius, ms, "
+                 "mt, gain_margin_db, phase_margin_deg, delay_margin_s, crossover_rad_s, "
+                 "diverged, recovery_time_s, control_rms, feasible, violation, seed",
+    "response.csv": "time_s, source, scenario, reference, output, control, disturbance",
+    "ga_log.csv": "generation, evaluations, best, mean, std, worst, feasible, best_violation",
+}
+
+
+@pytest.mark.parametrize("name", list(DOCUMENTED_COLUMNS))
+def test_run_files_have_the_columns_the_readme_documents(golden_runs, name):
+    columns = DOCUMENTED_COLUMNS[name].split(", ")
+    for loop in GOLDEN:
+        header = (golden_runs[loop] / name).read_text(encoding="utf-8").splitlines()[0]
+        assert header.split(",") == columns
+    # the README's Results table lists the same (gains.csv's source values in brackets)
+    readme = (Path(__file__).parents[1] / "README.md").read_text(encoding="utf-8")
+    documented = readme.replace("source (ga, baseline, paper, user)", "source")
+    assert f"`{DOCUMENTED_COLUMNS[name]}`" in documented
