@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 
 from auvtune.errors import ConfigError
-from auvtune.runs.batch import SUMMARY_COLUMNS, run_batch
+from auvtune.runs.batch import run_batch
 from auvtune.runs.config import load_batch, load_run_config
 
 REPO = Path(__file__).resolve().parents[1]
@@ -120,7 +120,9 @@ def test_batch_with_a_broken_run_finishes_the_others(run_cli, tmp_path):
     code, _, err = run_cli("batch", str(path), "--out", str(out), "--workers", "1")
     assert code == 1 and err.startswith("error: 1 of 7 runs failed")
     summary = pd.read_csv(out / "summary.csv")
-    assert list(summary.columns) == SUMMARY_COLUMNS
+    # README, Config files and batches: summary.csv's documented columns
+    assert list(summary.columns) == ["run", "loop", "disturbance", "seed", "kp", "ki", "kd",
+                                     "cost", "itae", "status", "error", "elapsed_s"]
     assert (summary["status"] == "ok").sum() == 6
     failed = summary[summary["status"] == "failed"].iloc[0]
     assert failed["run"] == "broken" and "wave_surge_gain" in failed["error"]

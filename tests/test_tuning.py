@@ -15,7 +15,7 @@ from auvtune.sim.reference import reference_costs
 from auvtune.sim.scenarios import ScenarioSpec, build_scenarios, parse_current
 from auvtune.sim.simulate import Scenarios, simulate_batch
 from auvtune.tuning.ga import GASettings, run_ga
-from auvtune.tuning.tune import GA_LOG_COLUMNS, GAINS_COLUMNS, RESPONSE_COLUMNS, RunSettings, tune
+from auvtune.tuning.tune import RunSettings, tune
 
 SMALL_GA = GASettings(population=12, generations=4)
 
@@ -169,9 +169,7 @@ def test_ga_no_worse_than_feasible_baseline_and_paper(vehicle, loop, scenario):
     for source in ("baseline", "paper"):
         if table.loc[source, "feasible"]:
             assert table.loc["ga", "cost"] <= table.loc[source, "cost"]
-    assert list(result.gains.columns) == GAINS_COLUMNS
-    assert list(result.response.columns) == RESPONSE_COLUMNS
-    assert list(result.ga_log.columns) == GA_LOG_COLUMNS
+    # the columns: tests/test_golden.py, against README's list
     assert set(result.response["source"]) == {"ga", "baseline", "paper", "open_loop"}
 
 
@@ -200,7 +198,7 @@ def test_effort_weight_adds_the_control_variation(vehicle):
         RunSettings(loop="pitch", effort_weight=-1.0)
 
 
-def test_same_seed_identical_gains_csv(vehicle, tmp_path):
+def test_same_seed_identical_files_other_seed_other_search(vehicle, tmp_path):
     from auvtune.runs.record import write_run
 
     settings = RunSettings(loop="pitch", scenario=ScenarioSpec(horizon=40.0, wave=WaveSpec()),
@@ -208,11 +206,19 @@ def test_same_seed_identical_gains_csv(vehicle, tmp_path):
     for name in ("a", "b"):
         write_run(tune(vehicle, settings), tmp_path / name, command_line=[],
                   vehicle_path="default", plots=False)
-    assert (tmp_path / "a" / "gains.csv").read_bytes() == (tmp_path / "b" / "gains.csv").read_bytes()
+    for file in ("gains.csv", "ga_log.csv", "response.csv"):
+        assert (tmp_path / "a" / file).read_bytes() == (tmp_path / "b" / file).read_bytes()
+    # another seed is another search (and another wave record): the GA's gains and its
+    # log differ, not only the seed column
     other = RunSettings(loop="pitch", scenario=settings.scenario, ga=SMALL_GA, seed=12)
     write_run(tune(vehicle, other), tmp_path / "c", command_line=[],
               vehicle_path="default", plots=False)
-    assert (tmp_path / "c" / "gains.csv").read_bytes() != (tmp_path / "a" / "gains.csv").read_bytes()
+    first, second = (pd.read_csv(tmp_path / name / "gains.csv").set_index("source")
+                     for name in ("a", "c"))
+    gains = ["kp", "ki", "kd"]
+    assert not np.array_equal(first.loc["ga", gains], second.loc["ga", gains])
+    first_log, second_log = (pd.read_csv(tmp_path / name / "ga_log.csv") for name in ("a", "c"))
+    assert not first_log["mean"].equals(second_log["mean"])
 
 
 def test_cli_tuning_run_writes_documented_files(run_cli, tmp_path):
@@ -276,9 +282,26 @@ def test_minimal_realisation_keeps_the_input_output_map(vehicle):
         assert reduced == pytest.approx(full, rel=1e-9)
 
 
-def test_discretised_loop_is_quasi_triangular(velocity_case):
-    _, model, _ = velocity_case
-    below = np.tril(model.ad, -2)
-    assert np.all(below == 0.0)
+@pytest.mark.parametrize("loop_name", ["velocity", "roll", "pitch"])
+def test_discretised_loop_is_the_zero_order_hold_of_the_plant(vehicle, loop_name):
+    """The kernel steps ``ad`` row i from ``first_column[i]`` on. Whatever was dropped below
+    the quasi-triangle, the stepped loop must be the plant's zero-order hold: its Markov
+    parameters c ad^k b equal those of python-control's c2d of the full (unreduced,
+    untransformed) plant, for the command and the disturbance."""
+    import control as ct
+
+    loop = build_loop(vehicle, loop_name)
+    dt = 0.05
+    model = discretise(loop, dt)
+    full = ct.c2d(ct.ss(loop.plant.A, loop.plant.B, loop.plant.C, loop.plant.D), dt, "zoh")
+    stepped = np.zeros_like(model.ad)  # the matrix the kernel multiplies by
     for i, first in enumerate(model.first_column):
-        assert np.all(model.ad[i, :first] == 0.0)
+        stepped[i, first:] = model.ad[i, first:]
+    for column, b in ((0, model.bu), (1, model.bd)):
+        x_ref = full.B[:, column]
+        x = b
+        scale = abs(full.C @ x_ref).max() + 1e-300
+        for _ in range(400):  # 20 s of impulse response
+            assert float(model.c @ x) == pytest.approx(float((full.C @ x_ref)[0]),
+                                                       abs=1e-9 * scale)
+            x, x_ref = stepped @ x, full.A @ x_ref

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from auvtune.analysis.validate import VALIDATE_COLUMNS, NonlinearScenarios, simulate_nonlinear
+from auvtune.analysis.validate import NonlinearScenarios, simulate_nonlinear
 from auvtune.loop.baseline import imc_baseline
 from auvtune.loop.discrete import discretise
 from auvtune.loop.plants import build_loop
@@ -106,7 +106,14 @@ def test_validate_writes_its_files_and_is_reproducible(pitch_run, tmp_path, run_
                                                         "validate.csv", "validate.png"]
     assert (first / "validate.csv").read_bytes() == (second / "validate.csv").read_bytes()
     table = pd.read_csv(first / "validate.csv")
-    assert list(table.columns) == VALIDATE_COLUMNS
+    # README, Nonlinear validation: linear_, nonlinear_ and diff_ of each metric, then the rest
+    metrics = ["itae", "overshoot_pct", "settling_time_s", "recovery_time_s", "peak_control",
+               "saturation_time_s"]
+    assert list(table.columns) == [
+        "loop", "source", "scenario", "kp", "ki", "kd",
+        *[f"{kind}_{name}" for name in metrics for kind in ("linear", "nonlinear", "diff")],
+        "max_output_diff", "thrust_clipped_s", "roll_moment_capped_s", "min_thrust_demand",
+        "max_roll_deg", "max_pitch_deg", "nonlinear_diverged", "disagreement", "seed"]
     assert set(table["source"]) == {"baseline", "paper", "user"}
     assert (table["diff_itae"] == table["nonlinear_itae"] - table["linear_itae"]).all()
     # an existing result is not replaced without --force
