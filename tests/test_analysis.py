@@ -72,16 +72,26 @@ def test_pressures_match_paper(vehicle):
     report = assess_stress(vehicle)
     assert report.static_pressure_pa == pytest.approx(392400.0)
     assert report.dynamic_pressure_pa == pytest.approx(3302.45)
-    assert report.total_mpa == pytest.approx(sum(report.part_stress_mpa.values()))
+    # hull: thin-walled cylinder hoop stress p r / t (Roark's Formulas for Stress and Strain,
+    # thin-walled pressure vessels) with p = 0.3924 + 0.0033 = 0.39570 MPa, r = 0.15 m,
+    # t = 3 mm: 0.39570 * 0.15 / 0.003 = 19.785 MPa
+    assert report.part_stress_mpa["hull"] == pytest.approx(19.785, rel=1e-4)
     # hoop stress alone passes; buckling of the thin unstiffened shell does not (test_stress)
     assert report.modes["hull_hoop_yield"].safe and not report.within_allowable
 
 
 def test_hull_hoop_stress(vehicle):
-    # thin cylinder: sigma = P D / (2 t)
+    """Thin-walled cylinder under external pressure (Roark's Formulas for Stress and Strain,
+    thin-walled pressure vessels: hoop stress p r / t, twice the axial p r / (2 t)), by hand
+    for the shipped hull (D = 0.30 m, t = 3 mm) at 100 m, at rest: p = 1000 * 9.81 * 100 =
+    0.981 MPa, hoop 0.981 * 0.15 / 0.003 = 49.05 MPa. Against the aluminium allowable of
+    240 MPa: safety factor 240 / 49.05 = 4.893; yield at p = 240 * 0.003 / 0.15 = 4.8 MPa,
+    i.e. 4.8e6 / 9810 = 489.30 m."""
     report = assess_stress(vehicle, depth=100.0, speed=0.0)
-    expected = 1000 * 9.81 * 100 * vehicle.hull.diameter / (2 * vehicle.hull.wall_thickness)
-    assert report.part_stress_mpa["hull"] == pytest.approx(expected / 1e6)
+    hoop = report.modes["hull_hoop_yield"]
+    assert report.part_stress_mpa["hull"] == pytest.approx(49.05, rel=1e-9)
+    assert hoop.safety_factor == pytest.approx(4.893, rel=1e-4)
+    assert hoop.failure_depth_m == pytest.approx(489.30, abs=0.01)
 
 
 def test_current_raises_dynamic_pressure(vehicle):
