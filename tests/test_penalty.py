@@ -54,7 +54,14 @@ def test_cli_diverged_gains_cost_more_than_chattering_bounded_ones(run_cli, tmp_
         assert len(diverged) == 2
         assert bounded["control_tv"].max() > 2 * LIMIT * STEPS  # the effort term bends
         assert diverged["cost"].min() > bounded["cost"].max()
-    else:  # saturated: nothing diverges, and the cost is itae + weight * TV exactly
+    else:  # saturated: nothing diverges, and every cost is itae + weight * TV exactly
         assert diverged.empty
         assert table["cost"].to_numpy() == pytest.approx(
             (table["itae"] + WEIGHT * table["control_tv"]).to_numpy(), rel=1e-12)
+
+
+def test_negative_effort_weight_is_refused(run_cli, tmp_path):
+    code, _, err = run_cli("simulate", "pitch", "--effort-weight", "-1", "--gains", "1,1,1",
+                           "--out", str(tmp_path / "never"))
+    assert code == 1 and err.strip() == "error: --effort-weight must be >= 0, got -1"
+    assert not (tmp_path / "never").exists()

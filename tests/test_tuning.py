@@ -188,16 +188,6 @@ def test_velocity_with_current_and_waves(vehicle):
     assert not np.array_equal(scenarios.disturbance[0], scenarios.disturbance[1])
 
 
-def test_effort_weight_adds_the_control_variation(vehicle):
-    scenario = ScenarioSpec(horizon=40.0, wave=WaveSpec())
-    result = tune(vehicle, RunSettings(loop="pitch", scenario=scenario, ga=SMALL_GA,
-                                       effort_weight=2.0))
-    for row in result.gains.to_dict("records"):
-        assert row["cost"] == pytest.approx(row["itae"] + 2.0 * row["control_tv"], rel=1e-12)
-    with pytest.raises(Exception, match="--effort-weight must be >= 0"):
-        RunSettings(loop="pitch", effort_weight=-1.0)
-
-
 def test_same_seed_identical_files_other_seed_other_search(vehicle, tmp_path):
     from auvtune.runs.record import write_run
 
