@@ -133,6 +133,7 @@ def _ga_gains(summary: pd.DataFrame) -> pd.DataFrame:
     return summary.set_index("run")[["kp", "ki", "kd", "cost"]].sort_index()
 
 
+@pytest.mark.slow  # a process pool and a Dask cluster: about a minute on 2 cores
 def test_batch_identical_on_one_two_workers_and_dask(tmp_path):
     from distributed import LocalCluster
 
@@ -158,15 +159,20 @@ def test_batch_resume_skips_finished_runs(tmp_path):
     pd.testing.assert_frame_equal(_ga_gains(first), _ga_gains(again))
 
 
-TUNE_ARGS = ["pitch", "--wave", "--wave-realisations", "4", "--dt", "0.01",
-             "--population", "40", "--generations", "40", "--seed", "3", "--no-plots"]
+# long enough per generation (two wave records, 6000 steps, 40 candidates) that the process
+# is still running when its first checkpoint appears; short enough to finish in-process
+TUNE_ARGS = ["pitch", "--wave", "--wave-realisations", "2", "--dt", "0.02", "--horizon", "120",
+             "--population", "40", "--generations", "8", "--seed", "3", "--no-plots"]
 
 
 def _auvtune(*args: str) -> list[str]:
     return [sys.executable, "-m", "auvtune", *args]
 
 
-def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
+def test_killed_run_resumes_to_the_uninterrupted_result(run_cli, tmp_path):
+    """The one SIGKILL test (the deterministic interrupts are in-process, in
+    test_reliability): a process killed after a checkpoint leaves no results and no
+    temporary files, and resuming it gives the bytes of an uninterrupted run."""
     killed = tmp_path / "killed"
     process = subprocess.Popen(_auvtune(*TUNE_ARGS, "--out", str(killed)),
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -178,20 +184,19 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
             generation = json.loads(checkpoint.read_text())["ga"]["generation"]
         except (FileNotFoundError, json.JSONDecodeError, KeyError):
             generation = -1
-        if generation >= 3:
+        if generation >= 1:
             break
-        time.sleep(0.05)
+        time.sleep(0.01)
     assert process.poll() is None, "the run finished before it could be interrupted"
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
     assert not (killed / "gains.csv").exists() and checkpoint.exists()
     assert not [p for p in killed.iterdir() if p.name.endswith(".tmp")]
-    resumed = subprocess.run(_auvtune("pitch", "--resume", str(killed)), capture_output=True,
-                             text=True, timeout=300)
-    assert resumed.returncode == 0, resumed.stderr
+    code, _, err = run_cli("pitch", "--resume", str(killed))
+    assert code == 0, err
     whole = tmp_path / "whole"
-    subprocess.run(_auvtune(*TUNE_ARGS, "--out", str(whole)), check=True, timeout=300,
-                   capture_output=True)
+    code, _, err = run_cli(*TUNE_ARGS, "--out", str(whole))
+    assert code == 0, err
     for name in ("gains.csv", "ga_log.csv"):
         assert (killed / name).read_bytes() == (whole / name).read_bytes()
     assert not checkpoint.exists()

@@ -643,6 +643,7 @@ def test_an_unreachable_scheduler_is_reported_before_anything_is_written(run_cli
     assert snapshot(tmp_path) == before
 
 
+@pytest.mark.slow  # a process pool
 def test_ctrl_c_stops_a_process_pool_batch(tmp_path, finished_batch):
     batch, whole = finished_batch
     runs = load_batch(batch)
@@ -695,6 +696,7 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
+@pytest.mark.slow  # a process pool, killed
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc (Linux)")
 def test_a_killed_batch_leaves_no_workers_and_resumes_to_the_same_bytes(run_cli, tmp_path,
                                                                       finished_batch):
@@ -724,6 +726,7 @@ def test_a_killed_batch_leaves_no_workers_and_resumes_to_the_same_bytes(run_cli,
         _same_results(out / name, finished_batch[1] / name)
 
 
+@pytest.mark.slow  # a Dask cluster
 def test_a_lost_scheduler_is_reported_in_one_line_with_what_finished(tmp_path, finished_batch):
     from distributed import LocalCluster
 
