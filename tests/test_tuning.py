@@ -99,6 +99,30 @@ def test_batched_matches_reference_evaluator(velocity_case):
         assert batched.costs[name] == pytest.approx(reference[name], rel=1e-8)
 
 
+@pytest.mark.parametrize("loop_name", ["roll", "pitch"])
+@pytest.mark.parametrize("derivative", ["error", "measurement"])
+def test_roll_and_pitch_match_reference_evaluator(vehicle, loop_name, derivative):
+    """Against waves and against a 5 deg step (two scenarios), the batched evaluator's linear
+    loop equals python-control's (auvtune.sim.reference: c2d of the full plant,
+    interconnect, forced_response) for stabilising gains around the paper's scale."""
+    loop = build_loop(vehicle, loop_name)
+    rng = np.random.default_rng(0)
+    step = build_scenarios(loop, ScenarioSpec(horizon=30.0), 0.0, rng)
+    waves = build_scenarios(loop, ScenarioSpec(horizon=30.0, wave=WaveSpec()), 0.0, rng)
+    scenarios = Scenarios(time=step.time,
+                          reference=np.vstack([step.reference, waves.reference]),
+                          disturbance=np.vstack([step.disturbance, waves.disturbance]),
+                          names=step.names + waves.names, error_bound=step.error_bound)
+    gains = np.random.default_rng(7).uniform([5, 0, 1], [40, 10, 20], size=(4, 3))
+    options = dict(filter_bandwidth=20.0, setpoint_weight=0.7, derivative=derivative)
+    model = discretise(loop, 0.05)
+    batched = simulate_batch(model, gains, scenarios, saturate=False, **options)
+    assert not batched.diverged.any()
+    reference = reference_costs(loop, model.dt, gains, scenarios, **options)
+    for name in ("itae", "iae", "ise", "itse"):
+        assert batched.costs[name] == pytest.approx(reference[name], rel=1e-8)
+
+
 def test_unstable_candidate_gets_finite_penalty(velocity_case):
     _, model, scenarios = velocity_case
     # negative-feedback sign flipped through a huge derivative gain with a fast filter: diverges
