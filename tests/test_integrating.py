@@ -67,3 +67,63 @@ def test_double_integrator_and_unstable_plants_are_refused():
     unstable = ct.ss([[0.5]], [[1.0, 1.0]], [[1.0]], [[0.0, 0.0]])
     with pytest.raises(ModelError, match="unstable"):
         imc_baseline(_loop(unstable))
+
+
+def _two_input(system) -> ct.StateSpace:
+    """The plant with its command also as the disturbance input, as a LoopPlant has."""
+    system = ct.ss(system)
+    return ct.ss(system.A, np.hstack([system.B, system.B]), system.C, [[0.0, 0.0]])
+
+
+def test_imc_rule_for_a_first_order_plant():
+    """K / (tau s + 1), no dead time: the two-point fit gives K and tau, theta = 0, so
+    lambda = tau / 2 and the IMC rules (Rivera, Morari & Skogestad 1986; the same as SIMC,
+    Skogestad 2003, with tau_c = tau / 2) give the PI controller Kp = tau / (K lambda) = 2 / K,
+    Ki = Kp / tau, Kd = 0."""
+    k, tau = 2.0, 5.0
+    gains = imc_baseline(_loop(_two_input(ct.tf([k], [tau, 1.0]))))
+    assert gains.kp == pytest.approx(2 / k, rel=2e-3)
+    assert gains.ki == pytest.approx(2 / (k * tau), rel=2e-3)
+    assert gains.kd == pytest.approx(0.0, abs=1e-2 * gains.kp)
+
+
+def test_imc_rule_for_a_first_order_plant_with_dead_time():
+    """2 e^(-s) / (5 s + 1), the delay as a 6th-order Pade approximant. By hand, with
+    lambda = max(tau / 2, theta) = 2.5 (Rivera, Morari & Skogestad 1986, PID with a
+    first-order Pade delay): Kp = (5 + 0.5) / (2 (2.5 + 0.5)) = 0.91667,
+    Ki = Kp / 5.5 = 0.16667, Kd = Kp * 5 * 1 / 11 = 0.41667. Smith's two-point fit reads
+    tau and theta within about 1 %."""
+    delay = ct.tf(*ct.pade(1.0, 6))
+    gains = imc_baseline(_loop(_two_input(ct.tf([2.0], [5.0, 1.0]) * delay)))
+    assert gains.kp == pytest.approx(0.91667, rel=1e-2)
+    assert gains.ki == pytest.approx(0.16667, rel=1e-2)
+    assert gains.kd == pytest.approx(0.41667, rel=3e-2)
+
+
+def test_simc_rule_for_an_integrating_plant_with_dead_time():
+    """0.3 e^(-0.5 s) / (s (2 s + 1)) (Pade delay). By hand, SIMC (Skogestad 2003) with
+    tau_c = max(theta, tau_2 / 2) = 1: Kc = 1 / (0.3 (1 + 0.5)) = 2.2222, tau_I = 6,
+    tau_D = 2, so Kp = Kc (1 + 2/6) = 2.9630, Ki = Kc / 6 = 0.37037, Kd = 2 Kc = 4.4444."""
+    delay = ct.tf(*ct.pade(0.5, 6))
+    gains = imc_baseline(_loop(_two_input(ct.tf([0.3], [2.0, 1.0, 0.0]) * delay)))
+    assert gains.kp == pytest.approx(2.9630, rel=2e-2)
+    assert gains.ki == pytest.approx(0.37037, rel=2e-2)
+    assert gains.kd == pytest.approx(4.4444, rel=2e-2)
+
+
+def test_literal_hull_baselines_stabilise_their_loops(vehicle):
+    """hull.z_gb = 0: roll and pitch integrate, get the SIMC rule, and its gains stabilise
+    the continuous loop with a crossover above 0.1 rad/s. SIMC aims at 1 / (tau_c + theta)
+    (Skogestad 2003), here above 1 rad/s; a first-order fit of the ramp instead gives near-zero
+    gains and a crossover near 0.01-0.03 rad/s, a loop slower than the horizon."""
+    from auvtune.loop.pid import pid_transfer_function
+
+    literal = vehicle.with_overrides({"hull.z_gb": 0.0})
+    for name in ("roll", "pitch"):
+        loop = build_loop(literal, name)
+        assert integrator_count(loop) == 1
+        gains = imc_baseline(loop)
+        open_loop = pid_transfer_function(gains, 20.0) * loop.plant[0, 0]
+        assert np.all(np.real(ct.feedback(open_loop, 1).poles()) < 0), name
+        crossover = ct.stability_margins(open_loop)[4]
+        assert crossover > 0.1, name
