@@ -110,20 +110,28 @@ def test_batch_with_a_bad_entry_does_not_start(run_cli, tmp_path):
     assert not out.exists()
 
 
+# two runs of SMALL_BATCH's settings, for the tests that need a batch but not its matrix
+TWO_RUN_BATCH = SMALL_BATCH.split("[[matrix]]")[0] + """[[matrix]]
+loop = ["pitch"]
+disturbance = ["wave"]
+seed = [0, 1]
+"""
+
+
 def test_batch_with_a_broken_run_finishes_the_others(run_cli, tmp_path):
     # validates, but fails when it runs: waves on the velocity loop of a vehicle that
     # takes no wave surge force
-    broken = SMALL_BATCH + '\n[[run]]\nname = "broken"\nloop = "velocity"\n' \
+    broken = TWO_RUN_BATCH + '\n[[run]]\nname = "broken"\nloop = "velocity"\n' \
         'scenario = { wave = true }\nvehicle_overrides = { "hull.wave_surge_gain" = 0.0 }\n'
     path = _write(tmp_path / "b.toml", broken)
     out = tmp_path / "batch"
     code, _, err = run_cli("batch", str(path), "--out", str(out), "--workers", "1")
-    assert code == 1 and err.startswith("error: 1 of 7 runs failed")
+    assert code == 1 and err.startswith("error: 1 of 3 runs failed")
     summary = pd.read_csv(out / "summary.csv")
     # README, Config files and batches: summary.csv's documented columns
     assert list(summary.columns) == ["run", "loop", "disturbance", "seed", "kp", "ki", "kd",
                                      "cost", "itae", "status", "error", "elapsed_s"]
-    assert (summary["status"] == "ok").sum() == 6
+    assert (summary["status"] == "ok").sum() == 2
     failed = summary[summary["status"] == "failed"].iloc[0]
     assert failed["run"] == "broken" and "wave_surge_gain" in failed["error"]
     assert (out / "pitch-wave-seed1" / "gains.csv").exists()
@@ -152,7 +160,7 @@ def test_batch_identical_on_one_two_workers_and_dask(tmp_path):
 
 
 def test_batch_resume_skips_finished_runs(tmp_path):
-    runs = load_batch(_write(tmp_path / "b.toml", SMALL_BATCH))
+    runs = load_batch(_write(tmp_path / "b.toml", TWO_RUN_BATCH))
     first = run_batch(runs, tmp_path / "batch", workers=1)
     again = run_batch(runs, tmp_path / "batch", workers=1, resume=True)
     assert (again["status"] == "done").all()
