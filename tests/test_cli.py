@@ -62,6 +62,15 @@ def test_model_export(run_cli, tmp_path):
     a = pd.read_csv(out / "caudal_A.csv", index_col=0)
     assert list(a.index) == ["Z", "alpha", "Z_dot", "alpha_dot", "phi_1", "phi_2", "phi_3"]
     assert list(a.columns) == list(a.index)
+    # what the written matrix means, not that it reads back: the kinematic rows, and the
+    # Theodorsen lag states in companion form of s^3 + b2 r s^2 + b1 r^2 s + b0 r^3 with
+    # r = U / a = 2.57 / 0.08 = 32.125 1/s (Eqs. 29-30; b_i of the shipped vehicle file):
+    # b2 r = 1.133 * 32.125 = 36.3976, b1 r^2 = 0.285192 * 1032.0156 = 294.3226,
+    # b0 r^3 = 0.015034 * 33153.502 = 498.4297
+    assert a.loc["Z", "Z_dot"] == 1.0 and a.loc["alpha", "alpha_dot"] == 1.0
+    assert a.loc["phi_1", "phi_2"] == 1.0 and a.loc["phi_2", "phi_3"] == 1.0
+    lag = a.loc["phi_3", ["phi_1", "phi_2", "phi_3"]].to_numpy()
+    assert lag == pytest.approx([-498.4297, -294.3226, -36.3976], rel=1e-6)
     b = pd.read_csv(out / "coupled_B.csv", index_col=0)
     assert b.shape == (15, 9) and "u_c" in b.columns
     # never silently overwritten

@@ -258,9 +258,11 @@ def test_cli_simulate_paper_gains(run_cli, tmp_path):
     code, _, err = run_cli("simulate", "roll", "--wave", "--gains", "78.35,0.249,131.53",
                            "--horizon", "40", "--out", str(out), "--no-plots")
     assert code == 0, err
-    gains = pd.read_csv(out / "gains.csv")
-    assert list(gains["source"]) == ["baseline", "paper", "user"]
-    assert gains.loc[2, "kp"] == 78.35
+    gains = pd.read_csv(out / "gains.csv").set_index("source")
+    assert list(gains.index) == ["baseline", "paper", "user"]
+    # the user's gains are Eq. 62's, which the paper row carries too: same loop, same results
+    columns = ["kp", "ki", "kd", "cost", "itae", "control_tv", "spectral_radius", "diverged"]
+    assert gains.loc["user", columns].equals(gains.loc["paper", columns])
 
 
 @pytest.mark.parametrize("args, message", [
