@@ -48,6 +48,7 @@ def test_analyze_poles_option(run_cli):
     assert sorted(round(re, 6) for re, _ in placed) == [-9, -8, -7, -6, -5, -4, -4]
 
 
+@pytest.mark.slow  # drawing the coupled system's Bode plots takes most of 10 s
 def test_analyze_plots(run_cli, tmp_path):
     code, _, _ = run_cli("analyze", "--plots", str(tmp_path / "plots"))
     assert code == 0
