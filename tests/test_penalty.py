@@ -7,18 +7,22 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from auvtune.sim.cost import COSTS, cost_bound, effort_term, penalised
+from auvtune.sim.cost import COSTS, cost_bound, effort_term, integral_costs, penalised
 
 BOUND, HORIZON, STEPS, LIMIT, WEIGHT = 87.0, 20.0, 400, 1.0, 100.0
 
 
 @pytest.mark.parametrize("cost", COSTS)
 def test_every_bounded_run_costs_less_than_every_diverged_one(cost):
-    """Bounded runs at the cost bound itself (|e| = E all the time) with a command varying up
-    to 1e12 times the saturated maximum, against runs diverging at any time up to the end."""
+    """Bounded runs at the error bound all the time (|e| = E, the costliest bounded error)
+    with a command varying up to 1e12 times the saturated maximum, against runs diverging at
+    any time up to the end."""
     cap = 2 * LIMIT * STEPS
     tv = np.concatenate([[0.0, cap, 2 * cap], np.logspace(-3, 12, 40) * cap])
-    bounded = cost_bound(cost, BOUND, HORIZON) + effort_term(tv, WEIGHT, cap)
+    time = np.arange(STEPS) * (HORIZON / STEPS)
+    at_the_bound = float(integral_costs(np.full(STEPS, BOUND), time)[cost])
+    assert at_the_bound <= cost_bound(cost, BOUND, HORIZON)
+    bounded = at_the_bound + effort_term(tv, WEIGHT, cap)
     late = np.linspace(0.0, HORIZON, 41)
     diverged = penalised(np.full(late.size, np.nan), np.ones(late.size, bool), late, cost,
                          BOUND, HORIZON, extra_bound=2 * WEIGHT * cap)
