@@ -67,3 +67,18 @@ def test_stress_json_lists_every_mode(run_cli):
     assert data["governing_mode"] == "hull_buckling"
     for mode in data["modes"].values():
         assert mode["safety_factor"] > 0 and mode["method"]
+
+
+def test_caudal_fin_bending_by_hand(vehicle):
+    """The shipped caudal fin at cruise (U = 2.57 m/s): half chord a = 0.08 m, span
+    s = 0.2285 m, chord c = 0.16 m, thickness t = 0.03427 m, flapping 5.27 Hz
+    (w = 33.1124 rad/s) with roll amplitude 0.5236 rad, i.e. heave h0 = 0.5236 s / 2 =
+    0.059821 m at mid-span, no pitch. Theodorsen's lift amplitude with |C| <= 1
+    (Theodorsen 1935): circulatory 2 pi rho a U s w h0 = 584.70 N, apparent mass
+    pi rho a^2 s w^2 h0 = 301.34 N, F = 886.04 N. Cantilever under a uniform load: root
+    moment F s / 2 = 101.23 N m (Roark's Formulas for Stress and Strain, beams); elliptical
+    section modulus pi c t^2 / 32 = 1.8448e-5 m^3 (Roark, properties of sections: ellipse);
+    root stress 101.23 / 1.8448e-5 = 5.487 MPa."""
+    report = assess_stress(vehicle)
+    assert report.fin_force_n["caudal"] == pytest.approx(886.04, rel=2e-4)
+    assert report.part_stress_mpa["caudal"] == pytest.approx(5.487, rel=2e-4)
