@@ -58,6 +58,9 @@ def test_cli_diverged_gains_cost_more_than_chattering_bounded_ones(run_cli, tmp_
         assert len(diverged) == 2
         assert bounded["control_tv"].max() > 2 * LIMIT * STEPS  # the effort term bends
         assert diverged["cost"].min() > bounded["cost"].max()
+        # and a diverged run reports no step characteristics (auvtune.sim.metrics)
+        step = ["overshoot_pct", "rise_time_s", "settling_time_s"]
+        assert diverged[step].isna().all().all() and bounded["overshoot_pct"].notna().all()
     else:  # saturated: nothing diverges, and every cost is itae + weight * TV exactly
         assert diverged.empty
         assert table["cost"].to_numpy() == pytest.approx(
