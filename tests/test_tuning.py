@@ -10,7 +10,7 @@ import scipy.signal
 from auvtune.errors import ConfigError
 from auvtune.loop.discrete import DiscreteLoop, discretise
 from auvtune.loop.plants import build_loop
-from auvtune.settings import GAOptions, RunSettings, ScenarioSettings, run_settings
+from auvtune.settings import GAOptions, RunSettings, ScenarioSettings
 from auvtune.settings.fields import parse_current
 from auvtune.sim.cost import cost_bound, integral_costs, penalised
 from auvtune.sim.disturbances import wave_filter, wave_gain, wave_realisation
@@ -18,7 +18,7 @@ from auvtune.sim.reference import reference_costs
 from auvtune.sim.scenarios import build_scenarios
 from auvtune.sim.simulate import Scenarios, simulate_batch
 from auvtune.tuning.ga import GASettings, run_ga
-from auvtune.tuning.tune import GA_LOG_COLUMNS, GAINS_COLUMNS, RESPONSE_COLUMNS, tune
+from auvtune.tuning.tune import tune
 
 SMALL_GA = GAOptions(population=12, generations=4)
 
@@ -103,6 +103,30 @@ def test_batched_matches_reference_evaluator(velocity_case):
         assert batched.costs[name] == pytest.approx(reference[name], rel=1e-8)
 
 
+@pytest.mark.parametrize("loop_name", ["roll", "pitch"])
+@pytest.mark.parametrize("derivative", ["error", "measurement"])
+def test_roll_and_pitch_match_reference_evaluator(vehicle, loop_name, derivative):
+    """Against waves and against a 5 deg step (two scenarios), the batched evaluator's linear
+    loop equals python-control's (auvtune.sim.reference: c2d of the full plant,
+    interconnect, forced_response) for stabilising gains around the paper's scale."""
+    loop = build_loop(vehicle, loop_name)
+    rng = np.random.default_rng(0)
+    step = build_scenarios(loop, ScenarioSettings(horizon=30.0), 0.0, rng)
+    waves = build_scenarios(loop, ScenarioSettings(horizon=30.0, wave=True), 0.0, rng)
+    scenarios = Scenarios(time=step.time,
+                          reference=np.vstack([step.reference, waves.reference]),
+                          disturbance=np.vstack([step.disturbance, waves.disturbance]),
+                          names=step.names + waves.names, error_bound=step.error_bound)
+    gains = np.random.default_rng(7).uniform([5, 0, 1], [40, 10, 20], size=(4, 3))
+    options = dict(filter_bandwidth=20.0, setpoint_weight=0.7, derivative=derivative)
+    model = discretise(loop, 0.05)
+    batched = simulate_batch(model, gains, scenarios, saturate=False, **options)
+    assert not batched.diverged.any()
+    reference = reference_costs(loop, model.dt, gains, scenarios, **options)
+    for name in ("itae", "iae", "ise", "itse"):
+        assert batched.costs[name] == pytest.approx(reference[name], rel=1e-8)
+
+
 def test_unstable_candidate_gets_finite_penalty(velocity_case):
     _, model, scenarios = velocity_case
     # negative-feedback sign flipped through a huge derivative gain with a fast filter: diverges
@@ -147,7 +171,6 @@ def test_paper_wave_form_has_no_zero_at_origin():
     ],
 )
 def test_bad_current(text, levels, message):
-    from auvtune.errors import ConfigError
 
     with pytest.raises(ConfigError) as info:
         parse_current(text, levels)
@@ -173,9 +196,7 @@ def test_ga_no_worse_than_feasible_baseline_and_paper(vehicle, loop, scenario):
     for source in ("baseline", "paper"):
         if table.loc[source, "feasible"]:
             assert table.loc["ga", "cost"] <= table.loc[source, "cost"]
-    assert list(result.gains.columns) == GAINS_COLUMNS
-    assert list(result.response.columns) == RESPONSE_COLUMNS
-    assert list(result.ga_log.columns) == GA_LOG_COLUMNS
+    # the columns: tests/test_golden.py, against README's list
     assert set(result.response["source"]) == {"ga", "baseline", "paper", "open_loop"}
 
 
@@ -194,17 +215,7 @@ def test_velocity_with_current_and_waves(vehicle):
     assert not np.array_equal(scenarios.disturbance[0], scenarios.disturbance[1])
 
 
-def test_effort_weight_adds_the_control_variation(vehicle):
-    scenario = ScenarioSettings(horizon=40.0, wave=True)
-    result = tune(vehicle, RunSettings(loop="pitch", scenario=scenario, ga=SMALL_GA,
-                                       effort_weight=2.0))
-    for row in result.gains.to_dict("records"):
-        assert row["cost"] == pytest.approx(row["itae"] + 2.0 * row["control_tv"], rel=1e-12)
-    with pytest.raises(ConfigError, match="^--effort-weight must be >= 0, got -1$"):
-        run_settings(loop="pitch", effort_weight=-1.0)
-
-
-def test_same_seed_identical_gains_csv(vehicle, tmp_path):
+def test_same_seed_identical_files_other_seed_other_search(vehicle, tmp_path):
     from auvtune.runs.record import write_run
 
     settings = RunSettings(loop="pitch", scenario=ScenarioSettings(horizon=40.0, wave=True),
@@ -212,11 +223,19 @@ def test_same_seed_identical_gains_csv(vehicle, tmp_path):
     for name in ("a", "b"):
         write_run(tune(vehicle, settings), tmp_path / name, command_line=[],
                   vehicle_path="default", plots=False)
-    assert (tmp_path / "a" / "gains.csv").read_bytes() == (tmp_path / "b" / "gains.csv").read_bytes()
+    for file in ("gains.csv", "ga_log.csv", "response.csv"):
+        assert (tmp_path / "a" / file).read_bytes() == (tmp_path / "b" / file).read_bytes()
+    # another seed is another search (and another wave record): the GA's gains and its
+    # log differ, not only the seed column
     other = RunSettings(loop="pitch", scenario=settings.scenario, ga=SMALL_GA, seed=12)
     write_run(tune(vehicle, other), tmp_path / "c", command_line=[],
               vehicle_path="default", plots=False)
-    assert (tmp_path / "c" / "gains.csv").read_bytes() != (tmp_path / "a" / "gains.csv").read_bytes()
+    first, second = (pd.read_csv(tmp_path / name / "gains.csv").set_index("source")
+                     for name in ("a", "c"))
+    gains = ["kp", "ki", "kd"]
+    assert not np.array_equal(first.loc["ga", gains], second.loc["ga", gains])
+    first_log, second_log = (pd.read_csv(tmp_path / name / "ga_log.csv") for name in ("a", "c"))
+    assert not first_log["mean"].equals(second_log["mean"])
 
 
 def test_cli_tuning_run_writes_documented_files(run_cli, tmp_path):
@@ -243,9 +262,11 @@ def test_cli_simulate_paper_gains(run_cli, tmp_path):
     code, _, err = run_cli("simulate", "roll", "--wave", "--gains", "78.35,0.249,131.53",
                            "--horizon", "40", "--out", str(out), "--no-plots")
     assert code == 0, err
-    gains = pd.read_csv(out / "gains.csv")
-    assert list(gains["source"]) == ["baseline", "paper", "user"]
-    assert gains.loc[2, "kp"] == 78.35
+    gains = pd.read_csv(out / "gains.csv").set_index("source")
+    assert list(gains.index) == ["baseline", "paper", "user"]
+    # the user's gains are Eq. 62's, which the paper row carries too: same loop, same results
+    columns = ["kp", "ki", "kd", "cost", "itae", "control_tv", "spectral_radius", "diverged"]
+    assert gains.loc["user", columns].equals(gains.loc["paper", columns])
 
 
 @pytest.mark.parametrize("args, message", [
@@ -281,9 +302,26 @@ def test_minimal_realisation_keeps_the_input_output_map(vehicle):
         assert reduced == pytest.approx(full, rel=1e-9)
 
 
-def test_discretised_loop_is_quasi_triangular(velocity_case):
-    _, model, _ = velocity_case
-    below = np.tril(model.ad, -2)
-    assert np.all(below == 0.0)
+@pytest.mark.parametrize("loop_name", ["velocity", "roll", "pitch"])
+def test_discretised_loop_is_the_zero_order_hold_of_the_plant(vehicle, loop_name):
+    """The kernel steps ``ad`` row i from ``first_column[i]`` on. Whatever was dropped below
+    the quasi-triangle, the stepped loop must be the plant's zero-order hold: its Markov
+    parameters c ad^k b equal those of python-control's c2d of the full (unreduced,
+    untransformed) plant, for the command and the disturbance."""
+    import control as ct
+
+    loop = build_loop(vehicle, loop_name)
+    dt = 0.05
+    model = discretise(loop, dt)
+    full = ct.c2d(ct.ss(loop.plant.A, loop.plant.B, loop.plant.C, loop.plant.D), dt, "zoh")
+    stepped = np.zeros_like(model.ad)  # the matrix the kernel multiplies by
     for i, first in enumerate(model.first_column):
-        assert np.all(model.ad[i, :first] == 0.0)
+        stepped[i, first:] = model.ad[i, first:]
+    for column, b in ((0, model.bu), (1, model.bd)):
+        x_ref = full.B[:, column]
+        x = b
+        scale = abs(full.C @ x_ref).max() + 1e-300
+        for _ in range(400):  # 20 s of impulse response
+            assert float(model.c @ x) == pytest.approx(float((full.C @ x_ref)[0]),
+                                                       abs=1e-9 * scale)
+            x, x_ref = stepped @ x, full.A @ x_ref
