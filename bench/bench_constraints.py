@@ -3,8 +3,11 @@ simulation of the same population (one GA generation), per loop.
 
 Population 40 spread over three decades around the loop's baseline, 5 scenarios (current
 levels for velocity, wave records for roll and pitch), 300 s at dt = 0.05 s (6000 steps),
-saturation on. Prints the best time of each over repeats and
-their ratio (the constraint evaluation's share of a generation).
+saturation on. Prints the best time of each over repeats and their ratio (the constraint
+evaluation's share of a generation): the metrics a run with the default constraints computes
+(stability of all, Ms of the stable candidates: ``Constraints().figures``, ``stable_only``)
+and every figure of every candidate (stability, Ms, Mt, GM, PM: what ``--max-mt``,
+``--min-gm`` and ``--min-pm`` together need, and what ``robust`` computes).
 
 Run: .venv/bin/python bench/bench_constraints.py [--population 40] [--repeats 15]
 """
@@ -24,6 +27,7 @@ from auvtune.model.vehicle import load_vehicle
 from auvtune.sim.disturbances import WaveSpec
 from auvtune.sim.scenarios import ScenarioSpec, build_scenarios, parse_current
 from auvtune.sim.simulate import simulate_batch
+from auvtune.tuning.constraints import Constraints
 
 
 def _best_times(functions, repeats: int) -> list[float]:
@@ -64,16 +68,21 @@ def main() -> None:
         # as a tuning run does: the plant's grid response once, the gains every generation
         plant = plant_on_grid(model)
 
-        def constraints(plant=plant, gains=gains):
+        def default_constraints(plant=plant, gains=gains):
+            constraint_metrics(plant, gains, 20.0, figures=Constraints().figures,
+                               stable_only=True)
+
+        def every_figure(plant=plant, gains=gains):
             constraint_metrics(plant, gains, 20.0)
 
-        simulate()  # compile or load the kernel
-        constraints()
-        simulate_s, constraints_s = _best_times([simulate, constraints], args.repeats)
-        print(f"{name:9s} simulation {1e3 * simulate_s:8.2f} ms ({len(scenarios.names)} "
-              f"scenarios x {scenarios.time.size} steps), constraint metrics "
-              f"{1e3 * constraints_s:7.2f} ms, ratio {constraints_s / simulate_s:6.1%}")
-
+        simulate()  # compile or load the kernels
+        every_figure()
+        simulate_s, default_s, every_s = _best_times([simulate, default_constraints,
+                                                      every_figure], args.repeats)
+        print(f"{name:9s} simulation {1e3 * simulate_s:7.2f} ms ({len(scenarios.names)} "
+              f"scenarios x {scenarios.time.size} steps); constraint metrics: default "
+              f"{1e3 * default_s:5.2f} ms, ratio {default_s / simulate_s:6.1%}; every figure "
+              f"{1e3 * every_s:5.2f} ms, ratio {every_s / simulate_s:6.1%}")
 
 if __name__ == "__main__":
     main()

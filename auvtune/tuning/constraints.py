@@ -67,6 +67,16 @@ class Constraints:
             raise ConfigError(f"--min-pm must be below 180 deg, got {self.min_pm_deg:g}")
 
     @property
+    def figures(self) -> tuple[str, ...]:
+        """The sampled-loop figures that these limits constrain (names of
+        :func:`auvtune.loop.screening.constraint_metrics`)."""
+        if not self.enabled:
+            return ()
+        limits = (("ms", self.max_ms), ("mt", self.max_mt), ("gain_margin_db", self.min_gm_db),
+                  ("phase_margin_deg", self.min_pm_deg))
+        return tuple(name for name, limit in limits if limit is not None)
+
+    @property
     def needs_recovery(self) -> bool:
         return self.enabled and self.max_recovery_s is not None
 

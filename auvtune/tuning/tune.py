@@ -201,7 +201,10 @@ def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
         if not constraints.enabled:
             cost = cost_of(gains)[1]
             return np.column_stack([np.zeros(cost.size), cost])
-        metrics = constraint_metrics(plant, gains, settings.filter_bandwidth)
+        # only the constrained figures, and none of an unstable loop: its violation is
+        # its spectral radius alone
+        metrics = constraint_metrics(plant, gains, settings.filter_bandwidth,
+                                     figures=constraints.figures, stable_only=True)
         if constraints.needs_recovery:
             result, cost = cost_of(gains)
             excess = violation(constraints, metrics, result.recovery_time.max(axis=1))
