@@ -4,7 +4,8 @@ For each of the paper's four cases (configs/batch/paper.toml: velocity without d
 velocity with a 0.1-4 m/s current step, roll with waves, pitch with waves) with the default
 options (Ms <= 2 and a stable sampled loop, default bounds and gene map), it runs
 
-- the GA (auvtune's defaults: population 40, 25 generations, seeds of the run), and
+- the GA (auvtune's defaults: population 40, 25 generations, seeds of the run, then the
+  local refinement of :mod:`auvtune.tuning.refine`, whose evaluations count), and
 - ``scipy.optimize.differential_evolution`` on the same genes, the same constraints handled
   by the same feasibility rules (an infeasible candidate scores the cost bound of
   :func:`auvtune.sim.cost.cost_bound` doubled plus its violation, above every feasible cost),
@@ -95,7 +96,7 @@ def main() -> None:
     args = parser.parse_args()
     vehicle = load_vehicle()
     print(f"{'case':30s} {'GA cost':>10s} {'DE cost':>10s} {'gap':>8s} {'GA evals':>9s} "
-          f"{'DE evals':>9s}  GA gains (kp, ki, kd)")
+          f"{'DE evals':>9s} {'unrefined':>10s}  GA gains (kp, ki, kd)")
     timings = []
     for name, case in CASES.items():
         settings = run_settings({**DEFAULT_OPTIONS, **case, "seed": args.seed,
@@ -104,14 +105,14 @@ def main() -> None:
         seeds, _ = problem.seeds()
         states = []
         ga = run_ga(problem.gene_fitness, GENE_BOUNDS, settings.ga, settings.seed,
-                    initial=seeds, checkpoint=states.append)
+                    initial=seeds, checkpoint=states.append, violation=problem.gene_violation)
         ga_cost = ga.best_cost if ga.best_violation == 0 else float("nan")
         de_cost, _, de_evals = _differential_evolution(problem, settings,
                                                        args.factor * ga.evaluations, args.seed)
         gap = (ga_cost - de_cost) / abs(de_cost)
         gains = problem.gene_map.gains(ga.best)
         print(f"{name:30s} {ga_cost:10.5g} {de_cost:10.5g} {gap:+8.2%} {ga.evaluations:9d} "
-              f"{de_evals:9d}  {', '.join(f'{g:.4g}' for g in gains)}")
+              f"{de_evals:9d} {ga.unrefined_cost:10.5g}  {', '.join(f'{g:.4g}' for g in gains)}")
         for label, state in (("first", states[0]), ("last", states[-1])):
             genes = np.array(state["population"])[:, :GENE_BOUNDS.shape[0]]
             feasible = sum(row[-2] == 0 for row in state["population"])

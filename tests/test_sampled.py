@@ -290,3 +290,51 @@ def test_analyze_reports_the_paper_gains_on_the_sampled_loops(run_cli, loops):
     plant = _c2d_plant(loops["roll"])
     expected = np.abs(np.linalg.eigvals(_closed_loop_matrix(plant, PIDGains(*roll["gains"]))))
     assert roll["margins"]["spectral_radius"] == pytest.approx(expected.max(), rel=1e-9)
+
+
+def test_constraint_metrics_match_python_control(loops, margin_cases):
+    """The population's figures (compiled grid pass, crossings by regula falsi, peaks by
+    golden section) against python-control's, as sampled_margins is checked above."""
+    for name in LOOPS:
+        cases = [(gains, expected) for n, gains, _, expected in margin_cases if n == name]
+        metrics = constraint_metrics(discretise(loops[name], DT),
+                                     np.array([g.as_array() for g, _ in cases]), FILTER)
+        for i, (gains, expected) in enumerate(cases):
+            where = (name, gains)
+            assert metrics["stable"][i] == expected["stable"], where
+            assert metrics["ms"][i] == pytest.approx(expected["ms"], rel=1e-6), where
+            assert metrics["mt"][i] == pytest.approx(expected["mt"], rel=1e-6), where
+            assert 10 ** (metrics["gain_margin_db"][i] / 20) == pytest.approx(expected["gm"],
+                                                                              rel=1e-6), where
+            assert metrics["phase_margin_deg"][i] == pytest.approx(expected["pm"], rel=1e-6)
+
+
+def test_constraint_metrics_of_a_spread_population_equal_sampled_margins(loops, baselines):
+    """30 gain sets per loop over three decades around the baseline (stable and unstable):
+    the vectorised figures equal the one-gain-set analysis (brentq crossings on a 5x finer
+    grid, bounded scalar peak search) to 1e-9."""
+    rng = np.random.default_rng(3)
+    for name, loop in loops.items():
+        model = discretise(loop, DT)
+        table = baselines[name].as_array() * 10.0 ** rng.uniform(-1.5, 1.5, (30, 3))
+        metrics = constraint_metrics(model, table, FILTER)
+        for i, row in enumerate(table):
+            exact = sampled_margins(model, PIDGains(*row), FILTER)
+            for key in ("ms", "mt", "gain_margin_db", "phase_margin_deg"):
+                assert metrics[key][i] == pytest.approx(getattr(exact, key), rel=1e-9), (name, key)
+
+
+def test_constraint_metrics_compute_only_what_is_asked(loops, baselines):
+    """figures: the others are NaN; stable_only: an unstable loop gets its spectral radius
+    only. What is computed equals the full computation."""
+    model = discretise(loops["roll"], DT)
+    gains = np.array([baselines["roll"].as_array(), PAPER_GAINS[("roll", True)].as_array()])
+    full = constraint_metrics(model, gains, FILTER)
+    assert full["stable"].tolist() == [True, False]
+    part = constraint_metrics(model, gains, FILTER, figures=("ms",), stable_only=True)
+    assert part["ms"][0] == full["ms"][0] and np.isnan(part["ms"][1])
+    for key in ("mt", "gain_margin_db", "phase_margin_deg"):
+        assert np.isnan(part[key]).all()
+    np.testing.assert_array_equal(part["spectral_radius"], full["spectral_radius"])
+    with pytest.raises(ValueError, match="omega must be increasing frequencies > 0"):
+        constraint_metrics(model, gains, FILTER, omega=np.array([0.0, 1.0, 2.0]))

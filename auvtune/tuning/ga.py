@@ -1,5 +1,6 @@
 """The genetic algorithm (DEAP): bounded SBX crossover, polynomial mutation, tournament
-selection, elitism through a hall of fame. DEAP is imported only here.
+selection, elitism through a hall of fame, then a deterministic local refinement of the best
+individual (:mod:`auvtune.tuning.refine`). DEAP is imported only here.
 
 Each generation's new individuals are evaluated in one batch call, so the whole
 population is simulated together (:mod:`auvtune.sim.simulate`). DEAP's operators draw from
@@ -28,6 +29,7 @@ from deap import base, tools
 from deap.tools import crossover, mutation, selection
 
 from auvtune.errors import ConfigError
+from auvtune.tuning.refine import refine
 
 __all__ = ["FeasibilityFitness", "GASettings", "GAResult", "run_ga"]
 
@@ -82,6 +84,16 @@ class GASettings:
         Tournament size of selection.
     elite : int
         Best individuals carried unchanged into the next generation.
+    refine_iterations : int
+        Iterations of the local refinement of the best individual after the last
+        generation (:mod:`auvtune.tuning.refine`); 0: none.
+    refine_step, refine_expand : float
+        Its first step (a fraction of each variable's range) and the factor on the step
+        after a successful iteration.
+    refine_halvings : int
+        Bisection steps with which it repairs an infeasible trial point.
+    refine_starts : int
+        It searches from this many of the GA's best and the seeds, the best first.
     """
 
     population: int = 40
@@ -92,6 +104,11 @@ class GASettings:
     eta_mutation: float = 20.0
     tournament: int = 3
     elite: int = 2
+    refine_iterations: int = 20
+    refine_step: float = 0.02
+    refine_expand: float = 1.0
+    refine_halvings: int = 6
+    refine_starts: int = 2
 
     def __post_init__(self) -> None:
         if self.population < 4:
@@ -100,6 +117,11 @@ class GASettings:
             raise ConfigError(f"--generations must be >= 1, got {self.generations}")
         if not 0 <= self.elite < self.population:
             raise ConfigError(f"elite must be in [0, population), got {self.elite}")
+        if self.refine_iterations < 0 or self.refine_halvings < 0 or self.refine_starts < 1:
+            raise ConfigError("refine_iterations and refine_halvings must be >= 0 and "
+                              "refine_starts >= 1")
+        if not (0 < self.refine_step <= 1 and self.refine_expand >= 1):
+            raise ConfigError("refine_step must be in (0, 1] and refine_expand >= 1")
 
 
 @dataclass(frozen=True)
@@ -111,6 +133,8 @@ class GAResult:
     log: list[dict]
     evaluations: int
     best_violation: float = 0.0
+    refine_evaluations: int = 0  # of ``evaluations``, those of the local refinement
+    unrefined_cost: float = float("nan")  # the GA's best cost before the refinement
 
 
 def _individuals(rows: list) -> list[_Individual]:
@@ -148,6 +172,7 @@ def run_ga(
     on_generation: Callable[[dict], None] | None = None,
     checkpoint: Callable[[dict], None] | None = None,
     resume: dict | None = None,
+    violation: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> GAResult:
     """Minimise ``evaluate`` over the box ``bounds``.
 
@@ -174,6 +199,9 @@ def run_ga(
     resume : dict, optional
         A state given to ``checkpoint`` earlier: the run continues from it and reaches
         exactly the result of an uninterrupted run.
+    violation : callable, optional
+        The violations ``(P,)`` alone of ``(P, d)`` candidates, cheaper than ``evaluate``;
+        the local refinement's repair uses it (:func:`auvtune.tuning.refine.refine`).
     """
     bounds = np.asarray(bounds, dtype=float)
     low, up = bounds[:, 0].tolist(), bounds[:, 1].tolist()
@@ -262,5 +290,19 @@ def run_ga(
         record(generation, count)
         save(generation)
     best = hall[0]
-    return GAResult(best=np.array(best, dtype=float), best_cost=best.fitness.values[1],
-                    log=log, evaluations=evaluations, best_violation=best.fitness.values[0])
+    best_violation, cost = best.fitness.values
+    if settings.refine_iterations == 0:
+        return GAResult(best=np.array(best, dtype=float), best_cost=cost, log=log,
+                        evaluations=evaluations, best_violation=best_violation,
+                        unrefined_cost=cost)
+    # from the GA's best and the best seeds: a seed (a feasible multiple of a known gain
+    # set) can lie in a better basin than the one the population converged to
+    starts = np.vstack([np.array(best, dtype=float), *[np.asarray(i, float) for i in initial]])
+    refined = refine(lambda points: _fitnesses(evaluate(points), len(points)), bounds, starts,
+                     iterations=settings.refine_iterations, step=settings.refine_step,
+                     halvings=settings.refine_halvings, expand=settings.refine_expand,
+                     keep=settings.refine_starts, violation=violation)
+    return GAResult(best=refined.best, best_cost=refined.fitness[1], log=log,
+                    evaluations=evaluations + refined.evaluations,
+                    best_violation=refined.fitness[0], refine_evaluations=refined.evaluations,
+                    unrefined_cost=cost)

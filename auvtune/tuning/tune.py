@@ -196,6 +196,16 @@ def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
         result, costs = evaluate(gains)
         return result, combine_costs(costs[settings.cost], settings.combine)
 
+    def violation_only(gains: np.ndarray) -> np.ndarray:
+        gains = np.atleast_2d(gains)
+        if not constraints.enabled:
+            return np.zeros(len(gains))
+        if constraints.needs_recovery:
+            return fitness(gains)[:, 0]
+        return violation(constraints, constraint_metrics(
+            plant, gains, settings.filter_bandwidth, figures=constraints.figures,
+            stable_only=True))
+
     def fitness(gains: np.ndarray) -> np.ndarray:
         gains = np.atleast_2d(gains)
         if not constraints.enabled:
@@ -216,6 +226,7 @@ def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
             cost[feasible] = cost_of(gains[feasible])[1]
         return np.column_stack([excess, cost])
 
+    fitness.violation = violation_only  # the violations alone (no simulation when possible)
     return fitness
 
 
@@ -260,6 +271,13 @@ class TuningProblem:
     def gene_fitness(self, genes: np.ndarray) -> np.ndarray:
         """The fitness of genes ``(P, 3)`` (:mod:`auvtune.tuning.genes`)."""
         return self.fitness(self.gene_map.gains(genes))
+
+    def gene_violation(self, genes: np.ndarray) -> np.ndarray:
+        """The violations ``(P,)`` alone of genes ``(P, 3)``: the constraint metrics without a
+        simulation (unless a recovery-time constraint needs one)."""
+        gains = self.gene_map.gains(genes)
+        only = getattr(self.fitness, "violation", None)
+        return only(gains) if only is not None else self.fitness(gains)[:, 0]
 
     def seeds(self) -> tuple[list[np.ndarray], list[str]]:
         """Genes of the GA's seeds (:func:`seed_scalings` of the baseline and the paper's
@@ -337,9 +355,13 @@ def tune(
         seeds, notes = problem.seeds()
         ga = run_ga(problem.gene_fitness, GENE_BOUNDS, settings.ga, settings.seed,
                     initial=seeds, on_generation=on_generation, checkpoint=checkpoint,
-                    resume=resume)
+                    resume=resume, violation=problem.gene_violation)
         gain_sets["ga"] = PIDGains(*gene_map.gains(ga.best))
         log, evaluations = ga.log, ga.evaluations
+        if ga.refine_evaluations and ga.best_cost < ga.unrefined_cost:
+            notes.append(f"local refinement lowered the GA's best cost from "
+                         f"{ga.unrefined_cost:.6g} to {ga.best_cost:.6g} "
+                         f"({ga.refine_evaluations} of {ga.evaluations} evaluations)")
         if ga.best_violation > 0:
             notes.append(f"no feasible gains found: the GA's best violates the constraints "
                          f"by {ga.best_violation:.3g}")
