@@ -377,7 +377,7 @@ def _tuning_options(loop: str | None):
         population: Annotated[int, typer.Option(
             help=f"GA population size (4 to {limits.MAX_POPULATION:,}).")] = 40,
         generations: Annotated[int, typer.Option(
-            help=f"GA generations (1 to {limits.MAX_GENERATIONS:,}).")] = 25,
+            help=f"GA generations (1 to {limits.MAX_GENERATIONS:,}).")] = 15,
         bounds: Annotated[str | None, typer.Option(
             help="Gain bounds LOW:HIGH for kp,ki,kd, e.g. 0:100,0:20,0:50 "
                  "(default: 0, and 1e-3x to 1000x the larger of the baseline and paper "

@@ -13,8 +13,8 @@ alone (its triangular form and its response on the grid) is prepared once per ru
    |S| (and of |T|) and refines every sign change of ``log|L|`` (gain crossover) and of
    ``Im L`` (phase crossover) where it finds it, by the Illinois variant of regula falsi;
    then the peaks, by a golden-section search across the two intervals around the highest
-   sample. The plant is evaluated at every new frequency by back
-   substitution on its triangular form.
+   sample. The plant is evaluated at every new frequency by back substitution on its
+   triangular form.
 
 Only the figures that a run's constraints use need be asked for (``figures``), and the
 margins of candidates that are unstable, which the feasibility rules rank by their spectral
@@ -259,10 +259,11 @@ def constraint_metrics(model: DiscreteLoop | PlantOnGrid, gains: np.ndarray,
     -----
     Every figure is computed for unstable loops too (unless ``stable_only``), where it
     describes no steady state (Ms can even be < 1): a constraint on Ms, GM or PM must go
-    with ``stable``. The peaks are the highest grid sample refined by local grids (within
-    1e-6 of the peak it brackets; a second peak sharper than Ms ~ 4 can be sampled up to
-    1e-3 low). The crossings are every sign change on the grid refined by regula falsi, so
-    the margins are those of :func:`auvtune.loop.sampled.sampled_margins` unless two
+    with ``stable``. The peaks are the highest grid sample refined by a golden-section
+    search across its two grid intervals (exact to ~1e-10 for the peak it brackets; a second
+    peak sharper than Ms ~ 4 that the grid samples lower can be missed, up to 1e-3 low).
+    The crossings are every sign change on the grid refined by regula falsi, so the margins
+    are those of :func:`auvtune.loop.sampled.sampled_margins` unless two
     crossings fall between two grid points.
     """
     gains = as_gains(gains)

@@ -68,7 +68,7 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "reference": None,
     "seed": 0,
     "population": 40,
-    "generations": 25,
+    "generations": 15,
     "bounds": None,
     "cost": "itae",
     "horizon": 300.0,
@@ -130,7 +130,7 @@ _BoundsPair = Annotated[list[float], Field(min_length=2, max_length=2), AfterVal
 
 class _GA(_Strict):
     population: int = Field(default=40, ge=4)
-    generations: int = Field(default=25, ge=1)
+    generations: int = Field(default=15, ge=1)
     bounds: list[_BoundsPair] | None = Field(default=None, min_length=3, max_length=3)
 
 

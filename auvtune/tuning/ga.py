@@ -97,7 +97,7 @@ class GASettings:
     """
 
     population: int = 40
-    generations: int = 25
+    generations: int = 15
     crossover_prob: float = 0.9
     mutation_prob: float = 0.4
     eta_crossover: float = 15.0
