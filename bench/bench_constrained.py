@@ -16,7 +16,7 @@ and prints both costs and the GA's relative gap. It then times one generation's 
 simulated) and with them (:func:`auvtune.loop.sampled.constraint_metrics` for all, then only
 the feasible ones simulated) and prints both times and the overhead.
 
-Run: PYTHONPATH=. python bench/bench_constrained.py [--factor 10] [--seed 0] [--repeat 5]
+Run: PYTHONPATH=. python bench/bench_constrained.py [--factor 10] [--seed 0] [--repeat 15]
      [--generations 25]
 """
 
@@ -68,7 +68,8 @@ def _differential_evolution(problem, settings, evaluations: int, seed: int):
 
 
 def _generation_times(problem, settings, genes: np.ndarray, repeat: int) -> tuple[float, float]:
-    """Median times [s] of one generation's fitness without and with the constraints.
+    """Least times [s] of one generation's fitness without and with the constraints, over
+    ``repeat`` alternating runs (the least is the least disturbed by a loaded machine).
 
     Without: every candidate simulated. With: the constraint metrics of all, then only the
     candidates that meet them simulated (the run's fitness,
@@ -83,14 +84,14 @@ def _generation_times(problem, settings, genes: np.ndarray, repeat: int) -> tupl
         start = time.perf_counter()
         problem.fitness(gains)
         constrained.append(time.perf_counter() - start)
-    return float(np.median(plain)), float(np.median(constrained))
+    return float(np.min(plain)), float(np.min(constrained))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--factor", type=int, default=10, help="DE evaluations / GA's")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--repeat", type=int, default=5, help="timings per case")
+    parser.add_argument("--repeat", type=int, default=15, help="timings per case")
     parser.add_argument("--generations", type=int, default=DEFAULT_OPTIONS["generations"],
                         help="GA generations (the DE budget follows)")
     args = parser.parse_args()
@@ -118,7 +119,7 @@ def main() -> None:
             feasible = sum(row[-2] == 0 for row in state["population"])
             timings.append((name, label, feasible, len(genes),
                             *_generation_times(problem, settings, genes, args.repeat)))
-    print("\none generation's fitness, the GA's first and last population, median times:")
+    print("\none generation's fitness, the GA's first and last population, least times:")
     print(f"{'case':30s} {'generation':>10s} {'feasible':>9s} {'cost only':>10s} "
           f"{'constrained':>11s} {'overhead':>9s}")
     for name, label, feasible, size, plain, constrained in timings:
