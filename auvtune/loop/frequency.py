@@ -29,7 +29,6 @@ import math
 
 import numpy as np
 import scipy.linalg
-from numba import njit
 
 from auvtune.loop.discrete import DiscreteLoop
 
@@ -58,35 +57,24 @@ def complex_schur(model: DiscreteLoop) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return t, z.conj().T @ model.bu, model.c @ z
 
 
-@njit(cache=True)
-def _back_substitution(t, b, c, z, out):  # pragma: no cover - numba
-    """``out[k] = c (z_k I - T)^{-1} b`` for upper-triangular ``T``, point by point."""
-    n = t.shape[0]
-    x = np.empty(n, dtype=np.complex128)
-    for k in range(z.size):
-        total = 0j
-        for i in range(n - 1, -1, -1):
-            acc = b[i]
-            for j in range(i + 1, n):
-                acc += t[i, j] * x[j]
-            x[i] = acc / (z[k] - t[i, i])
-            total += c[i] * x[i]
-        out[k] = total
-
-
 def plant_response(model: DiscreteLoop, omega: np.ndarray, schur=None) -> np.ndarray:
     """``P(exp(j w dt))`` for an array of frequencies of any shape.
 
-    Back substitution on the triangular ``(zI - T) x = b`` (compiled, point by point):
-    ``n**2 / 2`` complex operations a point, stable because T is unitarily similar to
-    ``A_d``.
+    Back substitution on the triangular ``(zI - T) x = b``, vectorised over frequencies:
+    ``n**2 / 2`` array operations, stable because T is unitarily similar to ``A_d``.
     """
     t, b, c = complex_schur(model) if schur is None else schur
     z = np.exp(1j * np.asarray(omega, dtype=float) * model.dt)
-    out = np.empty(z.size, dtype=complex)
-    _back_substitution(np.ascontiguousarray(t, dtype=complex), np.asarray(b, dtype=complex),
-                       np.asarray(c, dtype=complex), z.ravel(), out)
-    return out.reshape(z.shape)
+    n = t.shape[0]
+    x = [None] * n
+    response = np.zeros(z.shape, dtype=complex)
+    for i in range(n - 1, -1, -1):
+        acc = np.full(z.shape, b[i], dtype=complex)
+        for j in range(i + 1, n):
+            acc += t[i, j] * x[j]
+        x[i] = acc / (z - t[i, i])
+        response += c[i] * x[i]
+    return response
 
 
 def controller_response(gains: np.ndarray, filter_bandwidth: float, dt: float,

@@ -80,7 +80,8 @@ def plant_on_grid(model: DiscreteLoop, omega: np.ndarray | None = None) -> Plant
 @njit(cache=True)
 def _loop_at(t, b, c, x, w, dt, a, bandwidth, kp, ki, kd):  # pragma: no cover - numba
     """L(exp(j w dt)) of one gain set at one frequency w > 0 (``x``: workspace of size n),
-    the plant by back substitution as :func:`auvtune.loop.frequency.plant_response`."""
+    the plant by the back substitution of :func:`auvtune.loop.frequency.plant_response`,
+    compiled, point by point."""
     z = complex(math.cos(w * dt), math.sin(w * dt))
     n = t.shape[0]
     plant = 0j
