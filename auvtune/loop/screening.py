@@ -24,7 +24,7 @@ radius alone, can be skipped (``stable_only``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit
@@ -60,6 +60,22 @@ class PlantOnGrid:
     omega: np.ndarray  # (W,) frequency grid [rad/s]
     schur: tuple[np.ndarray, np.ndarray, np.ndarray]  # auvtune.loop.frequency.complex_schur
     response: np.ndarray  # (W,) P(exp(j w dt)) on the grid
+    # (6, W) real and imaginary parts of P, B_i, B_d by filter bandwidth (see basis)
+    _bases: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def basis(self, filter_bandwidth: float) -> np.ndarray:
+        """Real and imaginary parts ``(6, W)`` of the responses that the gains weight on the
+        grid, ``L = kp P + ki B_i + kd B_d`` (module docstring); made once per bandwidth."""
+        if filter_bandwidth not in self._bases:
+            z = np.exp(1j * self.omega * self.model.dt)
+            a = math.exp(-filter_bandwidth * self.model.dt)
+            plant = self.response
+            integral = self.model.dt * plant / (z - 1.0)
+            derivative = filter_bandwidth * (z - 1.0) / (z - a) * plant
+            self._bases[filter_bandwidth] = np.stack([
+                part for response in (plant, integral, derivative)
+                for part in (response.real, response.imag)])
+        return self._bases[filter_bandwidth]
 
 
 def plant_on_grid(model: DiscreteLoop, omega: np.ndarray | None = None) -> PlantOnGrid:
@@ -174,6 +190,9 @@ def _scan(t, b, c, omega, basis, nyquist, gains, dt, a, bandwidth, kinds, margin
     the highest samples zoomed."""
     x = np.empty(t.shape[0], dtype=np.complex128)
     width = omega.size
+    want_mt = False
+    for q in range(kinds.size):
+        want_mt = want_mt or kinds[q] == 1
     pr, pi, ir, ii, dr, di = basis[0], basis[1], basis[2], basis[3], basis[4], basis[5]
     for r in range(gains.shape[0]):
         kp, ki, kd = gains[r, 0], gains[r, 1], gains[r, 2]
@@ -188,7 +207,7 @@ def _scan(t, b, c, omega, basis, nyquist, gains, dt, a, bandwidth, kinds, margin
             distance = (1.0 + re) * (1.0 + re) + im * im
             if distance < least_return:  # NaN never wins, as with nanargmax
                 least_return, ms_at = distance, k
-            if square / distance > most_ratio:
+            if want_mt and square / distance > most_ratio:
                 most_ratio, mt_at = square / distance, k
             if margins and k > 0:
                 previous = complex(re_prev, im_prev)
@@ -286,18 +305,12 @@ def constraint_metrics(model: DiscreteLoop | PlantOnGrid, gains: np.ndarray,
     margins = "gain_margin_db" in figures or "phase_margin_deg" in figures
     if rows.size == 0 or not (kinds or margins):
         return out
-    # the responses that the gains weight: L = kp P + ki B_i + kd B_d on the grid
-    z = np.exp(1j * omega * model.dt)
     a = math.exp(-filter_bandwidth * model.dt)
-    plant = prepared.response
-    integral = model.dt * plant / (z - 1.0)
-    derivative = filter_bandwidth * (z - 1.0) / (z - a) * plant
-    basis = np.stack([part for response in (plant, integral, derivative)
-                      for part in (response.real, response.imag)])
     peaks = np.empty((rows.size, len(kinds)))
     gm, pm = np.empty(rows.size), np.empty(rows.size)
     t, b, c = prepared.schur
-    _scan(t, b, c, omega, basis, bool(omega[-1] * model.dt >= math.pi * (1 - 1e-12)),
+    nyquist = bool(omega[-1] * model.dt >= math.pi * (1 - 1e-12))
+    _scan(t, b, c, omega, prepared.basis(filter_bandwidth), nyquist,
           np.ascontiguousarray(gains[rows]), model.dt, a, filter_bandwidth,
           np.array(kinds, dtype=np.int64), margins, peaks, gm, pm)
     for column, kind in enumerate(kinds):
