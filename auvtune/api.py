@@ -103,8 +103,8 @@ def tune(loop: str | None = None, settings: RunSettings | dict | None = None, *,
     ...                       ga={"population": 6, "generations": 1}, seed=2)
     >>> result.gains["source"].tolist()
     ['ga', 'baseline', 'paper']
-    >>> len(result.ga_log)
-    2
+    >>> result.ga_log["generation"].tolist()  # the initial population, one generation, refinement
+    [0, 1, 2]
     """
     chosen = _settings(loop, settings, values)
     return _tune(_vehicle(vehicle, chosen), chosen,

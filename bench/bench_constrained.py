@@ -4,7 +4,8 @@ For each of the paper's four cases (configs/batch/paper.toml: velocity without d
 velocity with a 0.1-4 m/s current step, roll with waves, pitch with waves) with the default
 options (Ms <= 2 and a stable sampled loop, default bounds and gene map), it runs
 
-- the GA (auvtune's defaults: population 40, 25 generations, seeds of the run), and
+- the GA (auvtune's defaults: population 40, 25 generations, seeds of the run, then the
+  local refinement of :mod:`auvtune.tuning.refine`, whose evaluations count), and
 - ``scipy.optimize.differential_evolution`` on the same genes, the same constraints handled
   by the same feasibility rules (an infeasible candidate scores the cost bound of
   :func:`auvtune.sim.cost.cost_bound` doubled plus its violation, above every feasible cost),
@@ -15,7 +16,7 @@ and prints both costs and the GA's relative gap. It then times one generation's 
 simulated) and with them (:func:`auvtune.loop.sampled.constraint_metrics` for all, then only
 the feasible ones simulated) and prints both times and the overhead.
 
-Run: PYTHONPATH=. python bench/bench_constrained.py [--factor 10] [--seed 0] [--repeat 5]
+Run: PYTHONPATH=. python bench/bench_constrained.py [--factor 10] [--seed 0] [--repeat 15]
      [--generations 25]
 """
 
@@ -67,7 +68,8 @@ def _differential_evolution(problem, settings, evaluations: int, seed: int):
 
 
 def _generation_times(problem, settings, genes: np.ndarray, repeat: int) -> tuple[float, float]:
-    """Median times [s] of one generation's fitness without and with the constraints.
+    """Least times [s] of one generation's fitness without and with the constraints, over
+    ``repeat`` alternating runs (the least is the least disturbed by a loaded machine).
 
     Without: every candidate simulated. With: the constraint metrics of all, then only the
     candidates that meet them simulated (the run's fitness,
@@ -82,21 +84,21 @@ def _generation_times(problem, settings, genes: np.ndarray, repeat: int) -> tupl
         start = time.perf_counter()
         problem.fitness(gains)
         constrained.append(time.perf_counter() - start)
-    return float(np.median(plain)), float(np.median(constrained))
+    return float(np.min(plain)), float(np.min(constrained))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--factor", type=int, default=10, help="DE evaluations / GA's")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--repeat", type=int, default=5, help="timings per case")
+    parser.add_argument("--repeat", type=int, default=15, help="timings per case")
     parser.add_argument("--generations", type=int,
                         default=GAOptions.model_fields["generations"].default,
                         help="GA generations (the DE budget follows)")
     args = parser.parse_args()
     vehicle = load_vehicle()
     print(f"{'case':30s} {'GA cost':>10s} {'DE cost':>10s} {'gap':>8s} {'GA evals':>9s} "
-          f"{'DE evals':>9s}  GA gains (kp, ki, kd)")
+          f"{'DE evals':>9s} {'unrefined':>10s}  GA gains (kp, ki, kd)")
     timings = []
     for name, case in CASES.items():
         settings = run_settings(case, seed=args.seed, ga={"generations": args.generations})
@@ -106,20 +108,21 @@ def main() -> None:
         size = GASettings(population=settings.ga.population,
                           generations=settings.ga.generations)
         ga = run_ga(problem.gene_fitness, GENE_BOUNDS, size, settings.seed,
-                    initial=seeds, checkpoint=states.append)
+                    initial=seeds, checkpoint=states.append,
+                    violation=problem.gene_violation)
         ga_cost = ga.best_cost if ga.best_violation == 0 else float("nan")
         de_cost, _, de_evals = _differential_evolution(problem, settings,
                                                        args.factor * ga.evaluations, args.seed)
         gap = (ga_cost - de_cost) / abs(de_cost)
         gains = problem.gene_map.gains(ga.best)
         print(f"{name:30s} {ga_cost:10.5g} {de_cost:10.5g} {gap:+8.2%} {ga.evaluations:9d} "
-              f"{de_evals:9d}  {', '.join(f'{g:.4g}' for g in gains)}")
+              f"{de_evals:9d} {ga.unrefined_cost:10.5g}  {', '.join(f'{g:.4g}' for g in gains)}")
         for label, state in (("first", states[0]), ("last", states[-1])):
             genes = np.array(state["population"])[:, :GENE_BOUNDS.shape[0]]
             feasible = sum(row[-2] == 0 for row in state["population"])
             timings.append((name, label, feasible, len(genes),
                             *_generation_times(problem, settings, genes, args.repeat)))
-    print("\none generation's fitness, the GA's first and last population, median times:")
+    print("\none generation's fitness, the GA's first and last population, least times:")
     print(f"{'case':30s} {'generation':>10s} {'feasible':>9s} {'cost only':>10s} "
           f"{'constrained':>11s} {'overhead':>9s}")
     for name, label, feasible, size, plain, constrained in timings:

@@ -70,7 +70,8 @@ generations = 3
     settings = json.loads((out / "run.json").read_text())["settings"]
     assert settings["seed"] == 4 and settings["ga"]["population"] == 6  # from the file
     assert settings["ga"]["generations"] == 1  # the command line wins
-    assert len(pd.read_csv(out / "ga_log.csv")) == 2
+    # generations 0 and 1, then the local refinement's row
+    assert pd.read_csv(out / "ga_log.csv")["generation"].tolist() == [0, 1, 2]
 
 
 @pytest.mark.parametrize("text, message", [
@@ -179,8 +180,9 @@ def _auvtune(*args: str) -> list[str]:
 
 def test_killed_run_resumes_to_the_uninterrupted_result(run_cli, tmp_path):
     """The one SIGKILL test (the deterministic interrupts are in-process, in
-    test_reliability): a process killed after a checkpoint leaves no results and no
-    temporary files, and resuming it gives the bytes of an uninterrupted run."""
+    test_reliability): a process killed after a checkpoint leaves no results, and resuming
+    it removes any temporary file the kill left and gives the bytes of an uninterrupted
+    run."""
     killed = tmp_path / "killed"
     process = subprocess.Popen(_auvtune(*TUNE_ARGS, "--out", str(killed)),
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -199,9 +201,10 @@ def test_killed_run_resumes_to_the_uninterrupted_result(run_cli, tmp_path):
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
     assert not (killed / "gains.csv").exists() and checkpoint.exists()
-    assert not [p for p in killed.iterdir() if p.name.endswith(".tmp")]
+    # a kill during a write may leave its temporary file; the resumed run removes it
     code, _, err = run_cli("pitch", "--resume", str(killed))
     assert code == 0, err
+    assert not [p for p in killed.iterdir() if p.name.endswith(".tmp")]
     whole = tmp_path / "whole"
     code, _, err = run_cli(*TUNE_ARGS, "--out", str(whole))
     assert code == 0, err

@@ -10,7 +10,11 @@ for each loop, ``sha256sum DIR/gains.csv DIR/ga_log.csv DIR/response.csv``, past
 hashes below, and say in the commit message which columns changed and why. A hash that
 changes without such a reason is a regression.
 
-Last regenerated when step metrics moved to python-control's ``step_info``: only
+Last regenerated when the GA gained its local refinement after the last generation
+(:mod:`auvtune.tuning.refine`): the GA rows of gains.csv (gains, costs, metrics), the GA's
+trajectories in response.csv, and one more row of ga_log.csv (generation G + 1, the
+refinement); the baseline and paper rows are unchanged but for roll's baseline violation
+(1e-9: Ms now the one-gain-set figure exactly). Before that, when step metrics moved to python-control's ``step_info``: only
 ``overshoot_pct`` and ``settling_time_s`` of gains.csv changed, in their last digits
 (overshoot computed as ``100 (peak - r) / r`` instead of ``100 (peak / r - 1)``; the
 settling time read from the time grid, ``t[k + 1]``, instead of ``t[k] + dt``).
@@ -26,19 +30,19 @@ import pytest
 
 GOLDEN = {
     "velocity": {
-        "gains.csv": "c3f9b54f9d9b76a3983d72c71f01664f59234101c599c1ec473cf6c891b9bd6d",
-        "ga_log.csv": "9bcdc3972dd6ede43b30ac44fd1e90dc159a21e00e6028c157e21369917dfd58",
-        "response.csv": "438da6c0d83b35982c1b7159df1a34ab6ea553bdf2abf77d63d0edabc0ba8ad6",
+        "gains.csv": "bb6b8156f86b13a5b7da5f65c3d7a31c1afdadee597a95de086171349f9d7f23",
+        "ga_log.csv": "1e7862a707797b041c59fb07ab0530985742982dad12f35beeec78b726967d06",
+        "response.csv": "2d404720ce145b44de3e28c31149ca61320748159fce80a367978b67815c2d46",
     },
     "roll": {
-        "gains.csv": "b4d3d6219d08dcb747d71ff2dbb674757f174c10498a3714d9ebcd5157bee5cd",
-        "ga_log.csv": "40a1ab39e00818cdbd49ff1053e5c51e3d1933e883455c88720ef293ab911ec4",
-        "response.csv": "00ffb774d892a059772ce6dbb1b224d792047c3a9ca82d1f345c05236ad7d2e5",
+        "gains.csv": "7a2022cc47d97b5493b367359b0475ae7860545941a3b6fdc0678c3cfc9b31a1",
+        "ga_log.csv": "2153310a1982e2e2163ca8854f3290f9d9d3ffef56b1e702dba91b1fa71cd9f3",
+        "response.csv": "e4ab5b9a422e4fa6dcca6828a5a550e1838e7461cb02ba4e8e43ccf01f9e3262",
     },
     "pitch": {
-        "gains.csv": "e8f306d9aff0d442e528d869d13d8df113b381d53fe17fca53215b4b0ef36335",
-        "ga_log.csv": "1383c75e55fe7ea4942345ebbb3fe1d5aad1ef76e99cbeda59bd7a3a5fd0014d",
-        "response.csv": "3cae675176612aa4521aa2bfc4e286be9a8fb95b5e0ad1d807b3621506221145",
+        "gains.csv": "2631f41f1ae398f93b41797b661008a4ca4ddbde8d439c67e7f73563268de776",
+        "ga_log.csv": "4f3f5a7697494d1e19361f24602f83e676ecdfec74bf503f5746f06e987c7199",
+        "response.csv": "36a9787a4c0d3511103e2e562b1f354901d6d1ddee3e43b0ddec4aab8997d8c2",
     },
 }
 

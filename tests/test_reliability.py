@@ -745,3 +745,14 @@ def test_a_lost_scheduler_is_reported_in_one_line_with_what_finished(tmp_path, f
     summary = pd.read_csv(out / "summary.csv")
     assert list(summary["status"]) == ["ok"]
     _same_results(out / summary["run"][0], whole / summary["run"][0])
+
+
+def test_the_lock_holder_removes_what_a_killed_writer_left(tmp_path):
+    from auvtune.runs.folders import locked
+
+    folder = tmp_path / "run"
+    folder.mkdir()
+    (folder / ".checkpoint.json.k3j2.tmp").write_text("half")  # a SIGKILL mid-write
+    (folder / "gains.csv").write_text("kept")
+    with locked(folder):
+        assert sorted(p.name for p in folder.iterdir()) == ["gains.csv"]

@@ -121,6 +121,16 @@ def refuse_existing(path: Path, *, force: bool = False) -> None:
                            "another --out")
 
 
+def _remove_stale_temporaries(folder: Path) -> None:
+    """Remove what a killed writer left: :func:`write_text`'s ``.NAME.*.tmp`` files.
+
+    Called with the folder's lock held, so no live auvtune process is writing them.
+    """
+    if folder.is_dir():
+        for stale in folder.glob(".*.tmp"):
+            stale.unlink(missing_ok=True)
+
+
 @contextmanager
 def locked(path: Path) -> Iterator[None]:
     """Hold an exclusive lock on the folder ``path`` (whose parent must exist).
@@ -156,6 +166,7 @@ def locked(path: Path) -> Iterator[None]:
     try:
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
+        _remove_stale_temporaries(path)
         yield
     finally:
         lock.unlink(missing_ok=True)

@@ -53,7 +53,7 @@ class GAOptions(Section):
     population: Count(4, limits.MAX_POPULATION) = option(
         40, f"GA population size (4 to {limits.MAX_POPULATION:,}).")
     generations: Count(1, limits.MAX_GENERATIONS) = option(
-        25, f"GA generations (1 to {limits.MAX_GENERATIONS:,}).")
+        15, f"GA generations (1 to {limits.MAX_GENERATIONS:,}).")
     bounds: Bounds = option(
         None, "Gain bounds LOW:HIGH for kp,ki,kd, e.g. 0:100,0:20,0:50 (default: 0, and "
               "1e-3x to 1000x the larger of the baseline and paper gains on a log scale).")
