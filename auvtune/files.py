@@ -135,7 +135,9 @@ def schema_error(exc: ValidationError, where: str, prefix: str = "") -> ConfigEr
 
 
 class _Schema(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+    # validators are built at the first validation: a new run never reads a checkpoint
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False,
+                              defer_build=True)
 
 
 class OptionsSchema(_Schema):
@@ -237,7 +239,8 @@ class _GAState(_Schema):
 
 class _Checkpoint(BaseModel):
     # further keys are allowed: they describe the run (input hashes, its kind) for resume
-    model_config = ConfigDict(extra="allow", strict=True, allow_inf_nan=False)
+    model_config = ConfigDict(extra="allow", strict=True, allow_inf_nan=False,
+                              defer_build=True)
     options: OptionsSchema
     ga: _GAState | None = None
 
@@ -254,7 +257,8 @@ class _Checkpoint(BaseModel):
 
 
 class _RunRecord(BaseModel):
-    model_config = ConfigDict(extra="allow", strict=True, allow_inf_nan=False)
+    model_config = ConfigDict(extra="allow", strict=True, allow_inf_nan=False,
+                              defer_build=True)
     options: OptionsSchema
 
 

@@ -96,24 +96,42 @@ def _pixel_columns(fig, ax) -> int:
     return max(1, int(ax.get_position().width * fig.get_figwidth() * _DPI))
 
 
+def _groups(labels: pd.Series) -> list[tuple[str, np.ndarray]]:
+    """``(label, row indices)`` per distinct label, in order of first appearance.
+
+    One hashing pass over the column (a response table has 10^5 rows of labels), instead
+    of a Python loop or a groupby per panel.
+    """
+    codes, names = pd.factorize(labels)
+    order = np.argsort(codes, kind="stable")
+    ends = np.cumsum(np.bincount(codes, minlength=len(names)))
+    return [(name, rows) for name, rows in zip(names, np.split(order, ends[:-1]), strict=True)]
+
+
 def response_png(response: pd.DataFrame, path: Path, title: str, output_label: str) -> None:
     """Time responses, one panel per scenario, one line per gain source.
 
     Each line is drawn from its :func:`envelope` at the figure's resolution (the CSV keeps
-    every sample).
+    every sample). The panels share the time axis, labelled on the bottom one.
     """
     plt = _pyplot()
-    scenarios = list(dict.fromkeys(response["scenario"]))
-    fig, axes = plt.subplots(len(scenarios), 1, figsize=(9, 2.6 * len(scenarios)), squeeze=False)
-    for ax, (scenario, part) in zip(axes[:, 0], response.groupby("scenario", sort=False),
-                                    strict=True):
+    time = response["time_s"].to_numpy()
+    columns = {name: response[name].to_numpy() for name in ("reference", "output")}
+    sources = response["source"].to_numpy()
+    panels = _groups(response["scenario"])
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.6 * len(panels)), squeeze=False,
+                             sharex=True)
+    for ax, (scenario, rows) in zip(axes[:, 0], panels, strict=True):
         bins = _pixel_columns(fig, ax)
-        first = part[part["source"] == part["source"].iloc[0]]
-        ax.plot(*envelope(first["time_s"], first["reference"], bins), "k--", lw=1,
+        lines = _groups(pd.Series(sources[rows]))
+        first = rows[lines[0][1]]
+        ax.plot(*envelope(time[first], columns["reference"][first], bins), "k--", lw=1,
                 label="reference")
-        for source, group in part.groupby("source", sort=False):
-            ax.plot(*envelope(group["time_s"], group["output"], bins), lw=1.2, label=source)
-        ax.set_title(scenario, fontsize=9)
+        for source, picks in lines:
+            ax.plot(*envelope(time[rows[picks]], columns["output"][rows[picks]], bins), lw=1.2,
+                    label=source)
+        # a fixed title position: placing it automatically measures every tick label
+        ax.set_title(scenario, fontsize=9, y=1.0)
         ax.set_ylabel(output_label, fontsize=8)
         ax.grid(True, alpha=0.3)
     axes[-1, 0].set_xlabel("time [s]")
@@ -122,22 +140,30 @@ def response_png(response: pd.DataFrame, path: Path, title: str, output_label: s
     # fixed margins [in]: tight_layout would draw the figure once more only to measure it
     height = fig.get_figheight()
     fig.subplots_adjust(left=0.08, right=0.98, top=1 - 0.8 / height, bottom=0.5 / height,
-                        hspace=0.5)
+                        hspace=0.35)
     fig.savefig(path, dpi=_DPI)
     plt.close(fig)
 
 
 def convergence_png(log: pd.DataFrame, path: Path, title: str, cost_label: str) -> None:
-    """Best and mean cost per generation (log scale)."""
+    """Best and mean cost per generation (log scale).
+
+    Tick labels are plain numbers (``100``, ``1e+04``): the default ``10^k`` labels go
+    through matplotlib's mathtext parser, which costs more to set up than the figure.
+    """
+    from matplotlib.ticker import LogFormatter
+
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.semilogy(log["generation"], log["best"], "o-", label="best")
     ax.semilogy(log["generation"], log["mean"], "s--", label="mean", alpha=0.7)
+    ax.yaxis.set_major_formatter(LogFormatter(10))
+    ax.yaxis.set_minor_formatter(LogFormatter(10, labelOnlyBase=False))
     ax.set_xlabel("generation")
     ax.set_ylabel(cost_label)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
-    ax.set_title(title)
+    ax.set_title(title, y=1.0)  # see response_png
     fig.subplots_adjust(left=0.12, right=0.97, top=0.91, bottom=0.13)  # see response_png
     fig.savefig(path, dpi=_DPI)
     plt.close(fig)

@@ -305,10 +305,11 @@ def csv_text(frame: pd.DataFrame) -> str:
     for name in frame.columns:
         values = frame[name].to_numpy()
         if values.dtype == np.float64:  # distinct bit patterns, so -0.0 stays "-0.0"
-            unique, inverse = np.unique(values.view(np.int64), return_inverse=True)
-            distinct = np.array(["" if np.isnan(v) else repr(v)
-                                 for v in unique.view(np.float64).tolist()], dtype=object)
-            text = distinct[inverse].tolist()
+            codes, unique = pd.factorize(values.view(np.int64))  # hashing, no sort
+            floats = unique.view(np.float64)
+            distinct = np.array(list(map(repr, floats.tolist())), dtype=object)
+            distinct[np.isnan(floats)] = ""
+            text = distinct[codes].tolist()
         elif values.dtype.kind in "iu":
             text = [str(v) for v in values.tolist()]
         elif values.dtype.kind == "O" and all(isinstance(v, str) for v in pd.unique(values)):
