@@ -4,11 +4,23 @@ The command line's libraries take a while to load: a Ctrl-C meanwhile ends with 
 not a traceback.
 """
 
+import gc
 import sys
+
+# A full garbage collection scans every object, and with numpy, scipy, numba, pandas and
+# matplotlib loaded that is a few hundred thousand objects, 0.05-0.1 s of CPU each. With the
+# interpreter's default (one after every 10 collections of the middle generation, once the
+# old objects grew by a quarter) a default run makes five, which find next to nothing: the
+# old objects are modules, classes and compiled kernels that live as long as the process.
+# Short-lived garbage (a generation's candidates, a figure) is still collected by the two
+# young generations.
+FULL_COLLECTION_EVERY = 100  # collections of the middle generation (interpreter: 10)
 
 
 def main() -> None:
     """Load the command line and run it."""
+    young, middle, _ = gc.get_threshold()
+    gc.set_threshold(young, middle, FULL_COLLECTION_EVERY)
     try:
         from auvtune.cli.main import main as cli_main
     except KeyboardInterrupt:

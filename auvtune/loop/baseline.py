@@ -29,13 +29,15 @@ from typing import NamedTuple
 
 import control as ct
 import numpy as np
+import scipy.linalg
 
 from auvtune.errors import ModelError
 from auvtune.loop.pid import PIDGains
 from auvtune.loop.plants import LoopPlant
 from auvtune.model.linalg import minimal_realisation
 
-__all__ = ["FirstOrderFit", "fit_first_order", "imc_baseline", "integrator_count"]
+__all__ = ["FirstOrderFit", "fit_first_order", "imc_baseline", "integrator_count",
+           "step_output"]
 
 # a pole this close to the origin, relative to the fastest, is an integrator
 _INTEGRATOR_RTOL = 1e-8
@@ -92,12 +94,41 @@ def _time_grid(a: np.ndarray) -> np.ndarray:
     return np.linspace(0.0, 12.0 / max(slowest, 1e-3), 20001)
 
 
+def step_output(system: ct.StateSpace, time: np.ndarray) -> np.ndarray:
+    """Unit step response of a single-input, single-output ``system`` at the samples of
+    the uniform grid ``time`` [s] (from rest).
+
+    The numbers of ``control.step_response(system, time)``, bit for bit: the same exact
+    discretisation (one matrix exponential of python-control's augmented matrix, its
+    first-order hold of the input) and the same additions in the same order, with the
+    step's constant input terms formed once instead of by two matrix products at every
+    sample, which halves the cost of the 20 001-sample responses the fit uses.
+    """
+    a, b, c, d = (np.asarray(m, dtype=float) for m in (system.A, system.B, system.C, system.D))
+    n, steps = a.shape[0], time.size
+    dt = (time[-1] - time[0]) / (steps - 1)
+    augmented = np.block([[a * dt, b * dt, np.zeros((n, 1))],
+                          [np.zeros((1, n + 1)), np.identity(1)],
+                          [np.zeros((1, n + 2))]])
+    exp_m = scipy.linalg.expm(augmented)
+    ad, bd1 = exp_m[:n, :n], exp_m[:n, n + 1:]
+    bd0 = exp_m[:n, n:n + 1] - bd1
+    unit = np.ones(1)
+    u0, u1 = bd0 @ unit, bd1 @ unit
+    x = np.zeros((steps, n))  # x[k] is the state at time[k]
+    for k in range(1, steps):
+        np.matmul(ad, x[k - 1], out=x[k])
+        x[k] += u0
+        x[k] += u1
+    # the output as python-control forms it: from states stored one per row
+    return (c @ np.ascontiguousarray(x.T) + d @ np.ones((1, steps))).ravel()
+
+
 def fit_first_order(loop: LoopPlant) -> FirstOrderFit:
     """Fit K, tau, theta to the command-to-output step response of the loop plant."""
     channel = loop.plant[0, 0]
     time = _time_grid(channel.A)
-    y = np.asarray(ct.step_response(channel, time).outputs).ravel()
-    return _two_point(time, y, f"{loop.name} plant")
+    return _two_point(time, step_output(channel, time), f"{loop.name} plant")
 
 
 def fit_integrating(loop: LoopPlant) -> FirstOrderFit:
@@ -108,8 +139,7 @@ def fit_integrating(loop: LoopPlant) -> FirstOrderFit:
     channel = _channel(loop)
     rate = ct.ss(channel.A, channel.B, channel.C @ channel.A, channel.C @ channel.B)
     time = _time_grid(channel.A)
-    y = np.asarray(ct.step_response(rate, time).outputs).ravel()
-    return _two_point(time, y, f"{loop.name} plant's rate")
+    return _two_point(time, step_output(rate, time), f"{loop.name} plant's rate")
 
 
 def imc_baseline(loop: LoopPlant) -> PIDGains:
