@@ -96,16 +96,12 @@ def _pixel_columns(fig, ax) -> int:
     return max(1, int(ax.get_position().width * fig.get_figwidth() * _DPI))
 
 
-def _groups(labels: pd.Series) -> list[tuple[str, np.ndarray]]:
-    """``(label, row indices)`` per distinct label, in order of first appearance.
-
-    One hashing pass over the column (a response table has 10^5 rows of labels), instead
-    of a Python loop or a groupby per panel.
-    """
+def _groups(labels: np.ndarray) -> list[tuple[object, np.ndarray]]:
+    """``(label, row indices)`` per distinct label, in order of first appearance (one
+    hashing pass: a response table has 10^5 rows of labels)."""
     codes, names = pd.factorize(labels)
     order = np.argsort(codes, kind="stable")
-    ends = np.cumsum(np.bincount(codes, minlength=len(names)))
-    return [(name, rows) for name, rows in zip(names, np.split(order, ends[:-1]), strict=True)]
+    return list(zip(names, np.split(order, np.cumsum(np.bincount(codes))[:-1]), strict=True))
 
 
 def response_png(response: pd.DataFrame, path: Path, title: str, output_label: str) -> None:
@@ -117,13 +113,13 @@ def response_png(response: pd.DataFrame, path: Path, title: str, output_label: s
     plt = _pyplot()
     time = response["time_s"].to_numpy()
     columns = {name: response[name].to_numpy() for name in ("reference", "output")}
-    sources = response["source"].to_numpy()
-    panels = _groups(response["scenario"])
+    sources, source_names = pd.factorize(response["source"].to_numpy())
+    panels = _groups(response["scenario"].to_numpy())
     fig, axes = plt.subplots(len(panels), 1, figsize=(9, 2.6 * len(panels)), squeeze=False,
                              sharex=True)
     for ax, (scenario, rows) in zip(axes[:, 0], panels, strict=True):
         bins = _pixel_columns(fig, ax)
-        lines = _groups(pd.Series(sources[rows]))
+        lines = [(source_names[code], picks) for code, picks in _groups(sources[rows])]
         first = rows[lines[0][1]]
         ax.plot(*envelope(time[first], columns["reference"][first], bins), "k--", lw=1,
                 label="reference")

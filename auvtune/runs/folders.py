@@ -289,6 +289,12 @@ def first_collision(names: list[str]) -> tuple[str, str] | None:
             return seen[key], name
         seen[key] = name
     return None
+def _all_strings(factorised: tuple[np.ndarray, np.ndarray]) -> bool:
+    """Whether a column's ``pd.factorize`` holds only strings (missing values get code -1)."""
+    codes, unique = factorised
+    return bool((codes >= 0).all()) and all(isinstance(v, str) for v in unique)
+
+
 def csv_text(frame: pd.DataFrame) -> str:
     """``frame.to_csv(index=False)``, the same bytes, several times faster on long tables.
 
@@ -312,9 +318,8 @@ def csv_text(frame: pd.DataFrame) -> str:
             text = distinct[codes].tolist()
         elif values.dtype.kind in "iu":
             text = [str(v) for v in values.tolist()]
-        elif values.dtype.kind == "O" and all(isinstance(v, str) for v in pd.unique(values)):
-            quoted = {v: quote(v) for v in pd.unique(values)}
-            text = [quoted[v] for v in values.tolist()]
+        elif values.dtype.kind == "O" and _all_strings(codes := pd.factorize(values)):
+            text = np.array([quote(v) for v in codes[1]], dtype=object)[codes[0]].tolist()
         else:
             raise TypeError(f"csv_text: column {name!r} of dtype {values.dtype} is not "
                             "float64, integer or string")
