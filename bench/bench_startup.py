@@ -4,7 +4,10 @@ Runs ``auvtune velocity --current 0.1-4`` (into a temporary folder) and the floo
 ``python -c "import <its dependencies>"``, under ``/usr/bin/time -v``, alternately
 ``--repeat`` times, and prints the least CPU time (user + sys, all threads) and the largest
 peak memory (maximum resident set) of each, and the ratio of the CPU times. The compiled
-kernels are cached after the first run, which is done before timing.
+kernels are cached after the first run, which is done before timing, and auvtune's modules
+are byte-compiled first (``compileall``), as installing it does: the dependencies in
+site-packages are, and with ``PYTHONDONTWRITEBYTECODE`` set a source tree would otherwise
+compile every module again at every run.
 
 The floor imports every required dependency of ``pyproject.toml`` (numpy, scipy,
 python-control, deap, typer, rich, pandas, matplotlib, pydantic, numba: the default run
@@ -85,6 +88,8 @@ def main() -> None:
         young, middle, _ = gc.get_threshold()
         same_gc = [sys.executable, "-c", f"import gc; gc.set_threshold({young}, {middle}, "
                                          f"{FULL_COLLECTION_EVERY}); import {imports}"]
+        subprocess.run([sys.executable, "-m", "compileall", "-q", str(ROOT / "auvtune")],
+                       check=True)
         measure(run)  # compile or load the kernels' cache once
         runs, floors, floors_gc = [], [], []
         for _ in range(args.repeat):
