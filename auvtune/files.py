@@ -137,7 +137,9 @@ def schema_error(exc: ValidationError, where: str, prefix: str = "") -> ConfigEr
 
 
 class _Schema(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+    # validators are built at the first validation: a new run never reads a checkpoint
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False,
+                              defer_build=True)
 
 
 _Word = Annotated[int, Field(ge=0, lt=2**32)]
