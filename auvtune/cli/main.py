@@ -575,6 +575,10 @@ _simulate.__doc__ = (
     "tuning run are written.")
 app.command(name="simulate")(_simulate)
 
+from auvtune.cli.joint import joint as _joint  # noqa: E402  (registered beside the loops)
+
+app.command(name="joint")(_joint)
+
 
 @app.command()
 def batch(

@@ -1,0 +1,206 @@
+"""The velocity and roll loops closed together on the caudal fin (two inputs, two outputs).
+
+Both loops of :mod:`auvtune.loop.plants` drive the same fin: the velocity PID its force
+command ``F_a_cmd`` and the roll PID its torque command ``tau_a_cmd``. Each single loop's
+plant is the coupled fin-hull model with the other command held at zero; here both
+commands are inputs at once:
+
+.. math::
+
+    \\begin{bmatrix} u \\\\ \\phi \\end{bmatrix} = G(s)
+    \\begin{bmatrix} F_{a,cmd} \\\\ \\tau_{a,cmd} \\end{bmatrix}
+    + G_d(s) \\begin{bmatrix} u_c \\\\ K_{wave} \\end{bmatrix}
+
+The sampled closed loop is the zero-order hold of that plant with both sampled PIDs of
+:mod:`auvtune.loop.pid` exactly as the simulator steps them (no saturation): for loop i,
+``u_i = (K_p + K_d N) e_i + K_i I_i - K_d N f_i``, ``I_i+ = I_i + dt e_i``,
+``f_i+ = a f_i + (1 - a) e_i``, ``a = exp(-N dt)``, ``e_i = r_i - y_i``.
+
+Loop-at-a-time sensitivity: with loop j closed, loop i sees the plant
+``g_ii - g_ij c_j g_ji / (1 + c_j g_jj)``, so ``L_i = c_i (g_ii - g_ij c_j g_ji /
+(1 + c_j g_jj))`` and ``S_i = 1 / (1 + L_i)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+import scipy.signal
+
+from auvtune.loop.plants import LoopPlant, build_loop
+from auvtune.loop.sampled import _controller_response, frequency_grid
+from auvtune.model import PolePlacement, hull_surge_roll, inner_feedback, stabilised_caudal_fin
+from auvtune.model.linalg import minimal_realisation
+from auvtune.model.vehicle import Vehicle
+
+__all__ = ["JOINT_LOOPS", "JointPlant", "DiscreteJoint", "build_joint_plant", "discretise_joint",
+           "joint_closed_loop_matrices", "joint_spectral_radius", "JointOnGrid",
+           "joint_on_grid", "loop_at_a_time", "relative_gain_array"]
+
+JOINT_LOOPS = ("velocity", "roll")
+COMMANDS = ("F_a_cmd", "tau_a_cmd")
+OUTPUTS = ("u", "phi")
+DISTURBANCES = ("u_c", "K_wave")
+
+
+@dataclass(frozen=True)
+class JointPlant:
+    """The two-input, two-output caudal-fin/hull plant and its two single loops.
+
+    Attributes
+    ----------
+    plant : control.StateSpace
+        Inputs ``F_a_cmd [N], tau_a_cmd [N*m], u_c [m/s], K_wave [N*m]``; outputs
+        ``u [m/s], phi [rad]``; no feed-through.
+    loops : tuple of LoopPlant
+        The velocity and roll loops of :func:`auvtune.loop.plants.build_loop` (their limits,
+        units and wave loads), built on the same inner loop.
+    """
+
+    plant: ct.StateSpace
+    loops: tuple[LoopPlant, LoopPlant]
+
+    @property
+    def limits(self) -> np.ndarray:
+        """Saturation of each command, ``[max_force, max_torque]``."""
+        return np.array([loop.limit for loop in self.loops])
+
+
+def build_joint_plant(vehicle: Vehicle, inner: str | None = None,
+                      placement: PolePlacement | None = None) -> JointPlant:
+    """Assemble the caudal fin (closed by its inner loop) and the hull with both commands."""
+    placement = inner_feedback(vehicle, inner) if placement is None else placement
+    parts = [stabilised_caudal_fin(vehicle, placement), hull_surge_roll(vehicle)]
+    inputs = [*COMMANDS, *DISTURBANCES]
+    plant = ct.interconnect(parts, inplist=inputs, inputs=inputs, outlist=list(OUTPUTS),
+                            outputs=list(OUTPUTS), name="joint_plant", check_unused=False)
+    loops = tuple(build_loop(vehicle, name, placement=placement) for name in JOINT_LOOPS)
+    return JointPlant(plant=ct.ss(plant), loops=loops)
+
+
+@dataclass(frozen=True)
+class DiscreteJoint:
+    """ZOH discretisation of the joint plant: ``x+ = ad x + bu u + bd d``, ``y = c x``.
+
+    ``bu`` (n, 2) takes ``[F_a_cmd, tau_a_cmd]``, ``bd`` (n, 2) ``[u_c, K_wave]``, ``c``
+    (2, n) gives ``[u, phi]``; ``limits`` (2,) are the commands' saturations.
+    """
+
+    ad: np.ndarray
+    bu: np.ndarray
+    bd: np.ndarray
+    c: np.ndarray
+    dt: float
+    limits: np.ndarray
+
+
+def discretise_joint(joint: JointPlant, dt: float) -> DiscreteJoint:
+    """Exact zero-order hold of the joint plant's minimal realisation (one matrix exponential)."""
+    a, b, c = minimal_realisation(joint.plant.A, joint.plant.B, joint.plant.C)
+    a_d, b_d, *_ = scipy.signal.cont2discrete((a, b, c, np.zeros((2, 4))), dt, "zoh")
+    return DiscreteJoint(ad=np.ascontiguousarray(a_d), bu=np.ascontiguousarray(b_d[:, :2]),
+                         bd=np.ascontiguousarray(b_d[:, 2:]), c=np.ascontiguousarray(c),
+                         dt=dt, limits=joint.limits)
+
+
+def _split(gains: np.ndarray) -> np.ndarray:
+    gains = np.atleast_2d(np.asarray(gains, dtype=float))
+    if gains.ndim != 2 or gains.shape[1] != 6:
+        raise ValueError("joint gains must have shape (P, 6): velocity kp, ki, kd, then roll "
+                         f"kp, ki, kd; got {gains.shape}")
+    return gains.reshape(-1, 2, 3)
+
+
+def joint_closed_loop_matrices(model: DiscreteJoint, gains: np.ndarray,
+                               filter_bandwidth: float) -> np.ndarray:
+    """State matrices ``(P, n + 4, n + 4)`` of the linear sampled joint closed loop.
+
+    State ``[x, I_1, f_1, I_2, f_2]`` (plant, then each PID's integral and derivative filter);
+    zero references. As for one loop (:func:`auvtune.loop.sampled.closed_loop_matrices`), a
+    loop with ``K_i = 0`` has an integrator that no longer reaches its command: its
+    eigenvalue 1 is unobservable and is replaced by 0.
+    """
+    pairs = _split(gains)
+    count, n = pairs.shape[0], model.ad.shape[0]
+    a = math.exp(-filter_bandwidth * model.dt)
+    m = np.zeros((count, n + 4, n + 4))
+    m[:, :n, :n] = model.ad
+    for i in range(2):
+        kp, ki, kd = pairs[:, i].T
+        kdn = kd * filter_bandwidth
+        b, c = model.bu[:, i], model.c[i]
+        m[:, :n, :n] -= (kp + kdn)[:, None, None] * np.outer(b, c)[None]
+        m[:, :n, n + 2 * i] = ki[:, None] * b
+        m[:, :n, n + 2 * i + 1] = -kdn[:, None] * b
+        m[:, n + 2 * i, :n] = -model.dt * c
+        m[:, n + 2 * i, n + 2 * i] = np.where(ki != 0.0, 1.0, 0.0)
+        m[:, n + 2 * i + 1, :n] = -(1.0 - a) * c
+        m[:, n + 2 * i + 1, n + 2 * i + 1] = a
+    return m
+
+
+def joint_spectral_radius(model: DiscreteJoint, gains: np.ndarray,
+                          filter_bandwidth: float) -> np.ndarray:
+    """Largest |eigenvalue| ``(P,)`` of each candidate's joint closed loop; < 1 is stable."""
+    matrices = joint_closed_loop_matrices(model, gains, filter_bandwidth)
+    return np.abs(np.linalg.eigvals(matrices)).max(-1)
+
+
+@dataclass(frozen=True)
+class JointOnGrid:
+    """The joint plant's frequency response ``G(exp(j w dt))`` (W, 2, 2) on a grid ``omega``."""
+
+    model: DiscreteJoint
+    omega: np.ndarray
+    response: np.ndarray
+
+
+def joint_on_grid(model: DiscreteJoint, omega: np.ndarray | None = None) -> JointOnGrid:
+    """Frequency response of the ZOH plant on ``omega`` (default
+    :func:`auvtune.loop.sampled.frequency_grid`), computed once per run."""
+    omega = frequency_grid(model.dt) if omega is None else np.asarray(omega, dtype=float)
+    z = np.exp(1j * omega * model.dt)
+    n = model.ad.shape[0]
+    pencil = z[:, None, None] * np.eye(n)[None] - model.ad[None]
+    response = model.c[None] @ np.linalg.solve(pencil, np.broadcast_to(model.bu, (z.size, n, 2)))
+    return JointOnGrid(model=model, omega=omega, response=response)
+
+
+def loop_at_a_time(grid: JointOnGrid, gains: np.ndarray, filter_bandwidth: float
+                   ) -> dict[str, np.ndarray]:
+    """Each loop's loop gain with the other loop closed, and its peaks, for every candidate.
+
+    Returns
+    -------
+    dict
+        ``loop_gain`` (P, 2, W) complex: ``L_i`` of the module docstring; ``ms`` and ``mt``
+        (P, 2): the grid maxima of ``|S_i|`` and ``|T_i| = |1 - S_i|``.
+    """
+    pairs = _split(gains)
+    model, omega, g = grid.model, grid.omega, grid.response
+    controllers = [_controller_response(pairs[:, i], filter_bandwidth, model.dt, omega)
+                   for i in range(2)]
+    loops = []
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for i, j in ((0, 1), (1, 0)):
+            c_j = controllers[j]
+            seen = g[:, i, i] - g[:, i, j] * c_j * g[:, j, i] / (1.0 + c_j * g[:, j, j])
+            loops.append(controllers[i] * seen)
+        loop_gain = np.stack(loops, axis=1)
+        sensitivity = 1.0 / (1.0 + loop_gain)
+        ms = np.nanmax(np.abs(sensitivity), axis=-1)
+        mt = np.nanmax(np.abs(1.0 - sensitivity), axis=-1)
+    return {"loop_gain": loop_gain, "ms": ms, "mt": mt}
+
+
+def relative_gain_array(gain: np.ndarray) -> np.ndarray:
+    """Bristol's relative gain array ``G * (G^-1)^T`` (element-wise) of a square gain matrix.
+
+    Rows are outputs (u, phi), columns inputs (F_a_cmd, tau_a_cmd); ``lambda_11`` near 1 means
+    the pairing u-F_a, phi-tau_a is little disturbed by closing the other loop.
+    """
+    gain = np.asarray(gain)
+    return gain * np.linalg.inv(gain).T

@@ -1,0 +1,204 @@
+"""Batched simulation of the velocity and roll loops closed together (two PIDs, one fin).
+
+Every candidate of a population runs on every scenario of both loops in one compiled,
+multi-threaded call (numba, one row per candidate-scenario pair, rows in parallel). Each
+PID step is the single-loop kernel's (:mod:`auvtune.sim.simulate`): error ``r - y``,
+parallel PID with the derivative filter, saturation at each command's own limit with
+clamping anti-windup, the error held at its bound once the loop diverged, and the integral
+costs accumulated by the rectangle rule. Sensor noise, setpoint weighting and the
+derivative on the measurement are single-loop options only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from auvtune.loop.joint import DiscreteJoint
+from auvtune.sim.simulate import Scenarios
+
+__all__ = ["JointScenarios", "JointBatchResult", "joint_scenarios", "simulate_joint"]
+
+_COSTS = ("iae", "ise", "itae", "itse", "control_tv")
+
+
+@dataclass(frozen=True)
+class JointScenarios:
+    """The velocity loop's scenarios followed by the roll loop's, for both loops at once.
+
+    Attributes
+    ----------
+    time : (T,) ndarray [s]
+    reference, disturbance : (S, 2, T) ndarray
+        ``[u, phi]`` references [m/s, rad] and ``[u_c, K_wave]`` disturbances [m/s, N*m].
+        A velocity scenario keeps the roll reference and the waves at zero; a roll scenario
+        keeps the speed reference (a deviation from trim) and the current at zero.
+    owner : (S,) ndarray of int
+        0 for a velocity scenario, 1 for a roll scenario.
+    names : list of str
+    error_bound : (2,) ndarray
+        Each loop's divergence bound (its single-loop scenarios').
+    """
+
+    time: np.ndarray
+    reference: np.ndarray
+    disturbance: np.ndarray
+    owner: np.ndarray
+    names: list[str]
+    error_bound: np.ndarray
+
+
+def joint_scenarios(velocity: Scenarios, roll: Scenarios) -> JointScenarios:
+    """Stack the two loops' own scenarios (built as their single-loop runs build them)."""
+    if velocity.time.shape != roll.time.shape or not np.array_equal(velocity.time, roll.time):
+        raise ValueError("joint_scenarios: both loops need the same time grid")
+    counts = (velocity.reference.shape[0], roll.reference.shape[0])
+    steps = velocity.time.size
+    reference = np.zeros((sum(counts), 2, steps))
+    disturbance = np.zeros_like(reference)
+    reference[:counts[0], 0], disturbance[:counts[0], 0] = velocity.reference, velocity.disturbance
+    reference[counts[0]:, 1], disturbance[counts[0]:, 1] = roll.reference, roll.disturbance
+    names = [f"velocity: {n}" for n in velocity.names] + [f"roll: {n}" for n in roll.names]
+    return JointScenarios(time=velocity.time, reference=reference, disturbance=disturbance,
+                          owner=np.repeat([0, 1], counts), names=names,
+                          error_bound=np.array([velocity.error_bound, roll.error_bound]))
+
+
+@dataclass(frozen=True)
+class JointBatchResult:
+    """Per loop costs ``(P, S, 2)`` and divergence, optional histories ``(P, S, 2, T)``.
+
+    ``costs`` holds ``iae, ise, itae, itse`` of each loop's error and ``control_tv``, the
+    total variation of each command; ``diverged`` and ``divergence_time`` [s] are per loop.
+    """
+
+    costs: dict[str, np.ndarray]
+    diverged: np.ndarray
+    divergence_time: np.ndarray
+    outputs: np.ndarray | None = None
+    controls: np.ndarray | None = None
+
+
+@njit(cache=True, parallel=True)
+def _simulate_rows(ad, bu, bd, c, limits, gains, candidate, scenario, decay, dt, saturate,
+                   reference, disturbance, bounds, record, costs, diverged, dead_at, outputs,
+                   controls):  # pragma: no cover - numba
+    """Step each row (a candidate-scenario pair) through the horizon; see the module."""
+    n = ad.shape[0]
+    steps = reference.shape[2]
+    for row in prange(candidate.size):
+        p, s = candidate[row], scenario[row]
+        x = np.zeros(n)
+        x_next = np.zeros(n)
+        y = np.zeros(2)
+        u = np.zeros(2)
+        u_previous = np.zeros(2)
+        integral = np.zeros(2)
+        filt = np.zeros(2)
+        dead = np.zeros(2, dtype=np.bool_)
+        for loop in range(2):
+            dead_at[row, loop] = steps
+        for k in range(steps):
+            t = k * dt
+            for loop in range(2):
+                kp = gains[p, 3 * loop]
+                ki = gains[p, 3 * loop + 1]
+                kdn = gains[p, 3 * loop + 2]
+                bound = bounds[loop]
+                e = reference[s, loop, k] - y[loop]
+                gone = dead[loop] | (not (abs(e) <= bound))  # also catches NaN and inf
+                if gone and not dead[loop]:
+                    dead_at[row, loop] = k
+                dead[loop] = gone
+                e = bound if gone else e
+                v = kp * e + ki * integral[loop] + kdn * (e - filt[loop])
+                if saturate:
+                    v_sat = min(max(v, -limits[loop]), limits[loop])
+                    if (v_sat == v) | (e * v < 0.0):
+                        integral[loop] = integral[loop] + e * dt
+                    v = v_sat
+                else:
+                    integral[loop] = integral[loop] + e * dt
+                filt[loop] = decay * filt[loop] + (1.0 - decay) * e
+                ae = abs(e)
+                costs[row, loop, 0] += ae * dt
+                costs[row, loop, 1] += e * e * dt
+                costs[row, loop, 2] += t * ae * dt
+                costs[row, loop, 3] += t * e * e * dt
+                if not gone and k > 0:
+                    costs[row, loop, 4] += abs(v - u_previous[loop])
+                u_previous[loop] = v
+                u[loop] = v
+                if record:
+                    outputs[row, loop, k] = np.nan if gone else y[loop]
+                    controls[row, loop, k] = np.nan if gone else v
+            for i in range(n):
+                acc = bu[i, 0] * u[0] + bu[i, 1] * u[1] + bd[i, 0] * disturbance[s, 0, k] + \
+                    bd[i, 1] * disturbance[s, 1, k]
+                for j in range(n):
+                    acc += ad[i, j] * x[j]
+                x_next[i] = acc
+            for loop in range(2):
+                acc = 0.0
+                for i in range(n):
+                    acc += c[loop, i] * x_next[i]
+                y[loop] = acc
+            x, x_next = x_next, x
+        for loop in range(2):
+            diverged[row, loop] = dead[loop]
+
+
+def simulate_joint(model: DiscreteJoint, gains: np.ndarray, scenarios: JointScenarios, *,
+                   filter_bandwidth: float, saturate: bool = True,
+                   record: bool = False) -> JointBatchResult:
+    """Simulate ``P`` joint gain sets ``[kp_v, ki_v, kd_v, kp_r, ki_r, kd_r]`` on every scenario.
+
+    Parameters
+    ----------
+    model : DiscreteJoint
+    gains : (P, 6) ndarray
+        Velocity gains [N per m/s, ...] then roll gains [N*m per rad, ...].
+    scenarios : JointScenarios
+    filter_bandwidth : float
+        Derivative filter N [rad/s] of both PIDs.
+    saturate : bool
+        Clip each command at its limit with clamping anti-windup; off gives the linear loop.
+    record : bool
+        Keep the output and command histories ``(P, S, 2, T)`` (NaN after divergence).
+
+    Each row's result is the same whatever the thread count: rows share nothing.
+    """
+    gains = np.atleast_2d(np.asarray(gains, dtype=float))
+    if gains.ndim != 2 or gains.shape[1] != 6:
+        raise ValueError(f"joint gains must have shape (P, 6), got {gains.shape}")
+    kernel_gains = gains.copy()
+    kernel_gains[:, [2, 5]] *= filter_bandwidth  # Kd N
+    n_cand, n_scen = gains.shape[0], scenarios.reference.shape[0]
+    steps = scenarios.time.size
+    scenario, candidate = np.divmod(np.arange(n_cand * n_scen), n_cand)
+    rows = candidate.size
+    costs = np.zeros((rows, 2, len(_COSTS)))
+    diverged = np.zeros((rows, 2), dtype=np.bool_)
+    dead_at = np.zeros((rows, 2), dtype=np.int64)
+    shape = (rows, 2, steps) if record else (1, 2, 1)
+    outputs, controls = np.zeros(shape), np.zeros(shape)
+    _simulate_rows(model.ad, model.bu, model.bd, model.c, np.asarray(model.limits, dtype=float),
+                   kernel_gains, candidate, scenario, math.exp(-filter_bandwidth * model.dt),
+                   model.dt, saturate, np.ascontiguousarray(scenarios.reference),
+                   np.ascontiguousarray(scenarios.disturbance),
+                   np.asarray(scenarios.error_bound, dtype=float), record, costs, diverged,
+                   dead_at, outputs, controls)
+
+    def arrange(values: np.ndarray) -> np.ndarray:
+        """Rows ``s * P + p`` -> ``(P, S, ...)``."""
+        return np.ascontiguousarray(np.swapaxes(
+            values.reshape(n_scen, n_cand, *values.shape[1:]), 0, 1))
+
+    return JointBatchResult(
+        costs={name: arrange(costs[:, :, i]) for i, name in enumerate(_COSTS)},
+        diverged=arrange(diverged), divergence_time=arrange(dead_at * model.dt),
+        outputs=arrange(outputs) if record else None,
+        controls=arrange(controls) if record else None)

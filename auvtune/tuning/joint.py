@@ -1,0 +1,283 @@
+"""Joint velocity-roll tuning: both PIDs of the caudal fin at once, six genes, one GA.
+
+The problem (:func:`joint_problem`):
+
+* plant: :func:`auvtune.loop.joint.build_joint_plant`, both loops closed, each command
+  saturated at its own limit as in the single loops;
+* scenarios: each loop's own, built exactly as its single-loop run builds them (current
+  steps for velocity, wave records for roll, the same seed), every one simulated with both
+  loops closed (:mod:`auvtune.sim.joint`);
+* cost: each loop's integral cost (``--cost``) of its own error combined over its own
+  scenarios (the loop's ``combine``), diverged runs penalised as in a single loop; the two
+  loop costs are then added (``combine = "sum"``) or the larger taken (``"max"``);
+* constraints: the joint sampled closed loop stable (spectral radius < 1), and each loop's
+  Ms (and Mt) with the other loop closed within the limits
+  (:func:`auvtune.loop.joint.loop_at_a_time`); ranked by the same feasibility rules as the
+  single-loop GA (:mod:`auvtune.tuning.constraints`).
+
+Genes: the single loops' log genes (:mod:`auvtune.tuning.genes`) side by side, velocity's
+three then roll's, with each loop's own bounds. :func:`tune_joint` first tunes each loop
+alone (exactly as ``auvtune velocity`` and ``auvtune roll`` with the same options and
+seed), then runs the joint GA with the same population, generations and seed, seeded with
+the sequential pair: its genes are those two runs' best genes, so the joint GA's initial
+population holds the sequential gains bit for bit and its hall of fame (elitism) can only
+return a result at least as good under the feasibility rules.
+"""
+
+from __future__ import annotations
+
+import time as clock
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from auvtune.errors import ConfigError
+from auvtune.loop.joint import (
+    DiscreteJoint,
+    JointOnGrid,
+    JointPlant,
+    build_joint_plant,
+    discretise_joint,
+    joint_on_grid,
+    joint_spectral_radius,
+    loop_at_a_time,
+)
+from auvtune.model.vehicle import Vehicle
+from auvtune.sim.cost import combine_costs, penalised
+from auvtune.sim.joint import JointScenarios, joint_scenarios, simulate_joint
+from auvtune.tuning.constraints import Constraints, violation
+from auvtune.tuning.ga import run_ga
+from auvtune.tuning.genes import GeneMap
+from auvtune.tuning.tune import GENE_BOUNDS, RunSettings, TuningProblem, tuning_problem
+
+__all__ = ["LOOP_COMBINE", "JointSettings", "JointProblem", "JointTuning", "joint_problem",
+           "parse_joint_loops", "tune_joint"]
+
+LOOP_COMBINE = ("sum", "max")
+_SHARED = ("cost", "combine", "filter_bandwidth", "saturate", "seed", "inner", "constraints",
+           "ga")
+
+
+def parse_joint_loops(text: str) -> tuple[str, str]:
+    """``"velocity,roll"`` (either order) -> ``("velocity", "roll")``.
+
+    Raises
+    ------
+    ConfigError
+        For any other pair: only velocity and roll share an actuator (the caudal fin).
+    """
+    names = [part.strip() for part in text.split(",")]
+    expected = "expected velocity,roll (the two loops the caudal fin drives)"
+    known = {"velocity", "roll", "pitch"}
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        raise ConfigError(f"joint {text!r}: unknown loop {unknown[0]!r}; {expected}")
+    if "pitch" in names:
+        raise ConfigError(f"joint {text!r}: pitch is driven by the pectoral fins, not the "
+                          f"caudal fin; {expected}")
+    if sorted(names) != ["roll", "velocity"]:
+        raise ConfigError(f"joint {text!r}: {expected}")
+    return ("velocity", "roll")
+
+
+@dataclass(frozen=True)
+class JointSettings:
+    """A joint run: each loop's own run settings and how their costs are combined.
+
+    ``velocity`` and ``roll`` differ only in their scenarios (and bounds); the GA, seed,
+    cost, filter, saturation, inner loop and constraints are shared.
+    """
+
+    velocity: RunSettings
+    roll: RunSettings
+    combine: str = "sum"
+
+    def __post_init__(self) -> None:
+        if self.combine not in LOOP_COMBINE:
+            raise ConfigError(f"--combine {self.combine!r}: expected one of "
+                              f"{', '.join(LOOP_COMBINE)}")
+        if (self.velocity.loop, self.roll.loop) != ("velocity", "roll"):
+            raise ConfigError("joint settings need a velocity and a roll loop")
+        for name in _SHARED:
+            if getattr(self.velocity, name) != getattr(self.roll, name):
+                raise ConfigError(f"joint settings: {name} must be the same for both loops")
+        c = self.velocity.constraints
+        if c.min_gm_db is not None or c.min_pm_deg is not None or c.max_recovery_s is not None:
+            raise ConfigError("joint tuning constrains each loop's Ms and Mt (with the other "
+                              "loop closed) and MIMO stability only")
+        for settings in (self.velocity, self.roll):
+            if (settings.effort_weight, settings.scenario.sensor_noise) != (0.0, 0.0) or \
+                    (settings.derivative, settings.setpoint_weight) != ("error", 1.0):
+                raise ConfigError("joint tuning uses the plain PID on the error: no effort "
+                                  "weight, sensor noise, setpoint weight or derivative on the "
+                                  "measurement")
+        if (self.velocity.scenario.horizon, self.velocity.scenario.dt) != (
+                self.roll.scenario.horizon, self.roll.scenario.dt):
+            raise ConfigError("joint settings: both loops need the same --horizon and --dt")
+
+    @property
+    def seed(self) -> int:
+        return self.velocity.seed
+
+
+@dataclass(frozen=True)
+class JointProblem:
+    """The joint run's plant, scenarios, genes and evaluators.
+
+    ``evaluate(gains (P, 6), record=False) -> (JointBatchResult, loop costs (P, 2))``;
+    ``fitness(gains) -> (P, 2)`` rows ``[violation, cost]``; ``metrics(gains)`` the MIMO
+    spectral radius and each loop's peaks with the other closed. ``singles`` are the two
+    loops' own problems (the other loop open), for the sequential tuning and the figures
+    with one loop alone.
+    """
+
+    settings: JointSettings
+    joint: JointPlant
+    model: DiscreteJoint
+    grid: JointOnGrid
+    scenarios: JointScenarios
+    singles: tuple[TuningProblem, TuningProblem]
+    gene_map: GeneMap
+    evaluate: Callable
+    fitness: Callable[[np.ndarray], np.ndarray]
+    metrics: Callable[[np.ndarray], dict[str, np.ndarray]]
+
+    def gene_fitness(self, genes: np.ndarray) -> np.ndarray:
+        return self.fitness(self.gene_map.gains(genes))
+
+
+def _loop_costs(settings: JointSettings, scenarios: JointScenarios, result) -> np.ndarray:
+    """Each loop's cost ``(P, 2)`` over its own scenarios, diverged runs penalised."""
+    horizon = scenarios.time[-1] + (scenarios.time[1] - scenarios.time[0])
+    cost = settings.velocity.cost
+    # once either loop diverges the shared state does too: both loops' runs count as diverged
+    diverged = result.diverged.any(axis=-1)
+    when = result.divergence_time.min(axis=-1)
+    out = []
+    for loop in range(2):
+        own = scenarios.owner == loop
+        value = penalised(result.costs[cost][:, own, loop], diverged[:, own], when[:, own],
+                          cost, float(scenarios.error_bound[loop]), horizon)
+        out.append(combine_costs(value, settings.velocity.combine))
+    return np.column_stack(out)
+
+
+def combine_loops(loop_costs: np.ndarray, how: str) -> np.ndarray:
+    """The joint cost ``(P,)`` of per-loop costs ``(P, 2)``: their sum or the larger."""
+    return loop_costs.sum(axis=-1) if how == "sum" else loop_costs.max(axis=-1)
+
+
+def joint_violation(constraints: Constraints, radius: np.ndarray, ms: np.ndarray,
+                    mt: np.ndarray) -> np.ndarray:
+    """Total normalised violation ``(P,)``: each loop's Ms/Mt terms added, or
+    ``UNSTABLE * radius`` when the joint closed loop is not stable
+    (:func:`auvtune.tuning.constraints.violation`'s rules)."""
+    free = np.full(radius.shape, np.inf)
+    per_loop = [violation(constraints, {"spectral_radius": radius, "stable": radius < 1.0,
+                                        "ms": ms[:, i], "mt": mt[:, i],
+                                        "gain_margin_db": free, "phase_margin_deg": free})
+                for i in range(2)]
+    return np.where(radius < 1.0, per_loop[0] + per_loop[1], per_loop[0])
+
+
+def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
+    """Build the joint plant, its ZOH model, both loops' scenarios, genes and evaluators."""
+    singles = (tuning_problem(vehicle, settings.velocity), tuning_problem(vehicle, settings.roll))
+    joint = build_joint_plant(vehicle, settings.velocity.inner)
+    model = discretise_joint(joint, settings.velocity.scenario.dt)
+    grid = joint_on_grid(model)
+    scenarios = joint_scenarios(singles[0].scenarios, singles[1].scenarios)
+    base = settings.velocity
+    gene_map = GeneMap(np.vstack([s.gene_map.bounds for s in singles]))
+
+    def evaluate(gains: np.ndarray, record: bool = False):
+        result = simulate_joint(model, gains, scenarios, filter_bandwidth=base.filter_bandwidth,
+                                saturate=base.saturate, record=record)
+        return result, _loop_costs(settings, scenarios, result)
+
+    def metrics(gains: np.ndarray) -> dict[str, np.ndarray]:
+        gains = np.atleast_2d(gains)
+        peaks = loop_at_a_time(grid, gains, base.filter_bandwidth)
+        return {"spectral_radius": joint_spectral_radius(model, gains, base.filter_bandwidth),
+                **peaks}
+
+    def fitness(gains: np.ndarray) -> np.ndarray:
+        gains = np.atleast_2d(gains)
+        if not base.constraints.enabled:
+            return np.column_stack([np.zeros(len(gains)),
+                                    combine_loops(evaluate(gains)[1], settings.combine)])
+        found = metrics(gains)
+        excess = joint_violation(base.constraints, found["spectral_radius"], found["ms"],
+                                 found["mt"])
+        cost = np.full(excess.size, np.inf)  # infeasible candidates are ranked by violation
+        feasible = excess == 0.0
+        if feasible.any():
+            cost[feasible] = combine_loops(evaluate(gains[feasible])[1], settings.combine)
+        return np.column_stack([excess, cost])
+
+    return JointProblem(settings=settings, joint=joint, model=model, grid=grid,
+                        scenarios=scenarios, singles=singles, gene_map=gene_map,
+                        evaluate=evaluate, fitness=fitness, metrics=metrics)
+
+
+@dataclass
+class JointTuning:
+    """The GA runs of a joint tuning: each loop alone, then both together.
+
+    ``gains`` maps a source (``joint``, ``sequential``, ``baseline``, ``paper``) to its six
+    gains; ``logs`` each GA's log by stage (``velocity``, ``roll``, ``joint``); ``seconds``
+    each stage's wall time.
+    """
+
+    problem: JointProblem
+    gains: dict[str, np.ndarray]
+    logs: dict[str, list[dict]]
+    evaluations: dict[str, int]
+    seconds: dict[str, float]
+    notes: list[str] = field(default_factory=list)
+
+
+def tune_joint(vehicle: Vehicle, settings: JointSettings,
+               on_stage: Callable[[str], None] | None = None,
+               on_generation: Callable[[dict], None] | None = None) -> JointTuning:
+    """Tune each loop alone, then both at once seeded with the sequential pair.
+
+    ``on_stage`` is called with each stage's name as it starts, ``on_generation`` with each
+    GA generation's log record (of every stage).
+    """
+    problem = joint_problem(vehicle, settings)
+    velocity, roll = problem.singles
+    logs, evaluations, seconds, notes, best_genes = {}, {}, {}, [], []
+    for name, single, loop_settings in (("velocity", velocity, settings.velocity),
+                                        ("roll", roll, settings.roll)):
+        if on_stage is not None:
+            on_stage(name)
+        started = clock.perf_counter()
+        seeds, seed_notes = single.seeds()
+        ga = run_ga(single.gene_fitness, GENE_BOUNDS, loop_settings.ga, loop_settings.seed,
+                    initial=seeds, on_generation=on_generation)
+        seconds[name] = clock.perf_counter() - started
+        logs[name], evaluations[name] = ga.log, ga.evaluations
+        notes += [f"{name} alone: {note}" for note in seed_notes]
+        best_genes.append(ga.best)
+    sequential = np.concatenate(best_genes)
+    baseline = np.concatenate([s.baseline.as_array() for s in problem.singles])
+    if on_stage is not None:
+        on_stage("joint")
+    started = clock.perf_counter()
+    ga = run_ga(problem.gene_fitness, np.array([[0.0, 1.0]] * 6), settings.velocity.ga,
+                settings.seed, initial=[sequential, problem.gene_map.genes(baseline)],
+                on_generation=on_generation)
+    seconds["joint"] = clock.perf_counter() - started
+    logs["joint"], evaluations["joint"] = ga.log, ga.evaluations
+    if ga.best_violation > 0:
+        notes.append(f"no jointly feasible gains found: the joint GA's best violates the "
+                     f"constraints by {ga.best_violation:.3g}")
+    gains = {"joint": problem.gene_map.gains(ga.best),
+             "sequential": problem.gene_map.gains(sequential), "baseline": baseline}
+    papers = [s.paper for s in problem.singles]
+    if all(p is not None for p in papers):
+        gains["paper"] = np.concatenate([p.as_array() for p in papers])
+    return JointTuning(problem=problem, gains=gains, logs=logs, evaluations=evaluations,
+                       seconds=seconds, notes=notes)
