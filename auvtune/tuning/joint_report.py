@@ -23,6 +23,7 @@ lambda_11``, ``lambda_12 = lambda_21 = 1 - lambda_11`` for two loops).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -51,13 +52,18 @@ JOINT_LOG_COLUMNS = ["stage", "generation", "evaluations", "best", "mean", "std"
 _RECORDED = ("joint", "sequential")  # the sources response.csv holds
 
 
+@dataclass(frozen=True)
 class JointReport:
-    """The tables of a joint run (attributes ``gains``, ``coupling``, ``rga``, ``response``,
-    ``ga_log``) and its summary numbers (``summary``)."""
+    """The tables of a joint run (columns: the module constants) and its summary numbers
+    for run.json (the RGA, each stage's time and evaluations, the joint and sequential
+    costs)."""
 
-    def __init__(self, gains, coupling, rga, response, ga_log, summary):
-        self.gains, self.coupling, self.rga = gains, coupling, rga
-        self.response, self.ga_log, self.summary = response, ga_log, summary
+    gains: pd.DataFrame
+    coupling: pd.DataFrame
+    rga: pd.DataFrame
+    response: pd.DataFrame
+    ga_log: pd.DataFrame
+    summary: dict
 
 
 def _crossover(loop_gain: np.ndarray, omega: np.ndarray) -> float:
