@@ -198,3 +198,15 @@ def test_existing_folder_needs_force(run_cli, joint_run, tmp_path):
     code, _, err = run_cli("joint", "velocity,roll", "--out", str(foreign), "--force")
     assert code == 1 and "not written by auvtune" in err
     assert (foreign / "keep.txt").read_text() == "mine"
+
+
+def test_cli_writes_the_same_run(run_cli, joint_run, tmp_path):
+    folder, _, _ = joint_run
+    flags = [item for key, value in OPTIONS.items()
+             for item in (f"--{key.replace('_', '-')}", str(value))]
+    code, out, err = run_cli("joint", "velocity,roll", *flags, "--no-plots", "--out",
+                             str(tmp_path / "cli"))
+    assert code == 0, err
+    assert "peak roll from the velocity steps" in out and "RGA lambda_11 at dc" in out
+    for name in FILES:
+        assert (tmp_path / "cli" / name).read_bytes() == (folder / name).read_bytes(), name

@@ -13,6 +13,7 @@ __all__ = ["joint"]
 
 
 def joint(
+    ctx: typer.Context,
     loops: Annotated[str, typer.Argument(
         metavar="LOOPS", help="The loops to tune together: velocity,roll.")],
     current: Annotated[str, typer.Option(
@@ -75,6 +76,7 @@ def joint(
     from rich.console import Console
     from rich.table import Table
 
+    from auvtune.cli.main import _from_command_line
     from auvtune.runs.joint import execute_joint
     from auvtune.sim.simulate import set_threads
 
@@ -90,6 +92,10 @@ def joint(
                "inner": inner, "max_ms": max_ms, "max_mt": max_mt,
                "no_constraints": no_constraints,
                "vehicle": str(vehicle) if vehicle is not None else None}
+    # only what the command line gives: the rest are the single loops' defaults, exactly
+    names = {"joint_combine": "combine", "loop": "loops"}  # option key -> parameter
+    options = {key: value for key, value in options.items()
+               if _from_command_line(ctx, names.get(key, key))}
     folder = out or Path("results") / f"joint-{clock.strftime('%Y%m%d-%H%M%S')}-seed{seed}"
     console = Console(file=sys.stdout, highlight=False, soft_wrap=True,
                       width=None if sys.stdout.isatty() else 180)
@@ -118,3 +124,4 @@ def joint(
         console.print(f"note: {note}")
     seconds = ", ".join(f"{stage} {s:.1f} s" for stage, s in tuning.seconds.items())
     console.print(f"{seconds}; results in {folder}")
+
