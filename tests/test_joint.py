@@ -23,7 +23,6 @@ from auvtune.loop.joint import (
     loop_at_a_time,
     relative_gain_array,
 )
-from auvtune.loop.pid import PIDGains, discrete_pid
 from auvtune.runs.joint import execute_joint, joint_settings
 from auvtune.sim.joint import simulate_joint
 from auvtune.sim.simulate import simulate_batch
@@ -43,6 +42,16 @@ def joint_run(vehicle, tmp_path_factory):
     return folder, tuning, report
 
 
+def _pid_transfer_function(kp: float, ki: float, kd: float, dt: float) -> ct.TransferFunction:
+    """C(z) = Kp + Ki dt / (z - 1) + Kd N (z - 1) / (z - a), a = exp(-N dt): the forward-
+    rectangle integral and the exactly sampled derivative filter (auvtune/loop/pid.py's
+    docstring), written out as a transfer function; no integral term when Ki = 0."""
+    z = ct.tf([1.0, 0.0], [1.0], dt)
+    a = np.exp(-N * dt)
+    pid = kp + kd * N * (z - 1) / (z - a)
+    return pid + ki * dt / (z - 1) if ki != 0.0 else pid
+
+
 def _closed_loop_with_python_control(vehicle, gains: np.ndarray, dt: float):
     """The joint sampled closed loop from python-control alone: ZOH of the continuous plant,
     each discrete PID as a transfer function, unity feedback of both loops by name."""
@@ -52,7 +61,7 @@ def _closed_loop_with_python_control(vehicle, gains: np.ndarray, dt: float):
                     inputs=["F", "T", "uc", "K"], outputs=["u", "phi"], name="plant")
     controllers = []
     for i, (error, command) in enumerate((("e_u", "F"), ("e_phi", "T"))):
-        pid = ct.tf(discrete_pid(PIDGains(*gains[3 * i:3 * i + 3]), N, dt))
+        pid = _pid_transfer_function(*gains[3 * i:3 * i + 3], dt)
         controllers.append(ct.tf(pid.num, pid.den, dt, inputs=[error], outputs=[command],
                                  name=command))
     junctions = [ct.summing_junction(["r_u", "-u"], "e_u"),
@@ -103,17 +112,25 @@ def test_linear_kernel_matches_python_control_closed_loop(vehicle, joint_run):
                                    scale[2:], atol=1e-8)
 
 
-def test_joint_tuning_is_mimo_stable_and_matches_python_control(vehicle, joint_run):
+@pytest.mark.parametrize("without_integral", [False, True])
+def test_joint_tuning_is_mimo_stable_and_matches_python_control(vehicle, joint_run,
+                                                                 without_integral):
     _, tuning, report = joint_run
-    gains = tuning.gains["joint"]
+    gains = tuning.gains["joint"].copy()
+    if without_integral:  # the PD pair: an integrator that reaches no command
+        gains[[1, 4]] = 0.0
     closed = _closed_loop_with_python_control(vehicle, gains, DT)
-    expected = np.sort_complex(np.linalg.eigvals(closed.A))
+    expected = np.linalg.eigvals(closed.A)
     ours = np.linalg.eigvals(joint_closed_loop_matrices(tuning.problem.model, gains, N)[0])
     assert np.abs(expected).max() < 1.0
-    assert ours.size == expected.size
-    np.testing.assert_allclose(np.sort(np.abs(ours)), np.sort(np.abs(expected)), atol=1e-7)
-    # each of ours is one of python-control's
-    assert np.abs(ours[:, None] - expected[None, :]).min(axis=1).max() < 1e-6
+    # ours keeps an integrator with Ki = 0 as an eigenvalue 0; python-control has none
+    integrators = int(np.count_nonzero(gains[[1, 4]] == 0.0))
+    assert ours.size == expected.size + integrators
+    match = np.abs(expected[:, None] - ours[None, :])
+    assert match.min(axis=1).max() < 1e-6  # each of python-control's is one of ours
+    extra = ours[match.min(axis=0) > 1e-6]
+    assert extra.size == integrators and np.all(np.abs(extra) < 1e-12)
+    assert np.abs(ours).max() == pytest.approx(np.abs(expected).max(), abs=1e-9)
     rows = report.gains[report.gains["source"] == "joint"]
     assert rows["mimo_stable"].all() and rows["feasible"].all()
 
