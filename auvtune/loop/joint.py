@@ -28,10 +28,11 @@ from dataclasses import dataclass
 
 import control as ct
 import numpy as np
+import scipy.linalg
 import scipy.signal
 
 from auvtune.loop.plants import LoopPlant, build_loop
-from auvtune.loop.sampled import _controller_response, frequency_grid
+from auvtune.loop.sampled import _ZOOM_POINTS, _ZOOM_ROUNDS, _controller_response, frequency_grid
 from auvtune.model import PolePlacement, hull_surge_roll, inner_feedback, stabilised_caudal_fin
 from auvtune.model.linalg import minimal_realisation
 from auvtune.model.vehicle import Vehicle
@@ -162,11 +163,68 @@ def joint_on_grid(model: DiscreteJoint, omega: np.ndarray | None = None) -> Join
     """Frequency response of the ZOH plant on ``omega`` (default
     :func:`auvtune.loop.sampled.frequency_grid`), computed once per run."""
     omega = frequency_grid(model.dt) if omega is None else np.asarray(omega, dtype=float)
-    z = np.exp(1j * omega * model.dt)
-    n = model.ad.shape[0]
-    pencil = z[:, None, None] * np.eye(n)[None] - model.ad[None]
-    response = model.c[None] @ np.linalg.solve(pencil, np.broadcast_to(model.bu, (z.size, n, 2)))
-    return JointOnGrid(model=model, omega=omega, response=response)
+    return JointOnGrid(model=model, omega=omega, response=_plant_response(model, omega))
+
+
+def _plant_response(model: DiscreteJoint, omega: np.ndarray) -> np.ndarray:
+    """``G(exp(j w dt))`` (..., 2, 2) at frequencies ``omega`` of any shape.
+
+    Back substitution on the complex Schur form ``(zI - T) x = Z^H B_u``, vectorised over
+    frequencies (as :mod:`auvtune.loop.sampled` does for one input): stable because T is
+    unitarily similar to ``A_d``, and ``n^2 / 2`` array operations instead of a solve per
+    frequency.
+    """
+    schur, unitary = scipy.linalg.schur(model.ad, output="real")
+    t, unitary = scipy.linalg.rsf2csf(schur, unitary)
+    b, c = unitary.conj().T @ model.bu, model.c @ unitary
+    z = np.exp(1j * np.asarray(omega, dtype=float) * model.dt)[..., None]
+    n = t.shape[0]
+    x = [None] * n
+    response = np.zeros((*z.shape[:-1], 2, 2), dtype=complex)
+    for i in range(n - 1, -1, -1):
+        acc = np.broadcast_to(b[i], (*z.shape[:-1], 2)).astype(complex)
+        for j in range(i + 1, n):
+            acc += t[i, j] * x[j]
+        x[i] = acc / (z - t[i, i])
+        response += c[:, i][:, None] * x[i][..., None, :]
+    return response
+
+
+def _loop_gains(g: np.ndarray, controllers: list[np.ndarray]) -> np.ndarray:
+    """``[L_1, L_2]`` stacked on axis 1, from the plant response ``g`` (P or 1, W, 2, 2) and
+    both controllers' (P, W)."""
+    loops = []
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for i, j in ((0, 1), (1, 0)):
+            c_j = controllers[j]
+            seen = g[..., i, i] - g[..., i, j] * c_j * g[..., j, i] / (1.0 + c_j * g[..., j, j])
+            loops.append(controllers[i] * seen)
+    return np.stack(loops, axis=1)
+
+
+def _zoom(model, pairs, filter_bandwidth, omega, values, kind):
+    """Refine each row's and loop's highest grid sample of |S| (``kind`` 0) or |T| (1) by
+    successive local log-spaced grids, as the single loop's peaks are."""
+    best_index = np.nanargmax(values, axis=-1)  # (P, 2)
+    best = np.take_along_axis(values, best_index[..., None], -1)[..., 0]
+    low = omega[np.maximum(best_index - 1, 0)]
+    high = omega[np.minimum(best_index + 1, omega.size - 1)]
+    steps = np.linspace(0.0, 1.0, _ZOOM_POINTS)
+    for _ in range(_ZOOM_ROUNDS):
+        w = low[..., None] * (high / low)[..., None] ** steps  # (P, 2, K)
+        for i in range(2):
+            controllers = [_controller_response(pairs[:, k], filter_bandwidth, model.dt,
+                                                w[:, i]) for k in range(2)]
+            loop = _loop_gains(_plant_response(model, w[:, i]), controllers)[:, i]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                sensitivity = 1.0 / (1.0 + loop)
+                local = np.abs(sensitivity if kind == 0 else 1.0 - sensitivity)
+            j = np.nanargmax(local, axis=-1)
+            best[:, i] = np.fmax(best[:, i], np.take_along_axis(local, j[:, None], -1)[:, 0])
+            low[:, i] = np.take_along_axis(w[:, i], np.maximum(j - 1, 0)[:, None], -1)[:, 0]
+            high[:, i] = np.take_along_axis(w[:, i], np.minimum(j + 1, _ZOOM_POINTS - 1)[:, None],
+                                            -1)[:, 0]
+    return best
 
 
 def loop_at_a_time(grid: JointOnGrid, gains: np.ndarray, filter_bandwidth: float
@@ -176,23 +234,21 @@ def loop_at_a_time(grid: JointOnGrid, gains: np.ndarray, filter_bandwidth: float
     Returns
     -------
     dict
-        ``loop_gain`` (P, 2, W) complex: ``L_i`` of the module docstring; ``ms`` and ``mt``
-        (P, 2): the grid maxima of ``|S_i|`` and ``|T_i| = |1 - S_i|``.
+        ``loop_gain`` (P, 2, W) complex: ``L_i`` of the module docstring on the grid;
+        ``ms`` and ``mt`` (P, 2): the peaks of ``|S_i|`` and ``|T_i| = |1 - S_i|``, the
+        highest grid sample refined by local grids as for a single loop
+        (:func:`auvtune.loop.sampled.constraint_metrics`).
     """
     pairs = _split(gains)
-    model, omega, g = grid.model, grid.omega, grid.response
+    model, omega = grid.model, grid.omega
     controllers = [_controller_response(pairs[:, i], filter_bandwidth, model.dt, omega)
                    for i in range(2)]
-    loops = []
+    loop_gain = _loop_gains(grid.response[None], controllers)
     with np.errstate(divide="ignore", invalid="ignore"):
-        for i, j in ((0, 1), (1, 0)):
-            c_j = controllers[j]
-            seen = g[:, i, i] - g[:, i, j] * c_j * g[:, j, i] / (1.0 + c_j * g[:, j, j])
-            loops.append(controllers[i] * seen)
-        loop_gain = np.stack(loops, axis=1)
         sensitivity = 1.0 / (1.0 + loop_gain)
-        ms = np.nanmax(np.abs(sensitivity), axis=-1)
-        mt = np.nanmax(np.abs(1.0 - sensitivity), axis=-1)
+        peaks = [np.abs(sensitivity), np.abs(1.0 - sensitivity)]
+    ms, mt = (_zoom(model, pairs, filter_bandwidth, omega, values, kind)
+              for kind, values in enumerate(peaks))
     return {"loop_gain": loop_gain, "ms": ms, "mt": mt}
 
 
