@@ -38,7 +38,7 @@ FILES = ("gains.csv", "coupling.csv", "rga.csv", "response.csv", "ga_log.csv")
 @pytest.fixture(scope="module")
 def joint_run(vehicle, tmp_path_factory):
     folder = tmp_path_factory.mktemp("joint") / "run"
-    tuning, report = execute_joint(OPTIONS, folder, plots=False)
+    tuning, report = execute_joint(joint_settings("velocity,roll", OPTIONS), folder, plots=False)
     return folder, tuning, report
 
 
@@ -160,7 +160,7 @@ def test_joint_no_worse_than_sequential_and_sequential_is_each_loop_alone(vehicl
     _, tuning, report = joint_run
     coupling = report.coupling.set_index("source")
     assert coupling.loc["joint", "joint_cost"] <= coupling.loc["sequential", "joint_cost"]
-    settings = joint_settings(OPTIONS)
+    settings = joint_settings("velocity,roll", OPTIONS)
     for i, loop_settings in enumerate((settings.velocity, settings.roll)):
         alone = tune(vehicle, loop_settings).gain_sets["ga"].as_array()
         np.testing.assert_array_equal(tuning.gains["sequential"][3 * i:3 * i + 3], alone)
@@ -170,7 +170,7 @@ def test_joint_no_worse_than_sequential_and_sequential_is_each_loop_alone(vehicl
 
 def test_same_seed_same_bytes(joint_run, tmp_path):
     folder, _, _ = joint_run
-    execute_joint(OPTIONS, tmp_path / "again", plots=False)
+    execute_joint(joint_settings("velocity,roll", OPTIONS), tmp_path / "again", plots=False)
     for name in FILES:
         assert (tmp_path / "again" / name).read_bytes() == (folder / name).read_bytes(), name
 

@@ -1,14 +1,23 @@
-"""``auvtune joint velocity,roll``: the thin command over :mod:`auvtune.runs.joint`."""
+"""``auvtune joint velocity,roll``: the thin command over :mod:`auvtune.runs.joint`.
+
+Its run options are the single loops' (help and defaults from the settings schema, through
+:mod:`auvtune.cli.options`), except ``--combine``, which here combines the two loops' costs.
+"""
 
 from __future__ import annotations
 
 import sys
-import time as clock
 from pathlib import Path
 from typing import Annotated
 
 import typer
+from rich.table import Table
 
+from auvtune.cli import options as o
+from auvtune.cli.show import console_for, set_threads
+from auvtune.cli.tuning import _given
+
+D = o.DEFAULTS
 __all__ = ["joint"]
 
 
@@ -16,94 +25,60 @@ def joint(
     ctx: typer.Context,
     loops: Annotated[str, typer.Argument(
         metavar="LOOPS", help="The loops to tune together: velocity,roll.")],
-    current: Annotated[str, typer.Option(
-        help="Velocity scenarios: current speed [m/s] stepping in at --current-time, 2 or "
-             "a range 0.1-4 at --current-levels speeds.")] = "0.1-4",
-    current_levels: Annotated[int, typer.Option(
-        help="Evenly spaced speeds across a --current range.")] = 5,
-    current_time: Annotated[float, typer.Option(help="Time of the current step [s].")] = 150.0,
-    wave_form: Annotated[str, typer.Option(
-        help="Roll scenarios' waves: sea-state, paper or eq46 (as the roll loop's).")
-    ] = "sea-state",
-    omega0: Annotated[float, typer.Option(help="Wave dominant frequency [rad/s].")] = 0.7302,
-    wave_intensity: Annotated[float, typer.Option(help="Wave intensity sigma.")] = 1639.98,
-    wave_damping: Annotated[float, typer.Option(help="Wave damping ratio lambda.")] = 0.1,
-    hs: Annotated[float, typer.Option(help="Significant wave height [m].")] = 4.1,
-    tp: Annotated[float, typer.Option(help="Peak period [s].")] = 8.604737,
-    spectrum: Annotated[str, typer.Option(help="pm or jonswap.")] = "pm",
-    gamma: Annotated[float, typer.Option(help="JONSWAP peak-enhancement factor.")] = 3.3,
-    depth: Annotated[float, typer.Option(help="Vehicle depth [m] (sea-state).")] = 5.0,
-    wave_realisations: Annotated[int, typer.Option(
-        help="Independent wave records, one roll scenario each.")] = 1,
-    seed: Annotated[int, typer.Option(help="Seed of every GA and the waves.")] = 0,
-    population: Annotated[int, typer.Option(
-        help="Population of each GA (each loop alone, then the joint one).")] = 40,
-    generations: Annotated[int, typer.Option(help="Generations of each GA.")] = 25,
-    cost: Annotated[str, typer.Option(help="itae, iae, ise or itse (each loop's).")] = "itae",
-    combine: Annotated[str, typer.Option(
-        help="Combine the two loops' costs: sum, or max.")] = "sum",
-    horizon: Annotated[float, typer.Option(help="Simulated time [s].")] = 300.0,
-    dt: Annotated[float, typer.Option(help="Sample time [s].")] = 0.05,
-    filter_bandwidth: Annotated[float, typer.Option(
-        "--filter", help="Derivative filter bandwidth N [rad/s] of both PIDs.")] = 20.0,
-    no_saturation: Annotated[bool, typer.Option(
-        "--no-saturation", help="Linear loops: no actuator limits.")] = False,
-    inner: Annotated[str | None, typer.Option(
-        help="Caudal fin's inner loop: placement, lqr or none.")] = None,
-    max_ms: Annotated[float, typer.Option(
-        help="Constraint: each loop's Ms with the other loop closed.")] = 2.0,
-    max_mt: Annotated[float | None, typer.Option(
-        help="Constraint: each loop's Mt with the other loop closed.")] = None,
-    no_constraints: Annotated[bool, typer.Option(
-        "--no-constraints", help="No stability, Ms or Mt constraint.")] = False,
-    vehicle: Annotated[Path | None, typer.Option(
-        help="Vehicle TOML file (default: the shipped baauv.toml).")] = None,
+    current: o.Current = "0.1-4",
+    current_levels: o.CurrentLevels = D.current_levels,
+    current_time: o.CurrentTime = D.current_time,
+    loop_combine: Annotated[str, typer.Option(
+        "--combine", help="Combine the two loops' costs: sum, or max.")] = "sum",
+    omega0: o.Omega0 = D.omega0,
+    wave_intensity: o.WaveIntensity = D.wave_intensity,
+    wave_damping: o.WaveDamping = D.wave_damping,
+    wave_height: o.WaveHeight = D.wave_height,
+    wave_form: o.WaveForm = D.wave_form,
+    hs: o.Hs = D.hs,
+    tp: o.Tp = D.tp,
+    spectrum: o.Spectrum = D.spectrum,
+    gamma: o.Gamma = D.gamma,
+    depth: o.Depth = D.depth,
+    wave_realisations: o.WaveRealisations = D.wave_realisations,
+    seed: o.Seed = D.seed,
+    population: o.Population = D.population,
+    generations: o.Generations = D.generations,
+    cost: o.Cost = D.cost,
+    horizon: o.Horizon = D.horizon,
+    dt: o.Dt = D.dt,
+    filter: o.Filter = D.filter,
+    no_saturation: o.NoSaturation = D.no_saturation,
+    inner: o.Inner = D.inner,
+    max_ms: o.MaxMs = D.max_ms,
+    max_mt: o.MaxMt = D.max_mt,
+    no_constraints: o.NoConstraints = D.no_constraints,
+    vehicle: o.Vehicle = D.vehicle,
     out: Annotated[Path | None, typer.Option(
-        help="New run folder (default: results/joint-TIME-seedN).")] = None,
-    force: Annotated[bool, typer.Option(
-        "--force", help="Replace an existing output folder (only one that auvtune wrote).")
-    ] = False,
-    no_plots: Annotated[bool, typer.Option("--no-plots", help="Skip PNG plots.")] = False,
-    threads: Annotated[int | None, typer.Option(
-        help="Cores for the evaluators; results do not depend on it.")] = None,
+        "--out", help="New run folder (default: results/joint-TIME-seedN).")] = None,
+    force: o.Force = False,
+    no_plots: o.NoPlots = False,
+    threads: o.Threads = None,
 ) -> None:
     """Tune the velocity and roll PIDs together on the caudal fin (six genes).
 
-    Tunes each loop alone first, then both at once with the same GA budget and seed,
-    seeded with the sequential pair, under joint (MIMO) closed-loop stability and each
-    loop's Ms with the other loop closed. Writes gains.csv, coupling.csv, rga.csv,
+    Tunes each loop alone first (as 'auvtune velocity' and 'auvtune roll' would), then both
+    at once with the same GA size and seed, seeded with the sequential pair, under joint
+    (MIMO) closed-loop stability and each loop's Ms with the other loop closed: current
+    steps for velocity, waves for roll. Writes gains.csv, coupling.csv, rga.csv,
     response.csv, ga_log.csv, PNGs and run.json to a new run folder."""
-    from rich.console import Console
-    from rich.table import Table
-
-    from auvtune.cli.main import _from_command_line
-    from auvtune.runs.joint import execute_joint
-    from auvtune.sim.simulate import set_threads
+    from auvtune.runs.folders import default_run_folder
+    from auvtune.runs.joint import execute_joint, joint_settings
 
     set_threads(threads)
-    options = {"loop": loops, "current": current, "current_levels": current_levels,
-               "current_time": current_time, "wave_form": wave_form, "omega0": omega0,
-               "wave_intensity": wave_intensity, "wave_damping": wave_damping, "hs": hs,
-               "tp": tp, "spectrum": spectrum, "gamma": gamma, "depth": depth,
-               "wave_realisations": wave_realisations, "seed": seed,
-               "population": population, "generations": generations, "cost": cost,
-               "joint_combine": combine, "horizon": horizon, "dt": dt,
-               "filter_bandwidth": filter_bandwidth, "no_saturation": no_saturation,
-               "inner": inner, "max_ms": max_ms, "max_mt": max_mt,
-               "no_constraints": no_constraints,
-               "vehicle": str(vehicle) if vehicle is not None else None}
-    # only what the command line gives: the rest are the single loops' defaults, exactly
-    names = {"joint_combine": "combine", "loop": "loops"}  # option key -> parameter
-    options = {key: value for key, value in options.items()
-               if _from_command_line(ctx, names.get(key, key))}
-    folder = out or Path("results") / f"joint-{clock.strftime('%Y%m%d-%H%M%S')}-seed{seed}"
-    console = Console(file=sys.stdout, highlight=False, soft_wrap=True,
-                      width=None if sys.stdout.isatty() else 180)
+    settings = joint_settings(loops, _given(ctx), combine=loop_combine)
+    folder = out or default_run_folder("joint", settings.seed)
+    console = console_for()
     tuning, report = execute_joint(
-        options, folder, force=force, plots=not no_plots,
+        settings, folder, force=force, plots=not no_plots,
         command_line=["auvtune", *sys.argv[1:]],
-        on_stage=lambda stage: console.print(f"tuning {stage}"
-                                             f"{' alone' if stage != 'joint' else ''} ..."))
+        on_stage=lambda stage: console.print(
+            f"tuning {stage}{' alone' if stage != 'joint' else ''} ..."))
     table = Table(title="Joint velocity-roll tuning (both loops closed)")
     for column in ("loop", "source", "kp", "ki", "kd", "cost", "alone", "change %", "Ms",
                    "rho"):
@@ -124,4 +99,3 @@ def joint(
         console.print(f"note: {note}")
     seconds = ", ".join(f"{stage} {s:.1f} s" for stage, s in tuning.seconds.items())
     console.print(f"{seconds}; results in {folder}")
-

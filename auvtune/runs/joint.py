@@ -9,51 +9,53 @@ replaces only a folder auvtune wrote.
 
 from __future__ import annotations
 
-import os
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 from auvtune.errors import ConfigError
 from auvtune.model.vehicle import default_vehicle_path
-from auvtune.runs.config import DEFAULT_OPTIONS, run_settings
-from auvtune.runs.execute import load_vehicle_for
+from auvtune.runs.config import resolve_run
+from auvtune.runs.execute import complete_settings, load_vehicle_for
 from auvtune.runs.folders import csv_text, run_folder, write_csv, write_json, write_text
 from auvtune.runs.record import _versions
 from auvtune.tuning.joint import JointSettings, JointTuning, parse_joint_loops, tune_joint
 from auvtune.tuning.joint_report import JointReport, joint_report
 
-__all__ = ["JOINT_DEFAULTS", "joint_settings", "execute_joint"]
+__all__ = ["JOINT_CURRENT", "joint_settings", "execute_joint"]
 
-# the single-loop defaults, with the paper's current range for velocity and waves for roll
-JOINT_DEFAULTS: dict[str, Any] = {**DEFAULT_OPTIONS, "loop": "velocity,roll",
-                                  "current": "0.1-4", "wave": True, "joint_combine": "sum"}
-_SINGLE_ONLY = ("gains", "bounds")
+JOINT_CURRENT = "0.1-4"  # the velocity scenarios without --current: the paper's range
+# a single loop's options that joint tuning does not take (each loop's own scenario is set)
+_SINGLE_ONLY = ("gains", "bounds", "wave", "reference", "effort_weight", "sensor_noise",
+                "derivative", "setpoint_weight", "min_gm", "min_pm", "max_recovery")
 
 
-def joint_settings(options: dict[str, Any]) -> JointSettings:
-    """Each loop's run settings from one set of options (the loops' own scenarios: the
-    current steps for velocity, the waves for roll), validated as single runs' are.
+def joint_settings(loops: str, given: dict[str, Any] | None = None,
+                   combine: str = "sum") -> JointSettings:
+    """Each loop's run settings from one set of command-line values (by option name, as
+    :func:`auvtune.runs.config.resolve_run` takes them): the schema's defaults, then
+    ``given``; the velocity loop's scenarios are the current steps (``--current``,
+    :data:`JOINT_CURRENT` by default), the roll loop's the waves.
 
     Raises
     ------
     ConfigError
-        For a loop pair other than velocity,roll, or any bad option.
+        For a loop pair other than velocity,roll, a single-loop option, or any bad value.
     """
-    options = {**JOINT_DEFAULTS, **options}
-    parse_joint_loops(str(options["loop"]))
+    parse_joint_loops(loops)
+    given = dict(given or {})
     for name in _SINGLE_ONLY:
-        if options[name] not in (None, [], ()):
-            raise ConfigError(f"--{name} applies to single-loop runs, not to joint tuning")
-    if options["current"] is None:
-        raise ConfigError("joint tuning needs --current: the velocity loop's scenarios are "
-                          "current steps")
-    velocity = run_settings({**options, "loop": "velocity", "wave": False})
-    roll = run_settings({**options, "loop": "roll", "current": None, "wave": True})
-    return JointSettings(velocity=velocity, roll=roll, combine=options["joint_combine"])
+        if name in given:
+            raise ConfigError(f"--{name.replace('_', '-')} applies to single-loop runs, not "
+                              "to joint tuning")
+    velocity = resolve_run("velocity", given={"current": JOINT_CURRENT, **given,
+                                              "wave": False})
+    roll = resolve_run("roll", given={**{k: v for k, v in given.items() if k != "current"},
+                                      "wave": True})
+    return JointSettings(velocity=complete_settings(velocity), roll=complete_settings(roll),
+                         combine=combine)
 
 
-def _write(folder: Path, tuning: JointTuning, report: JointReport, *, options: dict,
+def _write(folder: Path, tuning: JointTuning, report: JointReport, *,
            command_line: list[str], plots: bool) -> None:
     """The tables and plots, then run.json last."""
     write_csv(folder / "gains.csv", report.gains)
@@ -74,39 +76,32 @@ def _write(folder: Path, tuning: JointTuning, report: JointReport, *, options: d
         log = report.ga_log[report.ga_log["stage"] == "joint"]
         convergence_png(log, folder / "convergence.png", "joint GA convergence",
                         f"{settings.velocity.cost.upper()} ({settings.combine} of both loops)")
-    resolved = {"velocity": asdict(settings.velocity), "roll": asdict(settings.roll),
+    resolved = {"velocity": settings.velocity.dump(), "roll": settings.roll.dump(),
                 "combine": settings.combine,
                 "bounds": tuning.problem.gene_map.bounds.tolist(),
                 "scenario_names": tuning.problem.scenarios.names}
     write_json(folder / "run.json", {
-        "kind": "joint", "settings": resolved, "options": options, "seed": settings.seed,
-        "vehicle": str(options.get("vehicle") or default_vehicle_path()),
+        "kind": "joint", "settings": resolved, "seed": settings.seed,
+        "vehicle": settings.velocity.vehicle or str(default_vehicle_path()),
         "versions": _versions(), "seconds": tuning.seconds, "evaluations": tuning.evaluations,
         "command_line": command_line, "notes": tuning.notes, **report.summary,
     })
 
 
-def execute_joint(options: dict[str, Any], folder: Path, *, force: bool = False,
+def execute_joint(settings: JointSettings, folder: Path, *, force: bool = False,
                   plots: bool = True, command_line: list[str] = (),
                   on_stage=None, on_generation=None) -> tuple[JointTuning, JointReport]:
-    """Validate the options, tune, and write the run folder atomically.
+    """Tune and write the run folder atomically (:func:`auvtune.runs.folders.run_folder`).
 
     Raises
     ------
-    ConfigError
-        For bad options (before anything is created).
     ResultsError
         If the folder exists (without ``force``) or is not auvtune's, is in use, or cannot
         be written.
     """
-    options = {**JOINT_DEFAULTS, **options}
-    if options.get("vehicle") is not None:
-        options["vehicle"] = os.path.abspath(options["vehicle"])
-    settings = joint_settings(options)
-    vehicle = load_vehicle_for(options)
+    vehicle = load_vehicle_for(settings.velocity)
     with run_folder(Path(folder), force=force, kind="joint") as staging:
         tuning = tune_joint(vehicle, settings, on_stage=on_stage, on_generation=on_generation)
         report = joint_report(tuning)
-        _write(staging, tuning, report, options=options, command_line=list(command_line),
-               plots=plots)
+        _write(staging, tuning, report, command_line=list(command_line), plots=plots)
     return tuning, report

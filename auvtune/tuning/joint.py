@@ -44,19 +44,20 @@ from auvtune.loop.joint import (
     loop_at_a_time,
 )
 from auvtune.model.vehicle import Vehicle
+from auvtune.settings import RunSettings
 from auvtune.sim.cost import combine_costs, penalised
 from auvtune.sim.joint import JointScenarios, joint_scenarios, simulate_joint
 from auvtune.tuning.constraints import Constraints, violation
-from auvtune.tuning.ga import run_ga
+from auvtune.tuning.ga import GASettings, run_ga
 from auvtune.tuning.genes import GeneMap
-from auvtune.tuning.tune import GENE_BOUNDS, RunSettings, TuningProblem, tuning_problem
+from auvtune.tuning.tune import GENE_BOUNDS, TuningProblem, constraints_of, tuning_problem
 
 __all__ = ["LOOP_COMBINE", "JointSettings", "JointProblem", "JointTuning", "joint_problem",
            "parse_joint_loops", "tune_joint"]
 
 LOOP_COMBINE = ("sum", "max")
 _SHARED = ("cost", "combine", "filter_bandwidth", "saturate", "seed", "inner", "constraints",
-           "ga")
+           "vehicle", "vehicle_overrides", "ga")
 
 
 def parse_joint_loops(text: str) -> tuple[str, str]:
@@ -103,7 +104,7 @@ class JointSettings:
             if getattr(self.velocity, name) != getattr(self.roll, name):
                 raise ConfigError(f"joint settings: {name} must be the same for both loops")
         c = self.velocity.constraints
-        if c.min_gm_db is not None or c.min_pm_deg is not None or c.max_recovery_s is not None:
+        if c.min_gm is not None or c.min_pm is not None or c.max_recovery is not None:
             raise ConfigError("joint tuning constrains each loop's Ms and Mt (with the other "
                               "loop closed) and MIMO stability only")
         for settings in (self.velocity, self.roll):
@@ -119,6 +120,16 @@ class JointSettings:
     @property
     def seed(self) -> int:
         return self.velocity.seed
+
+    @property
+    def ga(self) -> GASettings:
+        """The size of every GA of the run (each loop alone and the joint one)."""
+        return GASettings(population=self.velocity.ga.population,
+                          generations=self.velocity.ga.generations)
+
+    @property
+    def constraints(self) -> Constraints:
+        return constraints_of(self.velocity.constraints)
 
 
 @dataclass(frozen=True)
@@ -204,11 +215,11 @@ def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
 
     def fitness(gains: np.ndarray) -> np.ndarray:
         gains = np.atleast_2d(gains)
-        if not base.constraints.enabled:
+        if not settings.constraints.enabled:
             return np.column_stack([np.zeros(len(gains)),
                                     combine_loops(evaluate(gains)[1], settings.combine)])
         found = metrics(gains)
-        excess = joint_violation(base.constraints, found["spectral_radius"], found["ms"],
+        excess = joint_violation(settings.constraints, found["spectral_radius"], found["ms"],
                                  found["mt"])
         cost = np.full(excess.size, np.inf)  # infeasible candidates are ranked by violation
         feasible = excess == 0.0
@@ -255,7 +266,7 @@ def tune_joint(vehicle: Vehicle, settings: JointSettings,
             on_stage(name)
         started = clock.perf_counter()
         seeds, seed_notes = single.seeds()
-        ga = run_ga(single.gene_fitness, GENE_BOUNDS, loop_settings.ga, loop_settings.seed,
+        ga = run_ga(single.gene_fitness, GENE_BOUNDS, settings.ga, loop_settings.seed,
                     initial=seeds, on_generation=on_generation)
         seconds[name] = clock.perf_counter() - started
         logs[name], evaluations[name] = ga.log, ga.evaluations
@@ -266,8 +277,8 @@ def tune_joint(vehicle: Vehicle, settings: JointSettings,
     if on_stage is not None:
         on_stage("joint")
     started = clock.perf_counter()
-    ga = run_ga(problem.gene_fitness, np.array([[0.0, 1.0]] * 6), settings.velocity.ga,
-                settings.seed, initial=[sequential, problem.gene_map.genes(baseline)],
+    ga = run_ga(problem.gene_fitness, np.array([[0.0, 1.0]] * 6), settings.ga, settings.seed,
+                initial=[sequential, problem.gene_map.genes(baseline)],
                 on_generation=on_generation)
     seconds["joint"] = clock.perf_counter() - started
     logs["joint"], evaluations["joint"] = ga.log, ga.evaluations

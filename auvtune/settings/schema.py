@@ -1,0 +1,213 @@
+"""The settings of a run: one pydantic model tree, the single source of every option's
+default, range, unit and help text.
+
+The sections mirror a run config file (``[scenario]``, ``[ga]``, ``[controller]``,
+``[constraints]``); the command line, config and batch files, ``run.json`` and
+``checkpoint.json`` all read and write this tree (``model_validate``/``model_dump``).
+Validation says what is wrong in one line (:func:`~auvtune.settings.fields.settings_error`).
+Checks that involve several options (the time grid, the loop's scenarios, the memory a run
+needs) run once the whole tree is known; validating one source of a merge (a config file
+alone) passes ``context={"partial": True}`` to leave them for the merged result.
+"""
+
+from __future__ import annotations
+
+from pydantic import Field, ValidationInfo
+from pydantic import model_validator as _model_validator
+
+from auvtune import limits
+from auvtune.errors import ConfigError
+from auvtune.settings.base import (  # noqa: F401 (the schema's names, in one place)
+    COMBINE,
+    COSTS,
+    DERIVATIVE_MODES,
+    INNER_LOOPS,
+    JONSWAP_GAMMA,
+    LOOPS,
+    SPECTRA,
+    TABLE3_OMEGA0,
+    TABLE3_PEAK_PERIOD,
+    WAVE_FORMS,
+    Combine,
+    Cost,
+    Derivative,
+    Inner,
+    Loop,
+    Section,
+    Seed,
+    Spectrum,
+    WaveForm,
+    partial,
+)
+from auvtune.settings.fields import Bounds, Count, GainSets, Number, Override, option
+from auvtune.settings.scenario import ScenarioSettings
+
+__all__ = ["COMBINE", "COSTS", "DERIVATIVE_MODES", "INNER_LOOPS", "LOOPS", "SPECTRA",
+           "TABLE3_PEAK_PERIOD", "WAVE_FORMS", "ConstraintSettings", "ControllerSettings",
+           "GAOptions", "RunSettings", "ScenarioSettings", "run_settings"]
+
+
+class GAOptions(Section):
+    """The genetic algorithm's size and the gains' search interval."""
+
+    population: Count(4, limits.MAX_POPULATION) = option(
+        40, f"GA population size (4 to {limits.MAX_POPULATION:,}).")
+    generations: Count(1, limits.MAX_GENERATIONS) = option(
+        25, f"GA generations (1 to {limits.MAX_GENERATIONS:,}).")
+    bounds: Bounds = option(
+        None, "Gain bounds LOW:HIGH for kp,ki,kd, e.g. 0:100,0:20,0:50 (default: 0, and "
+              "1e-3x to 1000x the larger of the baseline and paper gains on a log scale).")
+
+
+class ControllerSettings(Section):
+    """The sampled PID: derivative filter, saturation, two-degree-of-freedom form."""
+
+    filter_bandwidth: Number(0, limits.MAX_FILTER_BANDWIDTH, low_open=True,
+                             unit="rad/s") = option(
+        20.0, f"Derivative filter bandwidth N [rad/s] (at most "
+              f"{limits.MAX_FILTER_BANDWIDTH:g}).", unit="rad/s", flag="--filter")
+    saturate: bool = option(True, "Linear loop: no actuator limit.", flag="--no-saturation")
+    derivative: Derivative = option(
+        "error", "Derivative on the error or on the measurement (no reference kick).")
+    setpoint_weight: Number(0, 1, interval=True) = option(
+        1.0, "Setpoint weight b in [0, 1]: proportional term on b*r - y.")
+
+
+class ConstraintSettings(Section):
+    """Limits on the sampled loop; ``None`` leaves a quantity free."""
+
+    enabled: bool = option(True, "Unconstrained search: no margin, peak or stability "
+                                 "constraint.", flag="--no-constraints")
+    max_ms: Number(1, low_open=True) | None = option(
+        2.0, "Constraint: sensitivity peak Ms = max|S| of the sampled loop.")
+    min_gm: Number(0, low_open=True, unit="dB") | None = option(
+        None, "Constraint: least gain margin [dB] of the sampled loop.", unit="dB")
+    min_pm: Number(0, 180, low_open=True, high_open=True, unit="deg") | None = option(
+        None, "Constraint: least phase margin [deg] of the sampled loop.", unit="deg")
+    max_mt: Number(1, low_open=True) | None = option(
+        None, "Constraint: complementary sensitivity peak Mt = max|T|.")
+    max_recovery: Number(0, low_open=True, unit="s") | None = option(
+        None, "Constraint: recovery time [s] after the current step (|e| back within 2 % of "
+              "the reference).", unit="s")
+
+
+class RunSettings(Section):
+    """Everything a tuning run depends on: the loop, the search, the scenarios, the
+    controller, the constraints, and which vehicle (file and overrides).
+
+    Examples
+    --------
+    >>> from auvtune.settings import RunSettings
+    >>> settings = RunSettings(loop="velocity", scenario={"current": "0.1-4"})
+    >>> settings.scenario.currents[:2], settings.ga.population
+    ((0.1, 1.075), 40)
+    >>> settings.dump()["scenario"]["horizon"]
+    300.0
+    """
+
+    loop: Loop | None = option(None, "velocity, roll or pitch.")
+    seed: Seed = option(0, "Seed of the GA and the wave noise (0 to 2**63-1).")
+    cost: Cost = option("itae", "itae, iae, ise or itse.")
+    combine: Combine = option("mean", "Combine scenario costs: mean, or max (worst case).")
+    effort_weight: Number(0, limits.MAX_EFFORT_WEIGHT, why="larger overflow the cost") = option(
+        0.0, "Add this weight times the actuator command's total variation to the cost (a "
+             "penalty on chatter).")
+    inner: Inner | None = option(
+        None, "Caudal fin's inner loop: placement, lqr or none (default: the vehicle file's "
+              "caudal_fin.inner).")
+    vehicle: str | None = option(
+        None, "Vehicle TOML file (default: the shipped baauv.toml; at most "
+              f"{limits.MAX_TEXT_FILE_BYTES >> 20} MiB).")
+    vehicle_overrides: dict[str, Override] = Field(
+        default_factory=dict, description="Vehicle coefficients replacing the file's, by "
+                                          "dotted key (hull.X_u = -12.0).")
+    gains: GainSets = option(
+        (), f"Gains KP,KI,KD to evaluate beside the others (repeatable, at most "
+            f"{limits.MAX_GAIN_SETS} times; each gain at most {limits.MAX_GAIN:g}).")
+    scenario: ScenarioSettings = Field(default_factory=ScenarioSettings)
+    ga: GAOptions = Field(default_factory=GAOptions)
+    controller: ControllerSettings = Field(default_factory=ControllerSettings)
+    constraints: ConstraintSettings = Field(default_factory=ConstraintSettings)
+
+    @_model_validator(mode="after")
+    def _whole_run(self, info: ValidationInfo) -> RunSettings:
+        if partial(info):
+            return self
+        if self.loop is None:
+            raise ConfigError("no loop given: expected velocity, roll or pitch")
+        self.scenario.check_loop(self.loop)
+        if self.constraints.max_recovery is not None and self.scenario.current is None:
+            raise ConfigError("--max-recovery needs a current step (--current): recovery is "
+                              "measured from it")
+        if self.scenario.scenario_count > limits.MAX_SCENARIOS:
+            raise ConfigError(f"--current-levels x --wave-realisations = "
+                              f"{self.scenario.scenario_count:,} scenarios, above the limit of "
+                              f"{limits.MAX_SCENARIOS:,} (see README, Limits)")
+        self.estimate()  # refuses a run beyond the memory limit
+        return self
+
+    def estimate(self, optimise: bool = True) -> limits.RunEstimate:
+        """Memory and time the run will need (:func:`auvtune.limits.estimate_run`).
+
+        Raises
+        ------
+        ConfigError
+            If it needs more memory than :data:`auvtune.limits.MEMORY_LIMIT_BYTES`.
+        """
+        # the GA's best (when optimising), the baseline, the paper's gains and the user's
+        return limits.estimate_run(steps=self.scenario.steps,
+                                   scenarios=self.scenario.scenario_count,
+                                   gain_sets=int(optimise) + 2 + len(self.gains),
+                                   population=self.ga.population,
+                                   generations=self.ga.generations, optimise=optimise)
+
+    # the controller's options, as the evaluator reads them
+    @property
+    def filter_bandwidth(self) -> float:
+        """Derivative filter bandwidth N [rad/s]."""
+        return self.controller.filter_bandwidth
+
+    @property
+    def saturate(self) -> bool:
+        """Clip the command at the actuator's limit (with anti-windup)."""
+        return self.controller.saturate
+
+    @property
+    def derivative(self) -> str:
+        """``"error"`` or ``"measurement"``: what the derivative term differentiates."""
+        return self.controller.derivative
+
+    @property
+    def setpoint_weight(self) -> float:
+        """Setpoint weight b of the proportional term."""
+        return self.controller.setpoint_weight
+
+    @property
+    def bounds(self) -> tuple[tuple[float, float], ...] | None:
+        """The gains' search interval, or ``None`` for the default around the baseline."""
+        return self.ga.bounds
+
+    def dump(self) -> dict:
+        """The settings as JSON data (``run.json``, ``checkpoint.json``); floats exact."""
+        return self.model_dump(mode="json", by_alias=True)
+
+
+def run_settings(data: dict | None = None, /, **values) -> RunSettings:
+    """Validated settings from nested data and keyword values (these win).
+
+    Raises
+    ------
+    ConfigError
+        The first bad value in one line, named by its command-line flag.
+
+    Examples
+    --------
+    >>> from auvtune.settings import run_settings
+    >>> run_settings(loop="pitch", ga={"population": 8}).ga.population
+    8
+    >>> run_settings(loop="roll", scenario={"horizon": -1.0})
+    Traceback (most recent call last):
+    ...
+    auvtune.errors.ConfigError: --horizon must be > 0 s, got -1
+    """
+    return RunSettings.checked(data, **values)
