@@ -34,10 +34,10 @@ from auvtune.errors import ConfigError, ModelError
 from auvtune.loop.plants import LoopPlant
 from auvtune.model.motion import rhs
 from auvtune.model.nonlinear import INPUTS, STATES, NonlinearModel, trim
+from auvtune.settings import RunSettings
 from auvtune.sim.disturbances import current_step, wave_realisation
 from auvtune.sim.scenarios import build_scenarios, wave_disturbance_gain
 from auvtune.sim.simulate import Scenarios
-from auvtune.settings import RunSettings
 
 __all__ = ["NonlinearScenarios", "NonlinearResult", "nonlinear_scenarios", "simulate_nonlinear",
            "substeps_for"]

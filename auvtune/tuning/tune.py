@@ -3,7 +3,6 @@ the tables written to the run folder. Pure: returns data, prints nothing."""
 
 from __future__ import annotations
 
-import math
 import time as clock
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -20,8 +19,8 @@ from auvtune.loop.plants import LoopPlant, build_loop
 from auvtune.loop.sampled import constraint_metrics, plant_on_grid, sampled_margins
 from auvtune.model.vehicle import Vehicle
 from auvtune.settings import ConstraintSettings, RunSettings
-from auvtune.sim.cost import COSTS, combine_costs, penalised
-from auvtune.sim.metrics import recovery_time, step_metrics
+from auvtune.sim.cost import COSTS, combine_costs, effort_term, penalised
+from auvtune.sim.metrics import recovery_time, step_metrics, worst_metrics
 from auvtune.sim.scenarios import build_scenarios
 from auvtune.sim.simulate import Scenarios, simulate_batch
 from auvtune.tuning.constraints import Constraints, violation
@@ -86,14 +85,16 @@ def make_evaluator(model: DiscreteLoop | list[DiscreteLoop], scenarios: Scenario
 
     Each integral cost ``J`` becomes ``J + effort_weight * TV(u)`` (the actuator command's
     total variation, a penalty on chatter), then diverged runs get the finite penalty of
-    :func:`auvtune.sim.cost.penalised`. With saturation, ``TV <= 2 limit steps``, which is
-    added to the penalty's bound so that it stays worse than every bounded run.
+    :func:`auvtune.sim.cost.penalised`. Above ``2 limit steps``, the most a saturated command
+    can vary, the effort term bends to stay bounded (:func:`auvtune.sim.cost.effort_term`), and
+    its bound is added to the penalty's, so a diverged run costs more than every bounded one,
+    with or without saturation.
     """
     models = [model] if isinstance(model, DiscreteLoop) else list(model)  # or K plants
     horizon = scenarios.time[-1] + models[0].dt
     weight = settings.effort_weight
     limit = max(m.limit for m in models)
-    tv_bound = 2 * limit * scenarios.time.size if settings.saturate else 0.0
+    tv_bound = 2 * limit * scenarios.time.size
 
     def evaluate(gains: np.ndarray, record: bool = False):
         result = simulate_batch(model, gains, scenarios, filter_bandwidth=settings.filter_bandwidth,
@@ -101,9 +102,10 @@ def make_evaluator(model: DiscreteLoop | list[DiscreteLoop], scenarios: Scenario
                                 setpoint_weight=settings.setpoint_weight,
                                 derivative=settings.derivative)
         tv = result.costs["control_tv"]
-        costs = {name: penalised(result.costs[name] + weight * tv, result.diverged,
+        effort = effort_term(tv, weight, tv_bound)
+        costs = {name: penalised(result.costs[name] + effort, result.diverged,
                                  result.divergence_time, name, scenarios.error_bound, horizon,
-                                 extra_bound=weight * tv_bound)
+                                 extra_bound=2 * weight * tv_bound)
                  for name in COSTS}
         costs["control_tv"] = tv
         return result, costs
@@ -298,7 +300,7 @@ def tune(
         per_scenario = [step_metrics(scenarios.time, result.outputs[i, s], result.controls[i, s],
                                      reference, loop.limit, window)
                         for s in range(len(scenarios.names))]
-        worst = {key: _worst(key, [m[key] for m in per_scenario]) for key in per_scenario[0]}
+        worst = worst_metrics(per_scenario)
         margins = asdict(sampled_margins(model, gains, settings.filter_bandwidth))
         recovery = [recovery_time(scenarios.time, result.outputs[i, s], reference,
                                   settings.scenario.current_time)
@@ -335,15 +337,6 @@ def _bound_value(gene_map: GeneMap, gains: np.ndarray, index: int, side: str) ->
     if side == "upper":
         return float(gene_map.high[index])
     return 0.0 if gains[index] == 0.0 else float(gene_map.floor[index])
-
-
-def _worst(key: str, values: list[float]) -> float:
-    finite = [v for v in values if not math.isnan(v)]
-    if not finite:
-        return float("nan")
-    if key == "steady_state_error":
-        return max(finite, key=abs)
-    return max(finite)
 
 
 def _open_loop(loop: LoopPlant, model: DiscreteLoop, scenarios: Scenarios):
