@@ -164,8 +164,10 @@ def test_joint_no_worse_than_sequential_and_sequential_is_each_loop_alone(vehicl
     for i, loop_settings in enumerate((settings.velocity, settings.roll)):
         alone = tune(vehicle, loop_settings).gain_sets["ga"].as_array()
         np.testing.assert_array_equal(tuning.gains["sequential"][3 * i:3 * i + 3], alone)
-    # the same budget for each GA
-    assert tuning.evaluations["joint"] <= OPTIONS["population"] * (OPTIONS["generations"] + 1)
+    # the same GA for each stage: its generations, then the local refinement's row
+    sizes = {name: len(log) for name, log in tuning.logs.items()}
+    assert sizes == {"velocity": OPTIONS["generations"] + 2, "roll": OPTIONS["generations"] + 2,
+                     "joint": OPTIONS["generations"] + 2}
 
 
 def test_same_seed_same_bytes(joint_run, tmp_path):

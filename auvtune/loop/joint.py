@@ -31,8 +31,8 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
+from auvtune.loop.frequency import controller_response, frequency_grid
 from auvtune.loop.plants import LoopPlant, build_loop
-from auvtune.loop.sampled import _ZOOM_POINTS, _ZOOM_ROUNDS, _controller_response, frequency_grid
 from auvtune.model import PolePlacement, hull_surge_roll, inner_feedback, stabilised_caudal_fin
 from auvtune.model.linalg import minimal_realisation
 from auvtune.model.vehicle import Vehicle
@@ -40,6 +40,11 @@ from auvtune.model.vehicle import Vehicle
 __all__ = ["JOINT_LOOPS", "JointPlant", "DiscreteJoint", "build_joint_plant", "discretise_joint",
            "joint_closed_loop_matrices", "joint_spectral_radius", "JointOnGrid",
            "joint_on_grid", "loop_at_a_time", "relative_gain_array"]
+
+# a peak on the grid is refined by _ZOOM_ROUNDS rounds of _ZOOM_POINTS points between its
+# neighbours (the single-loop screening refines by golden section instead)
+_ZOOM_POINTS = 17
+_ZOOM_ROUNDS = 3
 
 JOINT_LOOPS = ("velocity", "roll")
 COMMANDS = ("F_a_cmd", "tau_a_cmd")
@@ -213,7 +218,7 @@ def _zoom(model, pairs, filter_bandwidth, omega, values, kind):
     for _ in range(_ZOOM_ROUNDS):
         w = low[..., None] * (high / low)[..., None] ** steps  # (P, 2, K)
         for i in range(2):
-            controllers = [_controller_response(pairs[:, k], filter_bandwidth, model.dt,
+            controllers = [controller_response(pairs[:, k], filter_bandwidth, model.dt,
                                                 w[:, i]) for k in range(2)]
             loop = _loop_gains(_plant_response(model, w[:, i]), controllers)[:, i]
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -241,7 +246,7 @@ def loop_at_a_time(grid: JointOnGrid, gains: np.ndarray, filter_bandwidth: float
     """
     pairs = _split(gains)
     model, omega = grid.model, grid.omega
-    controllers = [_controller_response(pairs[:, i], filter_bandwidth, model.dt, omega)
+    controllers = [controller_response(pairs[:, i], filter_bandwidth, model.dt, omega)
                    for i in range(2)]
     loop_gain = _loop_gains(grid.response[None], controllers)
     with np.errstate(divide="ignore", invalid="ignore"):

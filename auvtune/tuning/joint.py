@@ -267,7 +267,8 @@ def tune_joint(vehicle: Vehicle, settings: JointSettings,
         started = clock.perf_counter()
         seeds, seed_notes = single.seeds()
         ga = run_ga(single.gene_fitness, GENE_BOUNDS, settings.ga, loop_settings.seed,
-                    initial=seeds, on_generation=on_generation)
+                    initial=seeds, on_generation=on_generation,
+                    violation=single.gene_violation)  # exactly the single-loop run's GA
         seconds[name] = clock.perf_counter() - started
         logs[name], evaluations[name] = ga.log, ga.evaluations
         notes += [f"{name} alone: {note}" for note in seed_notes]
