@@ -1,8 +1,9 @@
 """Benchmark: the sampled-loop constraint metrics of a whole population against the
 simulation of the same population (one GA generation), per loop.
 
-Population 40 spread over three decades around the loop's baseline, 5 scenarios (current
-levels for velocity, wave records for roll and pitch), 300 s at dt = 0.05 s (6000 steps),
+Population 40 spread over three decades around the loop's baseline, 1 and 5 scenarios (the
+reference step alone or 5 current levels for velocity, 1 or 5 wave records for roll and
+pitch: the paper's cases are of both kinds), 300 s at dt = 0.05 s (6000 steps),
 saturation on. Prints the best time of each over repeats and their ratio (the constraint
 evaluation's share of a generation): the metrics a run with the default constraints computes
 (stability of all, Ms of the stable candidates: ``Constraints().figures``, ``stable_only``)
@@ -21,7 +22,7 @@ import numpy as np
 
 from auvtune.loop.baseline import imc_baseline
 from auvtune.loop.discrete import discretise
-from auvtune.loop.plants import LOOPS, build_loop
+from auvtune.loop.plants import build_loop
 from auvtune.loop.sampled import constraint_metrics, plant_on_grid
 from auvtune.model.vehicle import load_vehicle
 from auvtune.settings import ScenarioSettings
@@ -48,14 +49,17 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=15)
     args = parser.parse_args()
     vehicle = load_vehicle()
-    specs = {"velocity": ScenarioSettings(current="0.1-4", current_levels=5),
-             "roll": ScenarioSettings(wave=True, wave_realisations=5)}
-    specs["pitch"] = specs["roll"]
+    cases = []
+    for count in (1, 5):
+        velocity = (ScenarioSettings(current="0.1-4", current_levels=count) if count > 1
+                    else ScenarioSettings())
+        waves = ScenarioSettings(wave=True, wave_realisations=count)
+        cases += [("velocity", velocity), ("roll", waves), ("pitch", waves)]
     rng = np.random.default_rng(1)
     print(f"population {args.population}, best of {args.repeats} repeats")
-    for name in LOOPS:
+    worst = 0.0
+    for name, spec in cases:
         loop = build_loop(vehicle, name)
-        spec = specs[name]
         scenarios = build_scenarios(loop, spec, vehicle.environment.cruise_speed,
                                     np.random.default_rng(0))
         model = discretise(loop, spec.dt)
@@ -83,6 +87,8 @@ def main() -> None:
               f"scenarios x {scenarios.time.size} steps); constraint metrics: default "
               f"{1e3 * default_s:5.2f} ms, ratio {default_s / simulate_s:6.1%}; every figure "
               f"{1e3 * every_s:5.2f} ms, ratio {every_s / simulate_s:6.1%}")
+        worst = max(worst, default_s / simulate_s)
+    print(f"max_ratio_default_constraints: {worst:.3f}")
 
 if __name__ == "__main__":
     main()
