@@ -8,7 +8,7 @@ import control as ct
 import numpy as np
 import pandas as pd
 
-__all__ = ["bode_png", "convergence_png", "envelope", "readings_png", "response_png",
+__all__ = ["bode_png", "convergence_png", "envelope", "pareto_png", "readings_png", "response_png",
            "robustness_png", "validation_png"]
 
 _DPI = 110
@@ -242,4 +242,42 @@ def readings_png(readings: dict, path: Path) -> None:
     axes[1, 0].legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+_MARKERS = {"chosen": ("*", 16), "baseline": ("s", 8), "paper": ("D", 8)}
+
+
+def pareto_png(table: pd.DataFrame, marks: dict, objectives: tuple[str, ...], path: Path,
+               title: str) -> None:
+    """The feasible candidates of ``pareto.csv`` and their front (rank 1), with the chosen,
+    the baseline and the paper's gains marked (``marks``: source -> objectives and
+    ``feasible``); one panel for two objectives, the three pairs for three. An axis whose
+    values span more than two decades is logarithmic."""
+    plt = _pyplot()
+    pairs = [(0, 1)] if len(objectives) == 2 else [(0, 1), (0, 2), (1, 2)]
+    fig, axes = plt.subplots(1, len(pairs), figsize=(5.2 * len(pairs), 4.4), squeeze=False)
+    feasible = table[table["feasible"].astype(bool)]
+    front = feasible[feasible["rank"] == 1]
+    for ax, (i, j) in zip(axes[0], pairs, strict=True):
+        x, y = objectives[i], objectives[j]
+        ax.plot(feasible[x], feasible[y], "o", ms=3, color="0.7", label="feasible candidates")
+        line = front.sort_values([x, y])
+        ax.plot(line[x], line[y], "o-" if len(objectives) == 2 else "o", ms=4, lw=1,
+                label="front (rank 1)")
+        for source, scores in marks.items():
+            shape, size = _MARKERS.get(source, ("^", 8))
+            label = source if scores["feasible"] else f"{source} (infeasible)"
+            ax.plot(scores[x], scores[y], shape, ms=size, mec="k", label=label)
+        for axis, name, scale in ((ax.xaxis, x, ax.set_xscale), (ax.yaxis, y, ax.set_yscale)):
+            shown = np.array([*feasible[name], *(s[name] for s in marks.values())], float)
+            shown = shown[np.isfinite(shown)]
+            if shown.size and shown.min() > 0 and shown.max() > 100 * shown.min():
+                scale("log")
+            axis.set_label_text(name)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0, 0].legend(fontsize=8, loc="best")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=_DPI)
     plt.close(fig)

@@ -1,5 +1,5 @@
-"""What a tuning run's folder holds: gains.csv, response.csv, ga_log.csv, the plots and
-run.json, each written atomically, run.json last."""
+"""What a tuning run's folder holds: gains.csv, response.csv, ga_log.csv (and pareto.csv for
+multi-objective runs), the plots and run.json, each written atomically, run.json last."""
 
 from __future__ import annotations
 
@@ -37,6 +37,8 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
     write_csv(folder / "gains.csv", result.gains)
     write_text(folder / "response.csv", csv_text(result.response))  # fast, same bytes
     write_csv(folder / "ga_log.csv", result.ga_log)
+    if result.pareto is not None:
+        write_csv(folder / "pareto.csv", result.pareto)
     if plots:
         from auvtune.plots import convergence_png, response_png
 
@@ -47,6 +49,11 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
         if not result.ga_log.empty:
             convergence_png(result.ga_log, folder / "convergence.png",
                             f"GA convergence ({result.loop.name})", settings.cost.upper())
+        if result.pareto is not None:
+            from auvtune.plots import pareto_png
+
+            pareto_png(result.pareto, result.pareto_marks, settings.objectives,
+                       folder / "pareto.png", f"{result.loop.name} loop: Pareto front")
     resolved = asdict(settings)
     resolved["bounds"] = result.bounds.tolist()
     resolved["scenario"]["names"] = result.scenarios.names

@@ -44,7 +44,8 @@ from deap.tools import emo
 from auvtune.errors import ConfigError
 from auvtune.tuning.ga import GASettings, _operators_drawing_from
 
-__all__ = ["ALGORITHMS", "FrontResult", "reference_points", "rank_and_crowding", "run_nsga"]
+__all__ = ["ALGORITHMS", "FrontResult", "front_ranks", "rank_and_crowding", "reference_points",
+           "run_nsga"]
 
 ALGORITHMS = {2: "NSGA-II", 3: "NSGA-III"}
 
@@ -322,3 +323,19 @@ def _clone(ind, individual):
     copy_ = individual(ind)
     copy_.fitness = ind.fitness.__deepcopy__(None)
     return copy_
+
+
+def front_ranks(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rank (1 = non-dominated) and crowding distance of rows ``[violation, f_1, ...]``
+    under constrained domination, as :func:`run_nsga` computes them."""
+    values = np.asarray(values, dtype=float)
+    individual = _individual_class(values.shape[1] - 1)
+    individuals = []
+    for violation, *scores in values.tolist():
+        ind = individual([])
+        ind.fitness.violation = violation
+        ind.fitness.values = scores
+        individuals.append(ind)
+    rank_and_crowding(individuals)
+    return (np.array([ind.fitness.rank for ind in individuals]),
+            np.array([ind.fitness.crowding_dist for ind in individuals]))

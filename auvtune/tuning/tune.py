@@ -30,6 +30,8 @@ from auvtune.tuning.constraints import Constraints, violation
 from auvtune.tuning.ga import GASettings, run_ga
 from auvtune.tuning.genes import GeneMap
 from auvtune.tuning.genes import default_bounds as gene_default_bounds
+from auvtune.tuning.objectives import check_objectives
+from auvtune.tuning.pareto import parse_pick, tune_front
 
 __all__ = ["RunSettings", "RunResult", "GAINS_COLUMNS", "RESPONSE_COLUMNS", "GA_LOG_COLUMNS",
            "GENE_BOUNDS", "MARGIN_COLUMNS", "TuningProblem", "default_bounds", "make_evaluator",
@@ -71,8 +73,14 @@ class RunSettings:
     constraints: Constraints = field(default_factory=Constraints)
     derivative: str = "error"
     setpoint_weight: float = 1.0
+    objectives: tuple[str, ...] = ()  # two or three: multi-objective (auvtune.tuning.pareto)
+    pick: str = "knee"
 
     def __post_init__(self) -> None:
+        if self.objectives:
+            check_objectives(self.objectives, currents=bool(self.scenario.currents),
+                             sensor_noise=self.scenario.sensor_noise)
+            parse_pick(self.pick, self.objectives)
         if self.derivative not in DERIVATIVE_MODES:
             raise ConfigError(f"--derivative {self.derivative!r}: expected one of "
                               f"{', '.join(DERIVATIVE_MODES)}")
@@ -112,6 +120,8 @@ class RunResult:
     evaluations: int
     near_bounds: list[dict] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    pareto: pd.DataFrame | None = None  # multi-objective runs: pareto.csv
+    pareto_marks: dict | None = None  # objectives of the chosen, baseline and paper gains
 
 
 def parse_bounds(text: str | list) -> tuple[tuple[float, float], ...]:
@@ -330,7 +340,14 @@ def tune(
     log: list[dict] = []
     notes: list[str] = []
     evaluations = 0
-    if optimise:
+    front = None
+    if optimise and settings.objectives:
+        seeds, notes = problem.seeds()
+        front = tune_front(problem, settings, seeds, on_generation=on_generation,
+                           checkpoint=checkpoint, resume=resume)
+        gain_sets["ga"], log, evaluations = front.chosen, front.log, front.evaluations
+        notes += front.notes
+    elif optimise:
         seeds, notes = problem.seeds()
         ga = run_ga(problem.gene_fitness, GENE_BOUNDS, settings.ga, settings.seed,
                     initial=seeds, on_generation=on_generation, checkpoint=checkpoint,
@@ -378,7 +395,7 @@ def tune(
         rows.append(row)
     gains_frame = pd.DataFrame(rows, columns=GAINS_COLUMNS)
     response = _response_frame(loop, scenarios, sources, result, model)
-    ga_log = pd.DataFrame(log, columns=GA_LOG_COLUMNS)
+    ga_log = pd.DataFrame(log, columns=GA_LOG_COLUMNS + (["front_size"] if front else []))
     near = [{"source": source, "gain": ("kp", "ki", "kd")[index], "bound": side,
              "value": float(gain_sets[source].as_array()[index]),
              "limit": _bound_value(gene_map, gain_sets[source].as_array(), index, side)}
@@ -387,7 +404,9 @@ def tune(
     return RunResult(settings=settings, loop=loop, scenarios=scenarios, gain_sets=gain_sets,
                      gains=gains_frame, response=response, ga_log=ga_log, bounds=bounds,
                      elapsed_s=clock.perf_counter() - started, evaluations=evaluations,
-                     near_bounds=near, notes=notes)
+                     near_bounds=near, notes=notes,
+                     pareto=front.table if front else None,
+                     pareto_marks=front.marks if front else None)
 
 
 def _bound_value(gene_map: GeneMap, gains: np.ndarray, index: int, side: str) -> float:
