@@ -8,9 +8,10 @@ The chosen point (``--pick``), among the feasible non-dominated candidates:
   objective; ties go to the smaller sum of the others) and the hyperplane through them
   (for two objectives: the line through the two ends of the front, ``f_1 + f_2 = 1``);
   the knee is the point farthest from that hyperplane on the side of the ideal point,
-  the one whose improvement in one objective costs most in the others. If the extremes
-  span no hyperplane, the plane ``sum f_i = 1`` is used. Ties go to the first row of
-  the table.
+  the one whose improvement in one objective costs most in the others. On a front that
+  bulges away from the ideal point (concave) no point lies on that side and the knee is
+  an extreme. If the extremes span no hyperplane, the plane ``sum f_i = 1`` is used.
+  Ties go to the first row of the table.
 - ``"ms<=1.6"``, ``"ms<=1.6,effort<=50"``: the points meeting every bound (``<=``,
   ``<``, ``>=``, ``>`` on objectives of the run), then the best first objective. If no
   point meets them, the knee is chosen and the run's notes say so.
