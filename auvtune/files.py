@@ -200,8 +200,9 @@ def _not_nan(value: float) -> float:
 # a cost or violation: inf is a candidate that was not simulated (infeasible), NaN is corrupt
 _Score = Annotated[float, Field(allow_inf_nan=True), AfterValidator(_not_nan)]
 # a GA individual as the checkpoint stores it: its three genes (auvtune.tuning.genes), then its
-# fitness (constraint violation, cost) as auvtune.tuning.ga writes it
-_Row = Annotated[list[_Score], Field(min_length=5, max_length=5)]
+# fitness (constraint violation, cost) as auvtune.tuning.ga writes it, or (violation, two or
+# three objectives) as auvtune.tuning.nsga does
+_Row = Annotated[list[_Score], Field(min_length=5, max_length=7)]
 
 
 class _LogEntry(_Schema):
@@ -214,6 +215,7 @@ class _LogEntry(_Schema):
     worst: Annotated[float, Field(allow_inf_nan=True)]
     feasible: int = Field(ge=0)
     best_violation: _Score
+    front_size: int | None = Field(default=None, ge=0)  # multi-objective runs
 
 
 class _GAState(_Schema):

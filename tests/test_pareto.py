@@ -234,3 +234,20 @@ def test_objectives_the_scenarios_cannot_measure_are_refused():
     with pytest.raises(ConfigError, match="recovery needs a current step"):
         replace(run_settings({**DEFAULT_OPTIONS, "loop": "pitch"}),
                 objectives=("itae", "recovery"))
+
+
+def test_tuning_resumed_after_an_interruption_gives_the_same_front(vehicle, velocity_front):
+    settings, whole, _ = velocity_front
+    states = []
+
+    def stop_at_two(entry):
+        if entry["generation"] == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        tune(vehicle, settings, on_generation=stop_at_two,
+             checkpoint=lambda s: states.append(json.dumps(s)))
+    resumed = tune(vehicle, settings, resume=json.loads(states[-1]))
+    pd.testing.assert_frame_equal(resumed.pareto, whole.pareto, check_exact=True)
+    pd.testing.assert_frame_equal(resumed.gains, whole.gains, check_exact=True)
+    pd.testing.assert_frame_equal(resumed.ga_log, whole.ga_log, check_exact=True)
