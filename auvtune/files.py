@@ -186,6 +186,8 @@ class OptionsSchema(_Schema):
     sensor_noise: float
     derivative: Literal["error", "measurement"]
     setpoint_weight: float
+    objectives: str | list[str] | None = None  # absent from runs before multi-objective tuning
+    pick: str = "knee"
 
 
 _Word = Annotated[int, Field(ge=0, lt=2**32)]
@@ -252,6 +254,13 @@ class _Checkpoint(BaseModel):
             if self.ga.generation > self.options.generations:
                 raise ValueError(f"generation {self.ga.generation} is beyond "
                                  f"options.generations {self.options.generations}")
+            objectives = self.options.objectives
+            count = (len(objectives.split(",") if isinstance(objectives, str) else objectives)
+                     if objectives else 1)
+            for row in self.ga.population + self.ga.hall_of_fame:
+                if len(row) != 4 + count:  # genes, violation, cost or objectives
+                    raise ValueError(f"an individual has {len(row)} numbers, expected "
+                                     f"{4 + count} for {count} objective(s)")
         return self
 
 

@@ -170,7 +170,7 @@ def test_bad_objectives(text, message):
 
 
 @pytest.mark.parametrize("text, message", [
-    ("ms=1.6", "expected knee or bounds"),
+    ("ms=1.6", "expected knee, or bounds"),
     ("noise<=1", "'noise' is not an objective of the run"),
     ("ms<=x", "'x' is not a number"),
     ("ms<=inf", "must be finite"),
@@ -180,29 +180,41 @@ def test_bad_pick(text, message):
         parse_pick(text, ("itae", "ms"))
 
 
-def _settings(**changes):
-    options = {**DEFAULT_OPTIONS, "loop": "velocity", "current": "0.1-4", "current_levels": 2,
-               "horizon": 200.0, "current_time": 100.0, "population": 12, "generations": 3,
-               "seed": 4}
-    return replace(run_settings(options), **changes)
+# --------------------------------------------------------------------------- tuning runs
+
+# one short velocity run with a current step, through the command line; the tests below
+# compare every other way of running it with this one
+SMALL = ["--current", "0.1-4", "--current-levels", "2", "--horizon", "200",
+         "--current-time", "100", "--population", "12", "--generations", "3", "--seed", "4",
+         "--objectives", "itae,effort"]
+SMALL_OPTIONS = {"loop": "velocity", "current": "0.1-4", "current_levels": 2, "horizon": 200.0,
+                 "current_time": 100.0, "population": 12, "generations": 3, "seed": 4,
+                 "objectives": "itae,effort"}
+RESULTS = ("pareto.csv", "gains.csv", "ga_log.csv", "response.csv")
 
 
 @pytest.fixture(scope="module")
-def velocity_front(vehicle, tmp_path_factory):
-    settings = _settings(objectives=("itae", "effort"))
-    folder = tmp_path_factory.mktemp("front")
-    result = tune(vehicle, settings)
-    write_run(result, folder, command_line=[], vehicle_path="v", plots=False)
-    return settings, result, folder
+def cli_run(tmp_path_factory):
+    from auvtune.cli.main import main
+
+    folder = tmp_path_factory.mktemp("cli") / "whole"
+    with pytest.raises(SystemExit) as info:
+        main(["velocity", *SMALL, "--out", str(folder)])
+    assert info.value.code == 0
+    return folder
+
+
+def _same_results(folder, reference):
+    for name in RESULTS:
+        assert (folder / name).read_bytes() == (reference / name).read_bytes(), name
 
 
 def _dominates(a, b):
     return np.all(a <= b) and np.any(a < b)
 
 
-def test_written_front_is_feasible_and_non_dominated(velocity_front):
-    _, result, folder = velocity_front
-    table = pd.read_csv(folder / "pareto.csv")
+def test_written_front_is_feasible_and_non_dominated(cli_run):
+    table = pd.read_csv(cli_run / "pareto.csv")
     assert list(table.columns) == ["kp", "ki", "kd", "itae", "effort", "feasible",
                                    "violation", "rank", "crowding_distance", "chosen"]
     front = table[table["rank"] == 1]
@@ -212,7 +224,8 @@ def test_written_front_is_feasible_and_non_dominated(velocity_front):
     assert not any(_dominates(b, a) for a in points for b in others)
     # the chosen point is the run's ga row, evaluated again by the single-objective path
     chosen = table[table["chosen"]]
-    ga = result.gains[result.gains["source"] == "ga"].iloc[0]
+    gains = pd.read_csv(cli_run / "gains.csv")
+    ga = gains[gains["source"] == "ga"].iloc[0]
     assert len(chosen) == 1 and bool(chosen["rank"].iloc[0] == 1)
     assert chosen[["kp", "ki", "kd"]].to_numpy()[0] == pytest.approx(
         ga[["kp", "ki", "kd"]].to_numpy(dtype=float), rel=1e-12)
@@ -220,34 +233,104 @@ def test_written_front_is_feasible_and_non_dominated(velocity_front):
     assert chosen["effort"].iloc[0] == pytest.approx(ga["control_tv"], rel=1e-12)
 
 
-def test_same_seed_gives_identical_pareto_csv(vehicle, velocity_front, tmp_path):
-    settings, _, folder = velocity_front
+def test_cli_writes_the_picture_and_the_log(cli_run):
+    assert {"pareto.png", "convergence.png", "run.json"} <= {p.name for p in cli_run.iterdir()}
+    log = pd.read_csv(cli_run / "ga_log.csv")
+    assert list(log.columns)[-1] == "front_size" and len(log) == 4
+    recorded = json.loads((cli_run / "run.json").read_text(encoding="utf-8"))
+    assert recorded["settings"]["objectives"] == ["itae", "effort"]
+
+
+def test_same_seed_gives_identical_pareto_csv(vehicle, cli_run, tmp_path):
+    settings = run_settings({**DEFAULT_OPTIONS, **SMALL_OPTIONS})
     write_run(tune(vehicle, settings), tmp_path, command_line=[], vehicle_path="v",
               plots=False)
-    for name in ("pareto.csv", "gains.csv", "ga_log.csv"):
-        assert (tmp_path / name).read_bytes() == (folder / name).read_bytes(), name
+    _same_results(tmp_path, cli_run)
 
 
 def test_objectives_the_scenarios_cannot_measure_are_refused():
     with pytest.raises(ConfigError, match="--objectives noise needs sensor noise"):
-        _settings(objectives=("itae", "noise"))
+        run_settings({**DEFAULT_OPTIONS, **SMALL_OPTIONS, "objectives": "itae,noise"})
     with pytest.raises(ConfigError, match="recovery needs a current step"):
         replace(run_settings({**DEFAULT_OPTIONS, "loop": "pitch"}),
                 objectives=("itae", "recovery"))
 
 
-def test_tuning_resumed_after_an_interruption_gives_the_same_front(vehicle, velocity_front):
-    settings, whole, _ = velocity_front
-    states = []
+def test_cli_resume_after_ctrl_c_gives_the_same_front(run_cli, cli_run, tmp_path, monkeypatch):
+    import auvtune.runs.execute as runner
 
-    def stop_at_two(entry):
-        if entry["generation"] == 2:
-            raise KeyboardInterrupt
+    real = runner.tune
 
-    with pytest.raises(KeyboardInterrupt):
-        tune(vehicle, settings, on_generation=stop_at_two,
-             checkpoint=lambda s: states.append(json.dumps(s)))
-    resumed = tune(vehicle, settings, resume=json.loads(states[-1]))
-    pd.testing.assert_frame_equal(resumed.pareto, whole.pareto, check_exact=True)
-    pd.testing.assert_frame_equal(resumed.gains, whole.gains, check_exact=True)
-    pd.testing.assert_frame_equal(resumed.ga_log, whole.ga_log, check_exact=True)
+    def interrupted(*args, on_generation=None, **kwargs):
+        def hook(entry):
+            if entry["generation"] == 2:
+                raise KeyboardInterrupt
+
+        monkeypatch.setattr(runner, "tune", real)  # only the first run is interrupted
+        return real(*args, on_generation=hook, **kwargs)
+
+    monkeypatch.setattr(runner, "tune", interrupted)
+    out = tmp_path / "run"
+    assert run_cli("velocity", *SMALL, "--out", str(out))[0] == 130
+    assert json.loads((out / "checkpoint.json").read_text())["ga"]["generation"] == 1
+    code, _, err = run_cli("velocity", "--resume", str(out))
+    assert code == 0, err
+    _same_results(out, cli_run)
+
+
+def test_config_file_objectives_and_a_pick_by_bound(run_cli, tmp_path):
+    config = tmp_path / "run.toml"
+    config.write_text('[ga]\nobjectives = ["itae", "effort"]\npopulation = 12\n'
+                      'generations = 2\n[scenario]\nhorizon = 60.0\n', encoding="utf-8")
+    code, out, err = run_cli("velocity", "--config", str(config), "--no-plots",
+                             "--out", str(tmp_path / "knee"))
+    assert code == 0 and "ga: the front's knee" in out, err
+    knee = pd.read_csv(tmp_path / "knee" / "pareto.csv")
+    front = knee[knee["rank"] == 1]
+    bound = float(front["effort"].median())
+    code, out, err = run_cli("velocity", "--config", str(config), "--no-plots",
+                             "--pick", f"effort<={bound!r}", "--out", str(tmp_path / "bound"))
+    assert code == 0, err
+    table = pd.read_csv(tmp_path / "bound" / "pareto.csv")
+    # the pick does not change the search: the same front, another chosen row
+    pd.testing.assert_frame_equal(table.drop(columns="chosen"), knee.drop(columns="chosen"))
+    chosen = table[table["chosen"]].iloc[0]
+    assert chosen["itae"] == front[front["effort"] <= bound]["itae"].min()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--objectives", "itae,effort", "--population", "10"],
+     "--population must be a multiple of 4 with --objectives"),
+    (["--objectives", "itae"], "--objectives 'itae': expected two or three of"),
+    (["--objectives", "itae,effort", "--pick", "ms<=2"], "'ms' is not an objective of the run"),
+    (["--objectives", "itae,noise"], "--objectives noise needs sensor noise"),
+])
+def test_bad_multi_objective_options_write_nothing(run_cli, tmp_path, args, message):
+    code, _, err = run_cli("velocity", *args, "--out", str(tmp_path / "run"))
+    assert code == 1 and err.startswith("error: ") and message in err
+    assert not (tmp_path / "run").exists()
+
+
+def test_batch_on_dask_gives_the_same_front(cli_run, tmp_path):
+    from distributed import LocalCluster
+
+    from auvtune.runs.batch import run_batch
+    from auvtune.runs.config import load_batch
+
+    batch = tmp_path / "b.toml"
+    batch.write_text('[defaults]\nseed = 4\n[defaults.scenario]\ncurrent = "0.1-4"\n'
+                     'current_levels = 2\nhorizon = 200.0\ncurrent_time = 100.0\n'
+                     '[defaults.ga]\npopulation = 12\ngenerations = 3\n'
+                     'objectives = "itae,effort"\n[[run]]\nname = "a"\nloop = "velocity"\n'
+                     '[[run]]\nname = "b"\nloop = "velocity"\n', encoding="utf-8")
+    # two worker threads of this process: two runs lend DEAP their generators at once
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                      dashboard_address=None) as cluster:
+        summary = run_batch(load_batch(batch), tmp_path / "dask",
+                            scheduler=cluster.scheduler_address)
+    assert (summary["status"] == "ok").all()
+    for name in "ab":
+        _same_results(tmp_path / "dask" / name, cli_run)
+    ga = pd.read_csv(cli_run / "gains.csv").iloc[0]  # the summary's ga row is the pick
+    assert summary.iloc[0][["kp", "ki", "kd"]].to_numpy(dtype=float) == pytest.approx(
+        ga[["kp", "ki", "kd"]].to_numpy(dtype=float), rel=1e-12)

@@ -420,6 +420,13 @@ def _tuning_options(loop: str | None):
         ] = "error",
         setpoint_weight: Annotated[float, typer.Option(
             help="Setpoint weight b in [0, 1]: proportional term on b*r - y.")] = 1.0,
+        objectives: Annotated[str | None, typer.Option(
+            help="Multi-objective tuning: two or three of itae, iae, ise, itse, effort, ms, "
+                 "recovery, noise (NSGA-II, NSGA-III), e.g. itae,effort; writes pareto.csv "
+                 "and pareto.png.")] = None,
+        pick: Annotated[str, typer.Option(
+            help="With --objectives, the front's point that becomes the ga gains: knee, or "
+                 "bounds on objectives then the best first one, e.g. 'ms<=1.6'.")] = "knee",
         gains: Annotated[list[str] | None, typer.Option(
             help="Gains KP,KI,KD to evaluate beside the others (repeatable, at most "
                  f"{limits.MAX_GAIN_SETS} times; each gain at most {limits.MAX_GAIN:g}).")] = None,
@@ -516,6 +523,13 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
                              optimise=optimise, command_line=["auvtune", *sys.argv[1:]],
                              plots=plots, on_generation=on_generation, loop=loop)
     _print_gains(result, console)
+    if result.pareto is not None:
+        front = result.pareto[(result.pareto["rank"] == 1) & result.pareto["feasible"]]
+        names, pick = result.settings.objectives, result.settings.pick
+        chosen = ("the front's knee" if pick.strip() == "knee"
+                  else f"the best {names[0]} with {pick}")
+        console.print(f"Pareto front ({', '.join(names)}): {len(front)} feasible "
+                      f"non-dominated gain sets in pareto.csv; ga: {chosen}")
     for note in result.notes:
         console.print(f"note: {note}")
     for near in result.near_bounds:

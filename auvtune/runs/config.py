@@ -36,6 +36,7 @@ from auvtune.sim.disturbances import TABLE3_PEAK_PERIOD, WaveSpec
 from auvtune.sim.scenarios import ScenarioSpec, parse_current
 from auvtune.tuning.constraints import Constraints
 from auvtune.tuning.ga import GASettings
+from auvtune.tuning.objectives import parse_objectives
 from auvtune.tuning.tune import RunSettings, parse_bounds
 
 __all__ = [
@@ -89,6 +90,8 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "sensor_noise": 0.0,
     "derivative": "error",
     "setpoint_weight": 1.0,
+    "objectives": None,
+    "pick": "knee",
 }
 
 
@@ -132,6 +135,8 @@ class _GA(_Strict):
     population: int = Field(default=40, ge=4)
     generations: int = Field(default=25, ge=1)
     bounds: list[_BoundsPair] | None = Field(default=None, min_length=3, max_length=3)
+    objectives: str | list[str] | None = None  # auvtune.tuning.objectives.parse_objectives
+    pick: str = "knee"
 
 
 class _Controller(_Strict):
@@ -289,6 +294,8 @@ def run_settings(options: dict[str, Any]) -> RunSettings:
                                 max_recovery_s=options["max_recovery"]),
         derivative=options["derivative"],
         setpoint_weight=options["setpoint_weight"],
+        objectives=parse_objectives(options.get("objectives")),
+        pick=options.get("pick", "knee"),
     )
     run_estimate(settings, len(options["gains"]))  # refuses a run beyond the memory limit
     return settings

@@ -48,7 +48,8 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
                      f"{result.loop.output} [{unit}]")
         if not result.ga_log.empty:
             convergence_png(result.ga_log, folder / "convergence.png",
-                            f"GA convergence ({result.loop.name})", settings.cost.upper())
+                            f"GA convergence ({result.loop.name})",
+                            (settings.objectives or (settings.cost,))[0].upper())
         if result.pareto is not None:
             from auvtune.plots import pareto_png
 

@@ -44,8 +44,8 @@ from deap.tools import emo
 from auvtune.errors import ConfigError
 from auvtune.tuning.ga import GASettings, _operators_drawing_from
 
-__all__ = ["ALGORITHMS", "FrontResult", "front_ranks", "rank_and_crowding", "reference_points",
-           "run_nsga"]
+__all__ = ["ALGORITHMS", "FrontResult", "check_population", "front_ranks", "rank_and_crowding",
+           "reference_points", "run_nsga"]
 
 ALGORITHMS = {2: "NSGA-II", 3: "NSGA-III"}
 
@@ -177,6 +177,17 @@ def _rows(individuals) -> list[list[float]]:
             for ind in individuals]
 
 
+def check_population(settings: GASettings, objectives: int) -> None:
+    """Refuse what :func:`run_nsga` cannot run: other than 2 or 3 objectives, or a
+    population that is not a multiple of 4 (DEAP's ``selTournamentDCD`` draws fours)."""
+    if objectives not in ALGORITHMS:
+        raise ConfigError(f"multi-objective tuning takes 2 or 3 objectives, got {objectives}")
+    if settings.population % 4:
+        raise ConfigError(f"--population must be a multiple of 4 with --objectives (the "
+                          f"tournament of {ALGORITHMS[objectives]} draws fours), got "
+                          f"{settings.population}")
+
+
 def run_nsga(
     evaluate: Callable[[np.ndarray], np.ndarray],
     bounds: np.ndarray,
@@ -212,12 +223,7 @@ def run_nsga(
         ``population`` rows ``[gene, ..., violation, f_1, ...]`` and ``hall_of_fame``
         the rows of its non-dominated feasible ones.
     """
-    if objectives not in ALGORITHMS:
-        raise ConfigError(f"multi-objective tuning takes 2 or 3 objectives, got {objectives}")
-    if settings.population % 4:
-        raise ConfigError(f"--population must be a multiple of 4 with --objectives (the "
-                          f"tournament of {ALGORITHMS[objectives]} draws fours), got "
-                          f"{settings.population}")
+    check_population(settings, objectives)
     bounds = np.asarray(bounds, dtype=float)
     low, up = bounds[:, 0].tolist(), bounds[:, 1].tolist()
     rng = random.Random(seed)

@@ -61,7 +61,8 @@ def parse_pick(text: str, objectives: tuple[str, ...]) -> Pick:
     """``"knee"`` or ``"ms<=1.6,effort<=50"`` (bounds on names among ``objectives``)."""
     if text.strip() == "knee":
         return Pick()
-    expected = f"expected knee or bounds such as '{objectives[-1]}<=1.6' on {', '.join(objectives)}"
+    expected = ("expected knee, or bounds such as 'ms<=1.6,effort<=50' on the run's "
+                f"objectives ({', '.join(objectives)})")
     bounds = []
     for part in text.split(","):
         match = _BOUND.match(part)

@@ -30,6 +30,7 @@ from auvtune.tuning.constraints import Constraints, violation
 from auvtune.tuning.ga import GASettings, run_ga
 from auvtune.tuning.genes import GeneMap
 from auvtune.tuning.genes import default_bounds as gene_default_bounds
+from auvtune.tuning.nsga import check_population
 from auvtune.tuning.objectives import check_objectives
 from auvtune.tuning.pareto import parse_pick, tune_front
 
@@ -81,6 +82,7 @@ class RunSettings:
             check_objectives(self.objectives, currents=bool(self.scenario.currents),
                              sensor_noise=self.scenario.sensor_noise)
             parse_pick(self.pick, self.objectives)
+            check_population(self.ga, len(self.objectives))
         if self.derivative not in DERIVATIVE_MODES:
             raise ConfigError(f"--derivative {self.derivative!r}: expected one of "
                               f"{', '.join(DERIVATIVE_MODES)}")
