@@ -334,3 +334,10 @@ def test_batch_on_dask_gives_the_same_front(cli_run, tmp_path):
     ga = pd.read_csv(cli_run / "gains.csv").iloc[0]  # the summary's ga row is the pick
     assert summary.iloc[0][["kp", "ki", "kd"]].to_numpy(dtype=float) == pytest.approx(
         ga[["kp", "ki", "kd"]].to_numpy(dtype=float), rel=1e-12)
+
+
+def test_a_pick_without_objectives_is_refused(run_cli, tmp_path):
+    code, _, err = run_cli("velocity", "--pick", "ms<=1.6", "--out", str(tmp_path / "run"))
+    assert (code, err) == (1, "error: --pick 'ms<=1.6' chooses from a Pareto front: it needs "
+                              "--objectives\n")
+    assert not (tmp_path / "run").exists()

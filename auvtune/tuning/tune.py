@@ -83,6 +83,9 @@ class RunSettings:
                              sensor_noise=self.scenario.sensor_noise)
             parse_pick(self.pick, self.objectives)
             check_population(self.ga, len(self.objectives))
+        elif self.pick.strip() != "knee":
+            raise ConfigError(f"--pick {self.pick!r} chooses from a Pareto front: it needs "
+                              "--objectives")
         if self.derivative not in DERIVATIVE_MODES:
             raise ConfigError(f"--derivative {self.derivative!r}: expected one of "
                               f"{', '.join(DERIVATIVE_MODES)}")
@@ -397,7 +400,8 @@ def tune(
         rows.append(row)
     gains_frame = pd.DataFrame(rows, columns=GAINS_COLUMNS)
     response = _response_frame(loop, scenarios, sources, result, model)
-    ga_log = pd.DataFrame(log, columns=GA_LOG_COLUMNS + (["front_size"] if front else []))
+    multi = front is not None
+    ga_log = pd.DataFrame(log, columns=GA_LOG_COLUMNS + (["front_size"] if multi else []))
     near = [{"source": source, "gain": ("kp", "ki", "kd")[index], "bound": side,
              "value": float(gain_sets[source].as_array()[index]),
              "limit": _bound_value(gene_map, gain_sets[source].as_array(), index, side)}
@@ -407,8 +411,8 @@ def tune(
                      gains=gains_frame, response=response, ga_log=ga_log, bounds=bounds,
                      elapsed_s=clock.perf_counter() - started, evaluations=evaluations,
                      near_bounds=near, notes=notes,
-                     pareto=front.table if front else None,
-                     pareto_marks=front.marks if front else None)
+                     pareto=front.table if multi else None,
+                     pareto_marks=front.marks if multi else None)
 
 
 def _bound_value(gene_map: GeneMap, gains: np.ndarray, index: int, side: str) -> float:
