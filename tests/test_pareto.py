@@ -328,7 +328,7 @@ def test_batch_on_dask_gives_the_same_front(cli_run, tmp_path):
                       dashboard_address=None) as cluster:
         summary = run_batch(load_batch(batch), tmp_path / "dask",
                             scheduler=cluster.scheduler_address)
-    assert (summary["status"] == "ok").all()
+    assert (summary["status"] == "ok").all(), summary["error"].tolist()
     for name in "ab":
         _same_results(tmp_path / "dask" / name, cli_run)
     ga = pd.read_csv(cli_run / "gains.csv").iloc[0]  # the summary's ga row is the pick

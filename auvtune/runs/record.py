@@ -4,6 +4,7 @@ multi-objective runs), the plots and run.json, each written atomically, run.json
 from __future__ import annotations
 
 import platform
+import threading
 from dataclasses import asdict
 from importlib import metadata
 from pathlib import Path
@@ -12,6 +13,10 @@ from auvtune.runs.folders import csv_text, write_csv, write_json, write_text
 from auvtune.tuning.tune import RunResult
 
 __all__ = ["write_run"]
+
+# Matplotlib is not thread-safe (its text parser is shared): runs in the threads of one
+# process (a Dask worker's) draw their figures one at a time
+_DRAWING = threading.Lock()
 
 
 def _versions() -> dict[str, str]:
@@ -40,21 +45,20 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
     if result.pareto is not None:
         write_csv(folder / "pareto.csv", result.pareto)
     if plots:
-        from auvtune.plots import convergence_png, response_png
+        from auvtune.plots import convergence_png, pareto_png, response_png
 
         unit = result.loop.units[result.loop.output]
-        response_png(result.response, folder / "response.png",
-                     f"{result.loop.name} loop: {result.loop.output} response",
-                     f"{result.loop.output} [{unit}]")
-        if not result.ga_log.empty:
-            convergence_png(result.ga_log, folder / "convergence.png",
-                            f"GA convergence ({result.loop.name})",
-                            (settings.objectives or (settings.cost,))[0].upper())
-        if result.pareto is not None:
-            from auvtune.plots import pareto_png
-
-            pareto_png(result.pareto, result.pareto_marks, settings.objectives,
-                       folder / "pareto.png", f"{result.loop.name} loop: Pareto front")
+        with _DRAWING:
+            response_png(result.response, folder / "response.png",
+                         f"{result.loop.name} loop: {result.loop.output} response",
+                         f"{result.loop.output} [{unit}]")
+            if not result.ga_log.empty:
+                convergence_png(result.ga_log, folder / "convergence.png",
+                                f"GA convergence ({result.loop.name})",
+                                (settings.objectives or (settings.cost,))[0].upper())
+            if result.pareto is not None:
+                pareto_png(result.pareto, result.pareto_marks, settings.objectives,
+                           folder / "pareto.png", f"{result.loop.name} loop: Pareto front")
     resolved = asdict(settings)
     resolved["bounds"] = result.bounds.tolist()
     resolved["scenario"]["names"] = result.scenarios.names
