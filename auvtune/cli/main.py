@@ -514,8 +514,9 @@ def _run_tuning(loop: str, *, optimise: bool, explicit: dict, config: Path | Non
         def on_generation(entry: dict) -> None:
             evaluated[0] += entry["evaluations"]
             rate = evaluated[0] / max(clock.perf_counter() - started, 1e-9)
+            front = f"front {entry['front_size']}  " if "front_size" in entry else ""
             progress.update(task, completed=entry["generation"] + 1,
-                            info=f"best {entry['best']:.4g}  mean {entry['mean']:.3g}  "
+                            info=f"{front}best {entry['best']:.4g}  mean {entry['mean']:.3g}  "
                                  f"{rate:.0f} eval/s")
 
         # Ctrl-C surfaces as auvtune.errors.Interrupted, saying what was kept
