@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import random
+import shutil
 from dataclasses import replace
 
 import numpy as np
@@ -272,7 +273,14 @@ def test_cli_resume_after_ctrl_c_gives_the_same_front(run_cli, cli_run, tmp_path
     monkeypatch.setattr(runner, "tune", interrupted)
     out = tmp_path / "run"
     assert run_cli("velocity", *SMALL, "--out", str(out))[0] == 130
-    assert json.loads((out / "checkpoint.json").read_text())["ga"]["generation"] == 1
+    saved = json.loads((out / "checkpoint.json").read_text())
+    assert saved["ga"]["generation"] == 1 and len(saved["ga"]["population"][0]) == 6
+    # a checkpoint whose rows do not match its objectives is refused, not resumed
+    shutil.copytree(out, tmp_path / "edited")
+    saved["options"]["objectives"] = None
+    (tmp_path / "edited" / "checkpoint.json").write_text(json.dumps(saved))
+    code, _, err = run_cli("velocity", "--resume", str(tmp_path / "edited"))
+    assert code == 1 and "an individual has 6 numbers, expected 5 for 1 objective(s)" in err
     code, _, err = run_cli("velocity", "--resume", str(out))
     assert code == 0, err
     _same_results(out, cli_run)
