@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import random
 import shutil
-from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -14,11 +13,10 @@ import pytest
 from deap import benchmarks, tools
 
 from auvtune.errors import ConfigError
-from auvtune.runs.config import DEFAULT_OPTIONS, run_settings
 from auvtune.runs.record import write_run
+from auvtune.settings import run_settings
 from auvtune.tuning.ga import GASettings
 from auvtune.tuning.nsga import ConstrainedFitness, run_nsga
-from auvtune.tuning.objectives import parse_objectives
 from auvtune.tuning.pareto import Pick, choose, knee_index, parse_pick
 from auvtune.tuning.tune import tune
 
@@ -166,8 +164,8 @@ def test_pick_by_bounds_then_the_first_objective():
     ("itae,effort,ms,iae", "expected two or three of"),
 ])
 def test_bad_objectives(text, message):
-    with pytest.raises(ConfigError, match=message):
-        parse_objectives(text)
+    with pytest.raises(ConfigError, match=f"--objectives {text!r}: {message}"):
+        run_settings({"loop": "velocity", "ga": {"objectives": text}})
 
 
 @pytest.mark.parametrize("text, message", [
@@ -188,9 +186,10 @@ def test_bad_pick(text, message):
 SMALL = ["--current", "0.1-4", "--current-levels", "2", "--horizon", "200",
          "--current-time", "100", "--population", "12", "--generations", "3", "--seed", "4",
          "--objectives", "itae,effort"]
-SMALL_OPTIONS = {"loop": "velocity", "current": "0.1-4", "current_levels": 2, "horizon": 200.0,
-                 "current_time": 100.0, "population": 12, "generations": 3, "seed": 4,
-                 "objectives": "itae,effort"}
+SMALL_OPTIONS = {"loop": "velocity", "seed": 4,
+                 "scenario": {"current": "0.1-4", "current_levels": 2, "horizon": 200.0,
+                              "current_time": 100.0},
+                 "ga": {"population": 12, "generations": 3, "objectives": "itae,effort"}}
 RESULTS = ("pareto.csv", "gains.csv", "ga_log.csv", "response.csv")
 
 
@@ -239,11 +238,11 @@ def test_cli_writes_the_picture_and_the_log(cli_run):
     log = pd.read_csv(cli_run / "ga_log.csv")
     assert list(log.columns)[-1] == "front_size" and len(log) == 4
     recorded = json.loads((cli_run / "run.json").read_text(encoding="utf-8"))
-    assert recorded["settings"]["objectives"] == ["itae", "effort"]
+    assert recorded["settings"]["ga"]["objectives"] == ["itae", "effort"]
 
 
 def test_same_seed_gives_identical_pareto_csv(vehicle, cli_run, tmp_path):
-    settings = run_settings({**DEFAULT_OPTIONS, **SMALL_OPTIONS})
+    settings = run_settings(SMALL_OPTIONS)
     write_run(tune(vehicle, settings), tmp_path, command_line=[], vehicle_path="v",
               plots=False)
     _same_results(tmp_path, cli_run)
@@ -251,10 +250,9 @@ def test_same_seed_gives_identical_pareto_csv(vehicle, cli_run, tmp_path):
 
 def test_objectives_the_scenarios_cannot_measure_are_refused():
     with pytest.raises(ConfigError, match="--objectives noise needs sensor noise"):
-        run_settings({**DEFAULT_OPTIONS, **SMALL_OPTIONS, "objectives": "itae,noise"})
+        run_settings(SMALL_OPTIONS, ga={"population": 12, "objectives": "itae,noise"})
     with pytest.raises(ConfigError, match="recovery needs a current step"):
-        replace(run_settings({**DEFAULT_OPTIONS, "loop": "pitch"}),
-                objectives=("itae", "recovery"))
+        run_settings({"loop": "pitch", "ga": {"objectives": ["itae", "recovery"]}})
 
 
 def test_cli_resume_after_ctrl_c_gives_the_same_front(run_cli, cli_run, tmp_path, monkeypatch):
@@ -277,7 +275,7 @@ def test_cli_resume_after_ctrl_c_gives_the_same_front(run_cli, cli_run, tmp_path
     assert saved["ga"]["generation"] == 1 and len(saved["ga"]["population"][0]) == 6
     # a checkpoint whose rows do not match its objectives is refused, not resumed
     shutil.copytree(out, tmp_path / "edited")
-    saved["options"]["objectives"] = None
+    saved["settings"]["ga"]["objectives"] = []
     (tmp_path / "edited" / "checkpoint.json").write_text(json.dumps(saved))
     code, _, err = run_cli("velocity", "--resume", str(tmp_path / "edited"))
     assert code == 1 and "an individual has 6 numbers, expected 5 for 1 objective(s)" in err

@@ -7,17 +7,20 @@ import pandas as pd
 import pytest
 import scipy.signal
 
+from auvtune.errors import ConfigError
 from auvtune.loop.discrete import DiscreteLoop, discretise
 from auvtune.loop.plants import build_loop
+from auvtune.settings import GAOptions, RunSettings, ScenarioSettings
+from auvtune.settings.fields import parse_current
 from auvtune.sim.cost import cost_bound, integral_costs, penalised
-from auvtune.sim.disturbances import WaveSpec, wave_filter, wave_realisation
+from auvtune.sim.disturbances import wave_filter, wave_gain, wave_realisation
 from auvtune.sim.reference import reference_costs
-from auvtune.sim.scenarios import ScenarioSpec, build_scenarios, parse_current
+from auvtune.sim.scenarios import build_scenarios
 from auvtune.sim.simulate import Scenarios, simulate_batch
 from auvtune.tuning.ga import GASettings, run_ga
-from auvtune.tuning.tune import GA_LOG_COLUMNS, GAINS_COLUMNS, RESPONSE_COLUMNS, RunSettings, tune
+from auvtune.tuning.tune import tune
 
-SMALL_GA = GASettings(population=12, generations=4)
+SMALL_GA = GAOptions(population=12, generations=4)
 
 
 def test_ga_finds_known_optimum():
@@ -36,8 +39,9 @@ def test_ga_same_seed_same_result_and_no_global_trace():
     before = random.random()
     random.seed(123)
     f = lambda x: np.abs(x - 1).sum(axis=1)  # noqa: E731
-    a = run_ga(f, np.array([[0.0, 3.0]] * 3), SMALL_GA, seed=7)
-    b = run_ga(f, np.array([[0.0, 3.0]] * 3), SMALL_GA, seed=7)
+    size = GASettings(population=12, generations=4)
+    a = run_ga(f, np.array([[0.0, 3.0]] * 3), size, seed=7)
+    b = run_ga(f, np.array([[0.0, 3.0]] * 3), size, seed=7)
     assert np.array_equal(a.best, b.best) and a.log == b.log
     assert random.random() == before  # the caller's random state is restored
 
@@ -84,7 +88,7 @@ def test_penalty_is_finite_and_worse_than_bounded_runs():
 @pytest.fixture(scope="module")
 def velocity_case(vehicle):
     loop = build_loop(vehicle, "velocity")
-    spec = ScenarioSpec(horizon=60.0, currents=parse_current("0.1-4", 3), current_time=30.0)
+    spec = ScenarioSettings(horizon=60.0, current="0.1-4", current_levels=3, current_time=30.0)
     scenarios = build_scenarios(loop, spec, vehicle.environment.cruise_speed,
                                 np.random.default_rng(0))
     return loop, discretise(loop, spec.dt), scenarios
@@ -95,6 +99,30 @@ def test_batched_matches_reference_evaluator(velocity_case):
     gains = np.random.default_rng(5).uniform([0, 0, 0], [80, 20, 20], size=(4, 3))
     batched = simulate_batch(model, gains, scenarios, filter_bandwidth=20.0, saturate=False)
     reference = reference_costs(loop, model.dt, gains, scenarios, filter_bandwidth=20.0)
+    for name in ("itae", "iae", "ise", "itse"):
+        assert batched.costs[name] == pytest.approx(reference[name], rel=1e-8)
+
+
+@pytest.mark.parametrize("loop_name", ["roll", "pitch"])
+@pytest.mark.parametrize("derivative", ["error", "measurement"])
+def test_roll_and_pitch_match_reference_evaluator(vehicle, loop_name, derivative):
+    """Against waves and against a 5 deg step (two scenarios), the batched evaluator's linear
+    loop equals python-control's (auvtune.sim.reference: c2d of the full plant,
+    interconnect, forced_response) for stabilising gains around the paper's scale."""
+    loop = build_loop(vehicle, loop_name)
+    rng = np.random.default_rng(0)
+    step = build_scenarios(loop, ScenarioSettings(horizon=30.0), 0.0, rng)
+    waves = build_scenarios(loop, ScenarioSettings(horizon=30.0, wave=True), 0.0, rng)
+    scenarios = Scenarios(time=step.time,
+                          reference=np.vstack([step.reference, waves.reference]),
+                          disturbance=np.vstack([step.disturbance, waves.disturbance]),
+                          names=step.names + waves.names, error_bound=step.error_bound)
+    gains = np.random.default_rng(7).uniform([5, 0, 1], [40, 10, 20], size=(4, 3))
+    options = dict(filter_bandwidth=20.0, setpoint_weight=0.7, derivative=derivative)
+    model = discretise(loop, 0.05)
+    batched = simulate_batch(model, gains, scenarios, saturate=False, **options)
+    assert not batched.diverged.any()
+    reference = reference_costs(loop, model.dt, gains, scenarios, **options)
     for name in ("itae", "iae", "ise", "itse"):
         assert batched.costs[name] == pytest.approx(reference[name], rel=1e-8)
 
@@ -111,7 +139,7 @@ def test_unstable_candidate_gets_finite_penalty(velocity_case):
 def test_wave_spectrum_matches_filter():
     """Welch estimate of a long record (one-sided, per Hz) against Fossen's convention: the
     one-sided spectrum per rad/s is |h(j w)|^2, i.e. 2 pi |h|^2 per Hz."""
-    spec = WaveSpec(form="paper")
+    spec = ScenarioSettings(wave=True, wave_form="paper")
     dt = 0.1
     time = np.arange(200_000) * dt
     record = wave_realisation(spec, time, np.random.default_rng(1))
@@ -126,11 +154,11 @@ def test_wave_spectrum_matches_filter():
 
 
 def test_paper_wave_form_has_no_zero_at_origin():
-    fossen = wave_filter(WaveSpec(form="paper"))
-    paper = wave_filter(WaveSpec(form="eq46"))
+    fossen = wave_filter(ScenarioSettings(wave=True, wave_form="paper"))
+    paper = wave_filter(ScenarioSettings(wave=True, wave_form="eq46"))
     assert abs(np.asarray(fossen(1e-6j)).item()) < 1e-3
     assert abs(np.asarray(paper(0j)).item()) == pytest.approx(
-        WaveSpec(form="paper").gain / 0.7302**2)
+        wave_gain(ScenarioSettings(wave=True, wave_form="paper")) / 0.7302**2)
 
 
 @pytest.mark.parametrize(
@@ -143,7 +171,6 @@ def test_paper_wave_form_has_no_zero_at_origin():
     ],
 )
 def test_bad_current(text, levels, message):
-    from auvtune.errors import ConfigError
 
     with pytest.raises(ConfigError) as info:
         parse_current(text, levels)
@@ -156,9 +183,9 @@ def test_current_levels():
 
 
 @pytest.mark.parametrize("loop, scenario", [
-    ("velocity", ScenarioSpec(horizon=80.0, currents=(1.0, 3.0), current_time=40.0)),
-    ("roll", ScenarioSpec(horizon=60.0, wave=WaveSpec())),
-    ("pitch", ScenarioSpec(horizon=60.0, wave=WaveSpec())),
+    ("velocity", ScenarioSettings(horizon=80.0, current=(1.0, 3.0), current_time=40.0)),
+    ("roll", ScenarioSettings(horizon=60.0, wave=True)),
+    ("pitch", ScenarioSettings(horizon=60.0, wave=True)),
 ])
 def test_ga_no_worse_than_feasible_baseline_and_paper(vehicle, loop, scenario):
     # the GA is constrained (Ms <= 2, stable): it must beat the seeds that meet the same
@@ -169,16 +196,14 @@ def test_ga_no_worse_than_feasible_baseline_and_paper(vehicle, loop, scenario):
     for source in ("baseline", "paper"):
         if table.loc[source, "feasible"]:
             assert table.loc["ga", "cost"] <= table.loc[source, "cost"]
-    assert list(result.gains.columns) == GAINS_COLUMNS
-    assert list(result.response.columns) == RESPONSE_COLUMNS
-    assert list(result.ga_log.columns) == GA_LOG_COLUMNS
+    # the columns: tests/test_golden.py, against README's list
     assert set(result.response["source"]) == {"ga", "baseline", "paper", "open_loop"}
 
 
 def test_velocity_with_current_and_waves(vehicle):
     loop = build_loop(vehicle, "velocity")
-    spec = ScenarioSpec(horizon=60.0, currents=(0.5, 2.0), current_time=30.0, wave=WaveSpec(),
-                        wave_realisations=2)
+    spec = ScenarioSettings(horizon=60.0, current=(0.5, 2.0), current_time=30.0, wave=True,
+                            wave_realisations=2)
     scenarios = build_scenarios(loop, spec, vehicle.environment.cruise_speed,
                                 np.random.default_rng(0))
     assert scenarios.names[1] == "current 0.5 m/s at 30 s, waves #2"
@@ -190,29 +215,27 @@ def test_velocity_with_current_and_waves(vehicle):
     assert not np.array_equal(scenarios.disturbance[0], scenarios.disturbance[1])
 
 
-def test_effort_weight_adds_the_control_variation(vehicle):
-    scenario = ScenarioSpec(horizon=40.0, wave=WaveSpec())
-    result = tune(vehicle, RunSettings(loop="pitch", scenario=scenario, ga=SMALL_GA,
-                                       effort_weight=2.0))
-    for row in result.gains.to_dict("records"):
-        assert row["cost"] == pytest.approx(row["itae"] + 2.0 * row["control_tv"], rel=1e-12)
-    with pytest.raises(Exception, match="--effort-weight must be >= 0"):
-        RunSettings(loop="pitch", effort_weight=-1.0)
-
-
-def test_same_seed_identical_gains_csv(vehicle, tmp_path):
+def test_same_seed_identical_files_other_seed_other_search(vehicle, tmp_path):
     from auvtune.runs.record import write_run
 
-    settings = RunSettings(loop="pitch", scenario=ScenarioSpec(horizon=40.0, wave=WaveSpec()),
+    settings = RunSettings(loop="pitch", scenario=ScenarioSettings(horizon=40.0, wave=True),
                            ga=SMALL_GA, seed=11)
     for name in ("a", "b"):
         write_run(tune(vehicle, settings), tmp_path / name, command_line=[],
                   vehicle_path="default", plots=False)
-    assert (tmp_path / "a" / "gains.csv").read_bytes() == (tmp_path / "b" / "gains.csv").read_bytes()
+    for file in ("gains.csv", "ga_log.csv", "response.csv"):
+        assert (tmp_path / "a" / file).read_bytes() == (tmp_path / "b" / file).read_bytes()
+    # another seed is another search (and another wave record): the GA's gains and its
+    # log differ, not only the seed column
     other = RunSettings(loop="pitch", scenario=settings.scenario, ga=SMALL_GA, seed=12)
     write_run(tune(vehicle, other), tmp_path / "c", command_line=[],
               vehicle_path="default", plots=False)
-    assert (tmp_path / "c" / "gains.csv").read_bytes() != (tmp_path / "a" / "gains.csv").read_bytes()
+    first, second = (pd.read_csv(tmp_path / name / "gains.csv").set_index("source")
+                     for name in ("a", "c"))
+    gains = ["kp", "ki", "kd"]
+    assert not np.array_equal(first.loc["ga", gains], second.loc["ga", gains])
+    first_log, second_log = (pd.read_csv(tmp_path / name / "ga_log.csv") for name in ("a", "c"))
+    assert not first_log["mean"].equals(second_log["mean"])
 
 
 def test_cli_tuning_run_writes_documented_files(run_cli, tmp_path):
@@ -230,7 +253,8 @@ def test_cli_tuning_run_writes_documented_files(run_cli, tmp_path):
 
     manifest = json.loads((out / "run.json").read_text())
     assert manifest["seed"] == 0 and "deap" in manifest["versions"]
-    assert manifest["settings"]["scenario"]["currents"] == [0.5, 2.0]
+    assert manifest["settings"]["scenario"]["current"] == "0.5-2"
+    assert manifest["currents"] == [0.5, 2.0]
 
 
 def test_cli_simulate_paper_gains(run_cli, tmp_path):
@@ -238,9 +262,11 @@ def test_cli_simulate_paper_gains(run_cli, tmp_path):
     code, _, err = run_cli("simulate", "roll", "--wave", "--gains", "78.35,0.249,131.53",
                            "--horizon", "40", "--out", str(out), "--no-plots")
     assert code == 0, err
-    gains = pd.read_csv(out / "gains.csv")
-    assert list(gains["source"]) == ["baseline", "paper", "user"]
-    assert gains.loc[2, "kp"] == 78.35
+    gains = pd.read_csv(out / "gains.csv").set_index("source")
+    assert list(gains.index) == ["baseline", "paper", "user"]
+    # the user's gains are Eq. 62's, which the paper row carries too: same loop, same results
+    columns = ["kp", "ki", "kd", "cost", "itae", "control_tv", "spectral_radius", "diverged"]
+    assert gains.loc["user", columns].equals(gains.loc["paper", columns])
 
 
 @pytest.mark.parametrize("args, message", [
@@ -252,7 +278,7 @@ def test_cli_simulate_paper_gains(run_cli, tmp_path):
     (["roll", "--current", "1"], "error: --current applies to the velocity loop"),
     (["velocity", "--cost", "foo"], "error: --cost 'foo': expected one of itae, iae, ise, itse"),
     (["velocity", "--bounds", "1:0,0:1,0:1"], "error: --bounds '1:0,0:1,0:1': need 0 <= LOW < HIGH"),
-    (["simulate", "yaw", "--gains", "1,2,3"], "error: unknown loop 'yaw': expected one of velocity, roll, pitch"),
+    (["simulate", "yaw", "--gains", "1,2,3"], "error: unknown loop 'yaw': expected one of velocity, roll, pitch (see 'auvtune simulate --help')"),
 ])
 def test_bad_tuning_options_write_nothing(run_cli, tmp_path, args, message):
     out = tmp_path / "never"
@@ -276,9 +302,26 @@ def test_minimal_realisation_keeps_the_input_output_map(vehicle):
         assert reduced == pytest.approx(full, rel=1e-9)
 
 
-def test_discretised_loop_is_quasi_triangular(velocity_case):
-    _, model, _ = velocity_case
-    below = np.tril(model.ad, -2)
-    assert np.all(below == 0.0)
+@pytest.mark.parametrize("loop_name", ["velocity", "roll", "pitch"])
+def test_discretised_loop_is_the_zero_order_hold_of_the_plant(vehicle, loop_name):
+    """The kernel steps ``ad`` row i from ``first_column[i]`` on. Whatever was dropped below
+    the quasi-triangle, the stepped loop must be the plant's zero-order hold: its Markov
+    parameters c ad^k b equal those of python-control's c2d of the full (unreduced,
+    untransformed) plant, for the command and the disturbance."""
+    import control as ct
+
+    loop = build_loop(vehicle, loop_name)
+    dt = 0.05
+    model = discretise(loop, dt)
+    full = ct.c2d(ct.ss(loop.plant.A, loop.plant.B, loop.plant.C, loop.plant.D), dt, "zoh")
+    stepped = np.zeros_like(model.ad)  # the matrix the kernel multiplies by
     for i, first in enumerate(model.first_column):
-        assert np.all(model.ad[i, :first] == 0.0)
+        stepped[i, first:] = model.ad[i, first:]
+    for column, b in ((0, model.bu), (1, model.bd)):
+        x_ref = full.B[:, column]
+        x = b
+        scale = abs(full.C @ x_ref).max() + 1e-300
+        for _ in range(400):  # 20 s of impulse response
+            assert float(model.c @ x) == pytest.approx(float((full.C @ x_ref)[0]),
+                                                       abs=1e-9 * scale)
+            x, x_ref = stepped @ x, full.A @ x_ref

@@ -13,6 +13,8 @@
 - ``noise``: the worst scenario's control RMS [actuator unit] under the sensor noise of
   ``--sensor-noise`` (which must be > 0).
 
+The names and their text form are the settings' (:mod:`auvtune.settings.objectives`).
+
 A diverged simulation's effort and noise get the finite penalty of the integral costs:
 ``bound * (2 - t_div / T)``, with ``bound`` what a saturated command can reach
 (``2 limit`` per step for the variation, ``limit`` for the RMS), so it stays worse than
@@ -26,53 +28,19 @@ from collections.abc import Callable
 
 import numpy as np
 
-from auvtune.errors import ConfigError
 from auvtune.loop.sampled import constraint_metrics, plant_on_grid
+from auvtune.settings.objectives import OBJECTIVES, parse_objectives
 from auvtune.sim.cost import COSTS, combine_costs
-from auvtune.tuning.constraints import UNSTABLE, violation
+from auvtune.tuning.constraints import UNSTABLE, Constraints, violation
 
 __all__ = ["OBJECTIVES", "make_objectives", "parse_objectives"]
-
-OBJECTIVES = (*COSTS, "effort", "ms", "recovery", "noise")
-
-
-def parse_objectives(text: str | list | tuple | None) -> tuple[str, ...]:
-    """``"itae,effort"`` -> ("itae", "effort"): two or three distinct names of
-    :data:`OBJECTIVES`; ``None`` or ``""`` -> () (single-objective tuning)."""
-    if text is None or (isinstance(text, str) and not text.strip()):
-        return ()
-    names = [part.strip() for part in text.split(",")] if isinstance(text, str) else [
-        str(part).strip() for part in text]
-    shown = ",".join(names)
-    for name in names:
-        if name not in OBJECTIVES:
-            raise ConfigError(f"--objectives {shown!r}: unknown objective {name!r}: expected "
-                              f"two or three of {', '.join(OBJECTIVES)}")
-    if len(set(names)) != len(names):
-        raise ConfigError(f"--objectives {shown!r}: an objective is named twice")
-    if not 2 <= len(names) <= 3:
-        raise ConfigError(f"--objectives {shown!r}: expected two or three of "
-                          f"{', '.join(OBJECTIVES)}, got {len(names)}")
-    return tuple(names)
-
-
-def check_objectives(objectives: tuple[str, ...], *, currents: bool, sensor_noise: float
-                     ) -> None:
-    """Refuse objectives that the run's scenarios cannot measure."""
-    if "recovery" in objectives and not currents:
-        raise ConfigError("--objectives recovery needs a current step (--current): recovery "
-                          "is measured from it")
-    if "noise" in objectives and not sensor_noise > 0:
-        raise ConfigError("--objectives noise needs sensor noise (--sensor-noise > 0): it "
-                          "is the control RMS under that noise")
-
 
 def _penalised(value, result, bound: float, horizon: float) -> np.ndarray:
     late = np.clip(result.divergence_time, 0.0, horizon) / horizon
     return np.where(result.diverged, bound * (2.0 - late), value)
 
 
-def make_objectives(model, settings, evaluate, scenarios
+def make_objectives(model, settings, evaluate, scenarios, constraints: Constraints
                     ) -> Callable[..., np.ndarray]:
     """``objectives(gains (P, 3), every=False) -> (P, 1 + M)`` rows
     ``[violation, f_1, ..., f_M]`` for ``settings.objectives``.
@@ -83,7 +51,6 @@ def make_objectives(model, settings, evaluate, scenarios
     (for the gains marked on the front) or a recovery constraint needs every simulation.
     """
     names = settings.objectives
-    constraints = settings.constraints
     plant = plant_on_grid(model)
     horizon = float(scenarios.time[-1] + model.dt)
     steps = scenarios.time.size

@@ -19,7 +19,6 @@ The chosen point (``--pick``), among the feasible non-dominated candidates:
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -28,6 +27,8 @@ import pandas as pd
 
 from auvtune.errors import ConfigError
 from auvtune.loop.pid import PIDGains
+from auvtune.settings.objectives import parse_pick as settings_pick
+from auvtune.tuning.ga import GASettings
 from auvtune.tuning.nsga import ALGORITHMS, front_ranks, run_nsga
 from auvtune.tuning.objectives import make_objectives
 
@@ -35,7 +36,6 @@ __all__ = ["FRONT_EXTRA_COLUMNS", "FrontOutcome", "Pick", "choose", "front_colum
            "knee_index", "parse_pick", "tune_front"]
 
 FRONT_EXTRA_COLUMNS = ["feasible", "violation", "rank", "crowding_distance", "chosen"]
-_BOUND = re.compile(r"^\s*([a-z]+)\s*(<=|>=|<|>)\s*([^\s<>=]+)\s*$")
 _COMPARE: dict[str, Callable[[np.ndarray, float], np.ndarray]] = {
     "<=": np.less_equal, "<": np.less, ">=": np.greater_equal, ">": np.greater}
 
@@ -59,27 +59,10 @@ class Pick:
 
 def parse_pick(text: str, objectives: tuple[str, ...]) -> Pick:
     """``"knee"`` or ``"ms<=1.6,effort<=50"`` (bounds on names among ``objectives``)."""
-    if text.strip() == "knee":
-        return Pick()
-    expected = ("expected knee, or bounds such as 'ms<=1.6,effort<=50' on the run's "
-                f"objectives ({', '.join(objectives)})")
-    bounds = []
-    for part in text.split(","):
-        match = _BOUND.match(part)
-        if match is None:
-            raise ConfigError(f"--pick {text!r}: {expected}")
-        name, operator, number = match.groups()
-        if name not in objectives:
-            raise ConfigError(f"--pick {text!r}: {name!r} is not an objective of the run: "
-                              f"{expected}")
-        try:
-            value = float(number)
-        except ValueError:
-            raise ConfigError(f"--pick {text!r}: {number!r} is not a number: {expected}") from None
-        if not np.isfinite(value):
-            raise ConfigError(f"--pick {text!r}: the bound must be finite")
-        bounds.append((name, operator, value))
-    return Pick(tuple(bounds))
+    try:
+        return Pick(settings_pick(text, objectives))
+    except ValueError as exc:
+        raise ConfigError(f"--pick {exc}") from None
 
 
 def knee_index(values: np.ndarray) -> int:
@@ -133,21 +116,25 @@ class FrontOutcome:
     violation: float = 0.0
 
 
-def tune_front(problem, settings, seeds: list[np.ndarray], *, on_generation=None,
-               checkpoint=None, resume=None) -> FrontOutcome:
+def tune_front(problem, settings, seeds: list[np.ndarray], constraints, *,
+               on_generation=None, checkpoint=None, resume=None) -> FrontOutcome:
     """Run NSGA-II/III on ``problem`` (:class:`auvtune.tuning.tune.TuningProblem`) for
-    ``settings.objectives`` and choose a point by ``settings.pick``.
+    ``settings.objectives`` under ``constraints`` (:class:`auvtune.tuning.constraints.Constraints`)
+    and choose a point by ``settings.pick``.
 
     The table holds the distinct individuals of the final population, ranked again
     among themselves (rank 1: non-dominated), sorted by rank and then by the objectives.
     """
     names = tuple(settings.objectives)
     pick = parse_pick(settings.pick, names)
-    objectives = make_objectives(problem.model, settings, problem.evaluate, problem.scenarios)
+    objectives = make_objectives(problem.model, settings, problem.evaluate, problem.scenarios,
+                                 constraints)
     gene_map = problem.gene_map
     genes = np.array([[0.0, 1.0]] * 3)
     result = run_nsga(lambda g: objectives(gene_map.gains(g)), genes, len(names),
-                      settings.ga, settings.seed, initial=seeds, on_generation=on_generation,
+                      GASettings(population=settings.ga.population,
+                                 generations=settings.ga.generations),
+                      settings.seed, initial=seeds, on_generation=on_generation,
                       checkpoint=checkpoint, resume=resume)
     _, first = np.unique(result.genes, axis=0, return_index=True)
     unique = np.sort(first)  # population order, duplicates dropped
