@@ -275,7 +275,7 @@ def test_cli_resume_after_ctrl_c_gives_the_same_front(run_cli, cli_run, tmp_path
     assert saved["ga"]["generation"] == 1 and len(saved["ga"]["population"][0]) == 6
     # a checkpoint whose rows do not match its objectives is refused, not resumed
     shutil.copytree(out, tmp_path / "edited")
-    saved["settings"]["ga"]["objectives"] = []
+    saved["settings"]["ga"]["objectives"] = None
     (tmp_path / "edited" / "checkpoint.json").write_text(json.dumps(saved))
     code, _, err = run_cli("velocity", "--resume", str(tmp_path / "edited"))
     assert code == 1 and "an individual has 6 numbers, expected 5 for 1 objective(s)" in err

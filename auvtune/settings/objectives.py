@@ -17,11 +17,11 @@ OBJECTIVES = ("itae", "iae", "ise", "itse", "effort", "ms", "recovery", "noise")
 _BOUND = re.compile(r"^\s*([a-z]+)\s*(<=|>=|<|>)\s*([^\s<>=]+)\s*$")
 
 
-def parse_objectives(value: Any) -> tuple[str, ...]:
+def parse_objectives(value: Any) -> tuple[str, ...] | None:
     """``"itae,effort"`` or ``["itae", "effort"]`` -> ("itae", "effort"): two or three
-    distinct names of :data:`OBJECTIVES`; ``None``, ``""``, ``[]`` -> () (one cost)."""
+    distinct names of :data:`OBJECTIVES`; ``None``, ``""``, ``[]`` -> None (one cost)."""
     if value is None or (isinstance(value, str) and not value.strip()) or value in ((), []):
-        return ()
+        return None
     if isinstance(value, str):
         names = [part.strip() for part in value.split(",")]
     elif isinstance(value, list | tuple) and all(isinstance(v, str) for v in value):
@@ -41,7 +41,7 @@ def parse_objectives(value: Any) -> tuple[str, ...]:
     return tuple(names)
 
 
-Objectives = Annotated[tuple[str, ...], PlainValidator(parse_objectives),
+Objectives = Annotated[tuple[str, ...] | None, PlainValidator(parse_objectives),
                        PlainSerializer(_as_lists, when_used="json")]
 
 

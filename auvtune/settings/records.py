@@ -31,7 +31,7 @@ class _Checkpoint(BaseModel):
             if self.ga.generation > self.settings.ga.generations:
                 raise ValueError(f"generation {self.ga.generation} is beyond "
                                  f"settings.ga.generations {self.settings.ga.generations}")
-            count = len(self.settings.ga.objectives) or 1
+            count = len(self.settings.objectives) or 1
             for row in self.ga.population + self.ga.hall_of_fame:
                 if len(row) != 4 + count:  # genes, violation, cost or objectives
                     raise ValueError(f"an individual has {len(row)} numbers, expected "

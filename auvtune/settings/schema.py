@@ -59,7 +59,7 @@ class GAOptions(Section):
         None, "Gain bounds LOW:HIGH for kp,ki,kd, e.g. 0:100,0:20,0:50 (default: 0, and "
               "1e-3x to 1000x the larger of the baseline and paper gains on a log scale).")
     objectives: Objectives = option(
-        (), "Multi-objective tuning: two or three of itae, iae, ise, itse, effort, ms, "
+        None, "Multi-objective tuning: two or three of itae, iae, ise, itse, effort, ms, "
             "recovery, noise (NSGA-II, NSGA-III), e.g. itae,effort; writes pareto.csv and "
             "pareto.png.")
     pick: Pick = option(
@@ -157,7 +157,7 @@ class RunSettings(Section):
 
     def _check_objectives(self) -> None:
         """What multi-objective tuning needs of the rest of the run."""
-        objectives, pick = self.ga.objectives, self.ga.pick
+        objectives, pick = self.objectives, self.ga.pick
         if not objectives:
             if pick.strip() != "knee":
                 raise ConfigError(f"--pick {pick!r} chooses from a Pareto front: it needs "
@@ -182,7 +182,7 @@ class RunSettings(Section):
     @property
     def objectives(self) -> tuple[str, ...]:
         """The objectives of multi-objective tuning; () for one cost."""
-        return self.ga.objectives
+        return self.ga.objectives or ()
 
     @property
     def pick(self) -> str:
