@@ -13,10 +13,9 @@ from __future__ import annotations
 
 import argparse
 import time
-from dataclasses import replace
 
 from auvtune.model.vehicle import load_vehicle
-from auvtune.runs.config import DEFAULT_OPTIONS, run_settings
+from auvtune.settings import run_settings
 from auvtune.tuning import tune as tuning
 
 
@@ -25,9 +24,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     vehicle = load_vehicle()
-    base = run_settings({**DEFAULT_OPTIONS, "loop": "velocity", "current": "0.1-4"})
-    cases = {"itae": (), "itae,effort": ("itae", "effort"),
-             "itae,effort,ms": ("itae", "effort", "ms")}
+    cases = {name: run_settings(loop="velocity", scenario={"current": "0.1-4"},
+                                ga={"objectives": name if "," in name else None})
+             for name in ("itae", "itae,effort", "itae,effort,ms")}
     real = tuning.make_evaluator
     spent = [0.0]
 
@@ -44,13 +43,13 @@ def main() -> None:
         return timed
 
     tuning.make_evaluator = timed_evaluator
-    tuning.tune(vehicle, base)  # compile and warm the caches
+    tuning.tune(vehicle, cases["itae"])  # compile and warm the caches
     best = {}
     for _ in range(args.repeats):
-        for name, objectives in cases.items():
+        for name, settings in cases.items():
             spent[0] = 0.0
             start = time.perf_counter()
-            result = tuning.tune(vehicle, replace(base, objectives=objectives))
+            result = tuning.tune(vehicle, settings)
             elapsed = time.perf_counter() - start
             if name not in best or elapsed < best[name][0]:
                 best[name] = (elapsed, spent[0], result.evaluations)
