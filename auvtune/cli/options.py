@@ -79,6 +79,8 @@ NoConstraints = run_option("no_constraints", bool)
 SensorNoise = run_option("sensor_noise", float)
 Derivative = run_option("derivative", str)
 SetpointWeight = run_option("setpoint_weight", float)
+Objectives = run_option("objectives", str | None)
+Pick = run_option("pick", str)
 Gains = run_option("gains", list[str] | None)
 Vehicle = run_option("vehicle", Path | None)
 

@@ -79,6 +79,8 @@ def tune_command(
     sensor_noise: o.SensorNoise = D.sensor_noise,
     derivative: o.Derivative = D.derivative,
     setpoint_weight: o.SetpointWeight = D.setpoint_weight,
+    objectives: o.Objectives = None,
+    pick: o.Pick = D.pick,
     gains: o.Gains = None,
     vehicle: o.Vehicle = D.vehicle,
     out: o.RunOut = None,
@@ -111,8 +113,9 @@ def tune_command(
         def on_generation(entry: dict) -> None:
             evaluated[0] += entry["evaluations"]
             rate = evaluated[0] / max(clock.perf_counter() - started, 1e-9)
+            front = f"front {entry['front_size']}  " if "front_size" in entry else ""
             progress.update(task, completed=entry["generation"] + 1,
-                            info=f"best {entry['best']:.4g}  mean {entry['mean']:.3g}  "
+                            info=f"{front}best {entry['best']:.4g}  mean {entry['mean']:.3g}  "
                                  f"{rate:.0f} eval/s")
 
         # Ctrl-C surfaces as auvtune.errors.Interrupted, saying what was kept
@@ -121,6 +124,13 @@ def tune_command(
                              command_line=["auvtune", *sys.argv[1:]], plots=not no_plots,
                              on_generation=on_generation, loop=loop)
     _print_gains(result, console)
+    if result.pareto is not None:
+        front = result.pareto[(result.pareto["rank"] == 1) & result.pareto["feasible"]]
+        names, pick = result.settings.objectives, result.settings.pick
+        chosen = ("the front's knee" if pick.strip() == "knee"
+                  else f"the best {names[0]} with {pick}")
+        console.print(f"Pareto front ({', '.join(names)}): {len(front)} feasible "
+                      f"non-dominated gain sets in pareto.csv; ga: {chosen}")
     for note in [*result.notes, *near_bound_notes(result)]:
         console.print(f"note: {note}")
     console.print(f"{result.elapsed_s:.1f} s, {result.evaluations} evaluations; "

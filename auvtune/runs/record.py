@@ -1,9 +1,10 @@
-"""What a tuning run's folder holds: gains.csv, response.csv, ga_log.csv, the plots and
-run.json, each written atomically, run.json last."""
+"""What a tuning run's folder holds: gains.csv, response.csv, ga_log.csv (and pareto.csv for
+multi-objective runs), the plots and run.json, each written atomically, run.json last."""
 
 from __future__ import annotations
 
 import platform
+import threading
 from importlib import metadata
 from pathlib import Path
 
@@ -11,6 +12,10 @@ from auvtune.runs.folders import csv_text, write_csv, write_json, write_text
 from auvtune.tuning.tune import RunResult
 
 __all__ = ["write_run"]
+
+# Matplotlib is not thread-safe (its text parser is shared): runs in the threads of one
+# process (a Dask worker's) draw their figures one at a time
+_DRAWING = threading.Lock()
 
 
 def _versions() -> dict[str, str]:
@@ -36,16 +41,23 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
     write_csv(folder / "gains.csv", result.gains)
     write_text(folder / "response.csv", csv_text(result.response))  # fast, same bytes
     write_csv(folder / "ga_log.csv", result.ga_log)
+    if result.pareto is not None:
+        write_csv(folder / "pareto.csv", result.pareto)
     if plots:
-        from auvtune.plots import convergence_png, response_png
+        from auvtune.plots import convergence_png, pareto_png, response_png
 
         unit = result.loop.units[result.loop.output]
-        response_png(result.response, folder / "response.png",
-                     f"{result.loop.name} loop: {result.loop.output} response",
-                     f"{result.loop.output} [{unit}]")
-        if not result.ga_log.empty:
-            convergence_png(result.ga_log, folder / "convergence.png",
-                            f"GA convergence ({result.loop.name})", settings.cost.upper())
+        with _DRAWING:
+            response_png(result.response, folder / "response.png",
+                         f"{result.loop.name} loop: {result.loop.output} response",
+                         f"{result.loop.output} [{unit}]")
+            if not result.ga_log.empty:
+                convergence_png(result.ga_log, folder / "convergence.png",
+                                f"GA convergence ({result.loop.name})",
+                                (settings.objectives or (settings.cost,))[0].upper())
+            if result.pareto is not None:
+                pareto_png(result.pareto, result.pareto_marks, settings.objectives,
+                           folder / "pareto.png", f"{result.loop.name} loop: Pareto front")
     write_json(folder / "run.json", {
         "settings": settings.dump(), "bounds": result.bounds.tolist(),
         "currents": list(settings.scenario.currents), "scenarios": result.scenarios.names,

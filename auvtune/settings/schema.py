@@ -40,6 +40,7 @@ from auvtune.settings.base import (  # noqa: F401 (the schema's names, in one pl
     partial,
 )
 from auvtune.settings.fields import Bounds, Count, GainSets, Number, Override, option
+from auvtune.settings.objectives import Objectives, Pick, parse_pick
 from auvtune.settings.scenario import ScenarioSettings
 
 __all__ = ["COMBINE", "COSTS", "DERIVATIVE_MODES", "INNER_LOOPS", "LOOPS", "SPECTRA",
@@ -57,6 +58,13 @@ class GAOptions(Section):
     bounds: Bounds = option(
         None, "Gain bounds LOW:HIGH for kp,ki,kd, e.g. 0:100,0:20,0:50 (default: 0, and "
               "1e-3x to 1000x the larger of the baseline and paper gains on a log scale).")
+    objectives: Objectives = option(
+        None, "Multi-objective tuning: two or three of itae, iae, ise, itse, effort, ms, "
+            "recovery, noise (NSGA-II, NSGA-III), e.g. itae,effort; writes pareto.csv and "
+            "pareto.png.")
+    pick: Pick = option(
+        "knee", "With --objectives, the front's point that becomes the ga gains: knee, or "
+                "bounds on objectives then the best first one, e.g. 'ms<=1.6'.")
 
 
 class ControllerSettings(Section):
@@ -139,12 +147,47 @@ class RunSettings(Section):
         if self.constraints.max_recovery is not None and self.scenario.current is None:
             raise ConfigError("--max-recovery needs a current step (--current): recovery is "
                               "measured from it")
+        self._check_objectives()
         if self.scenario.scenario_count > limits.MAX_SCENARIOS:
             raise ConfigError(f"--current-levels x --wave-realisations = "
                               f"{self.scenario.scenario_count:,} scenarios, above the limit of "
                               f"{limits.MAX_SCENARIOS:,} (see README, Limits)")
         self.estimate()  # refuses a run beyond the memory limit
         return self
+
+    def _check_objectives(self) -> None:
+        """What multi-objective tuning needs of the rest of the run."""
+        objectives, pick = self.objectives, self.ga.pick
+        if not objectives:
+            if pick.strip() != "knee":
+                raise ConfigError(f"--pick {pick!r} chooses from a Pareto front: it needs "
+                                  "--objectives")
+            return
+        if "recovery" in objectives and self.scenario.current is None:
+            raise ConfigError("--objectives recovery needs a current step (--current): "
+                              "recovery is measured from it")
+        if "noise" in objectives and not self.scenario.sensor_noise > 0:
+            raise ConfigError("--objectives noise needs sensor noise (--sensor-noise > 0): it "
+                              "is the control RMS under that noise")
+        try:
+            parse_pick(pick, objectives)
+        except ValueError as exc:
+            raise ConfigError(f"--pick {exc}") from None
+        if self.ga.population % 4:
+            algorithm = "NSGA-II" if len(objectives) == 2 else "NSGA-III"
+            raise ConfigError(f"--population must be a multiple of 4 with --objectives (the "
+                              f"tournament of {algorithm} draws fours), got "
+                              f"{self.ga.population}")
+
+    @property
+    def objectives(self) -> tuple[str, ...]:
+        """The objectives of multi-objective tuning; () for one cost."""
+        return self.ga.objectives or ()
+
+    @property
+    def pick(self) -> str:
+        """How the run's gains are chosen from the Pareto front."""
+        return self.ga.pick
 
     def estimate(self, optimise: bool = True) -> limits.RunEstimate:
         """Memory and time the run will need (:func:`auvtune.limits.estimate_run`).

@@ -27,6 +27,7 @@ from auvtune.tuning.constraints import Constraints, violation
 from auvtune.tuning.ga import GASettings, run_ga
 from auvtune.tuning.genes import GeneMap
 from auvtune.tuning.genes import default_bounds as gene_default_bounds
+from auvtune.tuning.pareto import tune_front
 
 __all__ = ["RunSettings", "RunResult", "GAINS_COLUMNS", "RESPONSE_COLUMNS", "GA_LOG_COLUMNS",
            "GENE_BOUNDS", "MARGIN_COLUMNS", "TuningProblem", "default_bounds", "make_evaluator",
@@ -66,6 +67,8 @@ class RunResult:
     evaluations: int
     near_bounds: list[dict] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    pareto: pd.DataFrame | None = None  # multi-objective runs: pareto.csv
+    pareto_marks: dict | None = None  # objectives of the chosen, baseline and paper gains
 
 
 def default_bounds(baseline: PIDGains, paper: PIDGains | None) -> np.ndarray:
@@ -291,7 +294,14 @@ def tune(
     log: list[dict] = []
     notes: list[str] = []
     evaluations = 0
-    if optimise:
+    front = None
+    if optimise and settings.objectives:
+        seeds, notes = problem.seeds()
+        front = tune_front(problem, settings, seeds, constraints_of(settings.constraints),
+                           on_generation=on_generation, checkpoint=checkpoint, resume=resume)
+        gain_sets["ga"], log, evaluations = front.chosen, front.log, front.evaluations
+        notes += front.notes
+    elif optimise:
         seeds, notes = problem.seeds()
         size = GASettings(population=settings.ga.population,
                           generations=settings.ga.generations)
@@ -345,7 +355,8 @@ def tune(
         rows.append(row)
     gains_frame = pd.DataFrame(rows, columns=GAINS_COLUMNS)
     response = _response_frame(loop, scenarios, sources, result, model)
-    ga_log = pd.DataFrame(log, columns=GA_LOG_COLUMNS)
+    multi = front is not None
+    ga_log = pd.DataFrame(log, columns=GA_LOG_COLUMNS + (["front_size"] if multi else []))
     near = [{"source": source, "gain": ("kp", "ki", "kd")[index], "bound": side,
              "value": float(gain_sets[source].as_array()[index]),
              "limit": _bound_value(gene_map, gain_sets[source].as_array(), index, side)}
@@ -354,7 +365,9 @@ def tune(
     return RunResult(settings=settings, loop=loop, scenarios=scenarios, gain_sets=gain_sets,
                      gains=gains_frame, response=response, ga_log=ga_log, bounds=bounds,
                      elapsed_s=clock.perf_counter() - started, evaluations=evaluations,
-                     near_bounds=near, notes=notes)
+                     near_bounds=near, notes=notes,
+                     pareto=front.table if multi else None,
+                     pareto_marks=front.marks if multi else None)
 
 
 def _bound_value(gene_map: GeneMap, gains: np.ndarray, index: int, side: str) -> float:
