@@ -16,6 +16,8 @@ running for minutes and then exhausting memory. The values and their reasons (RE
 - :data:`MAX_GAIN_SETS`: ``--gains`` given more often than this is a script's job (batch).
 - :data:`MAX_BATCH_RUNS`: runs of one batch file, counted before the matrix is expanded.
 - :data:`MAX_SAMPLES`: perturbed vehicles of ``auvtune robust``.
+- :data:`MAX_ROBUST_SAMPLES`: perturbed vehicles of robust tuning (``--robust-samples``);
+  every one is simulated for every candidate, like a scenario.
 - :data:`MAX_TEXT_FILE_BYTES` (TOML files), :data:`MAX_JSON_FILE_BYTES` (checkpoint,
   run.json), :data:`MAX_CSV_FILE_BYTES` (gains.csv): at most this much is read, so
   ``--vehicle /dev/zero`` is refused after 1 MiB. The shipped vehicle file is 10 kB; a
@@ -45,6 +47,7 @@ __all__ = [
     "MAX_GENERATIONS",
     "MAX_JSON_FILE_BYTES",
     "MAX_POPULATION",
+    "MAX_ROBUST_SAMPLES",
     "MAX_SAMPLES",
     "MAX_SCENARIOS",
     "MAX_STEPS",
@@ -79,6 +82,7 @@ MAX_GENERATIONS = 10_000
 MAX_GAIN_SETS = 100
 MAX_BATCH_RUNS = 10_000
 MAX_SAMPLES = 100_000
+MAX_ROBUST_SAMPLES = 1_000
 MAX_TEXT_FILE_BYTES = 1 << 20
 MAX_JSON_FILE_BYTES = 64 << 20
 MAX_CSV_FILE_BYTES = 16 << 20

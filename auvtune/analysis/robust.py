@@ -1,7 +1,8 @@
 """Robustness of tuned gains to uncertain coefficients: Monte Carlo over perturbed vehicles.
 
 Each sample multiplies every hydrodynamic and fin coefficient of :data:`PERTURBED` by an
-independent factor drawn uniformly from ``[1 - spread, 1 + spread]`` (seeded). Every gain
+independent factor drawn uniformly from ``[1 - spread, 1 + spread]`` (seeded; the scheme of
+:mod:`auvtune.model.perturbation`, which robust tuning shares). Every gain
 set of the run (GA, baseline, paper, user) is evaluated on the same perturbed vehicles and
 the run's own scenarios; the caudal fin keeps the nominal vehicle's pole-placement gain,
 as a real controller would. A sample is stable when the linear sampled closed loop (the
@@ -13,7 +14,6 @@ with the cost (Spearman rank correlation).
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,6 +29,7 @@ from auvtune.loop.discrete import discretise
 from auvtune.loop.plants import build_loop
 from auvtune.loop.sampled import constraint_metrics
 from auvtune.model import inner_feedback
+from auvtune.model.perturbation import PERTURBED, draw_factors, parse_spread, perturbed_vehicle
 from auvtune.runs.config import run_settings
 from auvtune.runs.execute import is_complete, load_vehicle_for
 from auvtune.sim.cost import combine_costs
@@ -36,26 +37,6 @@ from auvtune.sim.scenarios import build_scenarios
 from auvtune.tuning.tune import make_evaluator
 
 __all__ = ["PERTURBED", "RobustnessReport", "assess_robustness", "parse_spread"]
-
-PERTURBED = (
-    "hull.mass", "hull.I_x", "hull.I_y", "hull.I_z", "hull.z_gb",
-    "hull.X_udot", "hull.Y_vdot", "hull.Z_wdot", "hull.K_pdot", "hull.M_qdot", "hull.N_rdot",
-    "hull.X_u", "hull.K_p", "hull.Y_v", "hull.N_r", "hull.Z_w", "hull.M_q",
-    "caudal_fin.mass", "caudal_fin.inertia", "caudal_fin.pivot_offset",
-    "caudal_fin.thrust_gain", "caudal_fin.roll_moment_gain",
-)
-
-
-def parse_spread(text: str) -> float:
-    """``"20%"`` or ``"0.2"`` -> 0.2; must lie in (0, 1)."""
-    raw = text.strip()
-    try:
-        value = float(raw[:-1]) / 100 if raw.endswith("%") else float(raw)
-    except ValueError:
-        raise ConfigError(f"--spread {text!r}: expected a fraction such as 20% or 0.2") from None
-    if not (math.isfinite(value) and 0 < value < 1):
-        raise ConfigError(f"--spread {text!r}: must lie between 0 and 100 %")
-    return value
 
 
 @dataclass(frozen=True)
@@ -125,18 +106,12 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
         return {"stable": metrics["stable"], "spectral_radius": metrics["spectral_radius"],
                 "ms": metrics["ms"]}
 
-    rng = np.random.default_rng(seed)
-    factors = rng.uniform(1 - spread, 1 + spread, size=(samples, len(PERTURBED)))
+    factors = draw_factors(samples, spread, seed)
     loops = [nominal_loop]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for row in factors:
-            overrides = {}
-            for key, factor in zip(PERTURBED, row, strict=True):
-                section, name = key.split(".")
-                overrides[key] = getattr(getattr(nominal, section), name) * factor
-            vehicle = nominal.with_overrides(overrides)
-            loops.append(build_loop(vehicle, settings.loop, placement))
+            loops.append(build_loop(perturbed_vehicle(nominal, row), settings.loop, placement))
         models = [discretise(loop, settings.scenario.dt) for loop in loops]
         # the nominal and every perturbed vehicle in one evaluator call: (sources, K, S)
         cost = combine_costs(make_evaluator(models, scenarios, settings)(gains)[1][settings.cost],

@@ -1,5 +1,6 @@
-"""What a tuning run's folder holds: gains.csv, response.csv, ga_log.csv, the plots and
-run.json, each written atomically, run.json last."""
+"""What a tuning run's folder holds: gains.csv, response.csv, ga_log.csv (and
+robust_samples.csv for robust tuning), the plots and run.json, each written atomically,
+run.json last."""
 
 from __future__ import annotations
 
@@ -37,6 +38,8 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
     write_csv(folder / "gains.csv", result.gains)
     write_text(folder / "response.csv", csv_text(result.response))  # fast, same bytes
     write_csv(folder / "ga_log.csv", result.ga_log)
+    if result.robust is not None:  # robust tuning: every gain set on every plant
+        write_csv(folder / "robust_samples.csv", result.robust["samples"])
     if plots:
         from auvtune.plots import convergence_png, response_png
 
@@ -55,5 +58,6 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
         "vehicle": vehicle_path, "versions": _versions(), "elapsed_s": result.elapsed_s,
         "evaluations": result.evaluations, "command_line": command_line,
         "units": result.loop.units, "near_bounds": result.near_bounds, "notes": result.notes,
+        **({"robust": result.robust["summary"]} if result.robust is not None else {}),
     })
     return folder

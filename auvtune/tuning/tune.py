@@ -30,6 +30,13 @@ from auvtune.tuning.constraints import Constraints, violation
 from auvtune.tuning.ga import GASettings, run_ga
 from auvtune.tuning.genes import GeneMap
 from auvtune.tuning.genes import default_bounds as gene_default_bounds
+from auvtune.tuning.robust import (
+    RobustSettings,
+    prepare_robust,
+    sample_summary,
+    sample_table,
+    tune_nominal,
+)
 
 __all__ = ["RunSettings", "RunResult", "GAINS_COLUMNS", "RESPONSE_COLUMNS", "GA_LOG_COLUMNS",
            "GENE_BOUNDS", "MARGIN_COLUMNS", "TuningProblem", "default_bounds", "make_evaluator",
@@ -71,6 +78,7 @@ class RunSettings:
     constraints: Constraints = field(default_factory=Constraints)
     derivative: str = "error"
     setpoint_weight: float = 1.0
+    robust: RobustSettings | None = None  # --robust-samples: tune on perturbed vehicles too
 
     def __post_init__(self) -> None:
         if self.derivative not in DERIVATIVE_MODES:
@@ -112,6 +120,7 @@ class RunResult:
     evaluations: int
     near_bounds: list[dict] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    robust: dict | None = None  # robust tuning: "samples" (DataFrame) and "summary"
 
 
 def parse_bounds(text: str | list) -> tuple[tuple[float, float], ...]:
@@ -323,6 +332,10 @@ def tune(
     """
     started = clock.perf_counter()
     problem = tuning_problem(vehicle, settings)
+    # robust tuning: the samples are drawn and checked before any GA runs
+    robust = (prepare_robust(vehicle, settings, problem, make_evaluator)
+              if settings.robust is not None else None)
+    nominal_problem, problem = problem, robust.problem if robust is not None else problem
     loop, model, scenarios = problem.loop, problem.model, problem.scenarios
     evaluate, fitness, gene_map = problem.evaluate, problem.fitness, problem.gene_map
     baseline, paper, bounds = problem.baseline, problem.paper, gene_map.bounds
@@ -337,6 +350,10 @@ def tune(
                     resume=resume)
         gain_sets["ga"] = PIDGains(*gene_map.gains(ga.best))
         log, evaluations = ga.log, ga.evaluations
+        if robust is not None:  # the nominal-tuned gains beside them, as a plain run finds them
+            nominal = tune_nominal(nominal_problem, settings, GENE_BOUNDS)
+            gain_sets["ga_nominal"] = PIDGains(*gene_map.gains(nominal.best))
+            evaluations += nominal.evaluations
         if ga.best_violation > 0:
             notes.append(f"no feasible gains found: the GA's best violates the constraints "
                          f"by {ga.best_violation:.3g}")
@@ -384,10 +401,15 @@ def tune(
              "limit": _bound_value(gene_map, gain_sets[source].as_array(), index, side)}
             for source in sources if source == "ga" or source.startswith("user")
             for index, side in gene_map.near_bounds(gain_sets[source].as_array())]
+    robust_record = None
+    if robust is not None:
+        samples = sample_table(robust.plants, settings, robust.evaluate_all, sources, matrix)
+        robust_record = {"samples": samples, "summary": sample_summary(
+            samples, robust.plants, settings.robust, settings.inner)}
     return RunResult(settings=settings, loop=loop, scenarios=scenarios, gain_sets=gain_sets,
                      gains=gains_frame, response=response, ga_log=ga_log, bounds=bounds,
                      elapsed_s=clock.perf_counter() - started, evaluations=evaluations,
-                     near_bounds=near, notes=notes)
+                     near_bounds=near, notes=notes, robust=robust_record)
 
 
 def _bound_value(gene_map: GeneMap, gains: np.ndarray, index: int, side: str) -> float:
