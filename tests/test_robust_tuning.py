@@ -1,0 +1,163 @@
+"""Robust tuning (--robust-samples): the fitness over the nominal and perturbed plants, the
+pre-GA check of samples no gains can stabilise, reproducibility, the run's records."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import control as ct
+import numpy as np
+import pytest
+
+from auvtune.errors import ConfigError
+from auvtune.loop.discrete import discretise
+from auvtune.loop.plants import build_loop
+from auvtune.model import caudal_fin, inner_feedback
+from auvtune.model.perturbation import PERTURBED, draw_factors, perturbation_seed
+from auvtune.runs.config import DEFAULT_OPTIONS, run_settings
+from auvtune.tuning.robust import (
+    RobustSettings,
+    check_samples,
+    inner_loop_failures,
+    make_robust_fitness,
+    robust_plants,
+)
+from auvtune.tuning.tune import make_evaluator, make_fitness, tune, tuning_problem
+
+# a short velocity run: two current levels, 40 s, the LQR inner loop (robust on b)
+SHORT = {"loop": "velocity", "current": "0.5-3", "current_levels": 2, "current_time": 20.0,
+         "horizon": 40.0, "inner": "lqr", "population": 8, "generations": 2}
+
+
+def _settings(robust: RobustSettings | None = None, **options):
+    return replace(run_settings({**DEFAULT_OPTIONS, **SHORT, **options}), robust=robust)
+
+
+def _closed_loop_radius(model, gains, filter_bandwidth):
+    """Largest |pole| of the sampled loop built with python-control, independently of
+    auvtune.loop.sampled: C(z) = Kp + Ki dt / (z - 1) + Kd N (z - 1) / (z - a)."""
+    dt = model.dt
+    z = ct.tf([1, 0], [1], dt)
+    a = math.exp(-filter_bandwidth * dt)
+    kp, ki, kd = gains
+    controller = kp + ki * dt / (z - 1) + kd * filter_bandwidth * (z - 1) / (z - a)
+    plant = ct.ss(model.ad, model.bu[:, None], model.c[None, :], 0, dt)
+    closed = ct.feedback(ct.series(ct.ss(controller), plant), 1)
+    return float(np.abs(np.linalg.eigvals(closed.A)).max())
+
+
+@pytest.mark.parametrize("how", ["mean", "worst"])
+def test_fitness_over_plants_is_each_plants_fitness_combined(vehicle, how):
+    """Violation: the sum of each plant's own (single-plant) violation; cost: each plant's
+    cost combined over the samples by mean or worst, and inf unless feasible on every
+    plant. The per-plant figures come from the single-plant fitness, one plant at a time."""
+    settings = _settings(RobustSettings(samples=3, spread=0.1, combine=how))
+    problem = tuning_problem(vehicle, settings)
+    plants = robust_plants(vehicle, "velocity", "lqr", settings.robust, settings.seed,
+                           problem.model)
+    # from cautious to aggressive: feasible everywhere, on some plants, nowhere
+    gains = np.array([[25.0, 4.0, 5.0], [900.0, 1500.0, 120.0], [1200.0, 1600.0, 80.0],
+                      [1e4, 1e4, 1e3], [400.0, 300.0, 60.0]])
+    fitness = make_robust_fitness(plants.models, settings,
+                                  make_evaluator(plants.models, problem.scenarios, settings))
+    got = fitness(gains)
+    per_plant = np.stack([make_fitness(m, settings, make_evaluator(m, problem.scenarios,
+                                                                   settings))(gains)
+                          for m in plants.models], axis=1)  # (P, K + 1, 2)
+    violations, costs = per_plant[..., 0], per_plant[..., 1]
+    assert got[:, 0] == pytest.approx(violations.sum(axis=1), rel=1e-15, abs=0)
+    feasible = (violations == 0).all(axis=1)
+    assert feasible.any() and not feasible.all()  # both kinds among the candidates
+    combined = costs.mean(axis=1) if how == "mean" else costs.max(axis=1)
+    assert got[feasible, 1] == pytest.approx(combined[feasible], rel=1e-12)
+    assert np.isinf(got[~feasible, 1]).all()
+
+
+def test_feasible_on_nominal_but_unstable_on_one_sample_is_infeasible(vehicle):
+    """A sample with three times the fin's thrust gain triples the loop gain: gains with
+    Ms < 2 and a gain margin of 8.9 dB (2.8x) on the nominal vehicle are then unstable,
+    checked independently with python-control; the robust fitness calls them infeasible,
+    the nominal one does not."""
+    settings = _settings(RobustSettings(samples=1))
+    problem = tuning_problem(vehicle, settings)
+    placement = inner_feedback(vehicle, "lqr")
+    stronger = vehicle.with_overrides(
+        {"caudal_fin.thrust_gain": 3.0 * vehicle.caudal_fin.thrust_gain})
+    sample = discretise(build_loop(stronger, "velocity", placement), settings.scenario.dt)
+    gains = np.array([[900.0, 1500.0, 120.0]])
+    assert _closed_loop_radius(problem.model, gains[0], settings.filter_bandwidth) < 1.0
+    assert _closed_loop_radius(sample, gains[0], settings.filter_bandwidth) > 1.0
+    nominal = make_fitness(problem.model, settings, problem.evaluate)(gains)
+    assert nominal[0, 0] == 0.0 and np.isfinite(nominal[0, 1])
+    models = [problem.model, sample]
+    robust = make_robust_fitness(models, settings,
+                                 make_evaluator(models, problem.scenarios, settings))(gains)
+    assert robust[0, 0] > 1e4 and np.isinf(robust[0, 1])  # unstable: UNSTABLE x radius
+
+
+def test_samples_are_seeded_by_the_run_and_recorded(vehicle):
+    """The same seed gives the same vehicles and bytes-equal results; another seed other
+    vehicles. The factors are the scheme of auvtune robust at the recorded seed."""
+    robust = RobustSettings(samples=3, spread=0.1)
+    first = tune(vehicle, _settings(robust, seed=3))
+    again = tune(vehicle, _settings(robust, seed=3))
+    other = tune(vehicle, _settings(robust, seed=4))
+    assert first.gains.equals(again.gains) and first.ga_log.equals(again.ga_log)
+    assert first.robust["samples"].equals(again.robust["samples"])
+    seed = first.robust["summary"]["perturbation_seed"]
+    assert seed == perturbation_seed(3) != perturbation_seed(4)
+    table = first.robust["samples"]
+    drawn = table[table["source"] == "ga"].sort_values("sample")[list(PERTURBED)].to_numpy()
+    assert (drawn[0] == 1.0).all()  # sample 0 is the nominal vehicle
+    assert (drawn[1:] == draw_factors(3, 0.1, seed)).all()
+    assert not other.robust["samples"][list(PERTURBED)].equals(table[list(PERTURBED)])
+
+
+def test_ga_nominal_is_the_plain_runs_ga_and_ga_holds_on_every_sample(vehicle):
+    robust = tune(vehicle, _settings(RobustSettings(samples=3, spread=0.1)))
+    plain = tune(vehicle, _settings())
+    row = robust.gains.set_index("source")
+    assert list(robust.gains["source"][:2]) == ["ga", "ga_nominal"]
+    assert row.loc["ga_nominal", ["kp", "ki", "kd"]].tolist() == \
+        plain.gains.set_index("source").loc["ga", ["kp", "ki", "kd"]].tolist()
+    table = robust.robust["samples"]
+    ga = table[table["source"] == "ga"]
+    assert len(ga) == 4 and (ga["violation"] == 0).all() and ga["stable"].all()
+    assert row.loc["ga", "feasible"]
+
+
+def test_inner_loop_failures_are_unstable_for_every_gain(vehicle):
+    """At +-10 % the pole-placement inner loop, designed on the nominal fin, leaves some
+    samples' fin unstable (its A - BK computed here from the fin model); on those no gain
+    of a wide grid stabilises the loop (python-control closed loop), and the check names
+    them; under the LQR no sample fails."""
+    settings = _settings(RobustSettings(samples=8, spread=0.1), inner="placement")
+    problem = tuning_problem(vehicle, settings)
+    plants = robust_plants(vehicle, "velocity", "placement", settings.robust, settings.seed,
+                           problem.model)
+    placement = inner_feedback(vehicle, "placement")
+    unstable = [k for k, v in enumerate(plants.vehicles, start=1)
+                if np.linalg.eigvals(caudal_fin(v).A
+                                     - caudal_fin(v).B @ placement.gain).real.max() > 0]
+    assert unstable and inner_loop_failures(plants) == unstable
+    grid = [(kp, ki, kd) for kp in (1.0, 30.0, 1e3) for ki in (0.0, 10.0, 1e3)
+            for kd in (0.0, 10.0, 300.0)]
+    for k in unstable:
+        assert min(_closed_loop_radius(plants.models[k], g, settings.filter_bandwidth)
+                   for g in grid) > 1.0
+    with pytest.raises(ConfigError, match=r"inner loop \(placement.*unstable on "
+                                          rf"{len(unstable)} of 8 samples.*--inner lqr"):
+        check_samples(plants, problem.gene_map, settings.filter_bandwidth, "placement", 0.1)
+    lqr = robust_plants(vehicle, "velocity", "lqr", settings.robust, settings.seed,
+                        tuning_problem(vehicle, _settings()).model)
+    assert inner_loop_failures(lqr) == []
+
+
+def test_robust_settings_are_checked():
+    with pytest.raises(ConfigError, match="--robust-samples must be >= 1"):
+        RobustSettings(samples=0)
+    with pytest.raises(ConfigError, match="--robust-combine 'max'"):
+        RobustSettings(samples=2, combine="max")
+    with pytest.raises(ConfigError, match="--spread must lie between"):
+        RobustSettings(samples=2, spread=1.5)
