@@ -82,7 +82,9 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
         raise ConfigError(f"--seed must be >= 0, got {seed}")
     if not is_complete(run_dir):
         raise ResultsError(f"{run_dir} holds no finished run (run.json is missing)")
-    options = read_run_record(run_dir / "run.json")["options"]
+    record = read_run_record(run_dir / "run.json")
+    options = record["options"]
+    tuning = record.get("robust") if isinstance(record.get("robust"), dict) else None
     table = read_gains(run_dir / "gains.csv")
     available = list(dict.fromkeys(table["source"]))
     sources = available if not sources else list(dict.fromkeys(sources))
@@ -149,9 +151,23 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
             "cost_median": float(np.median(costs)), "cost_p95": float(np.percentile(costs, 95)),
             "cost_worst": float(costs.max()),
             "hurts_most": [r["coefficient"] for r in ranking[:5]],
+            "tuned_on": _tuned_on(source, tuning),
         }
     return RobustnessReport(
         samples=frame, sensitivity=pd.DataFrame(sensitivity),
         summary={"run": str(run_dir), "samples": samples, "spread": spread, "seed": seed,
                  "cost_name": settings.cost, "dt": settings.scenario.dt,
-                 "filter_bandwidth": settings.filter_bandwidth, "sources": summary})
+                 "filter_bandwidth": settings.filter_bandwidth, "sources": summary,
+                 # a robust run's own vehicles came from its perturbation seed: these are
+                 # fresh unless drawn from the same seed
+                 "tuning_perturbation_seed": tuning.get("perturbation_seed") if tuning else None,
+                 "fresh": not tuning or seed != tuning.get("perturbation_seed")})
+
+
+def _tuned_on(source: str, tuning: dict | None) -> str | None:
+    """What a GA's gains were tuned on: ``ga`` of a robust run on the nominal and its
+    perturbed vehicles, ``ga_nominal`` (and ``ga`` of other runs) on the nominal alone."""
+    if source == "ga" and tuning:
+        return (f"nominal + {tuning.get('samples')} vehicles within "
+                f"±{100 * float(tuning.get('spread', 0)):g} % ({tuning.get('combine')})")
+    return "nominal" if source in ("ga", "ga_nominal") else None

@@ -691,17 +691,21 @@ def robust(
     table = Table(title=f"{samples} vehicles, coefficients within ±{fraction:.0%}",
                   caption="stable and Ms: the linear sampled loop of each perturbed vehicle; "
                           "Ms over the stable ones")
-    for column in ("source", "Kp", "Ki", "Kd", "nominal", "stable", "Ms median", "Ms p95",
-                   "Ms worst", f"{cost} nominal", "median", "p95", "worst"):
+    for column in ("source", "tuned on", "Kp", "Ki", "Kd", "nominal", "stable", "Ms median",
+                   "Ms p95", "Ms worst", f"{cost} nominal", "median", "p95", "worst"):
         table.add_column(column, justify="right")
     for name, entry in summary["sources"].items():
         nominal = f"Ms {entry['nominal_ms']:.3g}" if entry["nominal_stable"] else "unstable"
-        table.add_row(name, *(f"{g:.4g}" for g in entry["gains"]), nominal,
+        table.add_row(name, entry["tuned_on"] or "—", *(f"{g:.4g}" for g in entry["gains"]),
+                      nominal,
                       f"{entry['stable_fraction']:.0%}",
                       *(_fmt(entry[k]) for k in ("ms_median", "ms_p95", "ms_worst",
                                                   "nominal_cost", "cost_median", "cost_p95",
                                                   "cost_worst")))
     console.print(table)
+    if not summary["fresh"]:
+        console.print(f"note: --seed {seed} is the seed the run tuned on: these are its own "
+                      "vehicles, not fresh ones; give another --seed")
     first = next(iter(summary["sources"]))
     table = Table(title=f"coefficients that hurt most ({first}'s ranking)")
     table.add_column("coefficient")
