@@ -186,6 +186,10 @@ class OptionsSchema(_Schema):
     sensor_noise: float
     derivative: Literal["error", "measurement"]
     setpoint_weight: float
+    # robust tuning; absent from the records of earlier versions
+    robust_samples: int = 0
+    spread: str | float = "10%"
+    robust_combine: str = "mean"
 
 
 _Word = Annotated[int, Field(ge=0, lt=2**32)]

@@ -147,7 +147,7 @@ class RunEstimate:
 
 
 def estimate_run(*, steps: int, scenarios: int, gain_sets: int, population: int,
-                 generations: int, optimise: bool = True) -> RunEstimate:
+                 generations: int, optimise: bool = True, plants: int = 1) -> RunEstimate:
     """Estimate a run's memory and time, and refuse it beyond :data:`MEMORY_LIMIT_BYTES`.
 
     Parameters
@@ -158,6 +158,9 @@ def estimate_run(*, steps: int, scenarios: int, gain_sets: int, population: int,
         Gain sets evaluated and recorded at the end (GA, baseline, paper, ``--gains``).
     population, generations : int
         GA size; ignored without ``optimise``.
+    plants : int
+        Plants every candidate is simulated on (robust tuning: the nominal vehicle and its
+        samples, whose GA comes after one on the nominal vehicle alone).
 
     Raises
     ------
@@ -167,8 +170,10 @@ def estimate_run(*, steps: int, scenarios: int, gain_sets: int, population: int,
     evaluations = population * (generations + 1) if optimise else 0
     response_rows = (gain_sets + 1) * scenarios * steps  # + the open-loop trace
     memory = (2 * scenarios * steps * 8 + response_rows * BYTES_PER_RESPONSE_ROW
-              + population * scenarios * _BYTES_PER_CANDIDATE_ROW)
-    seconds = ((evaluations + gain_sets) * scenarios * steps * NS_PER_STEP
+              + population * scenarios * plants * _BYTES_PER_CANDIDATE_ROW)
+    # with several plants: the nominal GA, then every evaluation on every plant
+    simulated = (evaluations + gain_sets) * (plants + (plants > 1))
+    seconds = (simulated * scenarios * steps * NS_PER_STEP
                + response_rows * _NS_PER_RESPONSE_ROW) * 1e-9
     estimate = RunEstimate(steps=steps, scenarios=scenarios, gain_sets=gain_sets,
                            evaluations=evaluations, memory_bytes=memory, seconds=seconds)

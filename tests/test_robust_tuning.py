@@ -3,11 +3,13 @@ pre-GA check of samples no gains can stabilise, reproducibility, the run's recor
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 
 import control as ct
 import numpy as np
+import pandas as pd
 import pytest
 
 from auvtune.errors import ConfigError
@@ -161,3 +163,60 @@ def test_robust_settings_are_checked():
         RobustSettings(samples=2, combine="max")
     with pytest.raises(ConfigError, match="--spread must lie between"):
         RobustSettings(samples=2, spread=1.5)
+
+
+def test_resume_of_a_robust_run_gives_the_uninterrupted_result(vehicle):
+    settings = _settings(RobustSettings(samples=2, spread=0.1), generations=3)
+    states = []  # as checkpoint.json holds them
+    whole = tune(vehicle, settings, checkpoint=lambda s: states.append(json.dumps(s)))
+    resumed = tune(vehicle, settings, resume=json.loads(states[1]))
+    assert resumed.gains.equals(whole.gains) and resumed.ga_log.equals(whole.ga_log)
+
+
+CLI_SHORT = ["velocity", "--current", "0.5-3", "--current-levels", "2", "--current-time",
+             "20", "--horizon", "40", "--population", "6", "--generations", "2", "--no-plots"]
+
+
+def test_cli_refuses_samples_the_inner_loop_cannot_hold_before_tuning(run_cli, tmp_path):
+    out = tmp_path / "run"
+    code, _, err = run_cli(*CLI_SHORT, "--robust-samples", "20", "--spread", "10%",
+                           "--out", str(out))
+    assert code == 1 and len(err.strip().splitlines()) == 1
+    assert err.startswith("error: --robust-samples: the caudal fin's inner loop (placement, "
+                          "designed on the nominal vehicle) is unstable on ")
+    assert "use --inner lqr or --inner none" in err
+    assert not out.exists()  # refused before the GA: nothing written
+    for bad, message in ((["--robust-combine", "max"], "--robust-combine 'max': expected"),
+                         (["--spread", "0%"], "--spread '0%': must lie between"),
+                         (["--robust-samples", "1001"], "--robust-samples 1001 is above")):
+        code, _, err = run_cli(*CLI_SHORT, "--robust-samples", "2", *bad, "--out", str(out))
+        assert code == 1 and message in err and not out.exists()
+
+
+def test_cli_robust_run_and_robust_report_side_by_side(run_cli, tmp_path):
+    out = tmp_path / "run"
+    config = tmp_path / "robust.toml"
+    config.write_text('inner = "lqr"\n[robust]\nsamples = 3\nspread = "10%"\n'
+                      'combine = "worst"\n', encoding="utf-8")
+    code, stdout, err = run_cli(*CLI_SHORT, "--config", str(config), "--out", str(out))
+    assert code == 0, err
+    gains = pd.read_csv(out / "gains.csv")
+    assert list(gains["source"]) == ["ga", "ga_nominal", "baseline", "paper"]
+    record = json.loads((out / "run.json").read_text())
+    assert record["options"]["robust_samples"] == 3
+    assert record["robust"]["perturbation_seed"] == perturbation_seed(0)
+    assert record["robust"]["combine"] == "worst" and record["robust"]["plants"] == 4
+    samples = pd.read_csv(out / "robust_samples.csv")
+    assert len(samples) == 4 * 4 and samples.groupby("source")["sample"].nunique().eq(4).all()
+    code, stdout, err = run_cli("robust", str(out), "--samples", "4", "--spread", "10%",
+                                "--seed", "1")
+    assert code == 0, err
+    summary = json.loads((out / "robust" / "summary.json").read_text())
+    assert summary["fresh"] and summary["tuning_perturbation_seed"] == perturbation_seed(0)
+    sources = summary["sources"]
+    assert sources["ga"]["tuned_on"] == "nominal + 3 at ±10 %, worst"
+    assert sources["ga_nominal"]["tuned_on"] == "nominal"
+    assert "ga_nominal" in stdout and "not fresh" not in stdout
+    code, stdout, _ = run_cli("robust", str(out), "--samples", "4", "--spread", "10%",
+                              "--seed", str(perturbation_seed(0)), "--out", str(tmp_path / "r"))
+    assert code == 0 and "these are its own vehicles, not fresh ones" in stdout

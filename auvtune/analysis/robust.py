@@ -168,6 +168,6 @@ def _tuned_on(source: str, tuning: dict | None) -> str | None:
     """What a GA's gains were tuned on: ``ga`` of a robust run on the nominal and its
     perturbed vehicles, ``ga_nominal`` (and ``ga`` of other runs) on the nominal alone."""
     if source == "ga" and tuning:
-        return (f"nominal + {tuning.get('samples')} vehicles within "
-                f"±{100 * float(tuning.get('spread', 0)):g} % ({tuning.get('combine')})")
+        return (f"nominal + {tuning.get('samples')} at ±{100 * float(tuning.get('spread', 0)):g} %"
+                f", {tuning.get('combine')}")
     return "nominal" if source in ("ga", "ga_nominal") else None

@@ -420,6 +420,15 @@ def _tuning_options(loop: str | None):
         ] = "error",
         setpoint_weight: Annotated[float, typer.Option(
             help="Setpoint weight b in [0, 1]: proportional term on b*r - y.")] = 1.0,
+        robust_samples: Annotated[int, typer.Option(
+            help="Robust tuning: every candidate also on this many perturbed vehicles "
+                 "(auvtune robust's scheme, seeded from --seed), the constraints on every "
+                 f"one (at most {limits.MAX_ROBUST_SAMPLES:,}; 0: the nominal only).")] = 0,
+        spread: Annotated[str, typer.Option(
+            help="Robust tuning: each coefficient's factor uniform in [1-s, 1+s], e.g. "
+                 "10%.")] = "10%",
+        robust_combine: Annotated[str, typer.Option(
+            help="Robust tuning: combine the vehicles' costs, mean or worst.")] = "mean",
         gains: Annotated[list[str] | None, typer.Option(
             help="Gains KP,KI,KD to evaluate beside the others (repeatable, at most "
                  f"{limits.MAX_GAIN_SETS} times; each gain at most {limits.MAX_GAIN:g}).")] = None,

@@ -31,11 +31,13 @@ from auvtune.limits import (
     estimate_run,
 )
 from auvtune.loop.plants import LOOPS
+from auvtune.model.perturbation import parse_spread
 from auvtune.runs.folders import check_folder_name, first_collision
 from auvtune.sim.disturbances import TABLE3_PEAK_PERIOD, WaveSpec
 from auvtune.sim.scenarios import ScenarioSpec, parse_current
 from auvtune.tuning.constraints import Constraints
 from auvtune.tuning.ga import GASettings
+from auvtune.tuning.robust import ROBUST_COMBINE, RobustSettings
 from auvtune.tuning.tune import RunSettings, parse_bounds
 
 __all__ = [
@@ -89,6 +91,9 @@ DEFAULT_OPTIONS: dict[str, Any] = {
     "sensor_noise": 0.0,
     "derivative": "error",
     "setpoint_weight": 1.0,
+    "robust_samples": 0,  # robust tuning (auvtune.tuning.robust): 0 = the nominal vehicle only
+    "spread": "10%",
+    "robust_combine": "mean",
 }
 
 
@@ -150,6 +155,12 @@ class _Constraints(_Strict):
     max_recovery: float | None = Field(default=None, gt=0)
 
 
+class _Robust(_Strict):
+    samples: int = Field(default=0, ge=0)
+    spread: str | float = "10%"
+    combine: Literal["mean", "worst"] = "mean"
+
+
 class _RunConfig(_Strict):
     loop: Literal["velocity", "roll", "pitch"] | None = None
     seed: int = Field(default=0, ge=0)
@@ -162,6 +173,7 @@ class _RunConfig(_Strict):
     ga: _GA = Field(default_factory=_GA)
     controller: _Controller = Field(default_factory=_Controller)
     constraints: _Constraints = Field(default_factory=_Constraints)
+    robust: _Robust = Field(default_factory=_Robust)
     vehicle_overrides: dict[str, float] = Field(default_factory=dict)
     gains: list[str] = Field(default_factory=list)
 
@@ -183,10 +195,13 @@ def _flatten(config: _RunConfig, base: Path, given: dict) -> dict[str, Any]:
     if "vehicle" in given and config.vehicle is not None:
         vehicle = Path(config.vehicle)
         flat["vehicle"] = str(vehicle if vehicle.is_absolute() else base / vehicle)
-    for section in ("scenario", "ga", "controller", "constraints"):
+    for section in ("scenario", "ga", "controller", "constraints", "robust"):
         for key in given.get(section, {}):
             value = getattr(getattr(config, section), key)
-            if section == "controller" and key == "saturate":
+            if section == "robust":  # [robust] samples, spread, combine
+                flat[{"samples": "robust_samples", "spread": "spread",
+                      "combine": "robust_combine"}[key]] = value
+            elif section == "controller" and key == "saturate":
                 flat["no_saturation"] = not value
             elif section == "constraints" and key == "enabled":
                 flat["no_constraints"] = not value
@@ -289,9 +304,23 @@ def run_settings(options: dict[str, Any]) -> RunSettings:
                                 max_recovery_s=options["max_recovery"]),
         derivative=options["derivative"],
         setpoint_weight=options["setpoint_weight"],
+        robust=_robust_settings(options),
     )
     run_estimate(settings, len(options["gains"]))  # refuses a run beyond the memory limit
     return settings
+
+
+def _robust_settings(options: dict[str, Any]) -> RobustSettings | None:
+    """Robust tuning's settings, or None without ``--robust-samples``; the spread and the
+    combination are checked either way."""
+    spread = parse_spread(options["spread"])
+    if options["robust_combine"] not in ROBUST_COMBINE:
+        raise ConfigError(f"--robust-combine {options['robust_combine']!r}: expected one of "
+                          f"{', '.join(ROBUST_COMBINE)}")
+    if options["robust_samples"] == 0:
+        return None
+    return RobustSettings(samples=options["robust_samples"], spread=spread,
+                          combine=options["robust_combine"])
 
 
 def run_estimate(settings: RunSettings, user_gains: int = 0, optimise: bool = True
@@ -308,7 +337,8 @@ def run_estimate(settings: RunSettings, user_gains: int = 0, optimise: bool = Tr
     gain_sets = int(optimise) + 2 + user_gains
     return estimate_run(steps=scenario.steps, scenarios=scenario.scenario_count,
                         gain_sets=gain_sets, population=settings.ga.population,
-                        generations=settings.ga.generations, optimise=optimise)
+                        generations=settings.ga.generations, optimise=optimise,
+                        plants=1 + (settings.robust.samples if settings.robust else 0))
 
 
 # --------------------------------------------------------------------------- batches
