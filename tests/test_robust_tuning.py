@@ -24,6 +24,7 @@ from auvtune.tuning.robust import (
     inner_loop_failures,
     make_robust_fitness,
     robust_plants,
+    unstabilisable,
 )
 from auvtune.tuning.tune import make_evaluator, make_fitness, tune, tuning_problem
 
@@ -154,6 +155,28 @@ def test_inner_loop_failures_are_unstable_for_every_gain(vehicle):
     lqr = robust_plants(vehicle, "velocity", "lqr", settings.robust, settings.seed,
                         tuning_problem(vehicle, _settings()).model)
     assert inner_loop_failures(lqr) == []
+
+
+def test_samples_no_gain_stabilises_are_refused_under_no_inner_loop(vehicle):
+    """Under --inner none most samples with the pivot offset below nominal are unstable for
+    every gain (no inner loop fails: the fin is free); the probe grid finds them, and a
+    wide grid of gains closed with python-control confirms it."""
+    settings = _settings(RobustSettings(samples=8, spread=0.1), inner="none")
+    problem = tuning_problem(vehicle, settings)
+    plants = robust_plants(vehicle, "velocity", "none", settings.robust, settings.seed,
+                           problem.model)
+    assert inner_loop_failures(plants) == []
+    hopeless = unstabilisable(plants, problem.gene_map, settings.filter_bandwidth)
+    assert hopeless
+    grid = [(kp, ki, kd) for kp in (1.0, 30.0, 1e3) for ki in (0.0, 10.0, 1e3)
+            for kd in (0.0, 10.0, 300.0)]
+    for k in hopeless:
+        assert min(_closed_loop_radius(plants.models[k], g, settings.filter_bandwidth)
+                   for g in grid) > 1.0
+    with pytest.raises(ConfigError, match=r"no gains of a 1728-point grid .* on "
+                                          rf"{len(hopeless)} of 8 samples.*--inner none\): "
+                                          "use --inner placement or --inner lqr"):
+        check_samples(plants, problem.gene_map, settings.filter_bandwidth, "none", 0.1)
 
 
 def test_robust_settings_are_checked():

@@ -62,6 +62,7 @@ ROBUST_COMBINE = ("mean", "worst")
 # genes of the probe grid per gain (0 is an exact zero gain): 12**3 = 1728 probes over the
 # bounds, six decades of each gain
 PROBE_GENES = np.linspace(0.0, 1.0, 12)
+_PROBE_SLICES = 16
 _CAUDAL_LOOPS = ("velocity", "roll")
 
 
@@ -160,8 +161,16 @@ def unstabilisable(plants: RobustPlants, gene_map: GeneMap,
     genes = np.array(np.meshgrid(PROBE_GENES, PROBE_GENES, PROBE_GENES,
                                  indexing="ij")).reshape(3, -1).T
     probes = gene_map.gains(genes)
+    # interleaved slices, each spread over the whole grid: a plant that some gains
+    # stabilise is usually done after the first one
+    slices = [probes[start::_PROBE_SLICES] for start in range(_PROBE_SLICES)]
+
+    def stabilisable(model: DiscreteLoop) -> bool:
+        return any((spectral_radius(model, part, filter_bandwidth) < 1.0).any()
+                   for part in slices)
+
     return [index for index, model in enumerate(plants.models[1:], start=1)
-            if not (spectral_radius(model, probes, filter_bandwidth) < 1.0).any()]
+            if not stabilisable(model)]
 
 
 def _listed(samples: list[int], total: int) -> str:
