@@ -50,6 +50,15 @@ def _closed_loop_radius(model, gains, filter_bandwidth):
     return float(np.abs(np.linalg.eigvals(closed.A)).max())
 
 
+# three decades of every gain, zero included
+WIDE_GRID = [(kp, ki, kd) for kp in (1.0, 30.0, 1e3) for ki in (0.0, 10.0, 1e3)
+             for kd in (0.0, 10.0, 300.0)]
+
+
+def _unstable_for_every_gain(model, filter_bandwidth) -> bool:
+    return min(_closed_loop_radius(model, g, filter_bandwidth) for g in WIDE_GRID) > 1.0
+
+
 @pytest.mark.parametrize("how", ["mean", "worst"])
 def test_fitness_over_plants_is_each_plants_fitness_combined(vehicle, how):
     """Violation: the sum of each plant's own (single-plant) violation; cost: each plant's
@@ -144,11 +153,8 @@ def test_inner_loop_failures_are_unstable_for_every_gain(vehicle):
                 if np.linalg.eigvals(caudal_fin(v).A
                                      - caudal_fin(v).B @ placement.gain).real.max() > 0]
     assert unstable and inner_loop_failures(plants) == unstable
-    grid = [(kp, ki, kd) for kp in (1.0, 30.0, 1e3) for ki in (0.0, 10.0, 1e3)
-            for kd in (0.0, 10.0, 300.0)]
-    for k in unstable:
-        assert min(_closed_loop_radius(plants.models[k], g, settings.filter_bandwidth)
-                   for g in grid) > 1.0
+    assert all(_unstable_for_every_gain(plants.models[k], settings.filter_bandwidth)
+               for k in unstable)
     with pytest.raises(ConfigError, match=r"inner loop \(placement.*unstable on "
                                           rf"{len(unstable)} of 8 samples.*--inner lqr"):
         check_samples(plants, problem.gene_map, settings.filter_bandwidth, "placement", 0.1)
@@ -168,11 +174,8 @@ def test_samples_no_gain_stabilises_are_refused_under_no_inner_loop(vehicle):
     assert inner_loop_failures(plants) == []
     hopeless = unstabilisable(plants, problem.gene_map, settings.filter_bandwidth)
     assert hopeless
-    grid = [(kp, ki, kd) for kp in (1.0, 30.0, 1e3) for ki in (0.0, 10.0, 1e3)
-            for kd in (0.0, 10.0, 300.0)]
-    for k in hopeless:
-        assert min(_closed_loop_radius(plants.models[k], g, settings.filter_bandwidth)
-                   for g in grid) > 1.0
+    assert all(_unstable_for_every_gain(plants.models[k], settings.filter_bandwidth)
+               for k in hopeless)
     with pytest.raises(ConfigError, match=r"no gains of a 1728-point grid .* on "
                                           rf"{len(hopeless)} of 8 samples.*--inner none\): "
                                           "use --inner placement or --inner lqr"):
