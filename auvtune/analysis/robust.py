@@ -43,7 +43,9 @@ __all__ = ["PERTURBED", "RobustnessReport", "assess_robustness", "parse_spread"]
 class RobustnessReport:
     """Samples (one row per vehicle and gain source), sensitivity ranking per source and
     summary statistics per source (``summary["sources"]``; the Ms statistics are over the
-    stable samples, None if there is none)."""
+    stable samples, None if there is none; ``tuned_on`` says what a GA's gains were tuned
+    on). ``summary["fresh"]`` is false when the vehicles are a robust run's own (drawn from
+    its recorded perturbation seed)."""
 
     samples: pd.DataFrame
     sensitivity: pd.DataFrame
