@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 
 from auvtune.errors import ConfigError
-from auvtune.runs.batch import SUMMARY_COLUMNS, run_batch
+from auvtune.runs.batch import run_batch
 from auvtune.runs.config import load_batch, load_run_config
 
 REPO = Path(__file__).resolve().parents[1]
@@ -46,11 +46,11 @@ def test_paper_batch_expands_to_the_four_cases():
     runs = load_batch(REPO / "configs" / "batch" / "paper.toml")
     by_name = {run.name: run for run in runs}
     assert len(runs) == 12  # 4 cases x 3 seeds
-    assert by_name["velocity-none-seed0"].options["current"] is None
-    assert by_name["velocity-current-seed1"].options["current"] == "0.1-4"
-    assert by_name["velocity-current-seed1"].options["current_time"] == 150.0
-    assert by_name["roll-wave-seed2"].options["wave"] is True
-    assert {run.options["loop"] for run in runs} == {"velocity", "roll", "pitch"}
+    assert by_name["velocity-none-seed0"].settings.scenario.current is None
+    assert by_name["velocity-current-seed1"].settings.scenario.current == "0.1-4"
+    assert by_name["velocity-current-seed1"].settings.scenario.current_time == 150.0
+    assert by_name["roll-wave-seed2"].settings.scenario.wave_enabled is True
+    assert {run.settings.loop for run in runs} == {"velocity", "roll", "pitch"}
 
 
 def test_run_config_and_command_line_override(run_cli, tmp_path):
@@ -67,19 +67,19 @@ generations = 3
     code, _, err = run_cli("pitch", "--config", str(config), "--generations", "1",
                            "--out", str(out), "--no-plots")
     assert code == 0, err
-    options = json.loads((out / "run.json").read_text())["options"]
-    assert options["seed"] == 4 and options["population"] == 6  # from the file
-    assert options["generations"] == 1  # the command line wins
+    settings = json.loads((out / "run.json").read_text())["settings"]
+    assert settings["seed"] == 4 and settings["ga"]["population"] == 6  # from the file
+    assert settings["ga"]["generations"] == 1  # the command line wins
     assert len(pd.read_csv(out / "ga_log.csv")) == 2
 
 
 @pytest.mark.parametrize("text, message", [
     ("populaton = 3", "key 'populaton': unknown key"),
     ("[ga]\npopulation = 'many'", "key 'ga.population': Input should be a valid integer"),
-    ("[ga]\npopulation = 2", "key 'ga.population': Input should be greater than or equal to 4"),
-    ("[scenario]\nwave_form = 'sine'", "key 'scenario.wave_form': expected 'sea-state', 'paper' or 'eq46'"),
-    ("[scenario]\ndt = -0.1", "key 'scenario.dt': Input should be greater than 0"),
-    ("[vehicle_overrides]\n'hull.X_u' = 'big'", "key 'vehicle_overrides.hull.X_u': Input should be a valid number"),
+    ("[ga]\npopulation = 2", "key 'ga.population': must be >= 4, got 2"),
+    ("[scenario]\nwave_form = 'sine'", "key 'scenario.wave_form': 'sine': expected one of sea-state, paper, eq46"),
+    ("[scenario]\ndt = -0.1", "key 'scenario.dt': must be > 0 s, got -0.1"),
+    ("[vehicle_overrides]\n'hull.X_u' = 'big'", "key 'vehicle_overrides.hull.X_u': 'big': expected a finite number (or true/false for a switch)"),
     ("loop = ", "not valid TOML"),
 ])
 def test_bad_run_config(tmp_path, text, message):
@@ -106,22 +106,32 @@ def test_batch_with_a_bad_entry_does_not_start(run_cli, tmp_path):
     out = tmp_path / "batch"
     code, _, err = run_cli("batch", str(bad), "--out", str(out))
     assert code == 1
-    assert err.startswith(f"error: batch file {bad}: key 'matrix.1.loop.0': expected")
+    assert err.startswith(f"error: batch file {bad}: key 'matrix.1.loop.0': 'yaw': expected one of velocity, roll, pitch")
     assert not out.exists()
+
+
+# two runs of SMALL_BATCH's settings, for the tests that need a batch but not its matrix
+TWO_RUN_BATCH = SMALL_BATCH.split("[[matrix]]")[0] + """[[matrix]]
+loop = ["pitch"]
+disturbance = ["wave"]
+seed = [0, 1]
+"""
 
 
 def test_batch_with_a_broken_run_finishes_the_others(run_cli, tmp_path):
     # validates, but fails when it runs: waves on the velocity loop of a vehicle that
     # takes no wave surge force
-    broken = SMALL_BATCH + '\n[[run]]\nname = "broken"\nloop = "velocity"\n' \
+    broken = TWO_RUN_BATCH + '\n[[run]]\nname = "broken"\nloop = "velocity"\n' \
         'scenario = { wave = true }\nvehicle_overrides = { "hull.wave_surge_gain" = 0.0 }\n'
     path = _write(tmp_path / "b.toml", broken)
     out = tmp_path / "batch"
     code, _, err = run_cli("batch", str(path), "--out", str(out), "--workers", "1")
-    assert code == 1 and err.startswith("error: 1 of 7 runs failed")
+    assert code == 1 and err.startswith("error: 1 of 3 runs failed")
     summary = pd.read_csv(out / "summary.csv")
-    assert list(summary.columns) == SUMMARY_COLUMNS
-    assert (summary["status"] == "ok").sum() == 6
+    # README, Config files and batches: summary.csv's documented columns
+    assert list(summary.columns) == ["run", "loop", "disturbance", "seed", "kp", "ki", "kd",
+                                     "cost", "itae", "status", "error", "elapsed_s"]
+    assert (summary["status"] == "ok").sum() == 2
     failed = summary[summary["status"] == "failed"].iloc[0]
     assert failed["run"] == "broken" and "wave_surge_gain" in failed["error"]
     assert (out / "pitch-wave-seed1" / "gains.csv").exists()
@@ -131,6 +141,7 @@ def _ga_gains(summary: pd.DataFrame) -> pd.DataFrame:
     return summary.set_index("run")[["kp", "ki", "kd", "cost"]].sort_index()
 
 
+@pytest.mark.slow  # a process pool and a Dask cluster: about a minute on 2 cores
 def test_batch_identical_on_one_two_workers_and_dask(tmp_path):
     from distributed import LocalCluster
 
@@ -149,22 +160,27 @@ def test_batch_identical_on_one_two_workers_and_dask(tmp_path):
 
 
 def test_batch_resume_skips_finished_runs(tmp_path):
-    runs = load_batch(_write(tmp_path / "b.toml", SMALL_BATCH))
+    runs = load_batch(_write(tmp_path / "b.toml", TWO_RUN_BATCH))
     first = run_batch(runs, tmp_path / "batch", workers=1)
     again = run_batch(runs, tmp_path / "batch", workers=1, resume=True)
     assert (again["status"] == "done").all()
     pd.testing.assert_frame_equal(_ga_gains(first), _ga_gains(again))
 
 
-TUNE_ARGS = ["pitch", "--wave", "--wave-realisations", "4", "--dt", "0.01",
-             "--population", "40", "--generations", "40", "--seed", "3", "--no-plots"]
+# long enough per generation (two wave records, 6000 steps, 40 candidates) that the process
+# is still running when its first checkpoint appears; short enough to finish in-process
+TUNE_ARGS = ["pitch", "--wave", "--wave-realisations", "2", "--dt", "0.02", "--horizon", "120",
+             "--population", "40", "--generations", "8", "--seed", "3", "--no-plots"]
 
 
 def _auvtune(*args: str) -> list[str]:
     return [sys.executable, "-m", "auvtune", *args]
 
 
-def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
+def test_killed_run_resumes_to_the_uninterrupted_result(run_cli, tmp_path):
+    """The one SIGKILL test (the deterministic interrupts are in-process, in
+    test_reliability): a process killed after a checkpoint leaves no results and no
+    temporary files, and resuming it gives the bytes of an uninterrupted run."""
     killed = tmp_path / "killed"
     process = subprocess.Popen(_auvtune(*TUNE_ARGS, "--out", str(killed)),
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -176,20 +192,19 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
             generation = json.loads(checkpoint.read_text())["ga"]["generation"]
         except (FileNotFoundError, json.JSONDecodeError, KeyError):
             generation = -1
-        if generation >= 3:
+        if generation >= 1:
             break
-        time.sleep(0.05)
+        time.sleep(0.01)
     assert process.poll() is None, "the run finished before it could be interrupted"
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
     assert not (killed / "gains.csv").exists() and checkpoint.exists()
     assert not [p for p in killed.iterdir() if p.name.endswith(".tmp")]
-    resumed = subprocess.run(_auvtune("pitch", "--resume", str(killed)), capture_output=True,
-                             text=True, timeout=300)
-    assert resumed.returncode == 0, resumed.stderr
+    code, _, err = run_cli("pitch", "--resume", str(killed))
+    assert code == 0, err
     whole = tmp_path / "whole"
-    subprocess.run(_auvtune(*TUNE_ARGS, "--out", str(whole)), check=True, timeout=300,
-                   capture_output=True)
+    code, _, err = run_cli(*TUNE_ARGS, "--out", str(whole))
+    assert code == 0, err
     for name in ("gains.csv", "ga_log.csv"):
         assert (killed / name).read_bytes() == (whole / name).read_bytes()
     assert not checkpoint.exists()
@@ -200,10 +215,10 @@ def test_resume_checks_the_loop(run_cli, tmp_path):
 
     folder = tmp_path / "pitch-run"
     folder.mkdir()
-    from auvtune.runs.config import DEFAULT_OPTIONS
+    from auvtune.settings import RunSettings
 
-    write_json(folder / "checkpoint.json", {"options": {**DEFAULT_OPTIONS, "loop": "pitch"},
-                                            "ga": None})
+    write_json(folder / "checkpoint.json", {"kind": "tuning", "ga": None,
+                                            "settings": RunSettings(loop="pitch").dump()})
     code, _, err = run_cli("velocity", "--resume", str(folder))
     assert code == 1
     assert err.strip() == (f"error: {folder} holds a pitch run, not velocity: resume it with "

@@ -53,25 +53,39 @@ def test_coupled_signals(vehicle):
     assert coupled_system(vehicle, stabilised=True).input_labels[:2] == ["F_a_cmd", "tau_a_cmd"]
 
 
+# Theodorsen's function C(k) = F(k) + i G(k), as tabulated in the classical sources
+# (Theodorsen 1935, NACA Report 496; Bisplinghoff, Ashley & Halfman 1955, Aeroelasticity,
+# table of F and G against k), four decimals.
+THEODORSEN_TABLE = {
+    10.0: (0.5006, -0.0124), 6.0: (0.5017, -0.0206), 4.0: (0.5037, -0.0305),
+    3.0: (0.5063, -0.0400), 2.0: (0.5129, -0.0577), 1.5: (0.5210, -0.0736),
+    1.2: (0.5300, -0.0877), 1.0: (0.5394, -0.1003), 0.8: (0.5541, -0.1165),
+    0.66: (0.5699, -0.1308), 0.5: (0.5979, -0.1507), 0.4: (0.6250, -0.1650),
+    0.34: (0.6469, -0.1738), 0.3: (0.6650, -0.1793), 0.2: (0.7276, -0.1886),
+    0.16: (0.7628, -0.1876), 0.12: (0.8063, -0.1801), 0.1: (0.8319, -0.1723),
+    0.08: (0.8604, -0.1604), 0.06: (0.8920, -0.1426), 0.04: (0.9267, -0.1160),
+}
+
+
 def test_theodorsen_exact_limits_and_table():
-    # C(0) = 1 and C(inf) = 0.5 (Theodorsen 1935); F, G from parameters.md Sec. 2 (scipy)
+    """C(0) = 1 and C(inf) = 1/2 (Theodorsen 1935); the table to its last digit (1e-4: the
+    table's rounding plus one unit)."""
     assert theodorsen_exact(0.0)[0] == 1.0
     assert theodorsen_exact(1e4)[0] == pytest.approx(0.5, abs=1e-4)
-    table = {0.1: (0.8319, -0.1723), 0.5: (0.5979, -0.1507), 2.0: (0.5130, -0.0577)}
-    for k, (f, g) in table.items():
+    for k, (f, g) in THEODORSEN_TABLE.items():
         c = theodorsen_exact(k)[0]
-        assert (c.real, c.imag) == pytest.approx((f, g), abs=1e-4)
+        assert (c.real, c.imag) == pytest.approx((f, g), abs=1e-4), k
 
 
 def test_theodorsen_approximation_limits_and_error(vehicle):
     coef = vehicle.theodorsen
-    # quasi-steady limit a0/b0 = 1; high-frequency limit a3 = 0.501 (parameters.md Sec. 2b)
+    # quasi-steady limit a0/b0 = 1; high-frequency limit a3 = 0.501 (docs/coefficients.md#theodorsen)
     assert theodorsen_rational(coef, 1e-9)[0] == pytest.approx(1.0, abs=1e-6)
     assert theodorsen_rational(coef, 1e6)[0] == pytest.approx(0.501, abs=1e-5)
-    # parameters.md Sec. 2b: max error 0.022 over k in [0, 5]; the fins need k <= 1.03
+    # docs/coefficients.md#theodorsen: max error 0.022 over k in [0, 5]; the fins need k <= 1.03
     worst, _ = approximation_error(coef, 1.0307)
     assert 0.015 < worst < 0.023
-    # at k = 1.03 the set gives 0.5388 - 0.0993i (parameters.md Sec. 2e)
+    # at k = 1.03 the set gives 0.5388 - 0.0993i (docs/coefficients.md#theodorsen)
     c = theodorsen_rational(coef, 1.03)[0]
     assert (c.real, c.imag) == pytest.approx((0.5388, -0.0993), abs=2e-4)
 
@@ -80,7 +94,7 @@ def test_theodorsen_state_space_matches_transfer_function(vehicle):
     """The canonical realisation in physical s equals Eq. 20 with s_bar = s a / U."""
     a_half, speed = vehicle.caudal_fin.half_chord, vehicle.environment.cruise_speed
     a, b, c, d = theodorsen_state_space(vehicle.theodorsen, a_half, speed)
-    # parameters.md Sec. 2e: C = [248.710, 87.931, 3.990], D = 0.501, A row -498.416 ...
+    # docs/coefficients.md#theodorsen: C = [248.710, 87.931, 3.990], D = 0.501, A row -498.416 ...
     assert c.ravel() == pytest.approx([248.710, 87.931, 3.990], rel=1e-4)
     assert -a[2] == pytest.approx([498.416, 294.323, 36.3976], rel=1e-4)  # 6 figures there
     for omega in (0.3, 5.0, 60.0):
@@ -90,7 +104,8 @@ def test_theodorsen_state_space_matches_transfer_function(vehicle):
 
 
 def test_caudal_fin_open_loop(vehicle):
-    """model-notes: rank(Co) = 7 (paper Eq. 50) and two eigenvalues at the origin."""
+    """rank(Co) = 7 (paper Eq. 50) and two eigenvalues at the origin: the free fin has no plunge
+    stiffness (docs/model.md, Caudal fin)."""
     from auvtune.analysis.stability import controllability_rank
 
     caudal = caudal_fin(vehicle)
@@ -101,7 +116,7 @@ def test_caudal_fin_open_loop(vehicle):
 
 
 def test_caudal_fin_added_mass(vehicle):
-    """Strip-theory added mass times the span (parameters.md Sec. 1: 4.594 kg)."""
+    """Strip-theory added mass times the span (docs/errata.md#E2: pi rho a^2 s = 4.594 kg)."""
     caudal = caudal_fin(vehicle)
     fin = vehicle.caudal_fin
     # B row of Zddot for F_a: 1 / (m + pi rho a^2 span) once the moment row is removed

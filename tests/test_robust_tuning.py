@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import replace
 
 import control as ct
 import numpy as np
@@ -17,24 +16,31 @@ from auvtune.loop.discrete import discretise
 from auvtune.loop.plants import build_loop
 from auvtune.model import caudal_fin, inner_feedback
 from auvtune.model.perturbation import PERTURBED, draw_factors, perturbation_seed
-from auvtune.runs.config import DEFAULT_OPTIONS, run_settings
+from auvtune.settings import run_settings
 from auvtune.tuning.robust import (
-    RobustSettings,
     check_samples,
     inner_loop_failures,
     make_robust_fitness,
     robust_plants,
     unstabilisable,
 )
-from auvtune.tuning.tune import make_evaluator, make_fitness, tune, tuning_problem
+from auvtune.tuning.tune import (
+    constraints_of,
+    make_evaluator,
+    make_fitness,
+    tune,
+    tuning_problem,
+)
 
-# a short velocity run: two current levels, 40 s, the LQR inner loop (robust on b)
-SHORT = {"loop": "velocity", "current": "0.5-3", "current_levels": 2, "current_time": 20.0,
-         "horizon": 40.0, "inner": "lqr", "population": 8, "generations": 2}
+# a short velocity run: two current levels, 40 s
+SHORT = {"current": "0.5-3", "current_levels": 2, "current_time": 20.0, "horizon": 40.0}
 
 
-def _settings(robust: RobustSettings | None = None, **options):
-    return replace(run_settings({**DEFAULT_OPTIONS, **SHORT, **options}), robust=robust)
+def _settings(robust: dict | None = None, *, inner: str = "lqr", seed: int = 0,
+              generations: int = 2):
+    """The short run (the LQR inner loop by default: robust on the pivot offset)."""
+    return run_settings(loop="velocity", inner=inner, seed=seed, scenario=SHORT,
+                        ga={"population": 8, "generations": generations}, robust=robust or {})
 
 
 def _closed_loop_radius(model, gains, filter_bandwidth):
@@ -64,14 +70,14 @@ def test_fitness_over_plants_is_each_plants_fitness_combined(vehicle, how):
     """Violation: the sum of each plant's own (single-plant) violation; cost: each plant's
     cost combined over the samples by mean or worst, and inf unless feasible on every
     plant. The per-plant figures come from the single-plant fitness, one plant at a time."""
-    settings = _settings(RobustSettings(samples=3, spread=0.1, combine=how))
+    settings = _settings(dict(samples=3, spread=0.1, combine=how))
     problem = tuning_problem(vehicle, settings)
     plants = robust_plants(vehicle, "velocity", "lqr", settings.robust, settings.seed,
                            problem.model)
     # from cautious to aggressive: feasible everywhere, on some plants, nowhere
     gains = np.array([[25.0, 4.0, 5.0], [900.0, 1500.0, 120.0], [1200.0, 1600.0, 80.0],
                       [1e4, 1e4, 1e3], [400.0, 300.0, 60.0]])
-    fitness = make_robust_fitness(plants.models, settings,
+    fitness = make_robust_fitness(plants.models, settings, constraints_of(settings.constraints),
                                   make_evaluator(plants.models, problem.scenarios, settings))
     got = fitness(gains)
     per_plant = np.stack([make_fitness(m, settings, make_evaluator(m, problem.scenarios,
@@ -91,7 +97,7 @@ def test_feasible_on_nominal_but_unstable_on_one_sample_is_infeasible(vehicle):
     Ms < 2 and a gain margin of 8.9 dB (2.8x) on the nominal vehicle are then unstable,
     checked independently with python-control; the robust fitness calls them infeasible,
     the nominal one does not."""
-    settings = _settings(RobustSettings(samples=1))
+    settings = _settings(dict(samples=1))
     problem = tuning_problem(vehicle, settings)
     placement = inner_feedback(vehicle, "lqr")
     stronger = vehicle.with_overrides(
@@ -103,7 +109,7 @@ def test_feasible_on_nominal_but_unstable_on_one_sample_is_infeasible(vehicle):
     nominal = make_fitness(problem.model, settings, problem.evaluate)(gains)
     assert nominal[0, 0] == 0.0 and np.isfinite(nominal[0, 1])
     models = [problem.model, sample]
-    robust = make_robust_fitness(models, settings,
+    robust = make_robust_fitness(models, settings, constraints_of(settings.constraints),
                                  make_evaluator(models, problem.scenarios, settings))(gains)
     assert robust[0, 0] > 1e4 and np.isinf(robust[0, 1])  # unstable: UNSTABLE x radius
 
@@ -111,7 +117,7 @@ def test_feasible_on_nominal_but_unstable_on_one_sample_is_infeasible(vehicle):
 def test_samples_are_seeded_by_the_run_and_recorded(vehicle):
     """The same seed gives the same vehicles and bytes-equal results; another seed other
     vehicles. The factors are the scheme of auvtune robust at the recorded seed."""
-    robust = RobustSettings(samples=3, spread=0.1)
+    robust = dict(samples=3, spread=0.1)
     first = tune(vehicle, _settings(robust, seed=3))
     again = tune(vehicle, _settings(robust, seed=3))
     other = tune(vehicle, _settings(robust, seed=4))
@@ -127,7 +133,7 @@ def test_samples_are_seeded_by_the_run_and_recorded(vehicle):
 
 
 def test_ga_nominal_is_the_plain_runs_ga_and_ga_holds_on_every_sample(vehicle):
-    robust = tune(vehicle, _settings(RobustSettings(samples=3, spread=0.1)))
+    robust = tune(vehicle, _settings(dict(samples=3, spread=0.1)))
     plain = tune(vehicle, _settings())
     row = robust.gains.set_index("source")
     assert list(robust.gains["source"][:2]) == ["ga", "ga_nominal"]
@@ -144,7 +150,7 @@ def test_inner_loop_failures_are_unstable_for_every_gain(vehicle):
     samples' fin unstable (its A - BK computed here from the fin model); on those no gain
     of a wide grid stabilises the loop (python-control closed loop), and the check names
     them; under the LQR no sample fails."""
-    settings = _settings(RobustSettings(samples=8, spread=0.1), inner="placement")
+    settings = _settings(dict(samples=8, spread=0.1), inner="placement")
     problem = tuning_problem(vehicle, settings)
     plants = robust_plants(vehicle, "velocity", "placement", settings.robust, settings.seed,
                            problem.model)
@@ -167,7 +173,7 @@ def test_samples_no_gain_stabilises_are_refused_under_no_inner_loop(vehicle):
     """Under --inner none most samples with the pivot offset below nominal are unstable for
     every gain (no inner loop fails: the fin is free); the probe grid finds them, and a
     wide grid of gains closed with python-control confirms it."""
-    settings = _settings(RobustSettings(samples=8, spread=0.1), inner="none")
+    settings = _settings(dict(samples=8, spread=0.1), inner="none")
     problem = tuning_problem(vehicle, settings)
     plants = robust_plants(vehicle, "velocity", "none", settings.robust, settings.seed,
                            problem.model)
@@ -183,16 +189,18 @@ def test_samples_no_gain_stabilises_are_refused_under_no_inner_loop(vehicle):
 
 
 def test_robust_settings_are_checked():
-    with pytest.raises(ConfigError, match="--robust-samples must be >= 1"):
-        RobustSettings(samples=0)
-    with pytest.raises(ConfigError, match="--robust-combine 'max'"):
-        RobustSettings(samples=2, combine="max")
-    with pytest.raises(ConfigError, match="--spread must lie between"):
-        RobustSettings(samples=2, spread=1.5)
+    for robust, message in (({"samples": -1}, "--robust-samples must be >= 0, got -1"),
+                            ({"samples": 1001}, "--robust-samples 1001 is above the limit"),
+                            ({"combine": "max"}, "--robust-combine 'max': expected one of "
+                                                 "mean, worst"),
+                            ({"spread": 1.5}, "--spread 1.5: must lie between 0 and 100 %")):
+        with pytest.raises(ConfigError, match=message):
+            _settings(robust)
+    assert _settings({"spread": "5%"}).robust.spread == 0.05
 
 
 def test_resume_of_a_robust_run_gives_the_uninterrupted_result(vehicle):
-    settings = _settings(RobustSettings(samples=2, spread=0.1), generations=3)
+    settings = _settings(dict(samples=2, spread=0.1), generations=3)
     states = []  # as checkpoint.json holds them
     whole = tune(vehicle, settings, checkpoint=lambda s: states.append(json.dumps(s)))
     resumed = tune(vehicle, settings, resume=json.loads(states[1]))
@@ -229,7 +237,7 @@ def test_cli_robust_run_and_robust_report_side_by_side(run_cli, tmp_path):
     gains = pd.read_csv(out / "gains.csv")
     assert list(gains["source"]) == ["ga", "ga_nominal", "baseline", "paper"]
     record = json.loads((out / "run.json").read_text())
-    assert record["options"]["robust_samples"] == 3
+    assert record["settings"]["robust"] == {"samples": 3, "spread": 0.1, "combine": "worst"}
     assert record["robust"]["perturbation_seed"] == perturbation_seed(0)
     assert record["robust"]["combine"] == "worst" and record["robust"]["plants"] == 4
     samples = pd.read_csv(out / "robust_samples.csv")

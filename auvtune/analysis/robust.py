@@ -23,21 +23,20 @@ import pandas as pd
 import scipy.stats
 
 from auvtune.errors import ConfigError, ResultsError
-from auvtune.files import read_gains, read_run_record
+from auvtune.files import read_gains
 from auvtune.limits import MAX_SAMPLES, check_count
 from auvtune.loop.discrete import discretise
 from auvtune.loop.plants import build_loop
 from auvtune.loop.sampled import constraint_metrics
 from auvtune.model import inner_feedback
-from auvtune.model.perturbation import PERTURBED, draw_factors, parse_spread, perturbed_vehicle
-from auvtune.runs.config import run_settings
+from auvtune.model.perturbation import PERTURBED, draw_factors, perturbed_vehicle
 from auvtune.runs.execute import is_complete, load_vehicle_for
+from auvtune.settings.records import read_run_record
 from auvtune.sim.cost import combine_costs
 from auvtune.sim.scenarios import build_scenarios
 from auvtune.tuning.tune import make_evaluator
 
-__all__ = ["PERTURBED", "RobustnessReport", "assess_robustness", "parse_spread"]
-
+__all__ = ["PERTURBED", "RobustnessReport", "assess_robustness", "write_robustness"]
 
 @dataclass(frozen=True)
 class RobustnessReport:
@@ -84,8 +83,7 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
         raise ConfigError(f"--seed must be >= 0, got {seed}")
     if not is_complete(run_dir):
         raise ResultsError(f"{run_dir} holds no finished run (run.json is missing)")
-    record = read_run_record(run_dir / "run.json")
-    options = record["options"]
+    record, settings = read_run_record(run_dir / "run.json")
     tuning = record.get("robust") if isinstance(record.get("robust"), dict) else None
     table = read_gains(run_dir / "gains.csv")
     available = list(dict.fromkeys(table["source"]))
@@ -96,8 +94,7 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
                            f"(it has {', '.join(available)})")
     gains = np.array([table[table["source"] == s].iloc[0][["kp", "ki", "kd"]].astype(float)
                       for s in sources])
-    settings = run_settings(options)
-    nominal = load_vehicle_for(options)
+    nominal = load_vehicle_for(settings)
     placement = inner_feedback(nominal, settings.inner)
     nominal_loop = build_loop(nominal, settings.loop, placement)
     scenarios = build_scenarios(nominal_loop, settings.scenario,
@@ -173,3 +170,19 @@ def _tuned_on(source: str, tuning: dict | None) -> str | None:
         return (f"nominal + {tuning.get('samples')} at ±{100 * float(tuning.get('spread', 0)):g} %"
                 f", {tuning.get('combine')}")
     return "nominal" if source in ("ga", "ga_nominal") else None
+
+
+def write_robustness(report: RobustnessReport, folder: Path, *, samples: int, spread: float,
+                     force: bool = False) -> None:
+    """Write robust.csv, sensitivity.csv, summary.json and robust.png into the new folder
+    ``folder`` (atomically: all of them or none)."""
+    from auvtune.plots import robustness_png
+    from auvtune.runs.folders import run_folder, write_csv, write_json
+
+    with run_folder(folder, force=force, kind="robust") as staging:
+        write_csv(staging / "robust.csv", report.samples)
+        write_csv(staging / "sensitivity.csv", report.sensitivity)
+        write_json(staging / "summary.json", report.summary)
+        robustness_png(report.samples, report.sensitivity, staging / "robust.png",
+                       f"{samples} vehicles, spread ±{spread:.0%}",
+                       report.summary["cost_name"].upper())

@@ -9,9 +9,9 @@ F_a : actuator force [N]; tau_a : actuator torque [N*m] (Eqs. 16-17).
 a : half chord [m]; b : pivot offset along the chord [m]; U : free stream [m/s].
 tau_X : thrust [N]; tau_K : roll moment [N*m] delivered to the hull (Eq. 36).
 
-Equations (per unit span, then times the span: model-notes erratum 2)::
+Equations (per unit span, then times the span: docs/errata.md#E2)::
 
-    w_c   = -Zdot + U alpha + (a/2 - b) alphadot            (downwash, erratum 4)
+    w_c   = -Zdot + U alpha + (a/2 - b) alphadot            (downwash, docs/errata.md#E4)
     L     = 2 pi rho a U C{w_c} + pi rho a^2 (-Zddot + U alphadot - b alphaddot)
     M     = -pi rho a^3 U / 2 alphadot + pi rho a^2 U C{w_c} - pi/8 rho a^4 alphaddot
     m (Zddot + b alphaddot) = L + F_a
@@ -32,6 +32,7 @@ from auvtune.errors import ModelError
 from auvtune.model.scales import guarded_builder
 from auvtune.model.theodorsen import theodorsen_state_space
 from auvtune.model.vehicle import Vehicle
+from auvtune.settings import INNER_LOOPS
 
 __all__ = [
     "INNER_LOOPS",
@@ -47,7 +48,6 @@ __all__ = [
 # Readings of the caudal fin's inner loop (docs/model.md, "Inner loop"):
 # placement = Sec. 4.2.1's pole placement inside the PID loop; lqr = a robust state feedback;
 # none = Sec. 6.1 literally, the PID drives the applied force and torque directly.
-INNER_LOOPS = ("placement", "lqr", "none")
 
 # LQR state weight on every state beyond the Bryson output weights (makes Q > 0)
 LQR_STATE_WEIGHT_FLOOR = 1e-6
@@ -60,8 +60,8 @@ def caudal_fin(vehicle: Vehicle) -> ct.StateSpace:
     """Open-loop caudal-fin model (7 states, 2 inputs, 2 outputs).
 
     The matrices are derived from Eqs. 16-22 directly: the printed Eqs. 33-35 swap the
-    roles of ``F_1``/``F_2`` and use an undefined ``K_f`` (model-notes erratum 3), and the
-    printed ``C`` has six columns for seven states (erratum 5).
+    roles of ``F_1``/``F_2`` and use an undefined ``K_f`` (docs/errata.md#E3), and the
+    printed ``C`` has six columns for seven states (docs/errata.md#E5).
 
     Returns
     -------

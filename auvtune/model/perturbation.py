@@ -8,16 +8,13 @@ same seed and spread give the same vehicles wherever they are drawn.
 
 from __future__ import annotations
 
-import math
 import warnings
 
 import numpy as np
 
-from auvtune.errors import ConfigError
 from auvtune.model.vehicle import Vehicle
 
-__all__ = ["PERTURBED", "draw_factors", "parse_spread", "perturbation_seed",
-           "perturbed_vehicle"]
+__all__ = ["PERTURBED", "draw_factors", "perturbation_seed", "perturbed_vehicle"]
 
 PERTURBED = (
     "hull.mass", "hull.I_x", "hull.I_y", "hull.I_z", "hull.z_gb",
@@ -29,18 +26,6 @@ PERTURBED = (
 
 # mixed with a run's seed so that its vehicles are not the stream of its GA or its waves
 _PERTURBATION_STREAM = 0x726F62  # "rob"
-
-
-def parse_spread(text: str | float) -> float:
-    """``"20%"`` or ``"0.2"`` -> 0.2; must lie in (0, 1)."""
-    raw = str(text).strip()
-    try:
-        value = float(raw[:-1]) / 100 if raw.endswith("%") else float(raw)
-    except ValueError:
-        raise ConfigError(f"--spread {text!r}: expected a fraction such as 20% or 0.2") from None
-    if not (math.isfinite(value) and 0 < value < 1):
-        raise ConfigError(f"--spread {text!r}: must lie between 0 and 100 %")
-    return value
 
 
 def perturbation_seed(run_seed: int) -> int:

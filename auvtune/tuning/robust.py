@@ -28,7 +28,6 @@ one line naming the samples (:func:`check_samples`).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -36,7 +35,6 @@ import numpy as np
 import pandas as pd
 
 from auvtune.errors import ConfigError
-from auvtune.limits import MAX_ROBUST_SAMPLES, check_count
 from auvtune.loop.discrete import DiscreteLoop, discretise
 from auvtune.loop.plants import build_loop
 from auvtune.loop.sampled import constraint_metrics, plant_on_grid, spectral_radius
@@ -48,49 +46,21 @@ from auvtune.model.perturbation import (
     perturbed_vehicle,
 )
 from auvtune.model.vehicle import Vehicle
+from auvtune.settings import RobustTuningSettings, RunSettings
 from auvtune.sim.cost import combine_costs
-from auvtune.tuning.constraints import violation
-from auvtune.tuning.ga import GAResult, run_ga
+from auvtune.tuning.constraints import Constraints, violation
+from auvtune.tuning.ga import GAResult, GASettings, run_ga
 from auvtune.tuning.genes import GeneMap
 
-__all__ = ["PROBE_GENES", "ROBUST_COMBINE", "RobustPlants", "RobustSettings",
-           "RobustRun", "check_samples", "inner_loop_failures", "make_robust_fitness",
-           "prepare_robust", "robust_plants", "sample_summary", "sample_table", "tune_nominal",
-           "unstabilisable"]
+__all__ = ["PROBE_GENES", "RobustPlants", "RobustRun", "check_samples",
+           "inner_loop_failures", "make_robust_fitness", "prepare_robust", "robust_plants",
+           "sample_summary", "sample_table", "tune_nominal", "unstabilisable"]
 
-ROBUST_COMBINE = ("mean", "worst")
 # genes of the probe grid per gain (0 is an exact zero gain): 12**3 = 1728 probes over the
 # bounds, six decades of each gain
 PROBE_GENES = np.linspace(0.0, 1.0, 12)
 _PROBE_SLICES = 16
 _CAUDAL_LOOPS = ("velocity", "roll")
-
-
-@dataclass(frozen=True)
-class RobustSettings:
-    """Robust tuning of a run (``--robust-samples``, ``--spread``, ``--robust-combine``).
-
-    Attributes
-    ----------
-    samples : int
-        Perturbed vehicles besides the nominal one (1 to ``MAX_ROBUST_SAMPLES``).
-    spread : float
-        Each factor uniform in ``[1 - spread, 1 + spread]``, ``0 < spread < 1``.
-    combine : {"mean", "worst"}
-        How the plants' costs combine.
-    """
-
-    samples: int
-    spread: float = 0.1
-    combine: str = "mean"
-
-    def __post_init__(self) -> None:
-        check_count("--robust-samples", self.samples, MAX_ROBUST_SAMPLES)
-        if not (math.isfinite(self.spread) and 0 < self.spread < 1):
-            raise ConfigError(f"--spread must lie between 0 and 100 %, got {self.spread:g}")
-        if self.combine not in ROBUST_COMBINE:
-            raise ConfigError(f"--robust-combine {self.combine!r}: expected one of "
-                              f"{', '.join(ROBUST_COMBINE)}")
 
 
 @dataclass(frozen=True)
@@ -117,7 +87,7 @@ class RobustPlants:
     placement: PolePlacement | None
 
 
-def robust_plants(nominal: Vehicle, loop: str, inner: str | None, robust: RobustSettings,
+def robust_plants(nominal: Vehicle, loop: str, inner: str | None, robust: RobustTuningSettings,
                   run_seed: int, nominal_model: DiscreteLoop) -> RobustPlants:
     """Draw the run's perturbed vehicles and discretise their loops.
 
@@ -211,15 +181,15 @@ def _combine_plants(per_plant: np.ndarray, how: str) -> np.ndarray:
     return per_plant.mean(axis=-1) if how == "mean" else per_plant.max(axis=-1)
 
 
-def make_robust_fitness(models: list[DiscreteLoop], settings, evaluate: Callable
+def make_robust_fitness(models: list[DiscreteLoop], settings: RunSettings,
+                        constraints: Constraints, evaluate: Callable
                         ) -> Callable[[np.ndarray], np.ndarray]:
     """``fitness(gains (P, 3)) -> (P, 2)`` rows ``[violation, cost]`` over every plant.
 
     ``evaluate`` is :func:`auvtune.tuning.tune.make_evaluator` of ``models`` (costs
-    ``(P, K, S)`` from one call); ``settings`` the run's
-    :class:`~auvtune.tuning.tune.RunSettings` with ``robust`` set. See the module docstring.
+    ``(P, K, S)`` from one call); ``constraints`` the run's
+    (:func:`auvtune.tuning.tune.constraints_of`). See the module docstring.
     """
-    constraints = settings.constraints
     how = settings.robust.combine
     prepared = [plant_on_grid(model) for model in models]  # once per run, not per generation
 
@@ -251,11 +221,11 @@ def make_robust_fitness(models: list[DiscreteLoop], settings, evaluate: Callable
     return fitness
 
 
-def tune_nominal(problem, settings, gene_bounds: np.ndarray) -> GAResult:
+def tune_nominal(problem, size: GASettings, seed: int, gene_bounds: np.ndarray) -> GAResult:
     """The GA on the nominal vehicle alone (``problem``), exactly as a run without samples
-    runs it: the same seeds, settings and seed, so the same gains."""
+    runs it: the same seeds, GA settings and seed, so the same gains."""
     seeds, _ = problem.seeds()
-    return run_ga(problem.gene_fitness, gene_bounds, settings.ga, settings.seed, initial=seeds)
+    return run_ga(problem.gene_fitness, gene_bounds, size, seed, initial=seeds)
 
 
 @dataclass(frozen=True)
@@ -266,14 +236,17 @@ class RobustRun:
     plants: RobustPlants
     problem: object  # auvtune.tuning.tune.TuningProblem
     evaluate_all: Callable
+    constraints: Constraints
 
 
-def prepare_robust(vehicle: Vehicle, settings, problem, make_evaluator: Callable) -> RobustRun:
+def prepare_robust(vehicle: Vehicle, settings: RunSettings, problem, make_evaluator: Callable,
+                   constraints: Constraints) -> RobustRun:
     """Draw and check the samples of a run (before any GA), and its fitness over every plant.
 
     ``problem`` is the nominal run's :class:`~auvtune.tuning.tune.TuningProblem`: its loop,
     nominal model, evaluator and scenarios stay those of the nominal vehicle;
-    ``make_evaluator`` is :func:`auvtune.tuning.tune.make_evaluator`.
+    ``make_evaluator`` is :func:`auvtune.tuning.tune.make_evaluator`, ``constraints`` the
+    run's (:func:`auvtune.tuning.tune.constraints_of`).
 
     Raises
     ------
@@ -286,12 +259,12 @@ def prepare_robust(vehicle: Vehicle, settings, problem, make_evaluator: Callable
     check_samples(plants, problem.gene_map, settings.filter_bandwidth, inner,
                   settings.robust.spread)
     evaluate_all = make_evaluator(plants.models, problem.scenarios, settings)
-    fitness = make_robust_fitness(plants.models, settings, evaluate_all)
+    fitness = make_robust_fitness(plants.models, settings, constraints, evaluate_all)
     return RobustRun(plants=plants, problem=replace(problem, fitness=fitness),
-                     evaluate_all=evaluate_all)
+                     evaluate_all=evaluate_all, constraints=constraints)
 
 
-def sample_table(plants: RobustPlants, settings, evaluate_all: Callable, sources: list[str],
+def sample_table(robust: RobustRun, settings: RunSettings, sources: list[str],
                  gains: np.ndarray) -> pd.DataFrame:
     """Per gain set and plant: the factors, stability, Ms, cost and violation.
 
@@ -299,15 +272,16 @@ def sample_table(plants: RobustPlants, settings, evaluate_all: Callable, sources
     combined over the scenarios as the run's ``--combine``; the violation is that plant's
     (the run's is their sum).
     """
-    result, costs = evaluate_all(gains)
+    plants, constraints = robust.plants, robust.constraints
+    result, costs = robust.evaluate_all(gains)
     cost = combine_costs(costs[settings.cost], settings.combine)  # (P, K)
     recovery = result.recovery_time.max(axis=2)
     factors = np.vstack([np.ones(len(PERTURBED)), plants.factors])
     rows = []
     for k, model in enumerate(plants.models):
         metrics = constraint_metrics(model, gains, settings.filter_bandwidth)
-        excess = violation(settings.constraints, metrics,
-                           recovery[:, k] if settings.constraints.needs_recovery else None)
+        excess = violation(constraints, metrics,
+                           recovery[:, k] if constraints.needs_recovery else None)
         for i, source in enumerate(sources):
             rows.append({"sample": k, "source": source,
                          **dict(zip(PERTURBED, factors[k].tolist(), strict=True)),
@@ -318,11 +292,10 @@ def sample_table(plants: RobustPlants, settings, evaluate_all: Callable, sources
     return pd.DataFrame(rows)
 
 
-def sample_summary(table: pd.DataFrame, plants: RobustPlants, robust: RobustSettings,
-                   inner: str | None) -> dict:
+def sample_summary(table: pd.DataFrame, plants: RobustPlants, settings: RunSettings) -> dict:
     """What run.json records of a robust run: the samples' seed and, per source, how many
     plants are stable and feasible, the worst Ms and the combined cost."""
-    sources = {}
+    robust, sources = settings.robust, {}
     for source, part in table.groupby("source", sort=False):
         stable = part.loc[part["stable"], "ms"]
         sources[source] = {
@@ -334,5 +307,5 @@ def sample_summary(table: pd.DataFrame, plants: RobustPlants, robust: RobustSett
         }
     return {"samples": robust.samples, "spread": robust.spread, "combine": robust.combine,
             "perturbation_seed": plants.seed, "plants": len(plants.models),
-            "inner": plants.placement.method if plants.placement is not None else inner,
+            "inner": plants.placement.method if plants.placement is not None else settings.inner,
             "perturbed": list(PERTURBED), "sources": sources}

@@ -3,7 +3,6 @@ the tables written to the run folder. Pure: returns data, prints nothing."""
 
 from __future__ import annotations
 
-import math
 import time as clock
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -13,25 +12,22 @@ import numpy as np
 import pandas as pd
 import scipy.signal
 
-from auvtune.errors import ConfigError
-from auvtune.limits import MAX_EFFORT_WEIGHT, MAX_GAIN
 from auvtune.loop.baseline import imc_baseline
 from auvtune.loop.discrete import DiscreteLoop, discretise
 from auvtune.loop.pid import PIDGains
 from auvtune.loop.plants import LoopPlant, build_loop
 from auvtune.loop.sampled import constraint_metrics, plant_on_grid, sampled_margins
-from auvtune.model import INNER_LOOPS
 from auvtune.model.vehicle import Vehicle
-from auvtune.sim.cost import COMBINE, COSTS, combine_costs, penalised
-from auvtune.sim.metrics import recovery_time, step_metrics
-from auvtune.sim.scenarios import ScenarioSpec, build_scenarios
-from auvtune.sim.simulate import DERIVATIVE_MODES, Scenarios, simulate_batch
+from auvtune.settings import ConstraintSettings, RunSettings
+from auvtune.sim.cost import COSTS, combine_costs, effort_term, penalised
+from auvtune.sim.metrics import recovery_time, step_metrics, worst_metrics
+from auvtune.sim.scenarios import build_scenarios
+from auvtune.sim.simulate import Scenarios, simulate_batch
 from auvtune.tuning.constraints import Constraints, violation
 from auvtune.tuning.ga import GASettings, run_ga
 from auvtune.tuning.genes import GeneMap
 from auvtune.tuning.genes import default_bounds as gene_default_bounds
 from auvtune.tuning.robust import (
-    RobustSettings,
     prepare_robust,
     sample_summary,
     sample_table,
@@ -40,7 +36,7 @@ from auvtune.tuning.robust import (
 
 __all__ = ["RunSettings", "RunResult", "GAINS_COLUMNS", "RESPONSE_COLUMNS", "GA_LOG_COLUMNS",
            "GENE_BOUNDS", "MARGIN_COLUMNS", "TuningProblem", "default_bounds", "make_evaluator",
-           "make_fitness", "tuning_problem", "parse_bounds", "tune"]
+           "make_fitness", "tuning_problem", "tune"]
 
 # the sampled loop's figures (fields of auvtune.loop.sampled.SampledMargins)
 MARGIN_COLUMNS = ["closed_loop_stable", "spectral_radius", "ms", "mt", "gain_margin_db",
@@ -58,50 +54,6 @@ GA_LOG_COLUMNS = ["generation", "evaluations", "best", "mean", "std", "worst", "
 # multiples of a seed's gains tried, largest first: 1e3 down to 1e-3, 1 among them
 _SEED_SCALES = np.geomspace(1e3, 1e-3, 49)
 GENE_BOUNDS = np.array([[0.0, 1.0]] * 3)
-
-
-@dataclass(frozen=True)
-class RunSettings:
-    """Everything a tuning run depends on, besides the vehicle."""
-
-    loop: str
-    scenario: ScenarioSpec = field(default_factory=ScenarioSpec)
-    ga: GASettings = field(default_factory=GASettings)
-    cost: str = "itae"
-    combine: str = "mean"
-    filter_bandwidth: float = 20.0
-    saturate: bool = True
-    seed: int = 0
-    bounds: tuple[tuple[float, float], ...] | None = None
-    effort_weight: float = 0.0
-    inner: str | None = None  # caudal fin's inner loop; None: the vehicle file's
-    constraints: Constraints = field(default_factory=Constraints)
-    derivative: str = "error"
-    setpoint_weight: float = 1.0
-    robust: RobustSettings | None = None  # --robust-samples: tune on perturbed vehicles too
-
-    def __post_init__(self) -> None:
-        if self.derivative not in DERIVATIVE_MODES:
-            raise ConfigError(f"--derivative {self.derivative!r}: expected one of "
-                              f"{', '.join(DERIVATIVE_MODES)}")
-        if not (math.isfinite(self.setpoint_weight) and 0 <= self.setpoint_weight <= 1):
-            raise ConfigError(f"--setpoint-weight must be in [0, 1], got {self.setpoint_weight:g}")
-        if self.constraints.needs_recovery and not self.scenario.currents:
-            raise ConfigError("--max-recovery needs a current step (--current): recovery is "
-                              "measured from it")
-        if self.cost not in COSTS:
-            raise ConfigError(f"--cost {self.cost!r}: expected one of {', '.join(COSTS)}")
-        if self.combine not in COMBINE:
-            raise ConfigError(f"--combine {self.combine!r}: expected one of {', '.join(COMBINE)}")
-        if not (math.isfinite(self.effort_weight) and self.effort_weight >= 0):
-            raise ConfigError(f"--effort-weight must be >= 0, got {self.effort_weight:g}")
-        if self.effort_weight > MAX_EFFORT_WEIGHT:
-            raise ConfigError(f"--effort-weight must be at most {MAX_EFFORT_WEIGHT:g} (larger "
-                              f"overflow the cost), got {self.effort_weight:g}")
-        if self.inner is not None and self.inner not in INNER_LOOPS:
-            raise ConfigError(f"--inner {self.inner!r}: expected one of {', '.join(INNER_LOOPS)}")
-        if not (math.isfinite(self.filter_bandwidth) and self.filter_bandwidth > 0):
-            raise ConfigError(f"--filter must be > 0 rad/s, got {self.filter_bandwidth:g}")
 
 
 @dataclass
@@ -123,30 +75,6 @@ class RunResult:
     robust: dict | None = None  # robust tuning: "samples" (DataFrame) and "summary"
 
 
-def parse_bounds(text: str | list) -> tuple[tuple[float, float], ...]:
-    """``"0:100,0:20,0:50"`` -> ((0, 100), (0, 20), (0, 50)) for kp, ki, kd.
-
-    A config file's bounds arrive as the pairs of numbers themselves, at full precision.
-    """
-    expected = "expected LOW:HIGH for kp,ki,kd such as 0:100,0:20,0:50"
-    try:
-        if isinstance(text, str):
-            pairs = [tuple(float(v) for v in part.split(":")) for part in text.split(",")]
-        else:
-            pairs = [tuple(float(v) for v in pair) for pair in text]
-            text = ",".join(":".join(repr(v) for v in pair) for pair in pairs)
-    except (TypeError, ValueError):
-        raise ConfigError(f"--bounds {text!r}: {expected}") from None
-    if len(pairs) != 3 or any(len(p) != 2 for p in pairs):
-        raise ConfigError(f"--bounds {text!r}: {expected}")
-    for low, high in pairs:
-        if not (math.isfinite(low) and math.isfinite(high) and 0 <= low < high):
-            raise ConfigError(f"--bounds {text!r}: need 0 <= LOW < HIGH, finite")
-        if high > MAX_GAIN:
-            raise ConfigError(f"--bounds {text!r}: HIGH must be at most {MAX_GAIN:g}")
-    return tuple(pairs)  # type: ignore[return-value]
-
-
 def default_bounds(baseline: PIDGains, paper: PIDGains | None) -> np.ndarray:
     """Bounds of :func:`auvtune.tuning.genes.default_bounds` around the larger of the baseline's
     and the paper's gain, gain by gain."""
@@ -164,14 +92,16 @@ def make_evaluator(model: DiscreteLoop | list[DiscreteLoop], scenarios: Scenario
 
     Each integral cost ``J`` becomes ``J + effort_weight * TV(u)`` (the actuator command's
     total variation, a penalty on chatter), then diverged runs get the finite penalty of
-    :func:`auvtune.sim.cost.penalised`. With saturation, ``TV <= 2 limit steps``, which is
-    added to the penalty's bound so that it stays worse than every bounded run.
+    :func:`auvtune.sim.cost.penalised`. Above ``2 limit steps``, the most a saturated command
+    can vary, the effort term bends to stay bounded (:func:`auvtune.sim.cost.effort_term`), and
+    its bound is added to the penalty's, so a diverged run costs more than every bounded one,
+    with or without saturation.
     """
     models = [model] if isinstance(model, DiscreteLoop) else list(model)  # or K plants
     horizon = scenarios.time[-1] + models[0].dt
     weight = settings.effort_weight
     limit = max(m.limit for m in models)
-    tv_bound = 2 * limit * scenarios.time.size if settings.saturate else 0.0
+    tv_bound = 2 * limit * scenarios.time.size
 
     def evaluate(gains: np.ndarray, record: bool = False):
         result = simulate_batch(model, gains, scenarios, filter_bandwidth=settings.filter_bandwidth,
@@ -179,14 +109,22 @@ def make_evaluator(model: DiscreteLoop | list[DiscreteLoop], scenarios: Scenario
                                 setpoint_weight=settings.setpoint_weight,
                                 derivative=settings.derivative)
         tv = result.costs["control_tv"]
-        costs = {name: penalised(result.costs[name] + weight * tv, result.diverged,
+        effort = effort_term(tv, weight, tv_bound)
+        costs = {name: penalised(result.costs[name] + effort, result.diverged,
                                  result.divergence_time, name, scenarios.error_bound, horizon,
-                                 extra_bound=weight * tv_bound)
+                                 extra_bound=2 * weight * tv_bound)
                  for name in COSTS}
         costs["control_tv"] = tv
         return result, costs
 
     return evaluate
+
+
+def constraints_of(limits: ConstraintSettings) -> Constraints:
+    """The constraints of :mod:`auvtune.tuning.constraints` that the settings set."""
+    return Constraints(enabled=limits.enabled, max_ms=limits.max_ms, max_mt=limits.max_mt,
+                       min_gm_db=limits.min_gm, min_pm_deg=limits.min_pm,
+                       max_recovery_s=limits.max_recovery)
 
 
 def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
@@ -198,7 +136,7 @@ def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
     constraints, so those are not simulated: their cost is ``inf`` (unless a recovery
     constraint needs every simulation).
     """
-    constraints = settings.constraints
+    constraints = constraints_of(settings.constraints)
     plant = plant_on_grid(model)  # the gains change every generation, the plant does not
 
     def cost_of(gains: np.ndarray):
@@ -333,8 +271,9 @@ def tune(
     started = clock.perf_counter()
     problem = tuning_problem(vehicle, settings)
     # robust tuning: the samples are drawn and checked before any GA runs
-    robust = (prepare_robust(vehicle, settings, problem, make_evaluator)
-              if settings.robust is not None else None)
+    robust = (prepare_robust(vehicle, settings, problem, make_evaluator,
+                             constraints_of(settings.constraints))
+              if settings.robust.samples else None)
     nominal_problem, problem = problem, robust.problem if robust is not None else problem
     loop, model, scenarios = problem.loop, problem.model, problem.scenarios
     evaluate, fitness, gene_map = problem.evaluate, problem.fitness, problem.gene_map
@@ -345,13 +284,15 @@ def tune(
     evaluations = 0
     if optimise:
         seeds, notes = problem.seeds()
-        ga = run_ga(problem.gene_fitness, GENE_BOUNDS, settings.ga, settings.seed,
+        size = GASettings(population=settings.ga.population,
+                          generations=settings.ga.generations)
+        ga = run_ga(problem.gene_fitness, GENE_BOUNDS, size, settings.seed,
                     initial=seeds, on_generation=on_generation, checkpoint=checkpoint,
                     resume=resume)
         gain_sets["ga"] = PIDGains(*gene_map.gains(ga.best))
         log, evaluations = ga.log, ga.evaluations
         if robust is not None:  # the nominal-tuned gains beside them, as a plain run finds them
-            nominal = tune_nominal(nominal_problem, settings, GENE_BOUNDS)
+            nominal = tune_nominal(nominal_problem, size, settings.seed, GENE_BOUNDS)
             gain_sets["ga_nominal"] = PIDGains(*gene_map.gains(nominal.best))
             evaluations += nominal.evaluations
         if ga.best_violation > 0:
@@ -375,7 +316,7 @@ def tune(
         per_scenario = [step_metrics(scenarios.time, result.outputs[i, s], result.controls[i, s],
                                      reference, loop.limit, window)
                         for s in range(len(scenarios.names))]
-        worst = {key: _worst(key, [m[key] for m in per_scenario]) for key in per_scenario[0]}
+        worst = worst_metrics(per_scenario)
         margins = asdict(sampled_margins(model, gains, settings.filter_bandwidth))
         recovery = [recovery_time(scenarios.time, result.outputs[i, s], reference,
                                   settings.scenario.current_time)
@@ -403,9 +344,9 @@ def tune(
             for index, side in gene_map.near_bounds(gain_sets[source].as_array())]
     robust_record = None
     if robust is not None:
-        samples = sample_table(robust.plants, settings, robust.evaluate_all, sources, matrix)
-        robust_record = {"samples": samples, "summary": sample_summary(
-            samples, robust.plants, settings.robust, settings.inner)}
+        samples = sample_table(robust, settings, sources, matrix)
+        robust_record = {"samples": samples,
+                         "summary": sample_summary(samples, robust.plants, settings)}
     return RunResult(settings=settings, loop=loop, scenarios=scenarios, gain_sets=gain_sets,
                      gains=gains_frame, response=response, ga_log=ga_log, bounds=bounds,
                      elapsed_s=clock.perf_counter() - started, evaluations=evaluations,
@@ -417,15 +358,6 @@ def _bound_value(gene_map: GeneMap, gains: np.ndarray, index: int, side: str) ->
     if side == "upper":
         return float(gene_map.high[index])
     return 0.0 if gains[index] == 0.0 else float(gene_map.floor[index])
-
-
-def _worst(key: str, values: list[float]) -> float:
-    finite = [v for v in values if not math.isnan(v)]
-    if not finite:
-        return float("nan")
-    if key == "steady_state_error":
-        return max(finite, key=abs)
-    return max(finite)
 
 
 def _open_loop(loop: LoopPlant, model: DiscreteLoop, scenarios: Scenarios):
