@@ -16,6 +16,8 @@ running for minutes and then exhausting memory. The values and their reasons (RE
 - :data:`MAX_GAIN_SETS`: ``--gains`` given more often than this is a script's job (batch).
 - :data:`MAX_BATCH_RUNS`: runs of one batch file, counted before the matrix is expanded.
 - :data:`MAX_SAMPLES`: perturbed vehicles of ``auvtune robust``.
+- :data:`MAX_ROBUST_SAMPLES`: perturbed vehicles of robust tuning (``--robust-samples``);
+  every one is simulated for every candidate, like a scenario.
 - :data:`MAX_TEXT_FILE_BYTES` (TOML files), :data:`MAX_JSON_FILE_BYTES` (checkpoint,
   run.json), :data:`MAX_CSV_FILE_BYTES` (gains.csv): at most this much is read, so
   ``--vehicle /dev/zero`` is refused after 1 MiB. The shipped vehicle file is 10 kB; a
@@ -45,6 +47,7 @@ __all__ = [
     "MAX_GENERATIONS",
     "MAX_JSON_FILE_BYTES",
     "MAX_POPULATION",
+    "MAX_ROBUST_SAMPLES",
     "MAX_SAMPLES",
     "MAX_SCENARIOS",
     "MAX_STEPS",
@@ -79,6 +82,7 @@ MAX_GENERATIONS = 10_000
 MAX_GAIN_SETS = 100
 MAX_BATCH_RUNS = 10_000
 MAX_SAMPLES = 100_000
+MAX_ROBUST_SAMPLES = 1_000
 MAX_TEXT_FILE_BYTES = 1 << 20
 MAX_JSON_FILE_BYTES = 64 << 20
 MAX_CSV_FILE_BYTES = 16 << 20
@@ -143,7 +147,7 @@ class RunEstimate:
 
 
 def estimate_run(*, steps: int, scenarios: int, gain_sets: int, population: int,
-                 generations: int, optimise: bool = True) -> RunEstimate:
+                 generations: int, optimise: bool = True, plants: int = 1) -> RunEstimate:
     """Estimate a run's memory and time, and refuse it beyond :data:`MEMORY_LIMIT_BYTES`.
 
     Parameters
@@ -154,6 +158,9 @@ def estimate_run(*, steps: int, scenarios: int, gain_sets: int, population: int,
         Gain sets evaluated and recorded at the end (GA, baseline, paper, ``--gains``).
     population, generations : int
         GA size; ignored without ``optimise``.
+    plants : int
+        Plants every candidate is simulated on (robust tuning: the nominal vehicle and its
+        samples, whose GA comes after one on the nominal vehicle alone).
 
     Raises
     ------
@@ -163,8 +170,10 @@ def estimate_run(*, steps: int, scenarios: int, gain_sets: int, population: int,
     evaluations = population * (generations + 1) if optimise else 0
     response_rows = (gain_sets + 1) * scenarios * steps  # + the open-loop trace
     memory = (2 * scenarios * steps * 8 + response_rows * BYTES_PER_RESPONSE_ROW
-              + population * scenarios * _BYTES_PER_CANDIDATE_ROW)
-    seconds = ((evaluations + gain_sets) * scenarios * steps * NS_PER_STEP
+              + population * scenarios * plants * _BYTES_PER_CANDIDATE_ROW)
+    # with several plants: the nominal GA, then every evaluation on every plant
+    simulated = (evaluations + gain_sets) * (plants + (plants > 1))
+    seconds = (simulated * scenarios * steps * NS_PER_STEP
                + response_rows * _NS_PER_RESPONSE_ROW) * 1e-9
     estimate = RunEstimate(steps=steps, scenarios=scenarios, gain_sets=gain_sets,
                            evaluations=evaluations, memory_bytes=memory, seconds=seconds)

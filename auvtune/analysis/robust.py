@@ -1,7 +1,8 @@
 """Robustness of tuned gains to uncertain coefficients: Monte Carlo over perturbed vehicles.
 
 Each sample multiplies every hydrodynamic and fin coefficient of :data:`PERTURBED` by an
-independent factor drawn uniformly from ``[1 - spread, 1 + spread]`` (seeded). Every gain
+independent factor drawn uniformly from ``[1 - spread, 1 + spread]`` (seeded; the scheme of
+:mod:`auvtune.model.perturbation`, which robust tuning shares). Every gain
 set of the run (GA, baseline, paper, user) is evaluated on the same perturbed vehicles and
 the run's own scenarios; the caudal fin keeps the nominal vehicle's pole-placement gain,
 as a real controller would. A sample is stable when the linear sampled closed loop (the
@@ -28,6 +29,7 @@ from auvtune.loop.discrete import discretise
 from auvtune.loop.plants import build_loop
 from auvtune.loop.sampled import constraint_metrics
 from auvtune.model import inner_feedback
+from auvtune.model.perturbation import PERTURBED, draw_factors, perturbed_vehicle
 from auvtune.runs.execute import is_complete, load_vehicle_for
 from auvtune.settings.records import read_run_record
 from auvtune.sim.cost import combine_costs
@@ -36,20 +38,13 @@ from auvtune.tuning.tune import make_evaluator
 
 __all__ = ["PERTURBED", "RobustnessReport", "assess_robustness", "write_robustness"]
 
-PERTURBED = (
-    "hull.mass", "hull.I_x", "hull.I_y", "hull.I_z", "hull.z_gb",
-    "hull.X_udot", "hull.Y_vdot", "hull.Z_wdot", "hull.K_pdot", "hull.M_qdot", "hull.N_rdot",
-    "hull.X_u", "hull.K_p", "hull.Y_v", "hull.N_r", "hull.Z_w", "hull.M_q",
-    "caudal_fin.mass", "caudal_fin.inertia", "caudal_fin.pivot_offset",
-    "caudal_fin.thrust_gain", "caudal_fin.roll_moment_gain",
-)
-
-
 @dataclass(frozen=True)
 class RobustnessReport:
     """Samples (one row per vehicle and gain source), sensitivity ranking per source and
     summary statistics per source (``summary["sources"]``; the Ms statistics are over the
-    stable samples, None if there is none)."""
+    stable samples, None if there is none; ``tuned_on`` says what a GA's gains were tuned
+    on). ``summary["fresh"]`` is false when the vehicles are a robust run's own (drawn from
+    its recorded perturbation seed)."""
 
     samples: pd.DataFrame
     sensitivity: pd.DataFrame
@@ -88,7 +83,8 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
         raise ConfigError(f"--seed must be >= 0, got {seed}")
     if not is_complete(run_dir):
         raise ResultsError(f"{run_dir} holds no finished run (run.json is missing)")
-    _, settings = read_run_record(run_dir / "run.json")
+    record, settings = read_run_record(run_dir / "run.json")
+    tuning = record.get("robust") if isinstance(record.get("robust"), dict) else None
     table = read_gains(run_dir / "gains.csv")
     available = list(dict.fromkeys(table["source"]))
     sources = available if not sources else list(dict.fromkeys(sources))
@@ -111,18 +107,12 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
         return {"stable": metrics["stable"], "spectral_radius": metrics["spectral_radius"],
                 "ms": metrics["ms"]}
 
-    rng = np.random.default_rng(seed)
-    factors = rng.uniform(1 - spread, 1 + spread, size=(samples, len(PERTURBED)))
+    factors = draw_factors(samples, spread, seed)
     loops = [nominal_loop]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for row in factors:
-            overrides = {}
-            for key, factor in zip(PERTURBED, row, strict=True):
-                section, name = key.split(".")
-                overrides[key] = getattr(getattr(nominal, section), name) * factor
-            vehicle = nominal.with_overrides(overrides)
-            loops.append(build_loop(vehicle, settings.loop, placement))
+            loops.append(build_loop(perturbed_vehicle(nominal, row), settings.loop, placement))
         models = [discretise(loop, settings.scenario.dt) for loop in loops]
         # the nominal and every perturbed vehicle in one evaluator call: (sources, K, S)
         cost = combine_costs(make_evaluator(models, scenarios, settings)(gains)[1][settings.cost],
@@ -160,12 +150,26 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
             "cost_median": float(np.median(costs)), "cost_p95": float(np.percentile(costs, 95)),
             "cost_worst": float(costs.max()),
             "hurts_most": [r["coefficient"] for r in ranking[:5]],
+            "tuned_on": _tuned_on(source, tuning),
         }
     return RobustnessReport(
         samples=frame, sensitivity=pd.DataFrame(sensitivity),
         summary={"run": str(run_dir), "samples": samples, "spread": spread, "seed": seed,
                  "cost_name": settings.cost, "dt": settings.scenario.dt,
-                 "filter_bandwidth": settings.filter_bandwidth, "sources": summary})
+                 "filter_bandwidth": settings.filter_bandwidth, "sources": summary,
+                 # a robust run's own vehicles came from its perturbation seed: these are
+                 # fresh unless drawn from the same seed
+                 "tuning_perturbation_seed": tuning.get("perturbation_seed") if tuning else None,
+                 "fresh": not tuning or seed != tuning.get("perturbation_seed")})
+
+
+def _tuned_on(source: str, tuning: dict | None) -> str | None:
+    """What a GA's gains were tuned on: ``ga`` of a robust run on the nominal and its
+    perturbed vehicles, ``ga_nominal`` (and ``ga`` of other runs) on the nominal alone."""
+    if source == "ga" and tuning:
+        return (f"nominal + {tuning.get('samples')} at ±{100 * float(tuning.get('spread', 0)):g} %"
+                f", {tuning.get('combine')}")
+    return "nominal" if source in ("ga", "ga_nominal") else None
 
 
 def write_robustness(report: RobustnessReport, folder: Path, *, samples: int, spread: float,

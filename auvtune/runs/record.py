@@ -1,5 +1,6 @@
-"""What a tuning run's folder holds: gains.csv, response.csv, ga_log.csv (and pareto.csv for
-multi-objective runs), the plots and run.json, each written atomically, run.json last."""
+"""What a tuning run's folder holds: gains.csv, response.csv, ga_log.csv (pareto.csv for
+multi-objective runs, robust_samples.csv for robust tuning), the plots and run.json, each
+written atomically, run.json last."""
 
 from __future__ import annotations
 
@@ -43,6 +44,8 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
     write_csv(folder / "ga_log.csv", result.ga_log)
     if result.pareto is not None:
         write_csv(folder / "pareto.csv", result.pareto)
+    if result.robust is not None:  # robust tuning: every gain set on every plant
+        write_csv(folder / "robust_samples.csv", result.robust["samples"])
     if plots:
         from auvtune.plots import convergence_png, pareto_png, response_png
 
@@ -65,5 +68,6 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
         "vehicle": vehicle_path, "versions": _versions(), "elapsed_s": result.elapsed_s,
         "evaluations": result.evaluations, "command_line": command_line,
         "units": result.loop.units, "near_bounds": result.near_bounds, "notes": result.notes,
+        **({"robust": result.robust["summary"]} if result.robust is not None else {}),
     })
     return folder

@@ -13,6 +13,7 @@ from auvtune.settings.schema import (
     ConstraintSettings,
     ControllerSettings,
     GAOptions,
+    RobustTuningSettings,
     RunSettings,
     ScenarioSettings,
     run_settings,
@@ -20,4 +21,5 @@ from auvtune.settings.schema import (
 
 __all__ = ["COMBINE", "COSTS", "DERIVATIVE_MODES", "INNER_LOOPS", "LOOPS", "SPECTRA",
            "TABLE3_PEAK_PERIOD", "WAVE_FORMS", "ConstraintSettings", "ControllerSettings",
-           "GAOptions", "RunSettings", "ScenarioSettings", "run_settings"]
+           "GAOptions", "RobustTuningSettings", "RunSettings", "ScenarioSettings",
+           "run_settings"]

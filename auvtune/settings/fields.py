@@ -32,7 +32,7 @@ from auvtune.limits import (
 )
 
 __all__ = ["Count", "Number", "flag_of", "option", "parse_bounds", "parse_current",
-           "parse_current_text",
+           "parse_current_text", "parse_spread",
            "parse_gains_text", "problem", "settings_error"]
 
 _PROBLEM = "auvtune"  # the type of the errors raised here: their message is the problem
@@ -41,6 +41,18 @@ _PROBLEM = "auvtune"  # the type of the errors raised here: their message is the
 def problem(text: str) -> PydanticCustomError:
     """A validation error whose message is ``text`` (the problem, without its place)."""
     return PydanticCustomError(_PROBLEM, "{problem}", {"problem": text})
+
+
+def parse_spread(value: object) -> float:
+    """``"20%"`` or ``"0.2"`` (or ``0.2``) -> 0.2; must lie in (0, 1)."""
+    raw = str(value).strip()
+    try:
+        fraction = float(raw[:-1]) / 100 if raw.endswith("%") else float(raw)
+    except ValueError:
+        raise problem(f"{value!r}: expected a fraction such as 20% or 0.2") from None
+    if not (math.isfinite(fraction) and 0 < fraction < 1):
+        raise problem(f"{value!r}: must lie between 0 and 100 %")
+    return fraction
 
 
 def option(default: Any, help: str, *, unit: str = "", flag: str | None = None,

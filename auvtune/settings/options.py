@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import cmath
 import functools
-import math
 from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, PlainValidator
 
 from auvtune import limits
-from auvtune.settings.fields import Count, flag_of, option, problem
+from auvtune.settings.fields import Count, flag_of, option, parse_spread, problem
 from auvtune.settings.schema import Inner, RunSettings, Section, Seed
 
 __all__ = ["AnalysisSettings", "RobustSettings", "StressSettings", "command_line_fields",
@@ -69,18 +68,6 @@ def parse_poles(value: object) -> tuple[complex, ...] | None:
     if not all(cmath.isfinite(p) and abs(p) <= 1e9 for p in poles):
         raise problem(f"{value!r}: expected finite poles within 1e9 1/s")
     return poles
-
-
-def parse_spread(value: object) -> float:
-    """``"20%"`` or ``"0.2"`` (or ``0.2``) -> 0.2; must lie in (0, 1)."""
-    raw = str(value).strip()
-    try:
-        fraction = float(raw[:-1]) / 100 if raw.endswith("%") else float(raw)
-    except ValueError:
-        raise problem(f"{value!r}: expected a fraction such as 20% or 0.2") from None
-    if not (math.isfinite(fraction) and 0 < fraction < 1):
-        raise problem(f"{value!r}: must lie between 0 and 100 %")
-    return fraction
 
 
 class AnalysisSettings(Section):

@@ -12,7 +12,9 @@ alone) passes ``context={"partial": True}`` to leave them for the merged result.
 
 from __future__ import annotations
 
-from pydantic import Field, ValidationInfo
+from typing import Annotated, Literal, get_args
+
+from pydantic import Field, PlainValidator, ValidationInfo
 from pydantic import model_validator as _model_validator
 
 from auvtune import limits
@@ -39,13 +41,25 @@ from auvtune.settings.base import (  # noqa: F401 (the schema's names, in one pl
     WaveForm,
     partial,
 )
-from auvtune.settings.fields import Bounds, Count, GainSets, Number, Override, option
+from auvtune.settings.fields import (
+    Bounds,
+    Count,
+    GainSets,
+    Number,
+    Override,
+    option,
+    parse_spread,
+)
 from auvtune.settings.objectives import Objectives, Pick, parse_pick
 from auvtune.settings.scenario import ScenarioSettings
 
 __all__ = ["COMBINE", "COSTS", "DERIVATIVE_MODES", "INNER_LOOPS", "LOOPS", "SPECTRA",
            "TABLE3_PEAK_PERIOD", "WAVE_FORMS", "ConstraintSettings", "ControllerSettings",
-           "GAOptions", "RunSettings", "ScenarioSettings", "run_settings"]
+           "GAOptions", "ROBUST_COMBINE", "RobustTuningSettings", "RunSettings",
+           "ScenarioSettings", "run_settings"]
+
+RobustCombine = Literal["mean", "worst"]
+ROBUST_COMBINE = get_args(RobustCombine)
 
 
 class GAOptions(Section):
@@ -99,6 +113,22 @@ class ConstraintSettings(Section):
               "the reference).", unit="s")
 
 
+class RobustTuningSettings(Section):
+    """Robust tuning (:mod:`auvtune.tuning.robust`): the perturbed vehicles every candidate
+    is evaluated on besides the nominal one; off with ``samples = 0``."""
+
+    samples: Count(0, limits.MAX_ROBUST_SAMPLES) = option(
+        0, "Robust tuning: every candidate also on this many perturbed vehicles (auvtune "
+           "robust's scheme, seeded from --seed), the constraints on every one (at most "
+           f"{limits.MAX_ROBUST_SAMPLES:,}; 0: the nominal vehicle only).",
+        flag="--robust-samples")
+    spread: Annotated[float, PlainValidator(parse_spread)] = option(
+        0.1, "Robust tuning: each coefficient's factor uniform in [1-s, 1+s], e.g. 10%.")
+    combine: RobustCombine = option(
+        "mean", "Robust tuning: combine the vehicles' costs, mean or worst.",
+        flag="--robust-combine")
+
+
 class RunSettings(Section):
     """Everything a tuning run depends on: the loop, the search, the scenarios, the
     controller, the constraints, and which vehicle (file and overrides).
@@ -136,6 +166,7 @@ class RunSettings(Section):
     ga: GAOptions = Field(default_factory=GAOptions)
     controller: ControllerSettings = Field(default_factory=ControllerSettings)
     constraints: ConstraintSettings = Field(default_factory=ConstraintSettings)
+    robust: RobustTuningSettings = Field(default_factory=RobustTuningSettings)
 
     @_model_validator(mode="after")
     def _whole_run(self, info: ValidationInfo) -> RunSettings:
@@ -202,7 +233,8 @@ class RunSettings(Section):
                                    scenarios=self.scenario.scenario_count,
                                    gain_sets=int(optimise) + 2 + len(self.gains),
                                    population=self.ga.population,
-                                   generations=self.ga.generations, optimise=optimise)
+                                   generations=self.ga.generations, optimise=optimise,
+                                   plants=1 + self.robust.samples)
 
     # the controller's options, as the evaluator reads them
     @property

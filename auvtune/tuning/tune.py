@@ -28,6 +28,12 @@ from auvtune.tuning.ga import GASettings, run_ga
 from auvtune.tuning.genes import GeneMap
 from auvtune.tuning.genes import default_bounds as gene_default_bounds
 from auvtune.tuning.pareto import tune_front
+from auvtune.tuning.robust import (
+    prepare_robust,
+    sample_summary,
+    sample_table,
+    tune_nominal,
+)
 
 __all__ = ["RunSettings", "RunResult", "GAINS_COLUMNS", "RESPONSE_COLUMNS", "GA_LOG_COLUMNS",
            "GENE_BOUNDS", "MARGIN_COLUMNS", "TuningProblem", "default_bounds", "make_evaluator",
@@ -69,6 +75,7 @@ class RunResult:
     notes: list[str] = field(default_factory=list)
     pareto: pd.DataFrame | None = None  # multi-objective runs: pareto.csv
     pareto_marks: dict | None = None  # objectives of the chosen, baseline and paper gains
+    robust: dict | None = None  # robust tuning: "samples" (DataFrame) and "summary"
 
 
 def default_bounds(baseline: PIDGains, paper: PIDGains | None) -> np.ndarray:
@@ -287,6 +294,11 @@ def tune(
     """
     started = clock.perf_counter()
     problem = tuning_problem(vehicle, settings)
+    # robust tuning: the samples are drawn and checked before any GA runs
+    robust = (prepare_robust(vehicle, settings, problem, make_evaluator,
+                             constraints_of(settings.constraints))
+              if settings.robust.samples else None)
+    nominal_problem, problem = problem, robust.problem if robust is not None else problem
     loop, model, scenarios = problem.loop, problem.model, problem.scenarios
     evaluate, fitness, gene_map = problem.evaluate, problem.fitness, problem.gene_map
     baseline, paper, bounds = problem.baseline, problem.paper, gene_map.bounds
@@ -314,6 +326,10 @@ def tune(
             notes.append(f"local refinement lowered the GA's best cost from "
                          f"{ga.unrefined_cost:.6g} to {ga.best_cost:.6g} "
                          f"({ga.refine_evaluations} of {ga.evaluations} evaluations)")
+        if robust is not None:  # the nominal-tuned gains beside them, as a plain run finds them
+            nominal = tune_nominal(nominal_problem, size, settings.seed, GENE_BOUNDS)
+            gain_sets["ga_nominal"] = PIDGains(*gene_map.gains(nominal.best))
+            evaluations += nominal.evaluations
         if ga.best_violation > 0:
             notes.append(f"no feasible gains found: the GA's best violates the constraints "
                          f"by {ga.best_violation:.3g}")
@@ -362,10 +378,15 @@ def tune(
              "limit": _bound_value(gene_map, gain_sets[source].as_array(), index, side)}
             for source in sources if source == "ga" or source.startswith("user")
             for index, side in gene_map.near_bounds(gain_sets[source].as_array())]
+    robust_record = None
+    if robust is not None:
+        samples = sample_table(robust, settings, sources, matrix)
+        robust_record = {"samples": samples,
+                         "summary": sample_summary(samples, robust.plants, settings)}
     return RunResult(settings=settings, loop=loop, scenarios=scenarios, gain_sets=gain_sets,
                      gains=gains_frame, response=response, ga_log=ga_log, bounds=bounds,
                      elapsed_s=clock.perf_counter() - started, evaluations=evaluations,
-                     near_bounds=near, notes=notes,
+                     near_bounds=near, notes=notes, robust=robust_record,
                      pareto=front.table if multi else None,
                      pareto_marks=front.marks if multi else None)
 
