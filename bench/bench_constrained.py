@@ -32,7 +32,7 @@ from auvtune.model.vehicle import load_vehicle
 from auvtune.settings import GAOptions, run_settings
 from auvtune.sim.cost import combine_costs, cost_bound
 from auvtune.tuning.ga import GASettings, run_ga
-from auvtune.tuning.tune import GENE_BOUNDS, tuning_problem
+from auvtune.tuning.problem import GENE_BOUNDS, tuning_problem
 
 CASES = {
     "velocity, no disturbance": {"loop": "velocity"},
@@ -73,7 +73,7 @@ def _generation_times(problem, settings, genes: np.ndarray, repeat: int) -> tupl
 
     Without: every candidate simulated. With: the constraint metrics of all, then only the
     candidates that meet them simulated (the run's fitness,
-    :func:`auvtune.tuning.tune.make_fitness`).
+    :func:`auvtune.tuning.problem.make_fitness`).
     """
     gains = problem.gene_map.gains(genes)
     plain, constrained = [], []

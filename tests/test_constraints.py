@@ -123,7 +123,7 @@ def test_paper_cases_with_defaults_give_feasible_interior_gains(vehicle, case):
     assert (feasible["cost"] >= table.loc["ga", "cost"]).all()
     # roll: neither the IMC baseline (Ms 2.27) nor the paper's gains (unstable) is
     # feasible; the GA also beats every feasible multiple of them (1 down to 1e-2)
-    from auvtune.tuning.tune import tuning_problem
+    from auvtune.tuning.problem import tuning_problem
 
     problem = tuning_problem(vehicle, settings)
     scales = np.geomspace(1.0, 1e-2, 33)[:, None]
@@ -287,7 +287,7 @@ def test_sensor_noise_is_seeded_and_the_same_for_every_candidate(vehicle):
 
 def test_config_file_sets_constraints_noise_and_derivative(tmp_path):
     from auvtune.runs.config import load_run_config
-    from auvtune.tuning.tune import constraints_of
+    from auvtune.tuning.problem import constraints_of
 
     path = tmp_path / "run.toml"
     path.write_text('loop = "velocity"\n[scenario]\ncurrent = "1"\nsensor_noise = 0.01\n'

@@ -17,6 +17,7 @@ from auvtune.loop.plants import build_loop
 from auvtune.model import caudal_fin, inner_feedback
 from auvtune.model.perturbation import PERTURBED, draw_factors, perturbation_seed
 from auvtune.settings import run_settings
+from auvtune.tuning.problem import constraints_of, make_evaluator, make_fitness, tuning_problem
 from auvtune.tuning.robust import (
     check_samples,
     inner_loop_failures,
@@ -24,13 +25,7 @@ from auvtune.tuning.robust import (
     robust_plants,
     unstabilisable,
 )
-from auvtune.tuning.tune import (
-    constraints_of,
-    make_evaluator,
-    make_fitness,
-    tune,
-    tuning_problem,
-)
+from auvtune.tuning.tune import tune
 
 # a short velocity run: two current levels, 40 s
 SHORT = {"current": "0.5-3", "current_levels": 2, "current_time": 20.0, "horizon": 40.0}

@@ -34,7 +34,7 @@ from auvtune.runs.execute import is_complete, load_vehicle_for
 from auvtune.settings.records import read_run_record
 from auvtune.sim.cost import combine_costs
 from auvtune.sim.scenarios import build_scenarios
-from auvtune.tuning.tune import make_evaluator
+from auvtune.tuning.problem import make_evaluator
 
 __all__ = ["PERTURBED", "RobustnessReport", "assess_robustness", "write_robustness"]
 

@@ -35,7 +35,7 @@ from auvtune.runs.execute import is_complete, load_vehicle_for
 from auvtune.settings.records import read_run_record
 from auvtune.sim.cost import integral_costs
 from auvtune.sim.metrics import recovery_time, step_metrics
-from auvtune.tuning.tune import make_evaluator
+from auvtune.tuning.problem import make_evaluator
 
 __all__ = ["ITAE_THRESHOLD", "OUTPUT_THRESHOLD", "LARGE_ANGLE_DEG", "VALIDATE_COLUMNS",
            "Validation", "validate_run"]

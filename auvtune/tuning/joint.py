@@ -50,7 +50,7 @@ from auvtune.sim.joint import JointScenarios, joint_scenarios, simulate_joint
 from auvtune.tuning.constraints import Constraints, violation
 from auvtune.tuning.ga import GASettings, run_ga
 from auvtune.tuning.genes import GeneMap
-from auvtune.tuning.tune import GENE_BOUNDS, TuningProblem, constraints_of, tuning_problem
+from auvtune.tuning.problem import GENE_BOUNDS, TuningProblem, constraints_of, tuning_problem
 
 __all__ = ["LOOP_COMBINE", "JointSettings", "JointProblem", "JointTuning", "joint_problem",
            "parse_joint_loops", "tune_joint"]

@@ -45,7 +45,7 @@ def make_objectives(model, settings, evaluate, scenarios, constraints: Constrain
     """``objectives(gains (P, 3), every=False) -> (P, 1 + M)`` rows
     ``[violation, f_1, ..., f_M]`` for ``settings.objectives``.
 
-    The violation is the single-objective fitness's (:func:`auvtune.tuning.tune.make_fitness`),
+    The violation is the single-objective fitness's (:func:`auvtune.tuning.problem.make_fitness`),
     and as there only candidates that meet the margin constraints are simulated (the others'
     objectives are ``inf``: constrained domination never compares them) unless ``every``
     (for the gains marked on the front) or a recovery constraint needs every simulation.

@@ -118,7 +118,7 @@ class FrontOutcome:
 
 def tune_front(problem, settings, seeds: list[np.ndarray], constraints, *,
                on_generation=None, checkpoint=None, resume=None) -> FrontOutcome:
-    """Run NSGA-II/III on ``problem`` (:class:`auvtune.tuning.tune.TuningProblem`) for
+    """Run NSGA-II/III on ``problem`` (:class:`auvtune.tuning.problem.TuningProblem`) for
     ``settings.objectives`` under ``constraints`` (:class:`auvtune.tuning.constraints.Constraints`)
     and choose a point by ``settings.pick``.
 

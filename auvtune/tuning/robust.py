@@ -186,9 +186,9 @@ def make_robust_fitness(models: list[DiscreteLoop], settings: RunSettings,
                         ) -> Callable[[np.ndarray], np.ndarray]:
     """``fitness(gains (P, 3)) -> (P, 2)`` rows ``[violation, cost]`` over every plant.
 
-    ``evaluate`` is :func:`auvtune.tuning.tune.make_evaluator` of ``models`` (costs
+    ``evaluate`` is :func:`auvtune.tuning.problem.make_evaluator` of ``models`` (costs
     ``(P, K, S)`` from one call); ``constraints`` the run's
-    (:func:`auvtune.tuning.tune.constraints_of`). See the module docstring.
+    (:func:`auvtune.tuning.problem.constraints_of`). See the module docstring.
     """
     how = settings.robust.combine
     prepared = [plant_on_grid(model) for model in models]  # once per run, not per generation
@@ -235,7 +235,7 @@ class RobustRun:
     of every plant at once."""
 
     plants: RobustPlants
-    problem: object  # auvtune.tuning.tune.TuningProblem
+    problem: object  # auvtune.tuning.problem.TuningProblem
     evaluate_all: Callable
     constraints: Constraints
 
@@ -244,10 +244,10 @@ def prepare_robust(vehicle: Vehicle, settings: RunSettings, problem, make_evalua
                    constraints: Constraints) -> RobustRun:
     """Draw and check the samples of a run (before any GA), and its fitness over every plant.
 
-    ``problem`` is the nominal run's :class:`~auvtune.tuning.tune.TuningProblem`: its loop,
+    ``problem`` is the nominal run's :class:`~auvtune.tuning.problem.TuningProblem`: its loop,
     nominal model, evaluator and scenarios stay those of the nominal vehicle;
-    ``make_evaluator`` is :func:`auvtune.tuning.tune.make_evaluator`, ``constraints`` the
-    run's (:func:`auvtune.tuning.tune.constraints_of`).
+    ``make_evaluator`` is :func:`auvtune.tuning.problem.make_evaluator`, ``constraints`` the
+    run's (:func:`auvtune.tuning.problem.constraints_of`).
 
     Raises
     ------
