@@ -152,6 +152,30 @@ def _rows(individuals) -> list[list[float]]:
     return [[*map(float, ind), *map(float, ind.fitness.values)] for ind in individuals]
 
 
+def first_population(initial, bounds: np.ndarray, size: int, rng: random.Random,
+                     make: Callable) -> list:
+    """The first population: the seeds clipped to ``bounds`` (at most ``size`` of them),
+    then individuals drawn uniformly within ``bounds`` from ``rng``; ``make`` builds one."""
+    low, up = bounds[:, 0].tolist(), bounds[:, 1].tolist()
+    population = [make(np.clip(ind, bounds[:, 0], bounds[:, 1]).tolist())
+                  for ind in initial][:size]
+    while len(population) < size:
+        population.append(make([rng.uniform(lo, hi) for lo, hi in zip(low, up, strict=True)]))
+    return population
+
+
+def ga_state(generation: int, population: list, kept: list, log: list, evaluations: int,
+             rng: random.Random) -> dict:
+    """A GA's checkpoint: what :func:`run_ga` (or the multi-objective GA) resumes from.
+
+    ``population`` and ``kept`` (the hall of fame, or the front) are checkpoint rows.
+    """
+    version, internal, gauss = rng.getstate()
+    return {"generation": generation, "population": population, "hall_of_fame": kept,
+            "log": log, "evaluations": evaluations,
+            "random_state": [version, list(internal), gauss]}
+
+
 def _fitnesses(values: np.ndarray, count: int) -> np.ndarray:
     """``(P, 2)`` rows ``[violation, cost]`` from an evaluator's ``(P,)`` or ``(P, 2)``."""
     values = np.asarray(values, dtype=float)
@@ -244,18 +268,11 @@ def run_ga(
 
     def save(generation: int) -> None:
         if checkpoint is not None:
-            version, internal, gauss = rng.getstate()
-            checkpoint({"generation": generation, "population": _rows(population),
-                        "hall_of_fame": _rows(hall), "log": log,
-                        "evaluations": evaluations,
-                        "random_state": [version, list(internal), gauss]})
+            checkpoint(ga_state(generation, _rows(population), _rows(hall), log, evaluations,
+                                rng))
 
     if resume is None:
-        population = [_Individual(np.clip(ind, bounds[:, 0], bounds[:, 1]).tolist())
-                      for ind in initial][: settings.population]
-        while len(population) < settings.population:
-            population.append(_Individual(
-                [rng.uniform(lo, hi) for lo, hi in zip(low, up, strict=True)]))
+        population = first_population(initial, bounds, settings.population, rng, _Individual)
         evaluations += (count := assess(population))
         hall.update(population)
         record(0, count)

@@ -42,7 +42,7 @@ from deap import base, tools
 from deap.tools import emo
 
 from auvtune.errors import ConfigError
-from auvtune.tuning.ga import GASettings, _operators_drawing_from
+from auvtune.tuning.ga import GASettings, _operators_drawing_from, first_population, ga_state
 
 __all__ = ["ALGORITHMS", "FrontResult", "check_population", "front_ranks", "rank_and_crowding",
            "reference_points", "run_nsga"]
@@ -273,18 +273,11 @@ def run_nsga(
 
     def save(generation: int) -> None:
         if checkpoint is not None:
-            version, internal, gauss = rng.getstate()
-            checkpoint({"generation": generation, "population": _rows(population),
-                        "hall_of_fame": _rows(front() or population[:1]), "log": log,
-                        "evaluations": evaluations,
-                        "random_state": [version, list(internal), gauss]})
+            checkpoint(ga_state(generation, _rows(population), _rows(front() or population[:1]),
+                                log, evaluations, rng))
 
     if resume is None:
-        population = [individual(np.clip(ind, bounds[:, 0], bounds[:, 1]).tolist())
-                      for ind in initial][: settings.population]
-        while len(population) < settings.population:
-            population.append(individual(
-                [rng.uniform(lo, hi) for lo, hi in zip(low, up, strict=True)]))
+        population = first_population(initial, bounds, settings.population, rng, individual)
         evaluations += (count := assess(population))
         rank_and_crowding(population)
         record(0, count)
