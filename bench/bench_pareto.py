@@ -1,7 +1,7 @@
 """Benchmark: multi-objective tuning against the single-objective GA on the same run.
 
-The README's default case (velocity loop, current steps 0.1-4 m/s, population 40, 25
-generations, seed 0), tuned with the single cost (itae), with two objectives (itae,effort:
+The README's default case (velocity loop, current steps 0.1-4 m/s, the default population
+and generations, seed 0), tuned with the single cost (itae), with two objectives (itae,effort:
 NSGA-II) and three (itae,effort,ms: NSGA-III). Prints each tuning's best wall time over
 repeats, its number of evaluations, the share of it spent outside the evaluator (DEAP's
 sorting, crowding, niching and variation), and its ratio to the single-objective run.
@@ -16,6 +16,7 @@ import time
 
 from auvtune.model.vehicle import load_vehicle
 from auvtune.settings import run_settings
+from auvtune.tuning import problem
 from auvtune.tuning import tune as tuning
 
 
@@ -27,7 +28,7 @@ def main() -> None:
     cases = {name: run_settings(loop="velocity", scenario={"current": "0.1-4"},
                                 ga={"objectives": name if "," in name else None})
              for name in ("itae", "itae,effort", "itae,effort,ms")}
-    real = tuning.make_evaluator
+    real = problem.make_evaluator
     spent = [0.0]
 
     def timed_evaluator(*a, **k):  # time spent in the evaluator (simulation)
@@ -42,7 +43,7 @@ def main() -> None:
 
         return timed
 
-    tuning.make_evaluator = timed_evaluator
+    problem.make_evaluator = timed_evaluator  # what tuning_problem calls
     tuning.tune(vehicle, cases["itae"])  # compile and warm the caches
     best = {}
     for _ in range(args.repeats):
@@ -54,7 +55,9 @@ def main() -> None:
             if name not in best or elapsed < best[name][0]:
                 best[name] = (elapsed, spent[0], result.evaluations)
     reference = best["itae"][0]
-    print(f"velocity --current 0.1-4, population 40, 25 generations, best of {args.repeats}")
+    ga = cases["itae"].ga
+    print(f"velocity --current 0.1-4, population {ga.population}, {ga.generations} generations "
+          f"(single objective: and the local refinement), best of {args.repeats}")
     for name, (elapsed, evaluating, evaluations) in best.items():
         print(f"{name:16s} {elapsed:6.2f} s  {evaluations:5d} evaluations  "
               f"outside the simulation {1 - evaluating / elapsed:5.1%}  "
