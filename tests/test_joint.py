@@ -170,6 +170,9 @@ def test_joint_no_worse_than_sequential_and_sequential_is_each_loop_alone(vehicl
                      "joint": OPTIONS["generations"] + 2}
 
 
+# a second joint run; test_cli_writes_the_same_run also runs the same seed again and
+# compares every file's bytes with the fixture's
+@pytest.mark.slow
 def test_same_seed_same_bytes(joint_run, tmp_path):
     folder, _, _ = joint_run
     execute_joint(joint_settings("velocity,roll", OPTIONS), tmp_path / "again", plots=False)

@@ -317,6 +317,7 @@ def test_bad_multi_objective_options_write_nothing(run_cli, tmp_path, args, mess
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.slow  # a Dask cluster
 def test_batch_on_dask_gives_the_same_front(cli_run, tmp_path):
     from distributed import LocalCluster
 
