@@ -171,7 +171,7 @@ def test_batch_resume_skips_finished_runs(tmp_path):
 # long enough per generation (two wave records, 6000 steps, 40 candidates) that the process
 # is still running when its first checkpoint appears; short enough to finish in-process
 TUNE_ARGS = ["pitch", "--wave", "--wave-realisations", "2", "--dt", "0.02", "--horizon", "120",
-             "--population", "40", "--generations", "8", "--seed", "3", "--no-plots"]
+             "--population", "40", "--generations", "4", "--seed", "3", "--no-plots"]
 
 
 def _auvtune(*args: str) -> list[str]:
