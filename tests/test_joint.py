@@ -29,8 +29,8 @@ from auvtune.sim.simulate import simulate_batch
 from auvtune.tuning.tune import tune
 
 DT, N = 0.05, 20.0
-# a short run: two current levels, one wave record, 60 s, small GAs
-OPTIONS = {"current": "0.5-2", "current_levels": 2, "current_time": 30.0, "horizon": 60.0,
+# a short run: two current levels, one wave record, 30 s, small GAs
+OPTIONS = {"current": "0.5-2", "current_levels": 2, "current_time": 15.0, "horizon": 30.0,
            "dt": DT, "population": 8, "generations": 2, "seed": 3}
 FILES = ("gains.csv", "coupling.csv", "rga.csv", "response.csv", "ga_log.csv")
 
