@@ -109,11 +109,20 @@ def test_feasible_on_nominal_but_unstable_on_one_sample_is_infeasible(vehicle):
     assert robust[0, 0] > 1e4 and np.isinf(robust[0, 1])  # unstable: UNSTABLE x radius
 
 
-def test_samples_are_seeded_by_the_run_and_recorded(vehicle):
+ROBUST = dict(samples=3, spread=0.1)
+
+
+@pytest.fixture(scope="module")
+def robust_run(vehicle):
+    """The short run made robust on three samples at +-10 %, seed 3 (shared: a tuning run)."""
+    return tune(vehicle, _settings(ROBUST, seed=3))
+
+
+def test_samples_are_seeded_by_the_run_and_recorded(vehicle, robust_run):
     """The same seed gives the same vehicles and bytes-equal results; another seed other
     vehicles. The factors are the scheme of auvtune robust at the recorded seed."""
-    robust = dict(samples=3, spread=0.1)
-    first = tune(vehicle, _settings(robust, seed=3))
+    robust = ROBUST
+    first = robust_run
     again = tune(vehicle, _settings(robust, seed=3))
     other = tune(vehicle, _settings(robust, seed=4))
     assert first.gains.equals(again.gains) and first.ga_log.equals(again.ga_log)
@@ -127,9 +136,9 @@ def test_samples_are_seeded_by_the_run_and_recorded(vehicle):
     assert not other.robust["samples"][list(PERTURBED)].equals(table[list(PERTURBED)])
 
 
-def test_ga_nominal_is_the_plain_runs_ga_and_ga_holds_on_every_sample(vehicle):
-    robust = tune(vehicle, _settings(dict(samples=3, spread=0.1)))
-    plain = tune(vehicle, _settings())
+def test_ga_nominal_is_the_plain_runs_ga_and_ga_holds_on_every_sample(vehicle, robust_run):
+    robust = robust_run
+    plain = tune(vehicle, _settings(seed=3))
     row = robust.gains.set_index("source")
     assert list(robust.gains["source"][:2]) == ["ga", "ga_nominal"]
     assert row.loc["ga_nominal", ["kp", "ki", "kd"]].tolist() == \
