@@ -211,15 +211,10 @@ def test_run_batch_checks_names_and_folders_itself(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def finished_run(tmp_path_factory):
-    """A finished tiny run folder, for ``robust``."""
-    from auvtune.cli.main import main
-
-    out = tmp_path_factory.mktemp("finished") / "run"
-    with pytest.raises(SystemExit) as info:
-        main(["pitch", *TINY, "--out", str(out)])
-    assert info.value.code == 0
-    return out
+def finished_run(whole):
+    """A finished tiny run folder, for ``robust``: the seed-0 run of ``whole`` (the same
+    command; nothing writes into it)."""
+    return whole[0]
 
 
 NOT_AUVTUNES = ("was not written by auvtune (no .auvtune marker): --force replaces only "
