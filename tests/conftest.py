@@ -8,6 +8,32 @@ from auvtune.cli.main import main
 from auvtune.model.vehicle import default_vehicle_path, load_vehicle
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _cli_command_built_once():
+    """``main`` turns the typer app into its click command on every call (what one process
+    does once); the in-process tests call it hundreds of times, so the session builds the
+    command of ``auvtune.cli.main.app`` once and reuses it. Any other app is built as
+    usual."""
+    import typer.main
+
+    from auvtune.cli.main import app
+
+    real = typer.main.get_command
+    built = {}
+
+    def get_command(typer_instance):
+        if typer_instance is not app:
+            return real(typer_instance)
+        if "app" not in built:
+            built["app"] = real(typer_instance)
+        return built["app"]
+
+    patch = pytest.MonkeyPatch()
+    patch.setattr(typer.main, "get_command", get_command)
+    yield
+    patch.undo()
+
+
 @pytest.fixture(scope="session")
 def vehicle():
     return load_vehicle()
