@@ -24,7 +24,7 @@ from auvtune.tuning.genes import GeneMap
 from auvtune.tuning.genes import default_bounds as gene_default_bounds
 
 __all__ = ["GENE_BOUNDS", "TuningProblem", "constraints_of", "default_bounds",
-           "make_evaluator", "make_fitness", "seed_scalings", "tuning_problem"]
+           "make_evaluator", "make_fitness", "screen", "seed_scalings", "tuning_problem"]
 
 # multiples of a seed's gains tried, largest first: 1e3 down to 1e-3, 1 among them
 _SEED_SCALES = np.geomspace(1e3, 1e-3, 49)
@@ -83,6 +83,15 @@ def constraints_of(limits: ConstraintSettings) -> Constraints:
                        max_recovery_s=limits.max_recovery)
 
 
+def screen(plant, gains: np.ndarray, settings: RunSettings,
+           constraints: Constraints) -> dict[str, np.ndarray]:
+    """What the fitness needs of :func:`auvtune.loop.sampled.constraint_metrics` for a
+    population ``gains (P, 3)`` on one prepared plant: only the figures ``constraints``
+    limit, and none of an unstable loop (its violation is its spectral radius alone)."""
+    return constraint_metrics(plant, gains, settings.filter_bandwidth,
+                              figures=constraints.figures, stable_only=True)
+
+
 def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
     """``fitness(gains (P, 3)) -> (P, 2)`` rows ``[violation, cost]`` for the GA.
 
@@ -105,19 +114,14 @@ def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
             return np.zeros(len(gains))
         if constraints.needs_recovery:
             return fitness(gains)[:, 0]
-        return violation(constraints, constraint_metrics(
-            plant, gains, settings.filter_bandwidth, figures=constraints.figures,
-            stable_only=True))
+        return violation(constraints, screen(plant, gains, settings, constraints))
 
     def fitness(gains: np.ndarray) -> np.ndarray:
         gains = np.atleast_2d(gains)
         if not constraints.enabled:
             cost = cost_of(gains)[1]
             return np.column_stack([np.zeros(cost.size), cost])
-        # only the constrained figures, and none of an unstable loop: its violation is
-        # its spectral radius alone
-        metrics = constraint_metrics(plant, gains, settings.filter_bandwidth,
-                                     figures=constraints.figures, stable_only=True)
+        metrics = screen(plant, gains, settings, constraints)
         if constraints.needs_recovery:
             result, cost = cost_of(gains)
             excess = violation(constraints, metrics, result.recovery_time.max(axis=1))

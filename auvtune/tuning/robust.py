@@ -51,6 +51,7 @@ from auvtune.sim.cost import combine_costs
 from auvtune.tuning.constraints import Constraints, violation
 from auvtune.tuning.ga import GAResult, GASettings, run_ga
 from auvtune.tuning.genes import GeneMap
+from auvtune.tuning.problem import screen
 
 __all__ = ["PROBE_GENES", "RobustPlants", "RobustRun", "check_samples",
            "inner_loop_failures", "make_robust_fitness", "prepare_robust", "robust_plants",
@@ -203,8 +204,7 @@ def make_robust_fitness(models: list[DiscreteLoop], settings: RunSettings,
         if not constraints.enabled:
             cost = cost_of(gains)[1]
             return np.column_stack([np.zeros(cost.size), cost])
-        metrics = [constraint_metrics(plant, gains, settings.filter_bandwidth)
-                   for plant in prepared]
+        metrics = [screen(plant, gains, settings, constraints) for plant in prepared]
         if constraints.needs_recovery:
             result, cost = cost_of(gains)
             recovery = result.recovery_time.max(axis=2)  # (P, K): worst scenario per plant
