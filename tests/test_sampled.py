@@ -45,17 +45,18 @@ def _c2d_plant(loop) -> ct.StateSpace:
     return ct.c2d(ct.ss(plant.A, plant.B[:, [0]], plant.C, 0), DT, "zoh")
 
 
-def _closed_loop_matrix(plant: ct.StateSpace, gains: PIDGains) -> np.ndarray:
+def _closed_loop_matrix(plant: ct.StateSpace, gains: PIDGains, dt: float = DT,
+                       bandwidth: float = FILTER) -> np.ndarray:
     """State [x, I, f] of x+ = A x + B u, e = -C x, I+ = I + dt e, f+ = a f + (1 - a) e and
     u = kp e + ki I + kd N (e - f): the loop the simulator steps (auvtune.loop.pid)."""
-    a = math.exp(-FILTER * DT)
-    kdn = gains.kd * FILTER
+    a = math.exp(-bandwidth * dt)
+    kdn = gains.kd * bandwidth
     A, B, C = plant.A, plant.B, plant.C
     n = A.shape[0]
     # u = -(kp + kdn) C x + ki I - kdn f
     u_row = np.hstack([-(gains.kp + kdn) * C, [[gains.ki, -kdn]]])
     top = np.hstack([A, np.zeros((n, 2))]) + B @ u_row
-    integral = np.hstack([-DT * C, [[1.0, 0.0]]])
+    integral = np.hstack([-dt * C, [[1.0, 0.0]]])
     filt = np.hstack([-(1 - a) * C, [[0.0, a]]])
     return np.vstack([top, integral, filt])
 
@@ -338,3 +339,16 @@ def test_constraint_metrics_compute_only_what_is_asked(loops, baselines):
     np.testing.assert_array_equal(part["spectral_radius"], full["spectral_radius"])
     with pytest.raises(ValueError, match="omega must be increasing frequencies > 0"):
         constraint_metrics(model, gains, FILTER, omega=np.array([0.0, 1.0, 2.0]))
+
+
+def test_constraint_metrics_of_a_row_do_not_depend_on_its_population(loops, baselines):
+    """The scan runs rows in parallel threads: each row's figures are those it gets alone."""
+    rng = np.random.default_rng(5)
+    for name, loop in loops.items():
+        model = discretise(loop, DT)
+        gains = baselines[name].as_array() * 10.0 ** rng.uniform(-1, 1, size=(24, 3))
+        together = constraint_metrics(model, gains, FILTER)
+        for i in range(0, 24, 5):
+            alone = constraint_metrics(model, gains[i:i + 1], FILTER)
+            for key, values in together.items():
+                np.testing.assert_array_equal(values[i:i + 1], alone[key], err_msg=(name, key))
