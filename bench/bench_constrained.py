@@ -4,17 +4,18 @@ For each of the paper's four cases (configs/batch/paper.toml: velocity without d
 velocity with a 0.1-4 m/s current step, roll with waves, pitch with waves) with the default
 options (Ms <= 2 and a stable sampled loop, default bounds and gene map), it runs
 
-- the GA (auvtune's defaults: population 40, 25 generations, seeds of the run, then the
+- the GA (auvtune's defaults: population 40, 15 generations, seeds of the run, then the
   local refinement of :mod:`auvtune.tuning.refine`, whose evaluations count), and
 - ``scipy.optimize.differential_evolution`` on the same genes, the same constraints handled
   by the same feasibility rules (an infeasible candidate scores the cost bound of
   :func:`auvtune.sim.cost.cost_bound` doubled plus its violation, above every feasible cost),
   the same seeds in its initial population, at ``--factor`` (10) times the GA's evaluations,
 
-and prints both costs and the GA's relative gap. It then times one generation's fitness
-(the GA's first and last population, 40 candidates) without constraints (every candidate
+and prints both costs and the GA's relative gap. It then times each generation's fitness
+(every population of the GA, 40 candidates) without constraints (every candidate
 simulated) and with them (:func:`auvtune.loop.sampled.constraint_metrics` for all, then only
-the feasible ones simulated) and prints both times and the overhead.
+the feasible ones simulated) and prints both times and the overhead for the first and the
+last generation, the whole run (the sum over its generations) and the worst generation.
 
 Run: PYTHONPATH=. python bench/bench_constrained.py [--factor 10] [--seed 0] [--repeat 15]
      [--generations 25]
@@ -23,6 +24,7 @@ Run: PYTHONPATH=. python bench/bench_constrained.py [--factor 10] [--seed 0] [--
 from __future__ import annotations
 
 import argparse
+import math
 import time
 
 import numpy as np
@@ -117,18 +119,32 @@ def main() -> None:
         gains = problem.gene_map.gains(ga.best)
         print(f"{name:30s} {ga_cost:10.5g} {de_cost:10.5g} {gap:+8.2%} {ga.evaluations:9d} "
               f"{de_evals:9d} {ga.unrefined_cost:10.5g}  {', '.join(f'{g:.4g}' for g in gains)}")
-        for label, state in (("first", states[0]), ("last", states[-1])):
+        generations = []
+        for state in states:
             genes = np.array(state["population"])[:, :GENE_BOUNDS.shape[0]]
             feasible = sum(row[-2] == 0 for row in state["population"])
-            timings.append((name, label, feasible, len(genes),
-                            *_generation_times(problem, settings, genes, args.repeat)))
-    print("\none generation's fitness, the GA's first and last population, least times:")
+            generations.append((feasible, len(genes),
+                                *_generation_times(problem, settings, genes, args.repeat)))
+        timings.append((name, generations))
+    print("\none generation's fitness, each population of the GA, least times:")
     print(f"{'case':30s} {'generation':>10s} {'feasible':>9s} {'cost only':>10s} "
           f"{'constrained':>11s} {'overhead':>9s}")
-    for name, label, feasible, size, plain, constrained in timings:
-        print(f"{name:30s} {label:>10s} {feasible:4d}/{size:<4d} {plain * 1e3:8.1f}ms "
-              f"{constrained * 1e3:9.1f}ms {constrained / plain - 1:+9.1%}")
-
+    worst_run = worst_generation = -math.inf
+    for name, generations in timings:
+        rows = [("first", *generations[0]), ("last", *generations[-1])]
+        total_plain = sum(g[2] for g in generations)
+        total_constrained = sum(g[3] for g in generations)
+        rows.append((f"all {len(generations)}", sum(g[0] for g in generations),
+                     sum(g[1] for g in generations), total_plain, total_constrained))
+        worst = max(generations, key=lambda g: g[3] / g[2])
+        rows.append(("worst", *worst))
+        for label, feasible, size, plain, constrained in rows:
+            print(f"{name:30s} {label:>10s} {feasible:4d}/{size:<4d} {plain * 1e3:8.1f}ms "
+                  f"{constrained * 1e3:9.1f}ms {constrained / plain - 1:+9.1%}")
+        worst_run = max(worst_run, total_constrained / total_plain - 1)
+        worst_generation = max(worst_generation, worst[3] / worst[2] - 1)
+    print(f"max_overhead_of_a_run: {worst_run:.3f}")
+    print(f"max_overhead_of_a_generation: {worst_generation:.3f}")
 
 if __name__ == "__main__":
     main()
