@@ -5,6 +5,7 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 import pytest
+import scipy.special
 
 from auvtune.model import (
     caudal_fin,
@@ -75,6 +76,18 @@ def test_theodorsen_exact_limits_and_table():
     for k, (f, g) in THEODORSEN_TABLE.items():
         c = theodorsen_exact(k)[0]
         assert (c.real, c.imag) == pytest.approx((f, g), abs=1e-4), k
+
+
+def test_theodorsen_exact_against_modified_bessel_form():
+    """The same function by another family of special functions: with DLMF 10.27.8,
+    K_n(z) = (pi/2) (-i)^(n+1) H_n^(2)(-iz), Theodorsen's H1/(H1 + i H0) becomes
+    C(k) = K1(ik) / (K0(ik) + K1(ik)), the modified Bessel functions of the second kind,
+    which scipy evaluates independently of the Hankel functions auvtune uses; to rounding
+    over five decades of k."""
+    k = np.geomspace(1e-3, 1e2, 200)
+    expected = scipy.special.kv(1, 1j * k) / (scipy.special.kv(0, 1j * k)
+                                              + scipy.special.kv(1, 1j * k))
+    np.testing.assert_allclose(theodorsen_exact(k), expected, rtol=1e-12, atol=0)
 
 
 def test_theodorsen_approximation_limits_and_error(vehicle):
