@@ -5,16 +5,10 @@ Population 40 spread over three decades around the loop's baseline, 1 and 5 scen
 reference step alone or 5 current levels for velocity, 1 or 5 wave records for roll and
 pitch: the paper's cases are of both kinds), 300 s at dt = 0.05 s (6000 steps),
 saturation on. Prints the best time of each over repeats and their ratio (the constraint
-evaluation's share of a generation):
-
-- the screening and violation a run with the default constraints computes
-  (:func:`auvtune.tuning.problem.screen`: the spectral radius of all, Ms of the stable
-  candidates; then :func:`auvtune.tuning.constraints.violation`);
-- every figure of every candidate (stability, Ms, Mt, GM, PM: what ``--max-mt``,
-  ``--min-gm`` and ``--min-pm`` together need, and what ``robust`` computes);
-- the spectral radii alone, by :mod:`auvtune.loop.radius` and by the reference it replaced,
-  ``numpy.linalg.eigvals`` of every closed-loop matrix (their ratio is printed, and they
-  must agree to 1e-9).
+evaluation's share of a generation): the metrics a run with the default constraints computes
+(stability of all, Ms of the stable candidates: ``Constraints().figures``, ``stable_only``)
+and every figure of every candidate (stability, Ms, Mt, GM, PM: what ``--max-mt``,
+``--min-gm`` and ``--min-pm`` together need, and what ``robust`` computes).
 
 Run: .venv/bin/python bench/bench_constraints.py [--population 40] [--repeats 15]
 """
@@ -28,16 +22,13 @@ import numpy as np
 
 from auvtune.loop.baseline import imc_baseline
 from auvtune.loop.discrete import discretise
-from auvtune.loop.frequency import closed_loop_matrices
 from auvtune.loop.plants import build_loop
-from auvtune.loop.radius import spectral_radii
 from auvtune.loop.sampled import constraint_metrics, plant_on_grid
 from auvtune.model.vehicle import load_vehicle
-from auvtune.settings import ScenarioSettings, run_settings
+from auvtune.settings import ScenarioSettings
 from auvtune.sim.scenarios import build_scenarios
 from auvtune.sim.simulate import simulate_batch
-from auvtune.tuning.constraints import violation
-from auvtune.tuning.problem import constraints_of, screen
+from auvtune.tuning.constraints import Constraints
 
 
 def _best_times(functions, repeats: int) -> list[float]:
@@ -66,7 +57,7 @@ def main() -> None:
         cases += [("velocity", velocity), ("roll", waves), ("pitch", waves)]
     rng = np.random.default_rng(1)
     print(f"population {args.population}, best of {args.repeats} repeats")
-    worst, slowest_radii = 0.0, float("inf")
+    worst = 0.0
     for name, spec in cases:
         loop = build_loop(vehicle, name)
         scenarios = build_scenarios(loop, spec, vehicle.environment.cruise_speed,
@@ -75,46 +66,29 @@ def main() -> None:
         base = imc_baseline(loop).as_array()
         gains = base * 10.0 ** rng.uniform(-1.5, 1.5, size=(args.population, 3))
 
+        def simulate(model=model, gains=gains, scenarios=scenarios):
+            simulate_batch(model, gains, scenarios, filter_bandwidth=20.0)
+
         # as a tuning run does: the plant's grid response once, the gains every generation
         plant = plant_on_grid(model)
-        settings = run_settings(loop=name, scenario=spec.model_dump())
-        constraints = constraints_of(settings.constraints)
-        bandwidth = settings.filter_bandwidth
 
-        def simulate(model=model, gains=gains, scenarios=scenarios, bandwidth=bandwidth):
-            simulate_batch(model, gains, scenarios, filter_bandwidth=bandwidth)
+        def default_constraints(plant=plant, gains=gains):
+            constraint_metrics(plant, gains, 20.0, figures=Constraints().figures,
+                               stable_only=True)
 
-        def default_constraints(plant=plant, gains=gains, settings=settings,
-                                constraints=constraints):
-            violation(constraints, screen(plant, gains, settings, constraints))
-
-        def every_figure(plant=plant, gains=gains, bandwidth=bandwidth):
-            constraint_metrics(plant, gains, bandwidth)
-
-        form = plant.hessenberg(bandwidth)  # made once per run, like the grid response
-
-        def radii(form=form, gains=gains):
-            return spectral_radii(form, gains)
-
-        def radii_numpy(model=model, gains=gains, bandwidth=bandwidth):
-            matrices = closed_loop_matrices(model, gains, bandwidth)
-            return np.abs(np.linalg.eigvals(matrices)).max(axis=-1)
+        def every_figure(plant=plant, gains=gains):
+            constraint_metrics(plant, gains, 20.0)
 
         simulate()  # compile or load the kernels
         every_figure()
-        np.testing.assert_allclose(radii(), radii_numpy(), rtol=1e-9)
-        simulate_s, default_s, every_s, radii_s, numpy_s = _best_times(
-            [simulate, default_constraints, every_figure, radii, radii_numpy], args.repeats)
-        print(f"{name:9s} simulation {1e3 * simulate_s:6.2f} ms ({len(scenarios.names)} "
-              f"scenarios x {scenarios.time.size} steps); constraints: default "
-              f"{1e3 * default_s:5.3f} ms, ratio {default_s / simulate_s:6.1%}; every figure "
-              f"{1e3 * every_s:5.3f} ms, ratio {every_s / simulate_s:6.1%}; spectral radii "
-              f"{1e3 * radii_s:5.3f} ms, numpy's eigvals {1e3 * numpy_s:5.3f} ms "
-              f"(x{numpy_s / radii_s:.1f})")
+        simulate_s, default_s, every_s = _best_times([simulate, default_constraints,
+                                                      every_figure], args.repeats)
+        print(f"{name:9s} simulation {1e3 * simulate_s:7.2f} ms ({len(scenarios.names)} "
+              f"scenarios x {scenarios.time.size} steps); constraint metrics: default "
+              f"{1e3 * default_s:5.2f} ms, ratio {default_s / simulate_s:6.1%}; every figure "
+              f"{1e3 * every_s:5.2f} ms, ratio {every_s / simulate_s:6.1%}")
         worst = max(worst, default_s / simulate_s)
-        slowest_radii = min(slowest_radii, numpy_s / radii_s)
     print(f"max_ratio_default_constraints: {worst:.3f}")
-    print(f"min_speedup_radii_vs_numpy_eigvals: {slowest_radii:.2f}")
 
 if __name__ == "__main__":
     main()

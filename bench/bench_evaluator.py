@@ -36,7 +36,7 @@ from auvtune.sim.simulate import set_threads, simulate_batch
 FILTER = 20.0
 SCALAR_COSTS = ("iae", "ise", "itae", "itse", "control_tv")
 # add, subtract or multiply per row-step of the PID, saturation and cost updates (see
-# auvtune.sim.simulate._step_block): error 1, measured error 1, P, I, D terms and their sum 8,
+# auvtune.sim.kernel._step_block): error 1, measured error 1, P, I, D terms and their sum 8,
 # clamping test and integral 3, derivative filter 4, u^2 sum 2, IAE 2, ISE 3, ITAE 3,
 # ITSE 4, total variation 2
 PID_FLOPS = 33

@@ -277,3 +277,15 @@ def test_robustness(run_cli, tmp_path):
     code, _, err = run_cli("robust", str(out), "--samples", "6", "--spread", "150%",
                            "--out", str(tmp_path / "r2"))
     assert code == 1 and err.startswith("error: --spread '150%': must lie between 0 and 100 %")
+
+
+
+def test_local_workers_share_the_cores(monkeypatch):
+    """Each of W worker processes gets cores // W evaluator threads (at least 1), so that
+    workers do not wait on each other's threads."""
+    import numba
+
+    from auvtune.sim.simulate import threads_per_worker
+
+    monkeypatch.setattr(numba.config, "NUMBA_NUM_THREADS", 8)
+    assert [threads_per_worker(w) for w in (1, 2, 3, 8, 16)] == [8, 4, 2, 1, 1]

@@ -209,6 +209,21 @@ def test_one_and_two_threads_give_identical_bits(vehicle):
     assert _bits(one) == _bits(two)
 
 
+def test_a_single_block_gives_the_bits_of_the_parallel_kernel(vehicle):
+    """One block of LANES rows runs in the calling thread (_simulate_one_block); the same
+    rows as part of a larger, parallel batch have the same bits."""
+    from auvtune.sim.simulate import LANES
+
+    loop, model, scenarios = _case(vehicle, "velocity")
+    gains = _gains(loop, count=LANES // len(scenarios.names) + 40)
+    part = gains[:LANES // len(scenarios.names)]
+    alone = simulate_batch(model, part, scenarios, **OPTIONS)  # one block
+    together = simulate_batch(model, gains, scenarios, **OPTIONS)  # several, in parallel
+    for name in NAMES:
+        assert np.array_equal(alone.costs[name], together.costs[name][:len(part)]), name
+    assert np.array_equal(alone.recovery_time, together.recovery_time[:len(part)])
+
+
 def test_row_order_does_not_change_a_row(vehicle):
     loop, model, scenarios = _case(vehicle, "velocity")
     gains = _gains(loop, count=21)

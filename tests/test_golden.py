@@ -10,13 +10,7 @@ for each loop, ``sha256sum DIR/gains.csv DIR/ga_log.csv DIR/response.csv``, past
 hashes below, and say in the commit message which columns changed and why. A hash that
 changes without such a reason is a regression.
 
-Last regenerated when the spectral radius came to be computed by LAPACK's Hessenberg QR on
-the closed loop's Hessenberg form (:mod:`auvtune.loop.radius`) instead of numpy's
-``eigvals`` of the closed-loop matrix: only ``spectral_radius`` of gains.csv changed, in
-its last two to four digits (relative 2e-16 to 6e-15), and with it roll's paper row
-``violation`` (1e4 times that radius); ga_log.csv and response.csv kept their bytes (the
-GA's trajectory is the same). Before that, when the GA gained its local refinement after
-the last generation
+Last regenerated when the GA gained its local refinement after the last generation
 (:mod:`auvtune.tuning.refine`): the GA rows of gains.csv (gains, costs, metrics), the GA's
 trajectories in response.csv, and one more row of ga_log.csv (generation G + 1, the
 refinement); the baseline and paper rows are unchanged but for roll's baseline violation
@@ -36,17 +30,17 @@ import pytest
 
 GOLDEN = {
     "velocity": {
-        "gains.csv": "6ae7e8270a404dda9d7452e71488a51e22b138846410a9909d5024d9d32e3cd1",
+        "gains.csv": "bb6b8156f86b13a5b7da5f65c3d7a31c1afdadee597a95de086171349f9d7f23",
         "ga_log.csv": "1e7862a707797b041c59fb07ab0530985742982dad12f35beeec78b726967d06",
         "response.csv": "2d404720ce145b44de3e28c31149ca61320748159fce80a367978b67815c2d46",
     },
     "roll": {
-        "gains.csv": "0d857c1fe8e158d471ef012c7f47d0de338f61507e7f196fa323396b57063b52",
+        "gains.csv": "7a2022cc47d97b5493b367359b0475ae7860545941a3b6fdc0678c3cfc9b31a1",
         "ga_log.csv": "2153310a1982e2e2163ca8854f3290f9d9d3ffef56b1e702dba91b1fa71cd9f3",
         "response.csv": "e4ab5b9a422e4fa6dcca6828a5a550e1838e7461cb02ba4e8e43ccf01f9e3262",
     },
     "pitch": {
-        "gains.csv": "daca47440b0034c00360d2ff392e206fea2125cf53345735b1c28edf802a1e66",
+        "gains.csv": "2631f41f1ae398f93b41797b661008a4ca4ddbde8d439c67e7f73563268de776",
         "ga_log.csv": "4f3f5a7697494d1e19361f24602f83e676ecdfec74bf503f5746f06e987c7199",
         "response.csv": "36a9787a4c0d3511103e2e562b1f354901d6d1ddee3e43b0ddec4aab8997d8c2",
     },

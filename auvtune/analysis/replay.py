@@ -134,7 +134,7 @@ def _closed_loop(x0, held, command_index, output_index, wave_index, bias, operat
                  diverged):  # pragma: no cover - compiled by numba
     """Sampled PID on the nonlinear plant, RK4 between samples; row = cand * n_scen + s.
 
-    The controller is the linear kernel's (:func:`auvtune.sim.simulate._step_block`), step for
+    The controller is the linear kernel's (:func:`auvtune.sim.kernel._step_block`), step for
     step, on deviations from ``operating``: it sees y_m = y + noise, proportional on
     b r - y_m, integral on r - y_m (clamped when saturated with r - y_m pushing further
     out), derivative on r - y_m or -y_m; divergence is judged on the true error r - y.

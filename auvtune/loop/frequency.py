@@ -31,7 +31,6 @@ import numpy as np
 import scipy.linalg
 
 from auvtune.loop.discrete import DiscreteLoop
-from auvtune.loop.radius import hessenberg_loop, spectral_radii
 
 __all__ = ["POINTS_PER_DECADE", "DECADES", "as_gains", "closed_loop_matrices", "complex_schur",
            "controller_response", "frequency_grid", "loop_frequency_response", "peak_values",
@@ -154,12 +153,8 @@ def closed_loop_matrices(model: DiscreteLoop, gains: np.ndarray,
 
 
 def spectral_radius(model: DiscreteLoop, gains: np.ndarray, filter_bandwidth: float) -> np.ndarray:
-    """Largest |eigenvalue| ``(P,)`` of each candidate's closed-loop matrix; < 1 is stable.
-
-    The eigenvalues of :func:`closed_loop_matrices` by LAPACK's Hessenberg QR on the form of
-    :mod:`auvtune.loop.radius`, made here for this call (a run makes it once).
-    """
-    return spectral_radii(hessenberg_loop(model, filter_bandwidth), as_gains(gains))
+    """Largest |eigenvalue| ``(P,)`` of each candidate's closed-loop matrix; < 1 is stable."""
+    return np.abs(np.linalg.eigvals(closed_loop_matrices(model, gains, filter_bandwidth))).max(-1)
 
 
 def peak_values(loop: np.ndarray, kind: str) -> np.ndarray:

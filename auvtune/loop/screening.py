@@ -5,9 +5,7 @@ The loop is that of :mod:`auvtune.loop.frequency`. Everything that depends on th
 alone (its triangular form and its response on the grid) is prepared once per run
 (:func:`plant_on_grid`). Per generation:
 
-1. the spectral radius of every candidate's closed-loop matrix, by LAPACK's Hessenberg QR
-   on the form of :mod:`auvtune.loop.radius` (one Hessenberg form per run, candidates in
-   parallel);
+1. the spectral radius of every candidate's closed-loop matrix (batched eigenvalues);
 2. on the grid, the loop gain of every candidate as one weighted sum,
    ``L = K_p P + K_i B_i + K_d B_d`` with the candidate-independent responses
    ``B_i = dt P/(z - 1)`` and ``B_d = N (z - 1) P/(z - a)``;
@@ -29,11 +27,16 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from auvtune.loop.discrete import DiscreteLoop
-from auvtune.loop.frequency import as_gains, complex_schur, frequency_grid, plant_response
-from auvtune.loop.radius import HessenbergLoop, hessenberg_loop, spectral_radii
+from auvtune.loop.frequency import (
+    as_gains,
+    complex_schur,
+    frequency_grid,
+    plant_response,
+    spectral_radius,
+)
 
 __all__ = ["FIGURES", "PlantOnGrid", "constraint_metrics", "plant_on_grid"]
 
@@ -59,14 +62,6 @@ class PlantOnGrid:
     response: np.ndarray  # (W,) P(exp(j w dt)) on the grid
     # (6, W) real and imaginary parts of P, B_i, B_d by filter bandwidth (see basis)
     _bases: dict = field(default_factory=dict, compare=False, repr=False)
-    _forms: dict = field(default_factory=dict, compare=False, repr=False)
-
-    def hessenberg(self, filter_bandwidth: float) -> HessenbergLoop:
-        """The closed loop's Hessenberg form of :mod:`auvtune.loop.radius`, made once per
-        bandwidth."""
-        if filter_bandwidth not in self._forms:
-            self._forms[filter_bandwidth] = hessenberg_loop(self.model, filter_bandwidth)
-        return self._forms[filter_bandwidth]
 
     def basis(self, filter_bandwidth: float) -> np.ndarray:
         """Real and imaginary parts ``(6, W)`` of the responses that the gains weight on the
@@ -186,21 +181,20 @@ def _golden_peak(t, b, c, x, dt, a, bandwidth, kp, ki, kd, kind, lo,
     return best
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def _scan(t, b, c, omega, basis, nyquist, gains, dt, a, bandwidth, kinds, margins, peaks,
           gain_margin, phase_margin):  # pragma: no cover - numba
     """Every row's peaks (``kinds``: 0 |S|, 1 |T|) and, with ``margins``, its gain margin [dB]
     and phase margin [deg]: one pass over the grid in real arithmetic (``basis``: real and
     imaginary parts of P, B_i, B_d), each crossing refined where the grid brackets it, then
-    the highest samples zoomed. Rows are independent and run in parallel, each with its own
-    workspace, so that a row's figures do not depend on the thread that computes it."""
+    the highest samples zoomed."""
+    x = np.empty(t.shape[0], dtype=np.complex128)
     width = omega.size
     want_mt = False
     for q in range(kinds.size):
         want_mt = want_mt or kinds[q] == 1
     pr, pi, ir, ii, dr, di = basis[0], basis[1], basis[2], basis[3], basis[4], basis[5]
-    for r in prange(gains.shape[0]):
-        x = np.empty(t.shape[0], dtype=np.complex128)
+    for r in range(gains.shape[0]):
         kp, ki, kd = gains[r, 0], gains[r, 1], gains[r, 2]
         least_return, ms_at = math.inf, -1  # min |1 + L|^2: the peak of |S|
         most_ratio, mt_at = -1.0, -1  # max |L|^2 / |1 + L|^2: the peak of |T|
@@ -303,7 +297,7 @@ def constraint_metrics(model: DiscreteLoop | PlantOnGrid, gains: np.ndarray,
     else:
         prepared = plant_on_grid(model, omega)
     model, omega = prepared.model, prepared.omega
-    radius = spectral_radii(prepared.hessenberg(filter_bandwidth), gains)
+    radius = spectral_radius(model, gains, filter_bandwidth)
     out = {"spectral_radius": radius, "stable": radius < 1.0,
            **{name: np.full(gains.shape[0], np.nan) for name in FIGURES}}
     rows = np.flatnonzero(out["stable"]) if stable_only else np.arange(gains.shape[0])

@@ -2,11 +2,11 @@
 cluster, with a summary; one failing run does not stop the others.
 
 Each run is a pure function of its settings (seeded), so where it executes (inline, a
-process pool, a Dask worker) does not change its result. The batch folder carries
-auvtune's marker and is locked while the batch runs; ``batch.json`` records the runs and a
-content hash of each run's inputs, so that a resume notices a changed batch or vehicle
-file. On Ctrl-C queued runs are cancelled, running ones stop at their next generation
-with their checkpoint kept, and ``summary.csv`` lists what finished.
+process pool, a Dask worker) does not change its result. The batch folder carries auvtune's
+marker and is locked while the batch runs; ``batch.json`` records the runs and a content
+hash of each run's inputs, so that a resume notices a changed batch or vehicle file. On
+Ctrl-C queued runs are cancelled, running ones stop at their next generation with their
+checkpoint kept, and ``summary.csv`` lists what finished.
 """
 
 from __future__ import annotations
@@ -46,6 +46,7 @@ from auvtune.runs.folders import (
     write_csv,
     write_json,
 )
+from auvtune.sim.simulate import set_threads, threads_per_worker
 
 __all__ = ["SUMMARY_COLUMNS", "BatchStopped", "default_workers", "execute_batch_run",
            "run_batch"]
@@ -57,9 +58,8 @@ SUMMARY_FILE = "summary.csv"
 _NOT_STARTED = "not started"  # a queued run that saw the stop request: left out of the summary
 _ORPHAN_GRACE_S = 2.0  # an orphaned worker's run gets this long to stop at a generation
 
-# In a pool worker: the batch's request to stop, set by the parent on Ctrl-C (or by the
-# worker itself when the parent died). A process-wide value is how a pool initializer
-# hands state to the tasks of its process; it stays None in the parent.
+# In a pool worker: the batch's stop request, set by the parent on Ctrl-C (or by the worker
+# when the parent died): how a pool initializer hands state to its tasks. None in a parent.
 _stop_request = None
 
 
@@ -126,11 +126,13 @@ def execute_batch_run(run: BatchRun, folder: str, resume: bool, force: bool) -> 
     return _row(run, result.gains, "ok", "", time.perf_counter() - started)
 
 
-def _start_worker(stop, parent: int) -> None:
+def _start_worker(stop, parent: int, workers: int) -> None:
     """Pool initializer: Ctrl-C is the parent's to handle (it sets ``stop``), and the worker
-    ends when its parent dies, so a killed batch leaves no processes behind."""
+    ends when its parent dies, so a killed batch leaves no processes behind. It gets its share
+    of the cores: workers on every core would wait on each other's threads."""
     global _stop_request
     _stop_request = stop
+    set_threads(threads_per_worker(workers))
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     threading.Thread(target=_exit_with_parent, args=(stop, parent), daemon=True).start()
 
@@ -351,7 +353,8 @@ def _on_processes(jobs: list, workers: int, finished: Callable[[dict], None]) ->
     context = get_context("spawn")
     stop = context.Event()
     with ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                             initializer=_start_worker, initargs=(stop, os.getpid())) as pool:
+                             initializer=_start_worker,
+                             initargs=(stop, os.getpid(), workers)) as pool:
         futures = []
         try:
             futures.extend(pool.submit(execute_batch_run, *job) for job in jobs)
