@@ -5,10 +5,16 @@ Population 40 spread over three decades around the loop's baseline, 1 and 5 scen
 reference step alone or 5 current levels for velocity, 1 or 5 wave records for roll and
 pitch: the paper's cases are of both kinds), 300 s at dt = 0.05 s (6000 steps),
 saturation on. Prints the best time of each over repeats and their ratio (the constraint
-evaluation's share of a generation): the metrics a run with the default constraints computes
-(stability of all, Ms of the stable candidates: ``Constraints().figures``, ``stable_only``)
-and every figure of every candidate (stability, Ms, Mt, GM, PM: what ``--max-mt``,
-``--min-gm`` and ``--min-pm`` together need, and what ``robust`` computes).
+evaluation's share of a generation):
+
+- the screening and violation a run with the default constraints computes
+  (:func:`auvtune.tuning.problem.screen`: the stability of all by the polynomial test of
+  :mod:`auvtune.loop.stability`, eigenvalues only for the candidates it does not certify,
+  Ms of the stable ones; then :func:`auvtune.tuning.constraints.violation`);
+- the same with the eigenvalues of every candidate (``radius_of_stable=True``), the
+  reference that the polynomial test replaces; the two violations must be equal;
+- every figure of every candidate (stability, Ms, Mt, GM, PM: what ``--max-mt``,
+  ``--min-gm`` and ``--min-pm`` together need, and what ``robust`` computes).
 
 Run: .venv/bin/python bench/bench_constraints.py [--population 40] [--repeats 15]
 """
@@ -25,10 +31,11 @@ from auvtune.loop.discrete import discretise
 from auvtune.loop.plants import build_loop
 from auvtune.loop.sampled import constraint_metrics, plant_on_grid
 from auvtune.model.vehicle import load_vehicle
-from auvtune.settings import ScenarioSettings
+from auvtune.settings import ScenarioSettings, run_settings
 from auvtune.sim.scenarios import build_scenarios
 from auvtune.sim.simulate import simulate_batch
-from auvtune.tuning.constraints import Constraints
+from auvtune.tuning.constraints import violation
+from auvtune.tuning.problem import constraints_of, screen
 
 
 def _best_times(functions, repeats: int) -> list[float]:
@@ -57,7 +64,7 @@ def main() -> None:
         cases += [("velocity", velocity), ("roll", waves), ("pitch", waves)]
     rng = np.random.default_rng(1)
     print(f"population {args.population}, best of {args.repeats} repeats")
-    worst = 0.0
+    worst = worst_eig = 0.0
     for name, spec in cases:
         loop = build_loop(vehicle, name)
         scenarios = build_scenarios(loop, spec, vehicle.environment.cruise_speed,
@@ -66,29 +73,42 @@ def main() -> None:
         base = imc_baseline(loop).as_array()
         gains = base * 10.0 ** rng.uniform(-1.5, 1.5, size=(args.population, 3))
 
-        def simulate(model=model, gains=gains, scenarios=scenarios):
-            simulate_batch(model, gains, scenarios, filter_bandwidth=20.0)
-
         # as a tuning run does: the plant's grid response once, the gains every generation
         plant = plant_on_grid(model)
+        settings = run_settings(loop=name, scenario=spec.model_dump())
+        constraints = constraints_of(settings.constraints)
+        bandwidth = settings.filter_bandwidth
 
-        def default_constraints(plant=plant, gains=gains):
-            constraint_metrics(plant, gains, 20.0, figures=Constraints().figures,
-                               stable_only=True)
+        def simulate(model=model, gains=gains, scenarios=scenarios, bandwidth=bandwidth):
+            simulate_batch(model, gains, scenarios, filter_bandwidth=bandwidth)
 
-        def every_figure(plant=plant, gains=gains):
-            constraint_metrics(plant, gains, 20.0)
+        def default_constraints(plant=plant, gains=gains, settings=settings,
+                                constraints=constraints):
+            return violation(constraints, screen(plant, gains, settings, constraints))
+
+        def every_figure(plant=plant, gains=gains, bandwidth=bandwidth):
+            constraint_metrics(plant, gains, bandwidth)
+
+        def eigenvalues_of_all(plant=plant, gains=gains, settings=settings,
+                               constraints=constraints):
+            return violation(constraints, constraint_metrics(
+                plant, gains, settings.filter_bandwidth, figures=constraints.figures,
+                stable_only=True))
 
         simulate()  # compile or load the kernels
         every_figure()
-        simulate_s, default_s, every_s = _best_times([simulate, default_constraints,
-                                                      every_figure], args.repeats)
-        print(f"{name:9s} simulation {1e3 * simulate_s:7.2f} ms ({len(scenarios.names)} "
-              f"scenarios x {scenarios.time.size} steps); constraint metrics: default "
-              f"{1e3 * default_s:5.2f} ms, ratio {default_s / simulate_s:6.1%}; every figure "
-              f"{1e3 * every_s:5.2f} ms, ratio {every_s / simulate_s:6.1%}")
+        np.testing.assert_array_equal(default_constraints(), eigenvalues_of_all())
+        simulate_s, default_s, eig_s, every_s = _best_times(
+            [simulate, default_constraints, eigenvalues_of_all, every_figure], args.repeats)
+        print(f"{name:9s} simulation {1e3 * simulate_s:6.2f} ms ({len(scenarios.names)} "
+              f"scenarios x {scenarios.time.size} steps); constraints: default "
+              f"{1e3 * default_s:5.3f} ms, ratio {default_s / simulate_s:6.1%}; with every "
+              f"eigenvalue {1e3 * eig_s:5.3f} ms, ratio {eig_s / simulate_s:6.1%}; every figure "
+              f"{1e3 * every_s:5.3f} ms, ratio {every_s / simulate_s:6.1%}")
         worst = max(worst, default_s / simulate_s)
+        worst_eig = max(worst_eig, eig_s / simulate_s)
     print(f"max_ratio_default_constraints: {worst:.3f}")
+    print(f"max_ratio_with_every_eigenvalue: {worst_eig:.3f}")
 
 if __name__ == "__main__":
     main()

@@ -5,7 +5,11 @@ The loop is that of :mod:`auvtune.loop.frequency`. Everything that depends on th
 alone (its triangular form and its response on the grid) is prepared once per run
 (:func:`plant_on_grid`). Per generation:
 
-1. the spectral radius of every candidate's closed-loop matrix (batched eigenvalues);
+1. the stability of every candidate: the Routh-Hurwitz test of its characteristic
+   polynomial (:mod:`auvtune.loop.stability`) certifies a stable loop in well under a
+   microsecond; the spectral radius of the others (and of all, unless
+   ``radius_of_stable=False``) comes from the batched eigenvalues of their closed-loop
+   matrices;
 2. on the grid, the loop gain of every candidate as one weighted sum,
    ``L = K_p P + K_i B_i + K_d B_d`` with the candidate-independent responses
    ``B_i = dt P/(z - 1)`` and ``B_d = N (z - 1) P/(z - a)``;
@@ -16,9 +20,11 @@ alone (its triangular form and its response on the grid) is prepared once per ru
    sample. The plant is evaluated at every new frequency by back substitution on its
    triangular form.
 
-Only the figures that a run's constraints use need be asked for (``figures``), and the
+Only the figures that a run's constraints use need be asked for (``figures``), the
 margins of candidates that are unstable, which the feasibility rules rank by their spectral
-radius alone, can be skipped (``stable_only``).
+radius alone, can be skipped (``stable_only``), and so can the spectral radius of the
+candidates certified stable (``radius_of_stable=False``), which the feasibility rules never
+read.
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ from auvtune.loop.frequency import (
     plant_response,
     spectral_radius,
 )
+from auvtune.loop.stability import StabilityTest, stability_test
 
 __all__ = ["FIGURES", "PlantOnGrid", "constraint_metrics", "plant_on_grid"]
 
@@ -62,6 +69,14 @@ class PlantOnGrid:
     response: np.ndarray  # (W,) P(exp(j w dt)) on the grid
     # (6, W) real and imaginary parts of P, B_i, B_d by filter bandwidth (see basis)
     _bases: dict = field(default_factory=dict, compare=False, repr=False)
+    _tests: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def stability(self, filter_bandwidth: float) -> StabilityTest:
+        """The polynomial stability test of :mod:`auvtune.loop.stability`, made once per
+        bandwidth."""
+        if filter_bandwidth not in self._tests:
+            self._tests[filter_bandwidth] = stability_test(self.model, filter_bandwidth)
+        return self._tests[filter_bandwidth]
 
     def basis(self, filter_bandwidth: float) -> np.ndarray:
         """Real and imaginary parts ``(6, W)`` of the responses that the gains weight on the
@@ -247,7 +262,8 @@ def _scan(t, b, c, omega, basis, nyquist, gains, dt, a, bandwidth, kinds, margin
 def constraint_metrics(model: DiscreteLoop | PlantOnGrid, gains: np.ndarray,
                        filter_bandwidth: float, omega: np.ndarray | None = None, *,
                        figures: tuple[str, ...] = FIGURES,
-                       stable_only: bool = False) -> dict[str, np.ndarray]:
+                       stable_only: bool = False,
+                       radius_of_stable: bool = True) -> dict[str, np.ndarray]:
     """Stability and robustness figures of every candidate, for the GA's constraints.
 
     Parameters
@@ -266,6 +282,10 @@ def constraint_metrics(model: DiscreteLoop | PlantOnGrid, gains: np.ndarray,
         Which of :data:`FIGURES` to compute; the others are NaN.
     stable_only : bool
         Leave every figure NaN for candidates whose sampled loop is unstable.
+    radius_of_stable : bool
+        False: the spectral radius is NaN for the candidates that the polynomial test of
+        :mod:`auvtune.loop.stability` certifies stable (``stable`` is True for them), and
+        eigenvalues are computed only for the others.
 
     Returns
     -------
@@ -297,8 +317,16 @@ def constraint_metrics(model: DiscreteLoop | PlantOnGrid, gains: np.ndarray,
     else:
         prepared = plant_on_grid(model, omega)
     model, omega = prepared.model, prepared.omega
-    radius = spectral_radius(model, gains, filter_bandwidth)
-    out = {"spectral_radius": radius, "stable": radius < 1.0,
+    if radius_of_stable:
+        radius = spectral_radius(model, gains, filter_bandwidth)
+        stable = radius < 1.0
+    else:
+        stable = prepared.stability(filter_bandwidth).certified(gains)
+        radius = np.full(gains.shape[0], np.nan)
+        if not stable.all():
+            radius[~stable] = spectral_radius(model, gains[~stable], filter_bandwidth)
+            stable[~stable] = radius[~stable] < 1.0
+    out = {"spectral_radius": radius, "stable": stable,
            **{name: np.full(gains.shape[0], np.nan) for name in FIGURES}}
     rows = np.flatnonzero(out["stable"]) if stable_only else np.arange(gains.shape[0])
     kinds = [kind for kind, name in enumerate(("ms", "mt")) if name in figures]

@@ -96,7 +96,8 @@ def violation(constraints: Constraints, metrics: dict[str, np.ndarray],
               recovery_s: np.ndarray | None = None) -> np.ndarray:
     """Total normalised violation ``(P,)`` (0 = feasible); see the module docstring.
 
-    ``metrics`` is :func:`auvtune.loop.sampled.constraint_metrics`'s result; ``recovery_s`` the
+    ``metrics`` is :func:`auvtune.loop.sampled.constraint_metrics`'s result (``stable`` decides,
+    the spectral radius is read only where it is False); ``recovery_s`` the
     worst recovery time per candidate (needed with ``max_recovery_s``).
     """
     rho = np.asarray(metrics["spectral_radius"], dtype=float)
@@ -108,5 +109,6 @@ def violation(constraints: Constraints, metrics: dict[str, np.ndarray],
              + _excess(metrics["phase_margin_deg"], constraints.min_pm_deg, upper=False))
     if constraints.max_recovery_s is not None:
         total = total + _excess(recovery_s, constraints.max_recovery_s, upper=True)
-    stable = np.asarray(metrics["stable"], dtype=bool) & (rho < 1.0)
+    # the radius may be NaN where the loop is certified stable without it
+    stable = np.asarray(metrics["stable"], dtype=bool)
     return np.where(stable, total, UNSTABLE * np.nan_to_num(rho, nan=1e3, posinf=1e3))

@@ -84,7 +84,7 @@ def make_objectives(model, settings, evaluate, scenarios, constraints: Constrain
     def objectives(gains: np.ndarray, every: bool = False) -> np.ndarray:
         gains = np.atleast_2d(np.asarray(gains, dtype=float))
         metrics = constraint_metrics(plant, gains, settings.filter_bandwidth, figures=figures,
-                                     stable_only=True)
+                                     stable_only=True, radius_of_stable=False)
         if not constraints.enabled or constraints.needs_recovery or every:
             values, recovery = simulated(gains, metrics)
             worst = recovery.max(axis=1) if constraints.needs_recovery else None
@@ -101,8 +101,8 @@ def make_objectives(model, settings, evaluate, scenarios, constraints: Constrain
 
 
 def _ms(metrics: dict) -> np.ndarray:
-    rho = np.asarray(metrics["spectral_radius"], dtype=float)
-    stable = np.asarray(metrics["stable"], dtype=bool) & (rho < 1.0)
+    rho = np.asarray(metrics["spectral_radius"], dtype=float)  # NaN where certified stable
+    stable = np.asarray(metrics["stable"], dtype=bool)
     ms = np.asarray(metrics["ms"], dtype=float)
-    return np.where(stable & np.isfinite(ms), ms,
+    return np.where(stable, np.where(np.isfinite(ms), ms, UNSTABLE),
                     UNSTABLE * np.nan_to_num(rho, nan=1e3, posinf=1e3))

@@ -87,9 +87,11 @@ def screen(plant, gains: np.ndarray, settings: RunSettings,
            constraints: Constraints) -> dict[str, np.ndarray]:
     """What the fitness needs of :func:`auvtune.loop.sampled.constraint_metrics` for a
     population ``gains (P, 3)`` on one prepared plant: only the figures ``constraints``
-    limit, and none of an unstable loop (its violation is its spectral radius alone)."""
+    limit, none of an unstable loop (its violation is its spectral radius alone), and the
+    spectral radius of none that the polynomial test certifies stable."""
     return constraint_metrics(plant, gains, settings.filter_bandwidth,
-                              figures=constraints.figures, stable_only=True)
+                              figures=constraints.figures, stable_only=True,
+                              radius_of_stable=False)
 
 
 def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
