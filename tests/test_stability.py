@@ -27,11 +27,17 @@ def loops(vehicle):
     return {name: build_loop(vehicle, name) for name in LOOPS}
 
 
-def _reference_radius(loop, gains: np.ndarray, dt: float, bandwidth: float) -> np.ndarray:
+def _c2d(loop, dt: float) -> ct.StateSpace:
+    """python-control's zero-order hold of the full (non-minimal) command-to-output plant."""
+    return ct.c2d(ct.ss(loop.plant.A, loop.plant.B[:, [0]], loop.plant.C, 0), dt, "zoh")
+
+
+def _reference_radius(loop, gains: np.ndarray, dt: float, bandwidth: float,
+                      plant: ct.StateSpace | None = None) -> np.ndarray:
     """max |eig| of the loop built here on python-control's zero-order hold of the full
     plant; without integral gain the integrator's state (which then feeds nothing) is left
     out, as auvtune.loop.frequency.closed_loop_matrices does."""
-    plant = ct.c2d(ct.ss(loop.plant.A, loop.plant.B[:, [0]], loop.plant.C, 0), dt, "zoh")
+    plant = _c2d(loop, dt) if plant is None else plant
     n = plant.A.shape[0]
     radii = []
     for kp, ki, kd in gains:
@@ -60,8 +66,10 @@ def test_certificates_agree_with_eigenvalues_built_here(loops, dt, bandwidth):
     for name, loop in loops.items():
         gains = _population(loop, rng, 300)
         test = stability_test(discretise(loop, dt), bandwidth)
-        assert test.basis is not None, name
         certified = test.certified(gains)
+        if test.basis is None:  # the plant's polynomial failed its check: nothing certified
+            assert dt != 0.05 and not certified.any(), name
+            continue
         radius = _reference_radius(loop, gains, dt, bandwidth)
         assert not np.any(certified & (radius >= 1.0)), name
         clear = radius < 1.0 - 1e-6
@@ -86,24 +94,56 @@ def test_polynomial_roots_are_the_closed_loop_eigenvalues(loops):
                                        err_msg=name)
 
 
-def test_no_certificate_just_past_the_boundary(loops):
-    """Along a ray of gains, the scale where the reference radius crosses 1 (bisection):
-    1e-6 beyond it is never certified, 1e-3 before it always is."""
+def _boundary_scale(radius_of, low: float = 1.0, high: float = 1.0):
+    """Bisection (80 halvings) for the scale where radius_of(scale) crosses 1, or None."""
+    for _ in range(60):
+        if radius_of(high) >= 1.0:
+            break
+        high *= 2.0
+    for _ in range(60):
+        if radius_of(low) < 1.0:
+            break
+        low /= 2.0
+    if not radius_of(low) < 1.0 <= radius_of(high):
+        return None
+    for _ in range(80):
+        middle = math.sqrt(low * high)
+        low, high = (middle, high) if radius_of(middle) < 1.0 else (low, middle)
+    return low, high
+
+
+@pytest.mark.parametrize("dt", [0.05, 0.01])
+def test_no_certificate_just_past_the_boundary(loops, dt):
+    """Along random rays of gains, the scale where the radius of the matrix built here
+    crosses 1: 1e-12, 1e-11 and 1e-10 beyond it nothing is certified (without the guard's
+    neighbours, about one ray in twelve was), 1e-3 inside it everything is."""
+    rng = np.random.default_rng(0)
+    rays = 0
     for name, loop in loops.items():
-        model = discretise(loop, 0.05)
-        test = stability_test(model, FILTER)
-        direction = imc_baseline(loop).as_array()
-        low, high = 1.0, 1.0
-        while _reference_radius(loop, [high * direction], 0.05, FILTER)[0] < 1.0:
-            high *= 2.0
-        while _reference_radius(loop, [low * direction], 0.05, FILTER)[0] >= 1.0:
-            low /= 2.0
-        for _ in range(60):
-            middle = math.sqrt(low * high)
-            stable = _reference_radius(loop, [middle * direction], 0.05, FILTER)[0] < 1.0
-            low, high = (middle, high) if stable else (low, middle)
-        rays = np.outer([high * (1 + 1e-6), low * (1 - 1e-3)], direction)
-        assert test.certified(rays).tolist() == [False, True], name
+        model, plant = discretise(loop, dt), _c2d(loop, dt)
+        for bandwidth in (2.0, 20.0):
+            test = stability_test(model, bandwidth)
+            if test.basis is None:
+                continue
+            for _ in range(6):
+                direction = imc_baseline(loop).as_array() * 10.0 ** rng.uniform(-2, 2, 3)
+                if rng.random() < 0.3:
+                    direction[1] = 0.0
+
+                def radius_of(scale, direction=direction, bandwidth=bandwidth, plant=plant,
+                              loop=loop):
+                    return _reference_radius(loop, [scale * direction], dt, bandwidth,
+                                             plant)[0]
+
+                found = _boundary_scale(radius_of)
+                if found is None:
+                    continue
+                low, high = found
+                probes = [high * (1 + e) for e in (1e-12, 1e-11, 1e-10)] + [low * (1 - 1e-3)]
+                certified = test.certified(np.outer(probes, direction))
+                assert certified.tolist() == [False, False, False, True], (name, direction)
+                rays += 1
+    assert rays >= 20
 
 
 @pytest.mark.parametrize("coefficients, hurwitz", [
@@ -163,3 +203,15 @@ def test_constraint_metrics_without_radius_of_stable(loops):
         np.testing.assert_array_equal(violation(constraints, fast),
                                       violation(constraints, full), err_msg=name)
 
+
+
+def test_no_certificate_for_an_eigenvalue_at_minus_one():
+    """x+ = -0.9 x + u with kp = 0.1 (to rounding): the closed loop has an eigenvalue at
+    exactly -1 (z = -1 is w = infinity: the polynomial's leading coefficient is rounding)."""
+    plant = DiscreteLoop(ad=np.array([[-0.9]]), bu=np.array([1.0]), bd=np.zeros(1),
+                         c=np.array([1.0]), dt=0.1, limit=1.0, first_column=np.array([0]))
+    gains = np.array([[1.0 + (-0.9), 0.0, 0.0]])
+    matrix = _closed_loop_matrix(ct.ss(plant.ad, plant.bu[:, None], plant.c[None, :], 0, 0.1),
+                                 PIDGains(*gains[0]), 0.1, FILTER)
+    assert np.abs(np.linalg.eigvals(np.delete(np.delete(matrix, 1, 0), 1, 1))).max() >= 1.0
+    assert not stability_test(plant, FILTER).certified(gains)[0]

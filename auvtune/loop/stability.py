@@ -17,16 +17,22 @@ near z = 1. The bilinear map ``z = (1 + w)/(1 - w)`` takes the unit disc to the 
 half plane and a pole at ``1 - e`` to ``w ~ -e/2``, so that, multiplied by
 ``(1 - w)^(n + 2)``, every factor ``z - r`` becomes ``(1 + r) w + (1 - r)``: each basis
 polynomial is a product of such factors, built from the plant's poles (the diagonal of its
-Schur form) and zeros (a generalised eigenvalue problem), to the relative precision of its
-factors. The candidates' polynomials are then one matrix product, and the Routh-Hurwitz test
-of each (compiled, ``~n**2/4`` operations) says whether all its roots are in the left half
-plane, i.e. the sampled loop is stable.
+Schur form) and zeros (a generalised eigenvalue problem), its gain fitted to the plant's
+frequency response and checked against it point by point. The candidates' polynomials are
+then one matrix product, and the Routh-Hurwitz test of each (compiled, ``~n**2/4``
+operations) says whether all its roots are in the left half plane, i.e. the sampled loop is
+stable.
 
-The test *certifies*: a candidate counts as stable only if every pivot of its Routh array
-is positive by a margin (:data:`PIVOT_MARGIN`) far above the rounding of the polynomial's
-coefficients, so that a loop within rounding of the stability boundary is never certified.
-Whatever is not certified is decided by the eigenvalues, as before; the spectral radius, the
-violation of an unstable loop, comes from those alone.
+The test *certifies*; whatever it does not certify is decided by the eigenvalues, and the
+spectral radius, the violation of an unstable loop, comes from those alone. The poles'
+factors are exact to rounding, but zeros crowded near z = 1 carry absolute, not relative,
+errors, so the polynomial can misplace the stability boundary: an independent search
+(exact rational arithmetic, 280 plant configurations over dt = 1 ms to 1 s) found bare
+Routh certificates up to 8e-10 (relative, in the gains) beyond the true boundary, with
+spectral radius up to 1 + 3e-11, and one with an eigenvalue at exactly -1. So a candidate
+is certified only if every pivot is positive by a margin (:data:`PIVOT_MARGIN`) and its
+six neighbours at :data:`GUARD` (1e-6) relative steps of each gain pass as well: a loop
+that near the boundary always has a neighbour beyond it.
 """
 
 from __future__ import annotations
@@ -39,17 +45,23 @@ import scipy.linalg
 from numba import njit
 
 from auvtune.loop.discrete import DiscreteLoop
-from auvtune.loop.frequency import as_gains, plant_response
+from auvtune.loop.frequency import as_gains, frequency_grid, plant_response
 
-__all__ = ["PIVOT_MARGIN", "StabilityTest", "routh_certified", "stability_test"]
+__all__ = ["GUARD", "PIVOT_MARGIN", "StabilityTest", "routh_certified", "stability_test"]
 
 # A Routh pivot counts as positive only above this fraction of the terms it is the
-# difference of: rounding in the coefficients (~1e-15 relative) and in ~n**2/4 steps
-# stays orders of magnitude below.
+# difference of (rounding in ~n**2/4 steps stays far below).
 PIVOT_MARGIN = 1e-9
-# the plant's ratio N/D must reproduce P(z) to this on the unit circle, or the polynomial
-# test is not used for that plant (every candidate then goes to the eigenvalues)
-_FIT_TOLERANCE = 1e-9
+# Relative step of each gain to the six neighbours that must pass too (StabilityTest.
+# certified). On the boundary 1 + C P = 0 somewhere on the unit circle, so a relative error
+# e of N/D there moves the boundary by about e in the gains: the step is 100 times the
+# largest error the fit below lets through, and 1000 times the largest certificate error
+# found without it (8e-10).
+GUARD = 1e-6
+# the plant's ratio N/D must reproduce P(z) to this, relative, at every frequency of a log
+# grid over six decades up to Nyquist, or the polynomial test is not used for that plant
+# (every candidate then goes to the eigenvalues)
+_FIT_TOLERANCE = 1e-8
 
 
 def _bilinear_factors(alpha: np.ndarray, beta: np.ndarray) -> np.ndarray:
@@ -73,13 +85,17 @@ class StabilityTest:
     basis: np.ndarray | None  # (4, n + 3), highest power first
 
     def certified(self, gains: np.ndarray) -> np.ndarray:
-        """``(P,)`` bool: the sampled closed loop of each candidate is certified stable."""
-        gains = as_gains(gains)
-        if self.basis is None:
-            return np.zeros(gains.shape[0], dtype=bool)
-        weights = np.column_stack([np.ones(gains.shape[0]), gains])
-        return routh_certified(weights @ self.basis, gains[:, 1] == 0.0)
+        """``(P,)`` bool: the sampled closed loop of each candidate is certified stable.
 
+        A candidate counts only if it and its six neighbours, each gain in turn times
+        ``1 -+ GUARD``, all pass the Routh test: a loop so near the boundary that the
+        polynomial's own error could put it on the wrong side has a neighbour beyond it.
+        """
+        gains = np.ascontiguousarray(as_gains(gains))
+        out = np.zeros(gains.shape[0], dtype=np.bool_)
+        if self.basis is not None:
+            _certify_guarded(self.basis, gains, GUARD, out)
+        return out
 
 def stability_test(model: DiscreteLoop, filter_bandwidth: float) -> StabilityTest:
     """The basis polynomials of the closed loop's characteristic polynomial in ``w``.
@@ -104,14 +120,15 @@ def stability_test(model: DiscreteLoop, filter_bandwidth: float) -> StabilityTes
     keep = np.argsort(np.abs(beta) / np.maximum(np.abs(alpha), np.finfo(float).tiny))[1:]
     numerator = _bilinear_factors(alpha[keep], beta[keep])
     denominator = _bilinear_factors(poles, np.ones(n))
-    # the gain of N/D: least squares against P on the unit circle, where it is also checked
-    theta = np.linspace(0.1, 3.0, 7) / dt  # frequencies [rad/s] below Nyquist (pi/dt)
+    # the gain of N/D: least squares against P on the unit circle, where it is also checked,
+    # point by point (the low frequencies see the zeros and poles near z = 1)
+    theta = frequency_grid(dt, points_per_decade=10)  # [rad/s], up to Nyquist (pi/dt)
     w = 1j * np.tan(0.5 * theta * dt)  # z = exp(j theta dt)
     ratio = np.polyval(numerator, w) / np.polyval(denominator, w)
     plant = plant_response(model, theta)
-    with np.errstate(divide="ignore", invalid="ignore"):  # a plant that is zero fails
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # a zero plant fails
         gain = np.vdot(ratio, plant) / np.vdot(ratio, ratio)
-        misfit = np.abs(gain * ratio - plant).max() / np.abs(plant).max()
+        misfit = np.max(np.abs(gain * ratio - plant) / np.abs(plant))
     if not (np.isfinite(misfit) and misfit <= _FIT_TOLERANCE and
             abs(gain.imag) <= _FIT_TOLERANCE * abs(gain)):
         return StabilityTest(basis=None)
@@ -156,6 +173,34 @@ def _certified(coefficients, degree):  # pragma: no cover - numba
         for j in range(width + 1):
             upper[j], lower[j] = lower[j], row[j]
     return True
+
+
+@njit(cache=True)
+def _certify_guarded(basis, gains, guard, out):  # pragma: no cover - numba
+    """:meth:`StabilityTest.certified`: each row and its six neighbours at ``1 -+ guard``."""
+    width = basis.shape[1]
+    polynomial = np.empty(width)
+    for r in range(gains.shape[0]):
+        degree = width - 2 if gains[r, 1] == 0.0 else width - 1  # see routh_certified
+        passed = True
+        for probe in range(7):
+            g0, g1, g2 = gains[r, 0], gains[r, 1], gains[r, 2]
+            if probe > 0:
+                factor = 1.0 - guard if probe % 2 == 1 else 1.0 + guard
+                which = (probe - 1) // 2
+                if which == 0:
+                    g0 *= factor
+                elif which == 1:
+                    g1 *= factor
+                else:
+                    g2 *= factor
+            for k in range(width):
+                polynomial[k] = (basis[0, k] + g0 * basis[1, k] + g1 * basis[2, k]
+                                 + g2 * basis[3, k])
+            if not _certified(polynomial, degree):
+                passed = False
+                break
+        out[r] = passed
 
 
 @njit(cache=True)

@@ -81,15 +81,12 @@ class Constraints:
         return self.enabled and self.max_recovery_s is not None
 
 
-def _excess(value: np.ndarray, limit: float | None, upper: bool) -> np.ndarray:
-    if limit is None:
-        return np.zeros(np.shape(value))
+def _excess(value: np.ndarray, limit: float, upper: bool) -> np.ndarray:
     value = np.asarray(value, dtype=float)
     with np.errstate(invalid="ignore"):
         term = value / limit - 1.0 if upper else (limit - value) / limit
-    # an undefined margin or peak (NaN) counts as fully violated
-    return np.clip(np.nan_to_num(term, nan=TERM_CAP, posinf=TERM_CAP, neginf=0.0), 0.0,
-                   TERM_CAP)
+    # an undefined margin or peak (NaN) counts as fully violated; inf is capped, -inf is 0
+    return np.where(np.isnan(term), TERM_CAP, np.clip(term, 0.0, TERM_CAP))
 
 
 def violation(constraints: Constraints, metrics: dict[str, np.ndarray],
@@ -103,10 +100,13 @@ def violation(constraints: Constraints, metrics: dict[str, np.ndarray],
     rho = np.asarray(metrics["spectral_radius"], dtype=float)
     if not constraints.enabled:
         return np.zeros(rho.shape)
-    total = (_excess(metrics["ms"], constraints.max_ms, upper=True)
-             + _excess(metrics["mt"], constraints.max_mt, upper=True)
-             + _excess(metrics["gain_margin_db"], constraints.min_gm_db, upper=False)
-             + _excess(metrics["phase_margin_deg"], constraints.min_pm_deg, upper=False))
+    total = np.zeros(rho.shape)  # the terms of the limits set, in this order
+    for figure, limit, upper in (("ms", constraints.max_ms, True),
+                                 ("mt", constraints.max_mt, True),
+                                 ("gain_margin_db", constraints.min_gm_db, False),
+                                 ("phase_margin_deg", constraints.min_pm_deg, False)):
+        if limit is not None:
+            total = total + _excess(metrics[figure], limit, upper)
     if constraints.max_recovery_s is not None:
         total = total + _excess(recovery_s, constraints.max_recovery_s, upper=True)
     # the radius may be NaN where the loop is certified stable without it
