@@ -107,11 +107,13 @@ def _markdown(report: ReproduceReport) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_report(report: ReproduceReport, folder: Path, *, force: bool = False) -> Path:
-    """Write report.md, report.json and the figures into a new folder, atomically."""
+def write_report(report: ReproduceReport, folder: Path, *, force: bool = False,
+                 inputs=()) -> Path:
+    """Write report.md, report.json and the figures into a new folder, atomically;
+    ``inputs``: what the command read (see :func:`auvtune.runs.folders.refuse_inputs`)."""
     from auvtune.runs.folders import run_folder, write_json, write_text
 
-    with run_folder(Path(folder), force=force) as staging:
+    with run_folder(Path(folder), force=force, inputs=inputs) as staging:
         for draw in report.figures.values():
             draw(staging)
         write_json(staging / "report.json", report.to_dict())

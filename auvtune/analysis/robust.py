@@ -173,13 +173,14 @@ def _tuned_on(source: str, tuning: dict | None) -> str | None:
 
 
 def write_robustness(report: RobustnessReport, folder: Path, *, samples: int, spread: float,
-                     force: bool = False) -> None:
+                     force: bool = False, inputs=()) -> None:
     """Write robust.csv, sensitivity.csv, summary.json and robust.png into the new folder
-    ``folder`` (atomically: all of them or none)."""
+    ``folder`` (atomically: all of them or none); ``inputs``: what the command read (see
+    :func:`auvtune.runs.folders.refuse_inputs`)."""
     from auvtune.plots import robustness_png
     from auvtune.runs.folders import run_folder, write_csv, write_json
 
-    with run_folder(folder, force=force, kind="robust") as staging:
+    with run_folder(folder, force=force, kind="robust", inputs=inputs) as staging:
         write_csv(staging / "robust.csv", report.samples)
         write_csv(staging / "sensitivity.csv", report.sensitivity)
         write_json(staging / "summary.json", report.summary)

@@ -316,9 +316,10 @@ def analyze(vehicle: Vehicle, poles: tuple[complex, ...] | None = None,
 
 
 def write_bode_plots(vehicle: Vehicle, report: AnalysisReport, folder: Path, *,
-                     force: bool = False) -> None:
+                     force: bool = False, inputs=()) -> None:
     """Write the caudal fin's and the stabilised coupled system's Bode plots (paper Figs. 9
-    and 12) into the new folder ``folder``."""
+    and 12) into the new folder ``folder``; ``inputs``: what the command read (see
+    :func:`auvtune.runs.folders.refuse_inputs`)."""
     from auvtune.model import caudal_fin, coupled_system
     from auvtune.model.coupled import MAIN_CHANNELS
     from auvtune.plots import bode_png
@@ -326,7 +327,7 @@ def write_bode_plots(vehicle: Vehicle, report: AnalysisReport, folder: Path, *,
 
     caudal = caudal_fin(vehicle)
     coupled = coupled_system(vehicle, stabilised=True, placement=report.pole_placement)
-    with run_folder(folder, force=force, kind="plots") as staging:
+    with run_folder(folder, force=force, kind="plots", inputs=inputs) as staging:
         bode_png(
             caudal,
             [(i, o) for i in caudal.input_labels for o in caudal.output_labels],
@@ -341,16 +342,18 @@ def write_bode_plots(vehicle: Vehicle, report: AnalysisReport, folder: Path, *,
         )
 
 
-def write_matrices(vehicle: Vehicle, folder: Path, *, force: bool = False) -> list[str]:
+def write_matrices(vehicle: Vehicle, folder: Path, *, force: bool = False,
+                   inputs=()) -> list[str]:
     """Write A, B, C, D of every subsystem and of the coupled system (open and with the
     caudal fin's inner loop) as CSV named by their signals into the new folder ``folder``;
-    return the systems' names."""
+    return the systems' names. ``inputs``: what the command read (see
+    :func:`auvtune.runs.folders.refuse_inputs`)."""
     from auvtune.runs.folders import run_folder, state_space_frames, write_csv
 
     systems = subsystems(vehicle)
     systems["coupled"] = coupled_system(vehicle)
     systems["coupled_stabilised"] = coupled_system(vehicle, stabilised=True)
-    with run_folder(folder, force=force, kind="model") as staging:
+    with run_folder(folder, force=force, kind="model", inputs=inputs) as staging:
         for name, system in systems.items():
             for matrix, frame in state_space_frames(system).items():
                 write_csv(staging / f"{name}_{matrix}.csv", frame, index=True)

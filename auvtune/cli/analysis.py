@@ -43,7 +43,8 @@ def analyze(
     model_ = vehicle_from(vehicle)
     report = run_analysis(model_, chosen.poles, chosen.inner)
     if plots is not None:
-        write_bode_plots(model_, report, plots, force=force)
+        write_bode_plots(model_, report, plots, force=force,
+                         inputs=[("vehicle file", vehicle)])
     if json_out:
         print(json.dumps(report.to_dict(), indent=2))
         return
@@ -152,7 +153,8 @@ def model(
     Rows and columns carry the signal names."""
     from auvtune.analysis.stability import write_matrices
 
-    systems = write_matrices(vehicle_from(vehicle), out, force=force)
+    systems = write_matrices(vehicle_from(vehicle), out, force=force,
+                             inputs=[("vehicle file", vehicle)])
     console_for().print(f"wrote {4 * len(systems)} matrices of {len(systems)} systems to {out}")
 
 

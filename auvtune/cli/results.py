@@ -63,7 +63,8 @@ def batch(
 
         try:
             summary = run_batch(runs, folder, workers=count, scheduler=scheduler,
-                                resume=resume, force=force, on_done=on_done)
+                                resume=resume, force=force, on_done=on_done,
+                                batch_file=file)
         except BatchStopped as exc:
             stopped = exc
         else:
@@ -111,15 +112,18 @@ def robust(
     percentile and worst case, and the coefficients that hurt most; writes robust.csv,
     sensitivity.csv, summary.json and robust.png."""
     from auvtune.analysis.robust import assess_robustness, write_robustness
+    from auvtune.runs.execute import run_inputs
     from auvtune.runs.folders import refuse_existing
 
     set_threads(threads)
     chosen = RobustSettings.checked(samples=samples, spread=spread, seed=seed, source=source)
     folder = out or run_dir / "robust"
-    refuse_existing(folder, force=force)  # before the Monte Carlo, not after it
+    inputs = run_inputs(run_dir)
+    refuse_existing(folder, force=force, inputs=inputs)  # before the Monte Carlo
     report = assess_robustness(run_dir, samples=chosen.samples, spread=chosen.spread,
                                seed=chosen.seed, sources=chosen.source)
-    write_robustness(report, folder, samples=chosen.samples, spread=chosen.spread, force=force)
+    write_robustness(report, folder, samples=chosen.samples, spread=chosen.spread, force=force,
+                     inputs=inputs)
     _print_robustness(report, chosen)
     console_for().print(f"results in {folder}")
 
@@ -179,16 +183,18 @@ def validate(
     response_nonlinear.csv and validate.png."""
     from auvtune.analysis.validate import ITAE_THRESHOLD, OUTPUT_THRESHOLD, validate_run
     from auvtune.plots import validation_png
+    from auvtune.runs.execute import run_inputs
     from auvtune.runs.folders import refuse_existing, run_folder, write_csv
 
     folder = out or run_dir / "validate"
-    refuse_existing(folder, force=force)  # before the simulation, not after it
+    inputs = run_inputs(run_dir)
+    refuse_existing(folder, force=force, inputs=inputs)  # before the simulation
     scenario = {key: value for key, value in
                 (("current", current), ("reference", reference)) if value is not None}
     if wave:
         scenario["wave"] = True
     result = validate_run(run_dir, {"scenario": scenario})
-    with run_folder(folder, force=force) as staging:
+    with run_folder(folder, force=force, inputs=inputs) as staging:
         write_csv(staging / "validate.csv", result.table)
         write_csv(staging / "response_nonlinear.csv", result.response)
         validation_png(result.response, staging / "validate.png",
@@ -227,9 +233,10 @@ def reproduce(
     from auvtune.analysis.reproduce import write_report
     from auvtune.runs.folders import refuse_existing
 
-    refuse_existing(out, force=force)  # before the work, not after it
+    inputs = [("vehicle file", vehicle)]
+    refuse_existing(out, force=force, inputs=inputs)  # before the work, not after it
     report = run_reproduce(vehicle_from(vehicle))
-    write_report(report, out, force=force)
+    write_report(report, out, force=force, inputs=inputs)
     counts = report.to_dict()["verdicts"]
     console_for().print(f"{len(report.claims)} claims in {report.elapsed_s:.0f} s: "
                      + ", ".join(f"{n} {v}" for v, n in counts.items() if n)

@@ -125,7 +125,8 @@ def tune_command(
         result = execute_run(plan.settings, plan.folder, force=force,
                              resume=resume is not None, optimise=optimise,
                              command_line=["auvtune", *sys.argv[1:]], plots=not no_plots,
-                             on_generation=on_generation, loop=loop)
+                             on_generation=on_generation, loop=loop,
+                             inputs=[("config file", config)])
     _print_gains(result, console)
     if result.pareto is not None:
         front = result.pareto[(result.pareto["rank"] == 1) & result.pareto["feasible"]]

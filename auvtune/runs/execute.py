@@ -20,7 +20,7 @@ import shutil
 from collections.abc import Callable
 from pathlib import Path
 
-from auvtune.errors import ConfigError, Interrupted, ResultsError
+from auvtune.errors import AuvtuneError, ConfigError, Interrupted, ResultsError
 from auvtune.loop.pid import PIDGains
 from auvtune.model.vehicle import Vehicle, default_vehicle_path, load_vehicle
 from auvtune.runs.folders import (
@@ -33,13 +33,14 @@ from auvtune.runs.folders import (
     move_into_place,
     write_json,
 )
+from auvtune.runs.inputs import Inputs, refuse_inputs
 from auvtune.runs.record import write_run
 from auvtune.settings import RunSettings
 from auvtune.settings.records import read_checkpoint
 from auvtune.tuning.tune import RunResult, tune
 
 __all__ = ["CHECKPOINT", "complete_settings", "execute_run", "find_checkpoint", "input_digest",
-           "is_complete", "load_vehicle_for", "near_bound_notes"]
+           "is_complete", "load_vehicle_for", "near_bound_notes", "run_inputs"]
 
 CHECKPOINT = "checkpoint.json"
 KIND = "tuning"  # the only kind of run that keeps a checkpoint (simulate has nothing to resume)
@@ -48,6 +49,19 @@ KIND = "tuning"  # the only kind of run that keeps a checkpoint (simulate has no
 def is_complete(folder: Path) -> bool:
     """True if ``folder`` holds a finished run."""
     return (Path(folder) / "run.json").is_file()
+
+
+def run_inputs(run_dir: Path) -> list[tuple[str, Path | str | None]]:
+    """What a command analysing the finished run ``run_dir`` reads: the folder and the
+    vehicle file its ``run.json`` records (if it can be read; a bad one is refused later)."""
+    from auvtune.settings.records import read_run_record
+
+    read = [("run folder", Path(run_dir))]
+    try:
+        read.append(("vehicle file", read_run_record(Path(run_dir) / "run.json")[1].vehicle))
+    except (AuvtuneError, OSError):
+        pass
+    return read
 
 
 def load_vehicle_for(settings: RunSettings) -> Vehicle:
@@ -135,6 +149,7 @@ def execute_run(
     plots: bool = True,
     on_generation: Callable[[dict], None] | None = None,
     loop: str | None = None,
+    inputs: Inputs = (),
 ) -> RunResult:
     """Run (or resume) one tuning run into ``folder``.
 
@@ -155,12 +170,16 @@ def execute_run(
         Write PNG plots (on resume: only if the run was started with them).
     loop : str, optional
         With ``resume``: the loop the caller expects the checkpoint to hold.
+    inputs : iterable of (str, path)
+        What the command reads besides the vehicle file (a config file, a batch file): a
+        folder that is or holds one of them, or the vehicle file, is never replaced.
 
     Raises
     ------
     ResultsError
-        If the folder exists (without ``force`` or ``resume``) or is not auvtune's, is in use
-        by another process, cannot be written, or there is nothing to resume.
+        If the folder exists (without ``force`` or ``resume``) or is not auvtune's, holds an
+        input, is in use by another process, cannot be written, or there is nothing to
+        resume.
     ConfigError
         For bad settings, or a checkpoint of another kind of run.
     Interrupted
@@ -174,8 +193,9 @@ def execute_run(
             return _resume(folder, force=force, optimise=optimise, loop=loop, plots=plots,
                            command_line=command_line, on_generation=on_generation)
     settings = complete_settings(settings)
+    read = [("vehicle file", settings.vehicle), *inputs]
     inputs = _prepare(settings)  # the vehicle, before anything is created
-    with claimed(folder, force=force):
+    with claimed(folder, force=force, inputs=read):
         _remove_stale(folder)
         replacing = folder.exists() and not is_empty(folder)
         # a replaced folder stays intact until the new run is complete
@@ -218,6 +238,8 @@ def _resume(folder: Path, *, force: bool, optimise: bool, loop: str | None, plot
                                "to start it again from the first generation")
         state = None
     staging = path.parent
+    if staging != folder:  # finishing a --force replacement replaces the folder
+        refuse_inputs(folder, [("vehicle file", settings.vehicle)])
     try:
         mark(staging, "run")
     except OSError as exc:

@@ -25,11 +25,13 @@ import pandas as pd
 
 from auvtune import __version__
 from auvtune.errors import ResultsError
+from auvtune.runs.inputs import Inputs, refuse_inputs
 
-__all__ = ["MARKER", "cannot_write", "check_folder_name", "claimed", "default_batch_folder",
-           "default_run_folder", "first_collision",
-           "folder_key", "is_empty", "locked", "mark", "move_into_place", "refuse_existing",
-           "run_folder", "state_space_frames", "write_csv", "write_json", "write_text"]
+__all__ = ["MARKER", "cannot_write", "check_folder_name", "claimed",
+           "default_batch_folder", "default_run_folder", "first_collision",
+           "folder_key", "is_empty", "locked", "mark", "marker_kind", "move_into_place",
+           "refuse_existing", "refuse_special_name", "run_folder",
+           "state_space_frames", "write_csv", "write_json", "write_text"]
 
 MARKER = ".auvtune"
 # Windows device names (reserved with any extension) and the files auvtune keeps in a batch
@@ -97,20 +99,38 @@ def is_empty(folder: Path) -> bool:
         entry.name == MARKER for entry in folder.iterdir())
 
 
-def refuse_existing(path: Path, *, force: bool = False) -> None:
-    """Raise unless ``path`` is new (or empty), or ``force`` may replace it.
+def marker_kind(folder: Path) -> str | None:
+    """The kind recorded in ``folder``'s marker (``run``, ``batch``, ...), ``None`` if it
+    has no readable one."""
+    try:
+        kind = json.loads((Path(folder) / MARKER).read_text(encoding="utf-8")).get("kind")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return kind if isinstance(kind, str) else None
 
-    ``force`` replaces only a folder that auvtune created (it holds :data:`MARKER`).
 
-    Raises
-    ------
-    ResultsError
-        If ``path`` exists and ``force`` is false, or it is not a folder auvtune wrote.
-    """
+def refuse_special_name(path: Path) -> None:
+    """Raise if ``path`` names the current, parent or root folder rather than a new one."""
     path = Path(path)
     if not path.resolve().name or path.name in ("", ".", ".."):  # '', '.', '..' or '/'
         raise ResultsError(f"--out {str(path)!r}: expected a new folder's name such as "
                            "results/run1, not the current, parent or root folder")
+
+
+def refuse_existing(path: Path, *, force: bool = False, inputs: Inputs = ()) -> None:
+    """Raise unless ``path`` is new (or empty), or ``force`` may replace it.
+
+    ``force`` replaces only a folder that auvtune created (it holds :data:`MARKER`) and
+    that neither is nor holds any of ``inputs`` (see :func:`refuse_inputs`).
+
+    Raises
+    ------
+    ResultsError
+        If ``path`` exists and ``force`` is false, or it is not a folder auvtune wrote, or
+        it holds an input.
+    """
+    path = Path(path)
+    refuse_special_name(path)
     if not (path.exists() or path.is_symlink()) or is_empty(path):
         return
     if not force:
@@ -119,6 +139,7 @@ def refuse_existing(path: Path, *, force: bool = False) -> None:
         raise ResultsError(f"{path} was not written by auvtune (no {MARKER} marker): --force "
                            "replaces only auvtune's folders; remove it yourself or choose "
                            "another --out")
+    refuse_inputs(path, inputs)
 
 
 def _remove_stale_temporaries(folder: Path) -> None:
@@ -174,7 +195,7 @@ def locked(path: Path) -> Iterator[None]:
 
 
 @contextmanager
-def claimed(path: Path, *, force: bool = False) -> Iterator[None]:
+def claimed(path: Path, *, force: bool = False, inputs: Inputs = ()) -> Iterator[None]:
     """Hold the lock of a folder to create or replace, once it is sure that it may be.
 
     Raises
@@ -183,13 +204,14 @@ def claimed(path: Path, *, force: bool = False) -> Iterator[None]:
         As :func:`refuse_existing` and :func:`locked` do.
     """
     path = Path(path)
-    refuse_existing(path, force=force)
+    inputs = list(inputs)
+    refuse_existing(path, force=force, inputs=inputs)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise cannot_write(exc, path) from None
     with locked(path):
-        refuse_existing(path, force=force)  # again, now that no one else can change it
+        refuse_existing(path, force=force, inputs=inputs)  # again, now no one else writes
         yield
 
 
@@ -211,7 +233,8 @@ def move_into_place(staging: Path, path: Path, *, old: Path | None = None) -> No
 
 
 @contextmanager
-def run_folder(path: Path, *, force: bool = False, kind: str = "results") -> Iterator[Path]:
+def run_folder(path: Path, *, force: bool = False, kind: str = "results",
+               inputs: Inputs = ()) -> Iterator[Path]:
     """Fill a new folder in a staging directory, then move it into place in one rename.
 
     Parameters
@@ -223,6 +246,9 @@ def run_folder(path: Path, *, force: bool = False, kind: str = "results") -> Ite
         Replace an existing folder.
     kind : str
         What the folder holds, recorded in its marker.
+    inputs : iterable of (str, path)
+        What the command reads (see :func:`refuse_inputs`): a folder that is or holds one
+        is never replaced.
 
     Yields
     ------
@@ -235,7 +261,7 @@ def run_folder(path: Path, *, force: bool = False, kind: str = "results") -> Ite
         If ``path`` exists and may not be replaced, is in use, or cannot be written.
     """
     path = Path(path)
-    with claimed(path, force=force):
+    with claimed(path, force=force, inputs=inputs):
         try:
             staging = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.",
                                             suffix=".tmp"))

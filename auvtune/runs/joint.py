@@ -96,11 +96,12 @@ def execute_joint(settings: JointSettings, folder: Path, *, force: bool = False,
     Raises
     ------
     ResultsError
-        If the folder exists (without ``force``) or is not auvtune's, is in use, or cannot
-        be written.
+        If the folder exists (without ``force``) or is not auvtune's, holds the vehicle
+        file, is in use, or cannot be written.
     """
     vehicle = load_vehicle_for(settings.velocity)
-    with run_folder(Path(folder), force=force, kind="joint") as staging:
+    with run_folder(Path(folder), force=force, kind="joint",
+                    inputs=[("vehicle file", settings.velocity.vehicle)]) as staging:
         tuning = tune_joint(vehicle, settings, on_stage=on_stage, on_generation=on_generation)
         report = joint_report(tuning)
         _write(staging, tuning, report, command_line=list(command_line), plots=plots)
