@@ -196,7 +196,7 @@ def test_run_batch_checks_names_and_folders_itself(tmp_path):
     assert snapshot(tmp_path) == before
     # a symbolic link inside the batch folder that leads outside it
     out.mkdir()
-    (out / MARKER).write_text("{}\n")
+    (out / MARKER).write_text('{"kind": "batch"}\n')
     (out / "ok").symlink_to(sentinel)
     before = snapshot(tmp_path)
     run = BatchRun(name="ok", disturbance="wave", settings=settings)
@@ -497,8 +497,9 @@ def test_batch_resume_refuses_a_changed_batch_file_unless_forced(run_cli, tmp_pa
                                                'name = "b"\nloop = "pitch"\nseed = 5'))
     before = snapshot(tmp_path)
     code, _, err = run_cli("batch", str(batch), "--out", str(out), "--resume")
-    assert (code, err) == (1, f"error: {out}: the inputs of 1 run(s) changed since the batch "
-                              "started (first 'b'): pass --force to run them again\n")
+    assert (code, err) == (1, f"error: {out}: the batch differs from the one recorded in "
+                              "batch.json (changed: 'b'): choose another --out, or pass --force "
+                              "to run the changed and new runs and keep the others\n")
     assert snapshot(tmp_path) == before
     code, _, err = run_cli("batch", str(batch), "--out", str(out), "--resume", "--force",
                            "--workers", "1")

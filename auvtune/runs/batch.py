@@ -26,7 +26,15 @@ from pathlib import Path
 import pandas as pd
 
 from auvtune.errors import AuvtuneError, Interrupted, ResultsError
-from auvtune.files import read_gains, read_json
+from auvtune.files import read_gains
+from auvtune.runs.batch_folder import (
+    BATCH_FILE,
+    KIND,
+    SUMMARY_FILE,
+    compare_with_record,
+    refuse_batch_folder,
+    refuse_replacing_inputs,
+)
 from auvtune.runs.config import BatchRun
 from auvtune.runs.execute import (
     complete_settings,
@@ -36,11 +44,9 @@ from auvtune.runs.execute import (
     is_complete,
 )
 from auvtune.runs.folders import (
-    MARKER,
     cannot_write,
     check_folder_name,
     first_collision,
-    is_empty,
     locked,
     mark,
     write_csv,
@@ -53,8 +59,6 @@ __all__ = ["SUMMARY_COLUMNS", "BatchStopped", "default_workers", "execute_batch_
 
 SUMMARY_COLUMNS = ["run", "loop", "disturbance", "seed", "kp", "ki", "kd", "cost", "itae",
                    "status", "error", "elapsed_s"]
-BATCH_FILE = "batch.json"
-SUMMARY_FILE = "summary.csv"
 _NOT_STARTED = "not started"  # a queued run that saw the stop request: left out of the summary
 _ORPHAN_GRACE_S = 2.0  # an orphaned worker's run gets this long to stop at a generation
 
@@ -171,16 +175,6 @@ def _digests(runs: list[BatchRun]) -> dict[str, dict[str, str]]:
     return {run.name: input_digest(run.settings, vehicles) for run in runs}
 
 
-def _changed(out: Path, digests: dict[str, dict[str, str]]) -> list[str]:
-    """Runs whose inputs differ from those recorded in ``out/batch.json``."""
-    path = out / BATCH_FILE
-    if not path.is_file():
-        return []
-    recorded = read_json(path, "batch record")
-    inputs = recorded.get("inputs", {}) if isinstance(recorded, dict) else {}
-    return [name for name, digest in digests.items() if inputs.get(name, digest) != digest]
-
-
 def _connect(scheduler: str):
     """A Dask client, or a one-line error if the scheduler cannot be reached."""
     try:
@@ -214,6 +208,7 @@ def run_batch(
     resume: bool = False,
     force: bool = False,
     on_done: Callable[[dict], None] | None = None,
+    batch_file: Path | None = None,
 ) -> pd.DataFrame:
     """Run a batch into ``out``; write ``out/summary.csv`` and return it.
 
@@ -230,16 +225,21 @@ def run_batch(
         Skip finished runs and continue interrupted ones.
     force : bool
         Replace existing run folders (only auvtune's); with ``resume``, run again the runs
-        whose inputs changed.
+        whose inputs changed and the new ones, and keep the recorded runs missing from
+        ``runs`` (:func:`auvtune.runs.batch_folder.compare_with_record`).
     on_done : callable, optional
         Called with each run's summary row as it finishes.
+    batch_file : Path, optional
+        The file the runs came from: a run folder that is or holds it (or a run's vehicle
+        file) is never replaced.
 
     Raises
     ------
     ResultsError
-        If the batch folder exists (without ``resume`` or ``force``) or is not auvtune's,
-        is in use, a run name is not a safe folder name, a run's inputs changed since the
-        batch started (on ``resume`` without ``force``), or the scheduler is unreachable.
+        If the batch folder exists (without ``resume`` or ``force``), is not auvtune's or
+        not a batch folder, is in use, a run name is not a safe folder name, the batch
+        differs from the one recorded (on ``resume`` without ``force``), a run folder to
+        replace holds an input, or the scheduler is unreachable.
     BatchStopped
         On Ctrl-C or a lost Dask scheduler, after writing the summary of what finished.
     """
@@ -247,7 +247,7 @@ def run_batch(
     if workers < 1:
         raise AuvtuneError(f"--workers must be >= 1, got {workers}")
     _check_names(runs)
-    _refuse_existing(out, resume=resume, force=force)
+    refuse_batch_folder(out, resume=resume, force=force)
     runs = [run.model_copy(update={"settings": complete_settings(run.settings)})
             for run in runs]
     digests = _digests(runs)
@@ -261,34 +261,38 @@ def run_batch(
             raise cannot_write(exc, out) from None
         with locked(out):
             return _run_locked(runs, out, digests, client, workers=workers, resume=resume,
-                               force=force, on_done=on_done, scheduler=scheduler)
+                               force=force, on_done=on_done, scheduler=scheduler,
+                               batch_file=batch_file)
     finally:
         if client is not None:
             client.close()
             dask_log.setLevel(level)
 
 
-def _refuse_existing(out: Path, *, resume: bool, force: bool) -> None:
-    exists = out.exists() and not is_empty(out)
-    if exists and not (resume or force):
-        raise ResultsError(f"{out} already exists: pass --resume to continue it or --force")
-    if exists and not (out / MARKER).is_file():
-        raise ResultsError(f"{out} was not written by auvtune (no {MARKER} marker): refusing "
-                           "to write into it; choose another --out")
-
-
 def _run_locked(runs, out: Path, digests, client, *, workers: int, resume: bool, force: bool,
-                on_done, scheduler) -> pd.DataFrame:
-    _refuse_existing(out, resume=resume, force=force)  # again, now that no one else writes
-    changed = _changed(out, digests) if resume else []
-    if changed and not force:
-        raise ResultsError(f"{out}: the inputs of {len(changed)} run(s) changed since the "
-                           f"batch started (first {changed[0]!r}): pass --force to run them "
-                           "again")
+                on_done, scheduler, batch_file) -> pd.DataFrame:
+    refuse_batch_folder(out, resume=resume, force=force)  # again, now no one else writes
+    again, kept = compare_with_record(out, runs, digests, force=force) if resume else ([], {})
+    runs = runs + [run for run, _ in kept.values()]
+    digests = {**digests, **{name: digest or input_digest(run.settings)  # as recorded
+                             for name, (run, digest) in kept.items()}}
     _check_inside(out, runs)
+    jobs, done = [], []
+    for run in runs:
+        row = _done_row(run, out / run.name) if resume and run.name not in again else None
+        if row is not None:
+            done.append(row)
+        else:
+            jobs.append((run, str(out / run.name), resume and run.name not in again,
+                         force or run.name in again))
+    # what the jobs replace (a finished run whose gains.csv is unreadable runs again)
+    read = [("batch file", batch_file), *(("vehicle file", run.settings.vehicle)
+                                           for run in runs)]
+    refuse_replacing_inputs(out, [run.name for run, folder, resumed, forced in jobs
+                                  if forced or (resumed and is_complete(Path(folder)))], read)
     try:
         out.mkdir(exist_ok=True)
-        mark(out, "batch")
+        mark(out, KIND)
         write_json(out / BATCH_FILE, {"runs": [run.model_dump() for run in runs],
                                       "inputs": digests})
     except OSError as exc:
@@ -312,15 +316,8 @@ def _run_locked(runs, out: Path, digests, client, *, workers: int, resume: bool,
         if on_done is not None:
             on_done(row)
 
-    again = set(changed)
-    jobs = []
-    for run in runs:
-        done = _done_row(run, out / run.name) if resume and run.name not in again else None
-        if done is not None:
-            finished(done, write=False)  # one summary for all of them, below
-        else:
-            jobs.append((run, str(out / run.name), resume and run.name not in again,
-                         force or run.name in again))
+    for row in done:
+        finished(row, write=False)  # one summary for all of them, below
     if rows:
         write_summary()
     try:
