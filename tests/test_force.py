@@ -10,12 +10,16 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from test_reliability import TINY, _batch_file, _run_table, snapshot
+from test_reliability import TINY, _batch_file, _run_table, interrupt_at, snapshot
 
 from auvtune.errors import ResultsError
 from auvtune.model.vehicle import default_vehicle_path
+from auvtune.runs.execute import find_checkpoint, input_digest
 from auvtune.runs.folders import MARKER
 from auvtune.runs.inputs import refuse_inputs
+from auvtune.settings.records import read_checkpoint
+
+__all__ = ["interrupt_at"]  # a fixture of test_reliability, used here
 
 
 def _refused(folder: Path, verb: str, what: str, item: Path | str) -> str:
@@ -98,6 +102,25 @@ def test_force_never_removes_the_vehicle_file_it_reads(run_cli, work, command):
     # the tuning commands record (and so name) the vehicle file by its absolute path
     named = vehicle if command in ("pitch", "simulate", "joint") else "v1/veh.toml"
     assert (code, err) == (1, _refused(Path("v1"), "holds", "vehicle file", named))
+    assert snapshot(work) == before
+
+
+def test_resume_never_finishes_a_replacement_that_removes_its_vehicle_file(
+        run_cli, work, interrupt_at):
+    """A staged --force replacement (as an earlier release could leave) whose vehicle file
+    lies in the folder it replaces: resuming it must not replace that folder."""
+    interrupt_at(1)
+    assert run_cli("pitch", *TINY, "--seed", "5", "--out", "v1", "--force")[0] == 130
+    vehicle = work / "v1" / "veh.toml"
+    shutil.copy(default_vehicle_path(), vehicle)
+    path = find_checkpoint(work / "v1")
+    saved, settings = read_checkpoint(path)
+    settings = settings.model_copy(update={"vehicle": str(vehicle)})
+    saved.update(settings=settings.dump(), inputs=input_digest(settings))
+    path.write_text(json.dumps(saved), encoding="utf-8")
+    before = snapshot(work)
+    code, _, err = run_cli("pitch", "--resume", "v1")
+    assert (code, err) == (1, _refused(Path("v1"), "holds", "vehicle file", vehicle))
     assert snapshot(work) == before
 
 
