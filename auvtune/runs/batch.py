@@ -274,7 +274,8 @@ def _run_locked(runs, out: Path, digests, client, *, workers: int, resume: bool,
     refuse_batch_folder(out, resume=resume, force=force)  # again, now no one else writes
     again, kept = compare_with_record(out, runs, digests, force=force) if resume else ([], {})
     runs = runs + [run for run, _ in kept.values()]
-    digests = {**digests, **{name: digest or input_digest(run.settings)  # as recorded
+    # the kept runs' hashes as recorded (computed only if the record lacks them)
+    digests = {**digests, **{name: digest or input_digest(run.settings)
                              for name, (run, digest) in kept.items()}}
     _check_inside(out, runs)
     jobs, done = [], []

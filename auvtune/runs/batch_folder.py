@@ -44,7 +44,7 @@ def refuse_batch_folder(out: Path, *, resume: bool, force: bool) -> None:
         return
     if not (resume or force):
         raise ResultsError(f"{out} already exists: pass --resume to continue it or --force")
-    if out.is_symlink() or not (out / MARKER).is_file():
+    if not (out / MARKER).is_file():
         raise ResultsError(f"{out} was not written by auvtune (no {MARKER} marker): refusing "
                            "to write into it; choose another --out")
     kind = marker_kind(out)
