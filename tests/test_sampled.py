@@ -13,6 +13,7 @@ import warnings
 import control as ct
 import numpy as np
 import pytest
+import scipy.optimize
 
 from auvtune.loop.baseline import imc_baseline
 from auvtune.loop.discrete import discretise
@@ -352,3 +353,25 @@ def test_constraint_metrics_of_a_row_do_not_depend_on_its_population(loops, base
             alone = constraint_metrics(model, gains[i:i + 1], FILTER)
             for key, values in together.items():
                 np.testing.assert_array_equal(values[i:i + 1], alone[key], err_msg=(name, key))
+
+
+@pytest.mark.parametrize("gains", [PIDGains(0.0, 0.0, 0.0), PIDGains(1e-320, 0.0, 0.0)])
+def test_a_flat_sensitivity_is_refined_at_genuine_peaks_only(loops, monkeypatch, gains):
+    """L = 0 gives S = 1 and T = 0 at every frequency, so Ms = 1 and Mt = 0 (by definition);
+    with kp = 1e-320, |L| is far below the rounding of 1 + L, so the same to every digit.
+    A flat |S| has no peak worth refining: a few bounded searches at most, not one per grid
+    point (thousands, which took half a minute a gain set)."""
+    searches = []
+    search = scipy.optimize.minimize_scalar
+
+    def counted(*args, **kwargs):
+        searches.append(1)
+        assert len(searches) <= 10, "a flat |S| or |T| is refined point by point"
+        return search(*args, **kwargs)
+
+    monkeypatch.setattr(scipy.optimize, "minimize_scalar", counted)
+    got = sampled_margins(discretise(loops["velocity"], DT), gains, FILTER)
+    assert got.ms == 1.0
+    assert got.mt == pytest.approx(0.0, abs=1e-300)
+    # no gain crossover; |L| < 1e-300 wherever L is real and negative, so GM > 6000 dB
+    assert got.phase_margin_deg == math.inf and got.gain_margin_db > 6000.0

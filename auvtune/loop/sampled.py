@@ -31,11 +31,14 @@ from auvtune.loop.pid import PIDGains
 from auvtune.loop.screening import PlantOnGrid, constraint_metrics, plant_on_grid
 
 __all__ = ["PlantOnGrid", "SampledMargins", "closed_loop_matrices", "constraint_metrics",
-           "frequency_grid", "loop_frequency_response", "plant_on_grid", "sampled_margins",
-           "spectral_radius"]
+           "frequency_grid", "loop_frequency_response", "peak_candidates", "plant_on_grid",
+           "sampled_margins", "spectral_radius"]
 
 # crossings closer together than one step of this grid (0.2 %) would be missed
 _EXACT_POINTS_PER_DECADE = 1000
+# a peak candidate whose neighbours agree with it to this many units in the last place (of
+# its own value, subnormal or not) is flat to rounding
+_FLAT_ULPS = 64
 
 
 @dataclass(frozen=True)
@@ -147,13 +150,8 @@ def sampled_margins(model: DiscreteLoop, gains: PIDGains,
 
     def peak(kind: str) -> float:
         values = peak_values(loop[None, :], kind)[0]
-        top = np.nanmax(values)
-        best = top
-        inner = (values[1:-1] >= values[:-2]) & (values[1:-1] >= values[2:])
-        candidates = [0, omega.size - 1, *(np.nonzero(inner)[0] + 1)]
-        for i in candidates:
-            if values[i] < 0.9 * top:
-                continue
+        best = np.nanmax(values)
+        for i in peak_candidates(values):
             low, high = omega[max(i - 1, 0)], omega[min(i + 1, omega.size - 1)]
             found = scipy.optimize.minimize_scalar(
                 lambda w: -peak_values(np.array([[loop_at(w)]]), kind)[0, 0],
@@ -166,6 +164,39 @@ def sampled_margins(model: DiscreteLoop, gains: PIDGains,
         gain_margin_db=float(gm), phase_margin_deg=float(pm), delay_margin_s=float(delay),
         crossover_rad_s=float(crossover), bandwidth_rad_s=_bandwidth(loop_at, omega, loop, gains),
         phase_crossover_rad_s=float(phase_crossover))
+
+
+def peak_candidates(values: np.ndarray) -> list[int]:
+    """Grid indices of |S| or |T| whose neighbourhood :func:`sampled_margins` refines.
+
+    The two ends and every local maximum within 10 % of the largest value, except those whose
+    neighbours equal them to rounding (:data:`_FLAT_ULPS` units in the last place): there a
+    smooth curve rises at most about as much as it varies over the neighbourhood, so the
+    refinement could add nothing but rounding. Without this a flat curve (L = 0: |S| = 1
+    everywhere, or gains so small that 1 + L rounds to 1) makes every grid point a candidate.
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        |S| or |T| on the frequency grid [-].
+
+    Returns
+    -------
+    list of int
+        Indices in ascending order, each once.
+    """
+    top = np.nanmax(values)
+    inner = (values[1:-1] >= values[:-2]) & (values[1:-1] >= values[2:])
+    candidates = [0, *(np.nonzero(inner)[0] + 1), values.size - 1]
+    chosen = []
+    for i in dict.fromkeys(candidates):  # a grid of one or two points repeats an end
+        if values[i] < 0.9 * top:
+            continue
+        neighbours = values[max(i - 1, 0):i + 2]
+        if np.all(np.abs(neighbours - values[i]) <= _FLAT_ULPS * np.spacing(values[i])):
+            continue
+        chosen.append(int(i))
+    return chosen
 
 
 def _bandwidth(loop_at, omega, loop, gains: PIDGains) -> float:
