@@ -61,6 +61,30 @@ def _error(message: str) -> None:
     print(f"error: {message}", file=sys.stderr)
 
 
+def _check_numba_threads(environ) -> None:
+    """NUMBA_NUM_THREADS as numba will read it on import (``int(value)``, at least 1).
+
+    numba raises a bare ValueError (a traceback) for a value < 1 and, for one that is not an
+    integer, warns over several lines and runs on all cores; checked here before any command
+    imports it.
+
+    Raises
+    ------
+    ConfigError
+        If the variable is set to anything but a positive integer.
+    """
+    value = environ.get("NUMBA_NUM_THREADS")
+    if value is None:
+        return
+    try:
+        threads = int(value)
+    except ValueError:
+        threads = 0
+    if threads < 1:
+        raise ConfigError(f"environment variable NUMBA_NUM_THREADS={value!r}: expected a "
+                          "positive integer (the threads numba may use), or leave it unset")
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: runs the app and turns known errors into one line and an exit code.
 
@@ -70,6 +94,7 @@ def main(argv: list[str] | None = None) -> None:
     # idle evaluator threads sleep instead of spinning between GA generations (CPU time)
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     try:
+        _check_numba_threads(os.environ)
         command = typer.main.get_command(app)
         code = command.main(args=argv, prog_name="auvtune", standalone_mode=False)
     except _USAGE_ERROR as exc:
