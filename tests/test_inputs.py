@@ -327,6 +327,8 @@ PARSE_CASES = [
     (["velocity", "--seed", "-1"], "--seed must be an integer in [0, 2**63 - 1], got -1"),
     (["simulate", "velocity", "--gains", "1e308,1,1"],
      "--gains '1e308,1,1': each gain must be at most 1e+12"),
+    (["simulate", "velocity", "--gains", "1,-1,2"],
+     "--gains '1,-1,2': gain ki must be a finite number >= 0, got -1.0"),
     (["velocity", "--reference", "1e308"],
      "--reference 1e+308 m/s: must be within +-100 m/s (beyond any underwater vehicle)"),
     (["pitch", "--reference", "2"],
@@ -405,6 +407,12 @@ CONFIG_CASES = [
     ("[ga]\nbounds = [[0, inf], [0, 1], [0, 1]]\n",
      "config file {tmp}/c.toml: key 'ga.bounds': [[0, inf], [0, 1], [0, 1]]: need 0 <= LOW < "
      "HIGH, finite"),
+    ('gains = ["nan,1,2"]\n',
+     "config file {tmp}/c.toml: key 'gains': 'nan,1,2': gain kp must be a finite number >= 0, "
+     "got nan"),
+    ("gains = [[1, 2, -3]]\n",
+     "config file {tmp}/c.toml: key 'gains': [1, 2, -3]: gain kd must be a finite number >= 0, "
+     "got -3.0"),
 ]
 
 
@@ -435,7 +443,14 @@ BATCH_CASES = [
     ('[[run]]\nloop = "velocity"\nga = { bounds = [[0, 1], [0, nan], [0, 1]] }\n',
      "batch file {tmp}/b.toml: key 'run.0.ga.bounds': [[0, 1], [0, nan], [0, 1]]: need 0 <= "
      "LOW < HIGH, finite"),
-    ('[[run]]\nloop = "velocity"\nvehicle_overrides = { "caudal_fin.max_force" = 1e-300 }\n',
+    # gain sets are checked with the rest, before the batch folder exists
+    ('[[run]]\nloop = "velocity"\ngains = ["nan,1,2"]\n',
+     "batch file {tmp}/b.toml: key 'run.0.gains': 'nan,1,2': gain kp must be a finite number "
+     ">= 0, got nan"),
+    ('[defaults]\ngains = ["-1,1,2"]\n[[matrix]]\nloop = ["velocity"]\n',
+     "batch file {tmp}/b.toml: key 'defaults.gains': '-1,1,2': gain kp must be a finite number "
+     ">= 0, got -1.0"),
+('[[run]]\nloop = "velocity"\nvehicle_overrides = { "caudal_fin.max_force" = 1e-300 }\n',
      "batch file {tmp}/b.toml: run 'velocity-none-seed0': vehicle coefficient "
      "caudal_fin.max_force = 1e-300 N is 2.1e-304 times its scale 4756 N (from the hull "
      "length, cruise speed and water density): outside 1e-9..1e9 times, where the model is "

@@ -274,7 +274,7 @@ def test_cli_simulate_paper_gains(run_cli, tmp_path):
     (["velocity", "--current", "abc"], "error: --current 'abc': expected a speed"),
     (["velocity", "--population", "0"], "error: --population must be >= 4, got 0"),
     (["simulate", "pitch", "--wave", "--gains", "1,2"], "error: --gains '1,2': expected three numbers"),
-    (["simulate", "pitch", "--wave", "--gains", "nan,1,2"], "error: gain kp must be a finite number >= 0"),
+    (["simulate", "pitch", "--wave", "--gains", "nan,1,2"], "error: --gains 'nan,1,2': gain kp must be a finite number >= 0, got nan"),
     (["roll", "--current", "1"], "error: --current applies to the velocity loop"),
     (["velocity", "--cost", "foo"], "error: --cost 'foo': expected one of itae, iae, ise, itse"),
     (["velocity", "--bounds", "1:0,0:1,0:1"], "error: --bounds '1:0,0:1,0:1': need 0 <= LOW < HIGH"),

@@ -240,7 +240,10 @@ def parse_gains_text(value: Any) -> tuple[float, float, float]:
     except (TypeError, ValueError):
         raise problem(f"{shown}: expected three numbers KP,KI,KD such as 2.89,3.05,10.04"
                       ) from None
-    if any(abs(v) > MAX_GAIN for v in gains):
+    for name, v in zip(("kp", "ki", "kd"), gains, strict=True):
+        if not (math.isfinite(v) and v >= 0):  # as PIDGains requires, checked before any work
+            raise problem(f"{shown}: gain {name} must be a finite number >= 0, got {v!r}")
+    if any(v > MAX_GAIN for v in gains):
         raise problem(f"{shown}: each gain must be at most {MAX_GAIN:g}")
     return gains  # type: ignore[return-value]
 
