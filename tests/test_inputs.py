@@ -345,7 +345,7 @@ PARSE_CASES = [
     # wave options are checked without --wave too
     (["velocity", "--wave-damping", "-1"], "--wave-damping must be > 0, got -1"),
     (["velocity", "--omega0", "nan"], "--omega0 must be > 0 rad/s, got nan"),
-    (["roll", "--wave", "--omega0", "100"],
+    (["roll", "--wave", "--wave-form", "paper", "--omega0", "100"],
      "--omega0 100 rad/s: must be below the Nyquist frequency pi/dt = 62.83 rad/s"),
     (["velocity", "--bounds", ""],
      "--bounds '': expected LOW:HIGH for kp,ki,kd such as 0:100,0:20,0:50"),

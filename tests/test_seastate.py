@@ -115,3 +115,25 @@ def test_run_config_carries_sea_state_and_inner(tmp_path):
     assert settings.inner == "lqr"
     assert (wave.wave_form, wave.spectrum, wave.hs, wave.tp, wave.gamma, wave.depth) == (
         "sea-state", "jonswap", 2.0, 7.0, 2.0, 3.0)
+
+
+def test_omega0_is_checked_against_nyquist_only_where_it_is_used(run_cli, tmp_path):
+    """At dt = 6 s the Nyquist frequency pi/6 = 0.524 rad/s is below Table 3's omega0
+    (0.7302 rad/s, the --omega0 default) but above a 20 s swell's peak 2 pi/20 = 0.314
+    rad/s: the sea-state filter, whose omega0 is the peak, runs; Table 3's is refused."""
+    from auvtune.runs.config import validated
+
+    scenario = {"wave": True, "tp": 20.0, "dt": 6.0, "horizon": 600.0}
+    sea = validated({"loop": "roll", "scenario": scenario}).scenario
+    assert filter_fit(sea).omega0 == pytest.approx(2 * math.pi / 20.0, rel=1e-15)
+    code, _, err = run_cli("simulate", "roll", "--wave", "--tp", "20", "--dt", "6",
+                           "--horizon", "600", "--gains", "1,0,1", "--no-plots",
+                           "--out", str(tmp_path / "sea"))
+    assert code == 0, err
+    for form in ("paper", "eq46"):
+        code, _, err = run_cli("simulate", "roll", "--wave", "--wave-form", form, "--dt", "6",
+                               "--horizon", "600", "--gains", "1,0,1", "--no-plots",
+                               "--out", str(tmp_path / form))
+        assert (code, err) == (1, "error: --omega0 0.7302 rad/s: must be below the Nyquist "
+                                  "frequency pi/dt = 0.5236 rad/s\n")
+        assert not (tmp_path / form).exists()

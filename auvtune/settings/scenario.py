@@ -126,7 +126,8 @@ class ScenarioSettings(Section):
             raise ConfigError(f"--current-time must lie in [0, horizon), got "
                               f"{self.current_time:g} s")
         nyquist = math.pi / self.dt
-        if self.wave_enabled and self.omega0 >= nyquist:
+        # --omega0 drives only Table 3's filter; the sea-state filter's is 2 pi/tp
+        if self.wave_enabled and self.wave_form != "sea-state" and self.omega0 >= nyquist:
             raise ConfigError(f"--omega0 {self.omega0:g} rad/s: must be below the Nyquist "
                               f"frequency pi/dt = {nyquist:.4g} rad/s")
         if (self.wave_enabled and self.wave_form == "sea-state"
