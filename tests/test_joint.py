@@ -232,3 +232,14 @@ def test_cli_writes_the_same_run(run_cli, joint_run, tmp_path):
     assert "peak roll from the velocity steps" in out and "RGA lambda_11 at dc" in out
     for name in FILES:
         assert (tmp_path / "cli" / name).read_bytes() == (folder / name).read_bytes(), name
+
+
+@pytest.mark.parametrize("command", ["robust", "validate"])
+def test_robust_and_validate_refuse_a_joint_run_by_name(run_cli, joint_run, tmp_path, command):
+    folder, _, _ = joint_run
+    out = tmp_path / "out"
+    code, _, err = run_cli(command, str(folder), "--out", str(out))
+    assert (code, err) == (1, f"error: run record {folder}/run.json: a joint run (auvtune "
+                              "joint): robust and validate accept single-loop runs only "
+                              "(auvtune velocity, roll, pitch)\n")
+    assert not out.exists()

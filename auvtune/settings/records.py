@@ -44,9 +44,11 @@ class _RunRecord(BaseModel):
     settings: RunSettings
 
 
-def _read(path: str | Path, schema: type[BaseModel], what: str) -> tuple[dict, BaseModel]:
+def _read(path: str | Path, schema: type[BaseModel], what: str,
+          data: Any = None) -> tuple[dict, BaseModel]:
+    """``data`` (read from ``path`` unless given) validated by ``schema``."""
     where = f"{what} {path}"
-    data = read_json(path, what)
+    data = read_json(path, what) if data is None else data
     if isinstance(data, dict) and "options" in data and "settings" not in data:
         raise ConfigError(f"{where}: written by auvtune 0.1 (flat 'options', before the "
                           "settings schema): run it again with this release")
@@ -71,6 +73,19 @@ def read_checkpoint(path: str | Path) -> tuple[dict[str, Any], RunSettings]:
 
 
 def read_run_record(path: str | Path) -> tuple[dict[str, Any], RunSettings]:
-    """A finished run's ``run.json`` as written, and its validated settings."""
-    data, record = _read(path, _RunRecord, "run record")
+    """A finished single-loop run's ``run.json`` as written, and its validated settings.
+
+    Raises
+    ------
+    ConfigError
+        For an unreadable record, one of an earlier release, one that does not match what a
+        run writes, or the record of a joint run (two loops' settings; ``robust`` and
+        ``validate``, which read this, assess one loop).
+    """
+    data = read_json(path, "run record")
+    if isinstance(data, dict) and data.get("kind") == "joint":
+        raise ConfigError(f"run record {path}: a joint run (auvtune joint): robust and "
+                          "validate accept single-loop runs only (auvtune velocity, roll, "
+                          "pitch)")
+    data, record = _read(path, _RunRecord, "run record", data)
     return data, record.settings
