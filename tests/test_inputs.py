@@ -363,6 +363,10 @@ PARSE_CASES = [
      "--poles 'nan,-1,-2,-3,-4,-5,-6': expected finite poles within 1e9 1/s"),
     (["analyze", "--poles", ""],  # used to run with the vehicle file's poles
      "--poles '': expected comma-separated numbers such as -40,-20+20j,-20-20j"),
+    # a fraction, or a percentage with its sign: 50 is neither 50 % nor accepted
+    (["velocity", "--robust-samples", "2", "--spread", "50"],
+     "--spread '50': expected a fraction in (0, 1) such as 0.05, or a percentage such as 5% "
+     "(50 without % is a fraction: write 50% for 50 per cent)"),
     (["simulate", "velocity", "--gains", "1,1,1", "--filter", "1e308"],
      "--filter must be at most 1e+06 rad/s, got 1e+308"),
 ]

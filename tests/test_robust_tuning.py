@@ -197,7 +197,10 @@ def test_robust_settings_are_checked():
                             ({"samples": 1001}, "--robust-samples 1001 is above the limit"),
                             ({"combine": "max"}, "--robust-combine 'max': expected one of "
                                                  "mean, worst"),
-                            ({"spread": 1.5}, "--spread 1.5: must lie between 0 and 100 %")):
+                            ({"spread": 1.5}, r"--spread 1.5: expected a fraction in \(0, 1\) such as "
+                                              r"0.05, or a percentage such as 5% \(1.5 "
+                                              r"without % is a fraction: write 1.5% for 1.5 "
+                                              r"per cent\)$")):
         with pytest.raises(ConfigError, match=message):
             _settings(robust)
     assert _settings({"spread": "5%"}).robust.spread == 0.05

@@ -46,12 +46,16 @@ def problem(text: str) -> PydanticCustomError:
 def parse_spread(value: object) -> float:
     """``"20%"`` or ``"0.2"`` (or ``0.2``) -> 0.2; must lie in (0, 1)."""
     raw = str(value).strip()
+    form = "expected a fraction in (0, 1) such as 0.05, or a percentage such as 5%"
     try:
         fraction = float(raw[:-1]) / 100 if raw.endswith("%") else float(raw)
     except ValueError:
-        raise problem(f"{value!r}: expected a fraction such as 20% or 0.2") from None
+        raise problem(f"{value!r}: {form}") from None
     if not (math.isfinite(fraction) and 0 < fraction < 1):
-        raise problem(f"{value!r}: must lie between 0 and 100 %")
+        # "50" meant as per cent is the likely slip: say how it was read
+        slip = (f" ({raw} without % is a fraction: write {raw}% for {raw} per cent)"
+                if not raw.endswith("%") and 1 <= fraction < 100 else "")
+        raise problem(f"{value!r}: {form}{slip}")
     return fraction
 
 
