@@ -596,6 +596,17 @@ VEHICLE_ENTRY_CASES = [
      "key 'hull.ring_spacing': must be >= 0 m, got -1"),
     ("X_u_abs_u = { value = -3.95758", "X_u_abs_u = { value = 5",
      "key 'hull.X_u_abs_u': must be <= 0 kg/m (SNAME sign convention), got 5"),
+    # pole-placement targets are checked on loading, where the file and key are known
+    ("[-2.0, 0.0], [-1.0, 0.0]]", "[-2.0, 0.0], [1.0, 0.0]]",
+     "key 'caudal_fin.poles': pole placement targets must have negative real parts, got 1 1/s"),
+    ("[-3.0, 0.0], [-2.0, 0.0], [-1.0, 0.0]]", "[-1.0, 0.0], [-1.0, 0.0], [-1.0, 0.0]]",
+     "key 'caudal_fin.poles': pole -1 1/s is repeated 3 times: placement allows a pole at most "
+     "2 times (the fin's inputs), so move the copies apart"),
+    ("[-2.0, 0.0], [-1.0, 0.0]]", "[-2.0, 0.0]]",
+     "key 'caudal_fin.poles': pole placement needs 7 poles, got 6 (one per state of the "
+     "caudal fin model)"),
+    ("[-20.0, 20.0], [-20.0, -20.0]", "[-20.0, 20.0], [-20.0, -21.0]",
+     "key 'caudal_fin.poles': complex pole placement targets must come in conjugate pairs"),
 ]
 
 

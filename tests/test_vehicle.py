@@ -114,3 +114,14 @@ def test_overrides(vehicle):
         vehicle.with_overrides({"hull.nope": 1.0})
     with pytest.raises(ConfigError, match="must be > 0"):
         vehicle.with_overrides({"hull.mass": -1.0})
+
+
+def test_pole_placement_rules_are_the_caudal_fin_models(vehicle):
+    """The vehicle file's caudal_fin.poles are checked on loading against the model's order
+    and input rank, stated as constants there: they must be the model's."""
+    from auvtune.model.caudal import caudal_fin
+    from auvtune.model.vehicle_rules import CAUDAL_FIN_INPUTS, CAUDAL_FIN_STATES
+
+    plant = caudal_fin(vehicle)
+    assert (plant.nstates, np.linalg.matrix_rank(plant.B)) == (CAUDAL_FIN_STATES,
+                                                              CAUDAL_FIN_INPUTS)

@@ -32,6 +32,7 @@ from auvtune.errors import ModelError
 from auvtune.model.scales import guarded_builder
 from auvtune.model.theodorsen import theodorsen_state_space
 from auvtune.model.vehicle import Vehicle
+from auvtune.model.vehicle_rules import placement_problem
 from auvtune.settings import INNER_LOOPS
 
 __all__ = [
@@ -165,26 +166,24 @@ def place_caudal_poles(vehicle: Vehicle, poles: tuple[complex, ...] | None = Non
     """
     plant = caudal_fin(vehicle)
     target = np.asarray(poles if poles is not None else vehicle.caudal_fin.poles, dtype=complex)
-    if target.size != plant.nstates:
-        raise ModelError(f"pole placement needs {plant.nstates} poles, got {target.size}")
-    if np.any(target.real >= 0):
-        raise ModelError("pole placement targets must have negative real parts")
-    conj_ok = np.allclose(np.sort_complex(target), np.sort_complex(target.conj()))
-    if not conj_ok:
-        raise ModelError("complex pole placement targets must come in conjugate pairs")
+    # the vehicle file's poles were checked on loading, naming the file and key
+    where = "" if poles is not None else " (the vehicle file's caudal_fin.poles)"
+    problem = placement_problem(target, plant.nstates, np.linalg.matrix_rank(plant.B))
+    if problem:
+        raise ModelError(problem + where)
     try:
         with warnings.catch_warnings():
             # the YT iteration may stop short of its tolerance; what counts is checked below
             warnings.simplefilter("ignore", UserWarning)
             gain = np.asarray(ct.place(plant.A, plant.B, target))
     except (ValueError, np.linalg.LinAlgError) as exc:
-        raise ModelError(f"pole placement failed: {exc}") from None
+        raise ModelError(f"pole placement failed: {exc}{where}") from None
     a_cl = plant.A - plant.B @ gain
     reached = np.sort_complex(np.linalg.eigvals(a_cl))
     miss = np.max(np.abs(reached - np.sort_complex(target)) / np.maximum(np.abs(target), 1.0))
     if miss > 1e-4:
         raise ModelError(f"pole placement missed its targets (relative error {miss:.2g}): "
-                         "choose distinct poles")
+                         f"choose distinct poles{where}")
     return PolePlacement(
         gain=gain,
         target_poles=target,

@@ -21,7 +21,8 @@ if TYPE_CHECKING:
 
 __all__ = ["ANY", "NONNEGATIVE", "NONPOSITIVE", "POSITIVE", "AMPLITUDE", "EARTH", "FLAPPING",
            "MASS", "PHASE", "SIZE", "SIZE_SIGNED", "SPEED", "WATER", "REMOVED_KEYS",
-           "ZERO_OFFSETS", "check_hull", "check_value"]
+           "ZERO_OFFSETS", "CAUDAL_FIN_STATES", "CAUDAL_FIN_INPUTS", "check_hull",
+           "check_value", "placement_problem"]
 
 POSITIVE = "positive"
 NONNEGATIVE = "nonnegative"
@@ -41,6 +42,12 @@ FLAPPING = (0.0, 100.0)  # Hz; fish and robotic fins beat below ~30 Hz
 AMPLITUDE = (0.0, math.pi)  # rad; a fin cannot swing further than half a turn either way
 PHASE = (-2 * math.pi, 2 * math.pi)  # rad; one period each way
 
+# The caudal fin model's order and independent inputs (thrust and roll commands): its
+# pole placement (auvtune.model.caudal) needs that many targets, none repeated more often
+# than it has inputs (python-control's place). tests/test_vehicle.py checks both on the model.
+CAUDAL_FIN_STATES = 7
+CAUDAL_FIN_INPUTS = 2
+
 # Offsets the linear model assumes to be zero, with the reason a file must not set them.
 ZERO_OFFSETS = {
     "x_gb": ("the model is linearised about level trim, which needs the centre of buoyancy "
@@ -58,6 +65,45 @@ REMOVED_KEYS = {
     "caudal_fin.area": ("the fin's planform is chord x span; the paper's Table 4 area is not "
                         "(docs/errata.md#E12)"),
 }
+
+
+def placement_problem(poles, states: int = CAUDAL_FIN_STATES,
+                      inputs: int = CAUDAL_FIN_INPUTS) -> str | None:
+    """What makes ``poles`` [1/s] unfit as pole-placement targets, or ``None``.
+
+    Parameters
+    ----------
+    poles : sequence of complex
+        Finite target poles [1/s].
+    states, inputs : int
+        Order of the plant and rank of its input matrix.
+    """
+    poles = [complex(p) for p in poles]
+    if len(poles) != states:
+        return (f"pole placement needs {states} poles, got {len(poles)} (one per state of "
+                "the caudal fin model)")
+    unstable = [p for p in poles if p.real >= 0]
+    if unstable:
+        return (f"pole placement targets must have negative real parts, got "
+                f"{_pole(unstable[0])} 1/s")
+    pairs = zip(sorted(poles, key=_order), sorted((p.conjugate() for p in poles), key=_order),
+                strict=True)
+    if not all(abs(a - b) <= 1e-8 + 1e-5 * abs(b) for a, b in pairs):  # as numpy's allclose
+        return "complex pole placement targets must come in conjugate pairs"
+    repeated = next((p for p in poles if poles.count(p) > inputs), None)
+    if repeated is not None:
+        return (f"pole {_pole(repeated)} 1/s is repeated {poles.count(repeated)} times: "
+                f"placement allows a pole at most {inputs} times (the fin's inputs), so "
+                f"move the copies apart")
+    return None
+
+
+def _order(pole: complex) -> tuple[float, float]:
+    return pole.real, pole.imag
+
+
+def _pole(pole: complex) -> str:
+    return f"{pole.real:g}" if pole.imag == 0 else f"{pole.real:g}{pole.imag:+g}j"
 
 
 def check_value(spec: dataclasses.Field, value: Any, where: str) -> Any:
@@ -88,6 +134,9 @@ def check_value(spec: dataclasses.Field, value: Any, where: str) -> Any:
             poles.append(complex(float(pair[0]), float(pair[1])))
         if any(not (math.isfinite(p.real) and math.isfinite(p.imag)) for p in poles):
             raise ConfigError(f"{where}: poles must be finite")
+        problem = placement_problem(poles)
+        if problem:
+            raise ConfigError(f"{where}: {problem}")
         return tuple(poles)
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ConfigError(f"{where}: expected a number, got {value!r}")
