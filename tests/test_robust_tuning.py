@@ -228,7 +228,7 @@ def test_cli_refuses_samples_the_inner_loop_cannot_hold_before_tuning(run_cli, t
     assert "use --inner lqr or --inner none" in err
     assert not out.exists()  # refused before the GA: nothing written
     for bad, message in ((["--robust-combine", "max"], "--robust-combine 'max': expected"),
-                         (["--spread", "0%"], "--spread '0%': must lie between"),
+                         (["--spread", "0%"], "--spread '0%': expected a fraction in (0, 1)"),
                          (["--robust-samples", "1001"], "--robust-samples 1001 is above")):
         code, _, err = run_cli(*CLI_SHORT, "--robust-samples", "2", *bad, "--out", str(out))
         assert code == 1 and message in err and not out.exists()
