@@ -327,6 +327,8 @@ PARSE_CASES = [
     (["velocity", "--seed", "-1"], "--seed must be an integer in [0, 2**63 - 1], got -1"),
     (["simulate", "velocity", "--gains", "1e308,1,1"],
      "--gains '1e308,1,1': each gain must be at most 1e+12"),
+    (["simulate", "velocity", "--gains", "1,-1,2"],
+     "--gains '1,-1,2': gain ki must be a finite number >= 0, got -1.0"),
     (["velocity", "--reference", "1e308"],
      "--reference 1e+308 m/s: must be within +-100 m/s (beyond any underwater vehicle)"),
     (["pitch", "--reference", "2"],
@@ -343,7 +345,7 @@ PARSE_CASES = [
     # wave options are checked without --wave too
     (["velocity", "--wave-damping", "-1"], "--wave-damping must be > 0, got -1"),
     (["velocity", "--omega0", "nan"], "--omega0 must be > 0 rad/s, got nan"),
-    (["roll", "--wave", "--omega0", "100"],
+    (["roll", "--wave", "--wave-form", "paper", "--omega0", "100"],
      "--omega0 100 rad/s: must be below the Nyquist frequency pi/dt = 62.83 rad/s"),
     (["velocity", "--bounds", ""],
      "--bounds '': expected LOW:HIGH for kp,ki,kd such as 0:100,0:20,0:50"),
@@ -361,6 +363,10 @@ PARSE_CASES = [
      "--poles 'nan,-1,-2,-3,-4,-5,-6': expected finite poles within 1e9 1/s"),
     (["analyze", "--poles", ""],  # used to run with the vehicle file's poles
      "--poles '': expected comma-separated numbers such as -40,-20+20j,-20-20j"),
+    # a fraction, or a percentage with its sign: 50 is neither 50 % nor accepted
+    (["velocity", "--robust-samples", "2", "--spread", "50"],
+     "--spread '50': expected a fraction in (0, 1) such as 0.05, or a percentage such as 5% "
+     "(50 without % is a fraction: write 50% for 50 per cent)"),
     (["simulate", "velocity", "--gains", "1,1,1", "--filter", "1e308"],
      "--filter must be at most 1e+06 rad/s, got 1e+308"),
 ]
@@ -405,6 +411,12 @@ CONFIG_CASES = [
     ("[ga]\nbounds = [[0, inf], [0, 1], [0, 1]]\n",
      "config file {tmp}/c.toml: key 'ga.bounds': [[0, inf], [0, 1], [0, 1]]: need 0 <= LOW < "
      "HIGH, finite"),
+    ('gains = ["nan,1,2"]\n',
+     "config file {tmp}/c.toml: key 'gains': 'nan,1,2': gain kp must be a finite number >= 0, "
+     "got nan"),
+    ("gains = [[1, 2, -3]]\n",
+     "config file {tmp}/c.toml: key 'gains': [1, 2, -3]: gain kd must be a finite number >= 0, "
+     "got -3.0"),
 ]
 
 
@@ -435,7 +447,14 @@ BATCH_CASES = [
     ('[[run]]\nloop = "velocity"\nga = { bounds = [[0, 1], [0, nan], [0, 1]] }\n',
      "batch file {tmp}/b.toml: key 'run.0.ga.bounds': [[0, 1], [0, nan], [0, 1]]: need 0 <= "
      "LOW < HIGH, finite"),
-    ('[[run]]\nloop = "velocity"\nvehicle_overrides = { "caudal_fin.max_force" = 1e-300 }\n',
+    # gain sets are checked with the rest, before the batch folder exists
+    ('[[run]]\nloop = "velocity"\ngains = ["nan,1,2"]\n',
+     "batch file {tmp}/b.toml: key 'run.0.gains': 'nan,1,2': gain kp must be a finite number "
+     ">= 0, got nan"),
+    ('[defaults]\ngains = ["-1,1,2"]\n[[matrix]]\nloop = ["velocity"]\n',
+     "batch file {tmp}/b.toml: key 'defaults.gains': '-1,1,2': gain kp must be a finite number "
+     ">= 0, got -1.0"),
+('[[run]]\nloop = "velocity"\nvehicle_overrides = { "caudal_fin.max_force" = 1e-300 }\n',
      "batch file {tmp}/b.toml: run 'velocity-none-seed0': vehicle coefficient "
      "caudal_fin.max_force = 1e-300 N is 2.1e-304 times its scale 4756 N (from the hull "
      "length, cruise speed and water density): outside 1e-9..1e9 times, where the model is "
@@ -577,6 +596,17 @@ VEHICLE_ENTRY_CASES = [
      "key 'hull.ring_spacing': must be >= 0 m, got -1"),
     ("X_u_abs_u = { value = -3.95758", "X_u_abs_u = { value = 5",
      "key 'hull.X_u_abs_u': must be <= 0 kg/m (SNAME sign convention), got 5"),
+    # pole-placement targets are checked on loading, where the file and key are known
+    ("[-2.0, 0.0], [-1.0, 0.0]]", "[-2.0, 0.0], [1.0, 0.0]]",
+     "key 'caudal_fin.poles': pole placement targets must have negative real parts, got 1 1/s"),
+    ("[-3.0, 0.0], [-2.0, 0.0], [-1.0, 0.0]]", "[-1.0, 0.0], [-1.0, 0.0], [-1.0, 0.0]]",
+     "key 'caudal_fin.poles': pole -1 1/s is repeated 3 times: placement allows a pole at most "
+     "2 times (the fin's inputs), so move the copies apart"),
+    ("[-2.0, 0.0], [-1.0, 0.0]]", "[-2.0, 0.0]]",
+     "key 'caudal_fin.poles': pole placement needs 7 poles, got 6 (one per state of the "
+     "caudal fin model)"),
+    ("[-20.0, 20.0], [-20.0, -20.0]", "[-20.0, 20.0], [-20.0, -21.0]",
+     "key 'caudal_fin.poles': complex pole placement targets must come in conjugate pairs"),
 ]
 
 

@@ -197,7 +197,10 @@ def test_robust_settings_are_checked():
                             ({"samples": 1001}, "--robust-samples 1001 is above the limit"),
                             ({"combine": "max"}, "--robust-combine 'max': expected one of "
                                                  "mean, worst"),
-                            ({"spread": 1.5}, "--spread 1.5: must lie between 0 and 100 %")):
+                            ({"spread": 1.5}, r"--spread 1.5: expected a fraction in \(0, 1\) such as "
+                                              r"0.05, or a percentage such as 5% \(1.5 "
+                                              r"without % is a fraction: write 1.5% for 1.5 "
+                                              r"per cent\)$")):
         with pytest.raises(ConfigError, match=message):
             _settings(robust)
     assert _settings({"spread": "5%"}).robust.spread == 0.05
@@ -225,7 +228,7 @@ def test_cli_refuses_samples_the_inner_loop_cannot_hold_before_tuning(run_cli, t
     assert "use --inner lqr or --inner none" in err
     assert not out.exists()  # refused before the GA: nothing written
     for bad, message in ((["--robust-combine", "max"], "--robust-combine 'max': expected"),
-                         (["--spread", "0%"], "--spread '0%': must lie between"),
+                         (["--spread", "0%"], "--spread '0%': expected a fraction in (0, 1)"),
                          (["--robust-samples", "1001"], "--robust-samples 1001 is above")):
         code, _, err = run_cli(*CLI_SHORT, "--robust-samples", "2", *bad, "--out", str(out))
         assert code == 1 and message in err and not out.exists()
