@@ -33,3 +33,17 @@ def test_a_positive_numba_thread_count_is_accepted(run_cli, tmp_path, monkeypatc
     code, _, err = run_cli("simulate", "velocity", "--gains", "1,2,3", "--no-plots",
                            "--out", "o1")
     assert code == 0, err
+
+
+def test_out_of_memory_is_one_line(run_cli, monkeypatch, tmp_path):
+    """A MemoryError anywhere in a command: one line, exit 1, no folder."""
+    import auvtune.runs.execute as execute
+
+    def exhausted(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(execute, "execute_run", exhausted)
+    code, _, err = run_cli("pitch", "--generations", "2", "--population", "8", "--no-plots",
+                           "--out", str(tmp_path / "run"))
+    assert code == 1 and err.startswith("error: out of memory") and err.count("\n") == 1
+    assert not (tmp_path / "run").exists()

@@ -109,6 +109,11 @@ def main(argv: list[str] | None = None) -> None:
     except AuvtuneError as exc:
         _error(str(exc))
         sys.exit(1)
+    except MemoryError:  # the size check lets through what the machine may still lack
+        _error("out of memory: this run needs more than the machine has free; shorten "
+               "--horizon, or use fewer scenarios or candidates (results are written only "
+               "when complete)")
+        sys.exit(1)
     if code == _INTERRUPTED:  # typer turns a KeyboardInterrupt into this code, silently
         _error("interrupted")
     sys.exit(code if isinstance(code, int) else 0)
