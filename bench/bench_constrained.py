@@ -11,11 +11,13 @@ options (Ms <= 2 and a stable sampled loop, default bounds and gene map), it run
   :func:`auvtune.sim.cost.cost_bound` doubled plus its violation, above every feasible cost),
   the same seeds in its initial population, at ``--factor`` (10) times the GA's evaluations,
 
-and prints both costs and the GA's relative gap. It then times each generation's fitness
-(every population of the GA, 40 candidates) without constraints (every candidate
-simulated) and with them (:func:`auvtune.loop.sampled.constraint_metrics` for all, then only
-the feasible ones simulated) and prints both times and the overhead for the first and the
-last generation, the whole run (the sum over its generations) and the worst generation.
+and prints both costs and the GA's relative gap. Then it times the constraint evaluation
+two ways: in the GA itself (its generations run again, the time in ``screen`` and
+``violation`` against everything else, DEAP's work included: what a generation costs), and,
+stricter, each generation's fitness alone (every population of the GA, 40 candidates)
+without constraints (every candidate simulated) and with them
+(:func:`auvtune.loop.sampled.constraint_metrics` for all, then only the feasible ones
+simulated), for the first and the last generation, the whole run and the worst generation.
 
 Run: PYTHONPATH=. python bench/bench_constrained.py [--factor 10] [--seed 0] [--repeat 15]
      [--generations 25]
@@ -33,6 +35,7 @@ import scipy.optimize
 from auvtune.model.vehicle import load_vehicle
 from auvtune.settings import GAOptions, run_settings
 from auvtune.sim.cost import combine_costs, cost_bound
+from auvtune.tuning import problem as problem_module
 from auvtune.tuning.ga import GASettings, run_ga
 from auvtune.tuning.problem import GENE_BOUNDS, tuning_problem
 
@@ -89,6 +92,44 @@ def _generation_times(problem, settings, genes: np.ndarray, repeat: int) -> tupl
     return float(np.min(plain)), float(np.min(constrained))
 
 
+def _constraint_share(vehicle, settings, seeds) -> tuple[float, float, float]:
+    """The GA's generations run again (same seed, same result), timed: the seconds spent
+    in the constraint evaluation (``screen`` and ``violation`` of
+    :mod:`auvtune.tuning.problem`) and in everything else, up to the last generation's
+    checkpoint (the refinement after it apart), and the largest ratio of the two in one
+    generation (between two checkpoints; the first, the seeds' evaluation, apart)."""
+    spent = [0.0]
+    real = {name: getattr(problem_module, name) for name in ("screen", "violation")}
+
+    def timed(function):
+        def call(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                spent[0] += time.perf_counter() - start
+        return call
+
+    marks = []
+    size = GASettings(population=settings.ga.population, generations=settings.ga.generations)
+    try:
+        for name, function in real.items():
+            setattr(problem_module, name, timed(function))
+        fitness = tuning_problem(vehicle, settings)  # a fresh closure, calling the timed names
+        start = time.perf_counter()
+        run_ga(fitness.gene_fitness, GENE_BOUNDS, size, settings.seed, initial=seeds,
+               checkpoint=lambda state: marks.append((time.perf_counter(), spent[0])),
+               violation=fitness.gene_violation)
+    finally:
+        for name, function in real.items():
+            setattr(problem_module, name, function)
+    end, constraints = marks[-1]
+    times = [(start, 0.0), *marks]
+    worst = max((c1 - c0) / ((t1 - t0) - (c1 - c0))
+                for (t0, c0), (t1, c1) in zip(times[1:-1], times[2:], strict=True))
+    return constraints, end - start - constraints, worst
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--factor", type=int, default=10, help="DE evaluations / GA's")
@@ -101,7 +142,7 @@ def main() -> None:
     vehicle = load_vehicle()
     print(f"{'case':30s} {'GA cost':>10s} {'DE cost':>10s} {'gap':>8s} {'GA evals':>9s} "
           f"{'DE evals':>9s} {'unrefined':>10s}  GA gains (kp, ki, kd)")
-    timings = []
+    timings, shares = [], []
     for name, case in CASES.items():
         settings = run_settings(case, seed=args.seed, ga={"generations": args.generations})
         problem = tuning_problem(vehicle, settings)
@@ -126,7 +167,11 @@ def main() -> None:
             generations.append((feasible, len(genes),
                                 *_generation_times(problem, settings, genes, args.repeat)))
         timings.append((name, generations))
-    print("\none generation's fitness, each population of the GA, least times:")
+        shares.append((name, *min((_constraint_share(vehicle, settings, seeds)
+                                   for _ in range(args.repeat // 3 or 1)),
+                                  key=lambda pair: pair[0] + pair[1])))
+    print("\none generation's fitness alone (stricter than the GA's generation: DEAP's work "
+          "not counted), each population of the GA, least times:")
     print(f"{'case':30s} {'generation':>10s} {'feasible':>9s} {'cost only':>10s} "
           f"{'constrained':>11s} {'overhead':>9s}")
     worst_run = worst_generation = -math.inf
@@ -145,6 +190,14 @@ def main() -> None:
         worst_generation = max(worst_generation, worst[3] / worst[2] - 1)
     print(f"max_overhead_of_a_run: {worst_run:.3f}")
     print(f"max_overhead_of_a_generation: {worst_generation:.3f}")
+    print("\nin the GA itself (its generations, DEAP's work included; least of repeated runs):")
+    print(f"{'case':30s} {'constraints':>12s} {'the rest':>9s} {'added':>7s} "
+          f"{'worst generation':>17s}")
+    for name, constraints, rest, worst in shares:
+        print(f"{name:30s} {constraints * 1e3:10.1f}ms {rest * 1e3:7.1f}ms "
+              f"{constraints / rest:+7.1%} {worst:+17.1%}")
+    print(f"max_constraint_share_of_the_ga: {max(c / r for _, c, r, _ in shares):.3f}")
+    print(f"max_constraint_share_of_a_ga_generation: {max(w for *_, w in shares):.3f}")
 
 if __name__ == "__main__":
     main()
