@@ -153,10 +153,28 @@ def _not_nan(value: float) -> float:
 
 # a cost or violation: inf is a candidate that was not simulated (infeasible), NaN is corrupt
 _Score = Annotated[float, Field(allow_inf_nan=True), AfterValidator(_not_nan)]
+_GENES = 3  # kp, ki, kd of one loop, each a gene in [0, 1] (auvtune.tuning.genes)
+_ROW_FORM = ("a row is three genes in [0, 1], a violation >= 0, then the cost (or two or "
+             "three objectives)")
+
+
+def _valid_row(row: list[float]) -> list[float]:
+    for index, gene in enumerate(row[:_GENES]):
+        if not 0.0 <= gene <= 1.0:
+            raise PydanticCustomError("gene_range", "gene {index} is {value}, outside [0, 1]: "
+                                      "{form}", {"index": index, "value": gene,
+                                                 "form": _ROW_FORM})
+    if row[_GENES] < 0.0:
+        raise PydanticCustomError("negative_violation", "violation {value} is negative: {form}",
+                                  {"value": row[_GENES], "form": _ROW_FORM})
+    return row
+
+
 # a GA individual as the checkpoint stores it: its three genes (auvtune.tuning.genes), then its
 # fitness (constraint violation, cost) as auvtune.tuning.ga writes it
 # (or violation, two or three objectives, as auvtune.tuning.nsga writes it)
-_Row = Annotated[list[_Score], Field(min_length=5, max_length=7)]
+_Row = Annotated[list[_Score], Field(min_length=_GENES + 2, max_length=_GENES + 4),
+                 AfterValidator(_valid_row)]
 
 
 class _LogEntry(_Schema):
@@ -190,7 +208,24 @@ class GAState(_Schema):
     def _position(self) -> GAState:
         if self.random_state[1][-1] > 624:
             raise ValueError("random_state: the Mersenne Twister position must be <= 624")
+        # the GA logs generations 0 to `generation`, one row each, counting its evaluations
+        if [entry.generation for entry in self.log] != list(range(self.generation + 1)):
+            raise ValueError(f"log holds generations {_span(self.log)}, expected "
+                             f"{_span(range(self.generation + 1))} (one row per generation up "
+                             f"to generation {self.generation})")
+        logged = sum(entry.evaluations for entry in self.log)
+        if self.evaluations != logged:
+            raise ValueError(f"evaluations is {self.evaluations}, expected {logged}, the sum "
+                             "of the log's evaluations")
         return self
+
+
+def _span(log) -> str:
+    """``"0 to 2"`` for log entries (or generation numbers) 0, 1, 2."""
+    numbers = [getattr(entry, "generation", entry) for entry in log]
+    if numbers == list(range(numbers[0], numbers[0] + len(numbers))):
+        return f"{numbers[0]} to {numbers[-1]}" if len(numbers) > 1 else str(numbers[0])
+    return ", ".join(map(str, numbers[:6])) + (", ..." if len(numbers) > 6 else "")
 
 
 GAINS_REQUIRED_COLUMNS = ("loop", "source", "kp", "ki", "kd", "cost", "itae")

@@ -218,10 +218,13 @@ def test_resume_checks_the_loop(run_cli, tmp_path):
 
     folder = tmp_path / "pitch-run"
     folder.mkdir()
+    from auvtune.runs.execute import input_digest
     from auvtune.settings import RunSettings
 
-    write_json(folder / "checkpoint.json", {"kind": "tuning", "ga": None,
-                                            "settings": RunSettings(loop="pitch").dump()})
+    settings = RunSettings(loop="pitch")
+    write_json(folder / "checkpoint.json", {"kind": "tuning", "ga": None, "plots": False,
+                                            "settings": settings.dump(),
+                                            "inputs": input_digest(settings)})
     code, _, err = run_cli("velocity", "--resume", str(folder))
     assert code == 1
     assert err.strip() == (f"error: {folder} holds a pitch run, not velocity: resume it with "

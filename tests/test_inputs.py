@@ -21,6 +21,7 @@ from auvtune.files import read_text
 from auvtune.limits import BYTES_PER_RESPONSE_ROW, MAX_TEXT_FILE_BYTES
 from auvtune.model.vehicle import default_vehicle_path
 from auvtune.runs.config import load_run_config, merged, validated
+from auvtune.runs.execute import input_digest
 from auvtune.settings import RunSettings, run_settings
 from auvtune.settings.fields import parse_current
 
@@ -140,8 +141,10 @@ def _checkpoint(**ga_changes) -> str:
                    "worst": 2.5, "feasible": 40, "best_violation": 0.0}],
           "evaluations": 40, "random_state": [3, [1] * 624 + [624], None]}
     ga.update(ga_changes)
+    settings = RunSettings(loop="velocity")
     # NaN as the writer's json.dumps would spell it
-    return json.dumps({"settings": RunSettings(loop="velocity").dump(), "ga": ga})
+    return json.dumps({"kind": "tuning", "settings": settings.dump(),
+                       "inputs": input_digest(settings), "plots": False, "ga": ga})
 
 
 FILE_CASES = [

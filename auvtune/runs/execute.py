@@ -228,7 +228,7 @@ def _resume(folder: Path, *, force: bool, optimise: bool, loop: str | None, plot
         raise ConfigError(f"{folder} holds a {recorded} run, not {loop}: resume it "
                           f"with '{_hint(recorded, folder)}'")
     inputs = _prepare(settings)
-    if "inputs" in saved and saved["inputs"] != input_digest(settings):
+    if saved["inputs"] != input_digest(settings):
         if saved["inputs"].get("vehicle_sha256") != input_digest(settings)["vehicle_sha256"]:
             what = f"its vehicle file {settings.vehicle or default_vehicle_path()}"
         else:
@@ -245,7 +245,7 @@ def _resume(folder: Path, *, force: bool, optimise: bool, loop: str | None, plot
     except OSError as exc:
         raise cannot_write(exc, staging) from None
     return _fill(settings, inputs, staging, folder, state=state or None, optimise=True,
-                 created=False, plots=plots and saved.get("plots", True),
+                 created=False, plots=plots and saved["plots"],
                  command_line=command_line, on_generation=on_generation, created_run=False)
 
 

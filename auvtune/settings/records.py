@@ -4,9 +4,9 @@ back through it (untrusted input: every value is validated again)."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from auvtune.errors import ConfigError
 from auvtune.files import GAState, read_json
@@ -16,10 +16,24 @@ from auvtune.settings.schema import RunSettings
 __all__ = ["read_checkpoint", "read_run_record"]
 
 
+_SHA256 = Annotated[str, Field(pattern="^[0-9a-f]{64}$")]
+
+
+class _InputHashes(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True)
+    vehicle_sha256: _SHA256
+    settings_sha256: _SHA256
+
+
 class _Checkpoint(BaseModel):
-    # further keys are allowed: they describe the run (input hashes, its kind) for resume
-    model_config = ConfigDict(extra="allow", strict=True, allow_inf_nan=False)
+    # every key auvtune.runs.execute writes; the GA state only after the first generation
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+    kind: Literal["tuning"] = Field(description='"tuning" (only tuning runs keep one)')
     settings: RunSettings
+    inputs: _InputHashes = Field(
+        description='{"vehicle_sha256": ..., "settings_sha256": ...}, the SHA-256 hex '
+                    "digests of the vehicle file and of the settings")
+    plots: bool = Field(description="true or false (whether the run writes plots)")
     ga: GAState | None = None
 
     @model_validator(mode="after")
@@ -44,6 +58,11 @@ class _RunRecord(BaseModel):
     settings: RunSettings
 
 
+def _shown(value: Any, limit: int = 40) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
 def _read(path: str | Path, schema: type[BaseModel], what: str,
           data: Any = None) -> tuple[dict, BaseModel]:
     """``data`` (read from ``path`` unless given) validated by ``schema``."""
@@ -55,6 +74,13 @@ def _read(path: str | Path, schema: type[BaseModel], what: str,
     try:
         return data, schema.model_validate(data)
     except ValidationError as exc:
+        error = exc.errors()[0]
+        field = schema.model_fields.get(str(error["loc"][0])) if error["loc"] else None
+        if field is not None and field.description and len(error["loc"]) == 1:
+            # a top-level key: say what it holds (a bare "Input should be ..." does not)
+            problem = "missing" if error["type"] == "missing" else f"got {_shown(error['input'])}"
+            raise ConfigError(f"{where}: key '{error['loc'][0]}': {problem}, expected "
+                              f"{field.description}") from None
         raise settings_error(exc, schema, where) from None
 
 
@@ -66,7 +92,8 @@ def read_checkpoint(path: str | Path) -> tuple[dict[str, Any], RunSettings]:
     ConfigError
         For an unreadable file, one of an earlier release, or one that does not match what
         the runner writes (NaN costs, an empty population, a population of another size
-        than the settings').
+        than the settings', genes outside [0, 1], a negative violation, a log that is not
+        one row per generation, a missing key such as the input hashes).
     """
     data, record = _read(path, _Checkpoint, "checkpoint")
     return data, record.settings
