@@ -5,8 +5,9 @@ Vehicle, run config and batch files (TOML), a run's ``checkpoint.json`` and ``ru
 :class:`~auvtune.errors.ConfigError` naming the file and the problem:
 
 - a missing file, a directory, a file that cannot be opened;
-- more than a size limit (:mod:`auvtune.limits`): at most the limit plus one byte is read,
-  so a device such as ``/dev/zero`` is refused without reading it whole;
+- anything but a regular file (a named pipe, whose ``open`` would wait for a writer, a
+  device such as ``/dev/zero``, a socket), before it is read;
+- more than a size limit (:mod:`auvtune.limits`): at most the limit plus one byte is read;
 - UTF-16 (a byte-order mark), binary data (NUL bytes), bytes that are not UTF-8;
 - invalid TOML/JSON/CSV, nesting too deep for the parser;
 - content that does not match the schema of what auvtune writes (wrong shape or type,
@@ -22,6 +23,8 @@ from __future__ import annotations
 import io
 import json
 import math
+import os
+import stat
 import tomllib
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -62,6 +65,19 @@ def _size(limit: int) -> str:
     return f"{limit >> 20} MiB" if limit >= 1 << 20 else f"{limit >> 10} kB"
 
 
+_SPECIAL = ((stat.S_ISFIFO, "a named pipe (FIFO)"), (stat.S_ISCHR, "a character device"),
+            (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+
+
+def _refuse_special(mode: int, where: str) -> None:
+    """Raise unless ``mode`` is a regular file's: a pipe or device may never end or block."""
+    if stat.S_ISDIR(mode):
+        raise ConfigError(f"{where}: is a directory, expected a file")
+    if not stat.S_ISREG(mode):
+        kind = next((name for test, name in _SPECIAL if test(mode)), "not a regular file")
+        raise ConfigError(f"{where}: is {kind}, expected a regular file")
+
+
 def read_text(path: str | Path, what: str, *, limit: int = MAX_TEXT_FILE_BYTES) -> str:
     """The UTF-8 text of a file of at most ``limit`` bytes (a UTF-8 byte-order mark is dropped).
 
@@ -72,14 +88,17 @@ def read_text(path: str | Path, what: str, *, limit: int = MAX_TEXT_FILE_BYTES) 
     """
     where = f"{what} {path}"
     try:
-        with open(path, "rb") as handle:
+        _refuse_special(os.stat(path).st_mode, where)  # a FIFO without a writer blocks open()
+        # O_NONBLOCK: should the path become a FIFO after the check, open() does not wait
+        with os.fdopen(os.open(path, os.O_RDONLY | os.O_NONBLOCK), "rb") as handle:
+            _refuse_special(os.fstat(handle.fileno()).st_mode, where)
             data = handle.read(limit + 1)
     except FileNotFoundError:
         raise ConfigError(f"{where}: not found") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{where}: is a directory, expected a file") from None
     except OSError as exc:
         raise ConfigError(f"{where}: cannot be read ({exc.strerror})") from None
+    except ConfigError:  # not a regular file (a ValueError too, unlike the one below)
+        raise
     except ValueError:  # a NUL character in the path
         raise ConfigError(f"{what} {path!r}: not a valid path") from None
     if len(data) > limit:

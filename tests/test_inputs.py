@@ -213,12 +213,14 @@ def test_bad_files(refused, tmp_path, name, content, args, message):
 
 
 @pytest.mark.skipif(not os.path.exists("/dev/zero"), reason="no /dev/zero on this system")
-def test_dev_zero_is_refused_after_the_size_limit(refused):
-    # an endless file: at most MAX_TEXT_FILE_BYTES + 1 bytes are read
+def test_dev_zero_is_refused_before_it_is_read(refused, tmp_path):
+    # an endless device is not a regular file (tests/test_special_files.py)
     refused(["analyze", "--vehicle", "/dev/zero"], 1,
-            "vehicle file /dev/zero: larger than the limit of 1 MiB (see README, Limits)")
-    with pytest.raises(ConfigError):
-        read_text("/dev/zero", "file", limit=16)
+            "vehicle file /dev/zero: is a character device, expected a regular file")
+    # a regular file: at most MAX_TEXT_FILE_BYTES + 1 bytes are read
+    big = _write(tmp_path / "big.txt", b"x" * 64)
+    with pytest.raises(ConfigError, match="larger than the limit of 0 kB"):
+        read_text(big, "file", limit=16)
     assert MAX_TEXT_FILE_BYTES == 1 << 20
 
 

@@ -102,8 +102,11 @@ def is_empty(folder: Path) -> bool:
 def marker_kind(folder: Path) -> str | None:
     """The kind recorded in ``folder``'s marker (``run``, ``batch``, ...), ``None`` if it
     has no readable one."""
+    marker = Path(folder) / MARKER
+    if not marker.is_file():  # a named pipe there would block the read
+        return None
     try:
-        kind = json.loads((Path(folder) / MARKER).read_text(encoding="utf-8")).get("kind")
+        kind = json.loads(marker.read_text(encoding="utf-8")).get("kind")
     except (OSError, ValueError, AttributeError):
         return None
     return kind if isinstance(kind, str) else None
