@@ -58,6 +58,7 @@ __all__ = [
     "BUCKLING_SAFETY_FACTOR",
     "MATERIALS",
     "PAPER_STRESS_MPA",
+    "THIN_WALL_RATIO",
     "FailureMode",
     "Material",
     "StressReport",
@@ -70,6 +71,9 @@ __all__ = [
 # machined cylinders scatter down to about 0.7 of von Mises' value (Windenburg & Trilling
 # 1934), so 1.5 is asked for, as classification rules for pressure hulls do.
 BUCKLING_SAFETY_FACTOR = 1.5
+# above this wall thickness over radius the thin-wall hoop formula p D / (2 t) is an
+# approximation (thick-walled Lame stress is higher at the bore), which the report says
+THIN_WALL_RATIO = 0.1
 
 
 @dataclass(frozen=True)
@@ -250,10 +254,14 @@ def assess_stress(
     p_yield = allowable * 1e6 * 2 * hull.wall_thickness / hull.diameter
     support = (f"ring spacing {length:g} m" if hull.ring_spacing > 0
                else f"unstiffened, length {length:g} m")
+    ratio = hull.wall_thickness / (hull.diameter / 2)
+    thin = (f"; t/r = {ratio:.2g} > {THIN_WALL_RATIO:g}: beyond the thin-wall formula, which "
+            "then underestimates the stress" if ratio > THIN_WALL_RATIO else "")
     modes = {
         "hull_hoop_yield": _mode("hull_hoop_yield", "hull", parts_mpa["hull"], allowable, "MPa",
                                  1.0, max((p_yield - p_d) / (rho * g), 0.0),
-                                 "thin-cylinder hoop stress p D / (2 t) against the allowable"),
+                                 "thin-cylinder hoop stress p D / (2 t) against the allowable"
+                                 + thin),
         "hull_buckling": _mode("hull_buckling", "hull", pressure / 1e6, p_collapse / 1e6, "MPa",
                                BUCKLING_SAFETY_FACTOR, max((p_collapse - p_d) / (rho * g), 0.0),
                                f"elastic collapse pressure, {formula} ({support})"),

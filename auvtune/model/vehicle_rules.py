@@ -4,7 +4,8 @@ assumptions.
 Each field of the vehicle schema (:mod:`auvtune.model.vehicle`) carries a sign rule and,
 where nature or engineering sets one, a physical range; :func:`check_value` enforces them.
 :func:`check_hull` adds what holds between keys: the centres of gravity and buoyancy lie
-inside the hull, and the offsets that the linear model takes to be zero are zero.
+inside the hull, the offsets that the linear model takes to be zero are zero, the hull is
+longer than it is wide and its wall thinner than its radius.
 """
 
 from __future__ import annotations
@@ -161,7 +162,8 @@ def check_value(spec: dataclasses.Field, value: Any, where: str) -> Any:
 
 def check_hull(hull: Hull, path: Path | None) -> None:
     """The hull's centres of gravity and buoyancy: inside the hull, and where the linear
-    model assumes them (:data:`ZERO_OFFSETS`).
+    model assumes them (:data:`ZERO_OFFSETS`); its diameter below its length (a slender
+    hull) and its wall thinner than its radius.
 
     Raises
     ------
@@ -182,3 +184,12 @@ def check_hull(hull: Hull, path: Path | None) -> None:
         if value != 0.0:
             raise ConfigError(f"{where(key)}: must be 0 m, got {value:g}: {reason} "
                               "(docs/model.md, Vehicle keys)")
+    if not hull.diameter < hull.length:
+        raise ConfigError(f"{where('diameter')}: must be < hull.length = {hull.length:g} m "
+                          "(the Gertler hull is a slender body of revolution), got "
+                          f"{hull.diameter:g}")
+    radius = hull.diameter / 2
+    if not hull.wall_thickness < radius:
+        raise ConfigError(f"{where('wall_thickness')}: must be < hull.diameter / 2 = "
+                          f"{radius:g} m (the wall lies inside the hull; the stress formulas "
+                          f"need it much thinner, docs/model.md), got {hull.wall_thickness:g}")
