@@ -19,17 +19,19 @@ running for minutes and then exhausting memory. The values and their reasons (RE
 - :data:`MAX_ROBUST_SAMPLES`: perturbed vehicles of robust tuning (``--robust-samples``);
   every one is simulated for every candidate, like a scenario.
 - :data:`MAX_TEXT_FILE_BYTES` (TOML files), :data:`MAX_JSON_FILE_BYTES` (checkpoint,
-  run.json), :data:`MAX_CSV_FILE_BYTES` (gains.csv): at most this much is read, so
-  ``--vehicle /dev/zero`` is refused after 1 MiB. The shipped vehicle file is 10 kB; a
-  checkpoint at the population and generation limits is about 4 MB.
+  run.json), :data:`MAX_CSV_FILE_BYTES` (gains.csv): at most this much is read (a pipe or
+  device is refused before it is read, :mod:`auvtune.files`). The shipped vehicle file is
+  10 kB; a checkpoint at the population and generation limits is about 4 MB.
 - :data:`MEMORY_LIMIT_BYTES`: a run whose estimate (:func:`estimate_run`) exceeds 24 GB,
   the memory of the machines auvtune is run on, is refused.
 
-The estimate counts what grows with the run's size: the scenario signals, the recorded
+The estimate is the process's peak memory: :data:`PROCESS_BYTES` (the interpreter and its
+libraries) and what grows with the run's size: the scenario signals, the recorded
 responses of every gain set (outputs, controls and the ``response.csv`` table built from
 them, :data:`BYTES_PER_RESPONSE_ROW` each) and the GA's per-candidate arrays; its time is
 ``evaluations x scenarios x steps x`` :data:`NS_PER_STEP` plus the response table.
-Both constants were measured on a shared 2-core machine and rounded up.
+The constants were measured on a shared 2-core machine (``bench/bench_memory.py``) and
+rounded up.
 """
 
 from __future__ import annotations
@@ -67,6 +69,7 @@ __all__ = [
     "MAX_WAVE_INTENSITY",
     "MEMORY_LIMIT_BYTES",
     "NS_PER_STEP",
+    "PROCESS_BYTES",
     "RunEstimate",
     "check_count",
     "estimate_run",
@@ -88,9 +91,12 @@ MAX_JSON_FILE_BYTES = 64 << 20
 MAX_CSV_FILE_BYTES = 16 << 20
 MEMORY_LIMIT_BYTES = 24 * 10**9
 
-# measured: 210 bytes per (time step, gain set, scenario) row of the response table at its
-# peak (outputs, controls, the pandas frame and its CSV text); 35-160 ns per simulated step
-BYTES_PER_RESPONSE_ROW = 250
+# measured (bench/bench_memory.py, peak resident memory of whole runs): 433 bytes per
+# (time step, gain set, scenario) row of the response table at its peak (outputs, controls,
+# the pandas frame and its CSV text), above 347 MB that does not grow with the run (the
+# interpreter and its libraries; 346 MB at start-up, README); 35-160 ns per simulated step
+BYTES_PER_RESPONSE_ROW = 450
+PROCESS_BYTES = 350 * 10**6
 NS_PER_STEP = 150
 _NS_PER_RESPONSE_ROW = 15_000  # metrics, frame and CSV of one response row
 _BYTES_PER_CANDIDATE_ROW = 100  # gains, costs, flags of one (candidate, scenario) row
@@ -121,7 +127,8 @@ class RunEstimate:
     steps, scenarios, gain_sets, evaluations : int
         Time steps, scenarios, gain sets recorded at the end, candidates the GA simulates.
     memory_bytes : float
-        Peak memory of the parts that grow with the run [bytes].
+        Peak memory of the process [bytes]: the interpreter and libraries
+        (:data:`PROCESS_BYTES`) and what grows with the run.
     seconds : float
         Run time on a 2-core machine [s].
     """
@@ -169,7 +176,7 @@ def estimate_run(*, steps: int, scenarios: int, gain_sets: int, population: int,
     """
     evaluations = population * (generations + 1) if optimise else 0
     response_rows = (gain_sets + 1) * scenarios * steps  # + the open-loop trace
-    memory = (2 * scenarios * steps * 8 + response_rows * BYTES_PER_RESPONSE_ROW
+    memory = (PROCESS_BYTES + 2 * scenarios * steps * 8 + response_rows * BYTES_PER_RESPONSE_ROW
               + population * scenarios * plants * _BYTES_PER_CANDIDATE_ROW)
     # with several plants: the nominal GA, then every evaluation on every plant
     simulated = (evaluations + gain_sets) * (plants + (plants > 1))

@@ -18,7 +18,7 @@ import pytest
 
 from auvtune.errors import ConfigError, ResultsError
 from auvtune.files import read_text
-from auvtune.limits import BYTES_PER_RESPONSE_ROW, MAX_TEXT_FILE_BYTES
+from auvtune.limits import BYTES_PER_RESPONSE_ROW, MAX_TEXT_FILE_BYTES, PROCESS_BYTES
 from auvtune.model.vehicle import default_vehicle_path
 from auvtune.runs.config import load_run_config, merged, validated
 from auvtune.runs.execute import input_digest
@@ -62,11 +62,11 @@ SIZE_CASES = [
     # horizon / dt = 2e7 steps: refused before the 4.5 minutes it used to run
     (["velocity", "--horizon", "1e6"],
      "--horizon 1e+06 s at --dt 0.05 s is 20,000,000 steps, above the limit of 1,000,000 (the "
-     "recorded responses alone would need about 20 GB of memory): shorten --horizon or raise "
+     "recorded responses alone would need about 36 GB of memory): shorten --horizon or raise "
      "--dt"),
     (["velocity", "--dt", "1e-300", "--horizon", "1"],
      "--horizon 1 s at --dt 1e-300 s is 1e+300 steps, above the limit of 1,000,000 (the "
-     "recorded responses alone would need about 1e+294 GB of memory): shorten --horizon or "
+     "recorded responses alone would need about 1.8e+294 GB of memory): shorten --horizon or "
      "raise --dt"),
     (["velocity", "--population", "20000"],
      "--population 20000 is above the limit of 10,000 (see README, Limits)"),
@@ -92,12 +92,13 @@ def test_size_limits(refused, args, message):
 
 def test_memory_estimate_refuses_what_24_gb_cannot_hold(refused):
     # 1e6 steps x 30 current levels x (GA, baseline, paper, open loop) recorded traces, each
-    # row of the response table 250 bytes at its peak (auvtune.limits); plus the reference
-    # and disturbance signals and the population's per-scenario rows
+    # row of the response table 450 bytes at its peak (auvtune.limits, measured); plus the
+    # process's libraries, the reference and disturbance signals and the population's
+    # per-scenario rows
     steps, scenarios, traces, population = 1_000_000, 30, 4, 40
-    need = (steps * scenarios * traces * BYTES_PER_RESPONSE_ROW + 2 * scenarios * steps * 8
-            + population * scenarios * 100)
-    assert 24e9 < need < 40e9
+    need = (PROCESS_BYTES + steps * scenarios * traces * BYTES_PER_RESPONSE_ROW
+            + 2 * scenarios * steps * 8 + population * scenarios * 100)
+    assert BYTES_PER_RESPONSE_ROW == 450 and 24e9 < need < 60e9
     refused(["velocity", "--horizon", "50000", "--current", "0.1-4", "--current-levels", "30",
              "--current-time", "10", "--out", "{tmp}/out"], 1,
             f"run too large: 1,000,000 steps x 30 scenarios x 4 recorded traces need "
