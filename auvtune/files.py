@@ -84,7 +84,9 @@ def read_text(path: str | Path, what: str, *, limit: int = MAX_TEXT_FILE_BYTES) 
     Raises
     ------
     ConfigError
-        If the file is missing, unreadable, too large, UTF-16, binary or not UTF-8.
+        If the file is missing, not a regular file (a directory, named pipe, device or
+        socket: refused before it is read), unreadable, too large, UTF-16, binary or not
+        UTF-8.
     """
     where = f"{what} {path}"
     try:
