@@ -215,3 +215,30 @@ def test_no_certificate_for_an_eigenvalue_at_minus_one():
                                  PIDGains(*gains[0]), 0.1, FILTER)
     assert np.abs(np.linalg.eigvals(np.delete(np.delete(matrix, 1, 0), 1, 1))).max() >= 1.0
     assert not stability_test(plant, FILTER).certified(gains)[0]
+
+
+def test_no_certificate_across_a_badly_scaled_pole_zero_pair():
+    """A stable pole pair just inside the unit circle (1 - 1.8e-9) nearly cancelled by a
+    zero pair just outside (1 + 6e-10), between two points of the fit's grid, in a
+    realisation with b scaled by 1e9 and c by 1e-9 (the same transfer function): unbalanced,
+    the pencil put that zero pair inside the circle and the loop below was certified, though
+    its radius is 1 + 1.9e-8 (found by an independent search, checked in exact arithmetic)."""
+    import scipy.linalg
+    import scipy.signal
+
+    dt, angle, zero, pole = 0.05, 1.767, 1 + 6e-10, 1 - 1.8e-9
+    numerator = 0.05 * np.polymul([1, -0.5], [1, -2 * zero * math.cos(angle), zero**2])
+    denominator = np.polymul(np.polymul([1, -0.9], [1, -0.7]),
+                             [1, -2 * pole * math.cos(angle), pole**2])
+    a, b, c, _ = scipy.signal.tf2ss(numerator, denominator)
+    schur, basis = scipy.linalg.schur(a, output="real")
+    schur = np.triu(schur, -1)
+    first = [i - 1 if i > 0 and schur[i, i - 1] != 0 else i for i in range(4)]
+    plant = DiscreteLoop(ad=np.ascontiguousarray(schur), bu=(basis.T @ b[:, 0]) * 1e9,
+                         bd=np.zeros(4), c=(c[0] @ basis) / 1e9, dt=dt, limit=1.0,
+                         first_column=np.array(first))
+    gains = np.array([[50.765101837944776, 867.0388794926016, 0.040127720459210516]])
+    matrix = _closed_loop_matrix(ct.ss(plant.ad, plant.bu[:, None], plant.c[None, :], 0, dt),
+                                 PIDGains(*gains[0]), dt, 2.0)
+    assert np.abs(np.linalg.eigvals(matrix)).max() - 1 == pytest.approx(1.9256e-8, rel=1e-3)
+    assert not stability_test(plant, 2.0).certified(gains)[0]

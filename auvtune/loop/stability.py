@@ -17,9 +17,9 @@ near z = 1. The bilinear map ``z = (1 + w)/(1 - w)`` takes the unit disc to the 
 half plane and a pole at ``1 - e`` to ``w ~ -e/2``, so that, multiplied by
 ``(1 - w)^(n + 2)``, every factor ``z - r`` becomes ``(1 + r) w + (1 - r)``: each basis
 polynomial is a product of such factors, built from the plant's poles (the diagonal of its
-Schur form) and zeros (a generalised eigenvalue problem), its gain fitted to the plant's
-frequency response and checked against it point by point. The candidates' polynomials are
-then one matrix product, and the Routh-Hurwitz test of each (compiled, ``~n**2/4``
+Schur form) and zeros (a generalised eigenvalue problem, balanced first), its gain fitted
+to the plant's frequency response and checked against it point by point. The candidates'
+polynomials are then one weighted sum, and the Routh-Hurwitz test of each (compiled, ``~n**2/4``
 operations) says whether all its roots are in the left half plane, i.e. the sampled loop is
 stable.
 
@@ -32,7 +32,12 @@ Routh certificates up to 8e-10 (relative, in the gains) beyond the true boundary
 spectral radius up to 1 + 3e-11, and one with an eigenvalue at exactly -1. So a candidate
 is certified only if every pivot is positive by a margin (:data:`PIVOT_MARGIN`) and its
 six neighbours at :data:`GUARD` (1e-6) relative steps of each gain pass as well: a loop
-that near the boundary always has a neighbour beyond it.
+that near the boundary always has a neighbour beyond it. A second search then built plants
+to fool this: a pole pair just inside the circle nearly cancelled by a zero pair just
+outside, between two points of the fit's grid, in a realisation with ``b`` scaled by 1e9;
+unbalanced, the pencil put the zeros inside and such loops (radius up to 1 + 2e-8) were
+certified. Balancing the pencil removed all of them; on the three loops, nominal and
+perturbed, with every inner loop, it found none in 1.2 million candidates.
 """
 
 from __future__ import annotations
@@ -116,6 +121,9 @@ def stability_test(model: DiscreteLoop, filter_bandwidth: float) -> StabilityTes
     pencil = np.block([[model.ad, model.bu[:, None]], [model.c[None, :], np.zeros((1, 1))]])
     mass = np.zeros((n + 1, n + 1))
     mass[:n, :n] = np.eye(n)
+    # balanced first (a diagonal similarity, which leaves the mass matrix as it is): a badly
+    # scaled b or c, or a nearly cancelled pole-zero pair, otherwise misplaces a zero
+    pencil, _ = scipy.linalg.matrix_balance(pencil, permute=False)
     alpha, beta = scipy.linalg.eig(pencil, mass, right=False, homogeneous_eigvals=True)
     keep = np.argsort(np.abs(beta) / np.maximum(np.abs(alpha), np.finfo(float).tiny))[1:]
     numerator = _bilinear_factors(alpha[keep], beta[keep])
