@@ -210,7 +210,7 @@ def test_one_and_two_threads_give_identical_bits(vehicle):
 
 
 def test_a_single_block_gives_the_bits_of_the_parallel_kernel(vehicle):
-    """One block of LANES rows runs in the calling thread (_simulate_one_block); the same
+    """One block of LANES rows runs in the calling thread (_run_block); the same
     rows as part of a larger, parallel batch have the same bits."""
     from auvtune.sim.simulate import LANES
 

@@ -182,27 +182,14 @@ def _simulate_blocks(ad, first_column, order, bu, bd, c, limit, kp, ki, kdn, sce
 
 
 @njit(cache=True)
-def _simulate_one_block(ad, first_column, order, bu, bd, c, limit, kp, ki, kdn, scenario,
-                        decay, dt, saturate, reference, disturbance, bound, record, costs,
-                        diverged, divergence_step, outputs, controls, setpoint_weight,
-                        on_measurement, noise, noisy, step_index, band,
-                        last_outside):  # pragma: no cover - numba
-    """:func:`_simulate_blocks` for a single block, in the calling thread: a parallel
-    region would only make it wait for idle threads, which on a busy machine can take
-    longer than the block."""
-    _run_block(0, 1, ad, first_column, order, bu, bd, c, limit, kp, ki, kdn, scenario,
-               decay, dt, saturate, reference, disturbance, bound, record, costs, diverged,
-               divergence_step, outputs, controls, setpoint_weight, on_measurement, noise,
-               noisy, step_index, band, last_outside)
-
-
-@njit(cache=True)
 def _run_block(block, per_plant, ad, first_column, order, bu, bd, c, limit, kp, ki, kdn,
                scenario, decay, dt, saturate, reference, disturbance, bound, record, costs,
                diverged, divergence_step, outputs, controls, setpoint_weight, on_measurement,
                noise, noisy, step_index, band, last_outside):  # pragma: no cover - numba
     """Block ``block`` of :func:`_simulate_blocks`: plant ``block // per_plant``, its rows
-    ``LANES`` from ``(block % per_plant) * LANES``."""
+    ``LANES`` from ``(block % per_plant) * LANES``. A batch of a single block calls this
+    directly, ``_run_block(0, 1, ...)``, in the calling thread: a parallel region would only
+    make it wait for idle threads, which on a busy machine can take longer than the block."""
     plant = block // per_plant
     q = (block % per_plant) * LANES
     _step_block(ad[plant], first_column[plant], order[plant], bu[plant], bd[plant],

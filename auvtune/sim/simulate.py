@@ -17,13 +17,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import partial
 
 import numba
 import numpy as np
 
 from auvtune.errors import ConfigError, ModelError
 from auvtune.loop.discrete import DiscreteLoop
-from auvtune.sim.kernel import LANES, _simulate_blocks, _simulate_one_block
+from auvtune.sim.kernel import LANES, _run_block, _simulate_blocks
 from auvtune.sim.metrics import RECOVERY_BAND
 
 __all__ = ["Scenarios", "BatchResult", "set_threads", "simulate_batch", "threads_per_worker"]
@@ -198,7 +199,8 @@ def simulate_batch(
     noisy = scenarios.noise is not None
     noise = np.ascontiguousarray(scenarios.noise) if noisy else np.zeros((1, 1))
     last_outside = np.full(rows, -1, dtype=np.int64)
-    (_simulate_one_block if rows == LANES else _simulate_blocks)(
+    kernel = _simulate_blocks if rows > LANES else partial(_run_block, 0, 1)  # one block
+    kernel(
         *_stack(models), gains[candidate, 0], gains[candidate, 1],
         gains[candidate, 2] * filter_bandwidth, scenario, math.exp(-filter_bandwidth * dt), dt,
         saturate, np.ascontiguousarray(scenarios.reference),

@@ -28,11 +28,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from auvtune.loop.sampled import constraint_metrics, plant_on_grid
-from auvtune.loop.screening import FIGURES
+from auvtune.loop.sampled import plant_on_grid
 from auvtune.settings.objectives import OBJECTIVES, parse_objectives
 from auvtune.sim.cost import COSTS, combine_costs
 from auvtune.tuning.constraints import UNSTABLE, Constraints, violation
+from auvtune.tuning.problem import screen
 
 __all__ = ["OBJECTIVES", "make_objectives", "parse_objectives"]
 
@@ -56,9 +56,7 @@ def make_objectives(model, settings, evaluate, scenarios, constraints: Constrain
     horizon = float(scenarios.time[-1] + model.dt)
     steps = scenarios.time.size
     not_recovered = horizon - settings.scenario.current_time + model.dt
-    # what the constraints and objectives read: of the unstable loops, the radius alone
-    figures = tuple(name for name in FIGURES
-                    if name in constraints.figures or (name == "ms" and "ms" in names))
+    also = ("ms",) if "ms" in names else ()  # beside what the constraints read
 
     def simulated(gains: np.ndarray, metrics: dict) -> tuple[np.ndarray, np.ndarray]:
         result, costs = evaluate(gains)
@@ -83,8 +81,7 @@ def make_objectives(model, settings, evaluate, scenarios, constraints: Constrain
 
     def objectives(gains: np.ndarray, every: bool = False) -> np.ndarray:
         gains = np.atleast_2d(np.asarray(gains, dtype=float))
-        metrics = constraint_metrics(plant, gains, settings.filter_bandwidth, figures=figures,
-                                     stable_only=True, radius_of_stable=False)
+        metrics = screen(plant, gains, settings, constraints, also)
         if not constraints.enabled or constraints.needs_recovery or every:
             values, recovery = simulated(gains, metrics)
             worst = recovery.max(axis=1) if constraints.needs_recovery else None

@@ -14,6 +14,7 @@ from auvtune.loop.discrete import DiscreteLoop, discretise
 from auvtune.loop.pid import PIDGains
 from auvtune.loop.plants import LoopPlant, build_loop
 from auvtune.loop.sampled import constraint_metrics, plant_on_grid
+from auvtune.loop.screening import FIGURES
 from auvtune.model.vehicle import Vehicle
 from auvtune.settings import ConstraintSettings, RunSettings
 from auvtune.sim.cost import COSTS, combine_costs, effort_term, penalised
@@ -83,15 +84,16 @@ def constraints_of(limits: ConstraintSettings) -> Constraints:
                        max_recovery_s=limits.max_recovery)
 
 
-def screen(plant, gains: np.ndarray, settings: RunSettings,
-           constraints: Constraints) -> dict[str, np.ndarray]:
+def screen(plant, gains: np.ndarray, settings: RunSettings, constraints: Constraints,
+           also: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
     """What the fitness needs of :func:`auvtune.loop.sampled.constraint_metrics` for a
     population ``gains (P, 3)`` on one prepared plant: only the figures ``constraints``
-    limit, none of an unstable loop (its violation is its spectral radius alone), and the
-    spectral radius of none that the polynomial test certifies stable."""
-    return constraint_metrics(plant, gains, settings.filter_bandwidth,
-                              figures=constraints.figures, stable_only=True,
-                              radius_of_stable=False)
+    limit (and those in ``also``, e.g. an objective), none of an unstable loop (its
+    violation is its spectral radius alone), and the spectral radius of none that the
+    polynomial test certifies stable."""
+    figures = tuple(name for name in FIGURES if name in constraints.figures or name in also)
+    return constraint_metrics(plant, gains, settings.filter_bandwidth, figures=figures,
+                              stable_only=True, radius_of_stable=False)
 
 
 def make_fitness(model: DiscreteLoop, settings: RunSettings, evaluate):
