@@ -47,6 +47,7 @@ from auvtune.limits import (
     MAX_JSON_FILE_BYTES,
     MAX_TEXT_FILE_BYTES,
 )
+from auvtune.units import plain_columns
 
 if TYPE_CHECKING:  # pandas is loaded by read_gains: reading settings stays light
     import pandas as pd
@@ -346,6 +347,7 @@ def read_gains(path: str | Path, loop: str | None = None) -> pd.DataFrame:
     except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as exc:
         message = str(exc).strip().splitlines()[0] if str(exc).strip() else "no data"
         raise ConfigError(f"{where}: not a valid CSV table ({message})") from None
+    frame = frame.rename(columns=plain_columns(frame.columns))  # kp_N_s_per_m -> kp
     missing = [c for c in GAINS_REQUIRED_COLUMNS if c not in frame.columns]
     if missing:
         raise ConfigError(f"{where}: missing column '{missing[0]}'")

@@ -282,7 +282,7 @@ def joint(runs: Runs) -> str:
                      f"{g(roll['cost'], 3)} ({g(roll['cost_alone'], 3)})",
                      f"{f2(vel['ms'])} / {f2(roll['ms'])}", g(vel["spectral_radius"], 3),
                      f"{g(couple['peak_roll_from_velocity_deg'], 3)} deg",
-                     f"{g(couple['peak_speed_error_from_waves_m_s'], 2)} m/s"])
+                     f"{g(couple['peak_speed_error_from_waves_m_per_s'], 2)} m/s"])
     return _table(["source", "joint ITAE", "velocity ITAE (alone)", "roll ITAE (alone)",
                    "Ms vel / roll", "rho", "peak roll from steps",
                    "peak speed error from waves"], rows)

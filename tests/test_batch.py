@@ -16,6 +16,7 @@ import pytest
 from auvtune.errors import ConfigError
 from auvtune.runs.batch import run_batch
 from auvtune.runs.config import load_batch, load_run_config
+from auvtune.units import strip
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -135,7 +136,7 @@ def test_batch_with_a_broken_run_finishes_the_others(run_cli, tmp_path):
                                      "verdict", "physical_limits", "status", "error",
                                      "elapsed_s"]
     ok = summary[summary["status"] == "ok"].iloc[0]
-    gains = pd.read_csv(out / ok["run"] / "gains.csv").set_index("source").loc["ga"]
+    gains = pd.read_csv(out / ok["run"] / "gains.csv").rename(columns=strip).set_index("source").loc["ga"]
     assert ok["ms"] == gains["ms"] and ok["feasible"] == gains["feasible"]
     assert ok["closed_loop_stable"] == gains["closed_loop_stable"]
     assert (summary["status"] == "ok").sum() == 2

@@ -29,6 +29,7 @@ from auvtune.loop.ccode import c_files
 from auvtune.loop.controller import ControllerCoefficients, controller_state_space
 from auvtune.runs.export import read_controller_file, run_coefficients
 from auvtune.runs.finished import read_finished_run
+from auvtune.units import strip
 
 CC = shutil.which("cc") or shutil.which("gcc")
 needs_cc = pytest.mark.skipif(CC is None, reason="no C compiler (cc or gcc) on this machine: "
@@ -116,7 +117,7 @@ def _export(run: Path, out: Path, *args: str) -> Path:
 def _response(run) -> pd.DataFrame:
     """response.csv with the signals' plain names (the file names them with their units:
     output_m_s, control_N, ...)."""
-    frame = pd.read_csv(run / "response.csv")
+    frame = pd.read_csv(run / "response.csv").rename(columns=strip)
     signals = ("reference", "output", "control", "disturbance")
     return frame.rename(columns={name: name.split("_")[0] for name in frame.columns
                                  if name.split("_")[0] in signals})
@@ -143,7 +144,7 @@ def test_exported_c_reproduces_the_runs_commands(runs, case, tmp_path):
     run = runs[case]
     loop = CASES[case][0]
     response = _response(run)
-    gains = pd.read_csv(run / "gains.csv")
+    gains = pd.read_csv(run / "gains.csv").rename(columns=strip)
     checked = 0
     for source in gains["source"]:
         out = _export(run, tmp_path / source, "--source", source)
@@ -312,7 +313,7 @@ def test_state_space_closed_with_the_exported_plant_gives_the_runs_margins(runs,
     assert _cli("model", "--out", str(tmp_path / "model"), "--dt", "0.05", "--inner",
                 "lqr") == 0
     plant = _discrete_plant(tmp_path / "model", loop)
-    gains = pd.read_csv(run / "gains.csv")
+    gains = pd.read_csv(run / "gains.csv").rename(columns=strip)
     for row in gains.to_dict("records"):
         pid = auvtune.controller(run, row["source"])
         assert pid.state_space.dt == 0.05 and pid.saturate
@@ -433,8 +434,8 @@ def test_simulate_from_a_run_evaluates_its_gains_on_new_scenarios(runs, run_cli,
                              "--out", str(folder), "--no-plots")
     assert code == 0, err
     assert "note: user1 is user1 of" in out and "note: user2 is user2 of" in out
-    old = pd.read_csv(run / "gains.csv").set_index("source")
-    new = pd.read_csv(folder / "gains.csv").set_index("source")
+    old = pd.read_csv(run / "gains.csv").rename(columns=strip).set_index("source")
+    new = pd.read_csv(folder / "gains.csv").rename(columns=strip).set_index("source")
     assert list(new.index) == ["baseline", "paper", "user1", "user2"]
     for mine, theirs in (("user1", "user1"), ("user2", "user2")):
         assert tuple(new.loc[mine, ["kp", "ki", "kd"]]) == tuple(old.loc[theirs,

@@ -55,6 +55,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from auvtune.units import strip
+
 LOOPS = ("velocity", "roll", "pitch")
 RUN_ARGS = ["--idealised", "--generations", "3", "--population", "12", "--seed", "5", "--no-plots"]
 GOLDEN_DIR = Path(__file__).parent / "golden"
@@ -126,7 +128,7 @@ def _compare(actual: pd.DataFrame, golden: pd.DataFrame, where: str, tolerance) 
 
 
 def _figure_tolerance(column: str, golden: np.ndarray) -> np.ndarray:
-    if column in ("kp", "ki", "kd"):
+    if strip(column) in ("kp", "ki", "kd"):
         return GAIN_RTOL * np.abs(golden) + FLOOR
     magnitude = np.abs(golden)
     if column.startswith(CANCELLING) and not np.isnan(golden).all():
@@ -164,8 +166,8 @@ def test_golden_tolerance_catches_a_change():
     above the kernels' spread (1e-5 relative), and for a flipped discrete outcome."""
     gains = _read(GOLDEN_DIR / "velocity", "gains.csv")
     moved = gains.copy()
-    moved.loc[0, "cost"] *= 1 + 1e-5
-    with pytest.raises(AssertionError, match="cost differs"):
+    moved.loc[0, "cost_m_s"] *= 1 + 1e-5
+    with pytest.raises(AssertionError, match="cost_m_s differs"):
         _compare(moved, gains, "velocity/gains.csv", _figure_tolerance)
     flipped = gains.copy()
     flipped.loc[0, "feasible"] = not flipped.loc[0, "feasible"]
@@ -176,39 +178,48 @@ def test_golden_tolerance_catches_a_change():
 @pytest.mark.parametrize("loop", LOOPS)
 def test_ga_row_cost_is_the_best_fitness_of_the_ga_log(golden_runs, loop):
     """The GA's best individual, re-evaluated for gains.csv, costs what the GA found."""
-    gains = pd.read_csv(golden_runs[loop] / "gains.csv").set_index("source")
-    log = pd.read_csv(golden_runs[loop] / "ga_log.csv")
+    gains = pd.read_csv(golden_runs[loop] / "gains.csv").rename(columns=strip).set_index("source")
+    log = pd.read_csv(golden_runs[loop] / "ga_log.csv").rename(columns=strip)
     assert gains.loc["ga", "feasible"]
     assert gains.loc["ga", "cost"] == log["best"].iloc[-1]
     assert log["best"].iloc[-1] == log["best"].min()  # elitism: the last best is the best
 
 
-# The run folder's columns as README.md's Results table documents them, written out here
-# (not taken from the constants the code builds its frames from); _Y, _C, _D: the units of
-# the loop's output, actuator command and disturbance (paper Sec. 6: the speed [m/s] on the
+# The run folder's columns as README.md's Results table documents them for the velocity loop,
+# written out here (not taken from the constants the code builds its frames from), and what
+# becomes of each unit in the roll and pitch loops (paper Sec. 6: the speed [m/s] on the
 # caudal force [N] against a current [m/s]; the angles [rad] on moments [N m] against wave
-# moments [N m]).
+# moments [N m]; gains: command per output, per output-second, times a second; the integral
+# costs of the error: ITAE output s^2, IAE output s, ISE output^2 s, ITSE output^2 s^2).
 DOCUMENTED_COLUMNS = {
-    "gains.csv": "loop, source, kp, ki, kd, cost, cost_name, itae, iae, ise, itse, "
-                 "control_tv_C, overshoot_pct, rise_time_s, settling_time_s, "
-                 "steady_state_error_Y, peak_control_C, saturation_time_s, closed_loop_stable, "
-                 "spectral_radius, ms, mt, gain_margin_db, phase_margin_deg, delay_margin_s, "
-                 "crossover_rad_s, diverged, recovery_time_s, control_rms_C, feasible, "
-                 "violation, seed",
-    "response.csv": "time_s, source, scenario, reference_Y, output_Y, control_C, disturbance_D",
-    "ga_log.csv": "generation, evaluations, best, mean, std, worst, feasible, best_violation",
+    "gains.csv": "loop, source, kp_N_s_per_m, ki_N_per_m, kd_N_s2_per_m, cost_m_s, cost_name, "
+                 "itae_m_s, iae_m, ise_m2_per_s, itse_m2, control_tv_N, overshoot_pct, "
+                 "rise_time_s, settling_time_s, steady_state_error_m_per_s, peak_control_N, "
+                 "saturation_time_s, closed_loop_stable, spectral_radius, ms, mt, "
+                 "gain_margin_db, phase_margin_deg, delay_margin_s, crossover_rad_s, diverged, "
+                 "recovery_time_s, control_rms_N, feasible, violation, seed",
+    "response.csv": "time_s, source, scenario, reference_m_per_s, output_m_per_s, control_N, "
+                    "disturbance_m_per_s",
+    "ga_log.csv": "generation, evaluations, best_m_s, mean_m_s, std_m_s, worst_m_s, feasible, "
+                  "best_violation",
 }
-UNITS = {"velocity": {"_Y": "_m_s", "_C": "_N", "_D": "_m_s"},
-         "roll": {"_Y": "_rad", "_C": "_N_m", "_D": "_N_m"},
-         "pitch": {"_Y": "_rad", "_C": "_N_m", "_D": "_N_m"}}
+_ANGLE = {"kp_N_s_per_m": "kp_N_m_per_rad", "ki_N_per_m": "ki_N_m_per_rad_s",
+          "kd_N_s2_per_m": "kd_N_m_s_per_rad", "iae_m": "iae_rad_s", "ise_m2_per_s": "ise_rad2_s",
+          "itse_m2": "itse_rad2_s2", "reference_m_per_s": "reference_rad",
+          "output_m_per_s": "output_rad", "steady_state_error_m_per_s": "steady_state_error_rad",
+          "disturbance_m_per_s": "disturbance_N_m",
+          **{f"{name}_m_s": f"{name}_rad_s2" for name in ("cost", "itae", "best", "mean", "std",
+                                                         "worst")},
+          **{f"{name}_N": f"{name}_N_m" for name in ("control_tv", "peak_control", "control",
+                                                    "control_rms")}}
+UNITS = {"velocity": {}, "roll": _ANGLE, "pitch": _ANGLE}
 
 
 @pytest.mark.parametrize("name", list(DOCUMENTED_COLUMNS))
 def test_run_files_have_the_columns_the_readme_documents(golden_runs, name):
     for loop in LOOPS:
         columns = DOCUMENTED_COLUMNS[name].split(", ")
-        for placeholder, unit in UNITS[loop].items():
-            columns = [c[:-2] + unit if c.endswith(placeholder) else c for c in columns]
+        columns = [UNITS[loop].get(c, c) for c in columns]
         header = (golden_runs[loop] / name).read_text(encoding="utf-8").splitlines()[0]
         assert header.split(",") == columns
     # the README's Results table lists the same (gains.csv's source values in brackets)

@@ -24,6 +24,7 @@ from auvtune.runs.config import load_run_config, merged, validated
 from auvtune.runs.execute import input_digest
 from auvtune.settings import RunSettings, run_settings
 from auvtune.settings.fields import parse_current
+from auvtune.units import strip
 
 
 def _tree(root: Path) -> list[tuple[str, int]]:
@@ -898,7 +899,7 @@ def finished_run(tmp_path_factory):
         main(["velocity", "--population", "4", "--generations", "1", "--horizon", "60",
               "--no-plots", "--out", str(folder)])
     assert exit_.value.code == 0
-    table = pd.read_csv(folder / "gains.csv")
+    table = pd.read_csv(folder / "gains.csv").rename(columns=strip)
     extra = table[table["source"] == "paper"].copy()
     extra["source"] = "$\\undefined$"
     hostile = table[table["source"] == "baseline"].copy()
@@ -1009,7 +1010,7 @@ def test_a_failing_margin_analysis_does_not_lose_the_run(run_cli, tmp_path, monk
     assert (code, err) == (0, "")
     assert ("note: the sampled-loop margins of the ga gains could not be computed (Failed to "
             "converge after 100 iterations.); they are NaN in gains.csv") in out
-    gains = pd.read_csv(tmp_path / "run" / "gains.csv")
+    gains = pd.read_csv(tmp_path / "run" / "gains.csv").rename(columns=strip)
     assert gains["ms"].isna().all() and not gains["closed_loop_stable"].any()
     assert gains["cost"].notna().all()  # the simulated results are kept
 

@@ -83,7 +83,10 @@ def test_sampled_loop_with_latency_matches_python_control(vehicle, name, latency
     assert model.latency == latency and model.ad.shape[0] == latency + discretise(
         loop, DT).ad.shape[0]
     ours = sampled_margins(model, gains, FILTER)
-    assert ours.spectral_radius == pytest.approx(radius, rel=1e-7)
+    # the reference's poles are roots of the closed loop's transfer-function polynomial,
+    # worse conditioned than the eigenvalues auvtune computes (poles clustered near z = 1):
+    # they move by 1.4e-7 relative between OpenBLAS kernels (Sandybridge against Haswell)
+    assert ours.spectral_radius == pytest.approx(radius, rel=1e-6)
     assert ours.ms == pytest.approx(ms, rel=1e-6)
     assert ours.phase_margin_deg == pytest.approx(pm, rel=1e-6)
     assert 10 ** (ours.gain_margin_db / 20) == pytest.approx(gm, rel=1e-6)

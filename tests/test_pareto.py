@@ -19,6 +19,7 @@ from auvtune.tuning.ga import GASettings
 from auvtune.tuning.nsga import ConstrainedFitness, run_nsga
 from auvtune.tuning.pareto import Pick, choose, knee_index, parse_pick
 from auvtune.tuning.tune import tune
+from auvtune.units import strip
 
 # Deb, Pratap, Agarwal & Meyarivan (2002), IEEE TEC 6(2), Tables II and III: real-coded
 # NSGA-II on ZDT1 (30 variables, population 100, 250 generations, 10 runs)
@@ -214,7 +215,7 @@ def _dominates(a, b):
 
 
 def test_written_front_is_feasible_and_non_dominated(cli_run):
-    table = pd.read_csv(cli_run / "pareto.csv")
+    table = pd.read_csv(cli_run / "pareto.csv").rename(columns=strip)
     assert list(table.columns) == ["kp", "ki", "kd", "itae", "effort", "feasible",
                                    "violation", "rank", "crowding_distance", "chosen"]
     front = table[table["rank"] == 1]
@@ -224,18 +225,18 @@ def test_written_front_is_feasible_and_non_dominated(cli_run):
     assert not any(_dominates(b, a) for a in points for b in others)
     # the chosen point is the run's ga row, evaluated again by the single-objective path
     chosen = table[table["chosen"]]
-    gains = pd.read_csv(cli_run / "gains.csv")
+    gains = pd.read_csv(cli_run / "gains.csv").rename(columns=strip)
     ga = gains[gains["source"] == "ga"].iloc[0]
     assert len(chosen) == 1 and bool(chosen["rank"].iloc[0] == 1)
     assert chosen[["kp", "ki", "kd"]].to_numpy()[0] == pytest.approx(
         ga[["kp", "ki", "kd"]].to_numpy(dtype=float), rel=1e-12)
     assert chosen["itae"].iloc[0] == pytest.approx(ga["itae"], rel=1e-12)
-    assert chosen["effort"].iloc[0] == pytest.approx(ga["control_tv_N"], rel=1e-12)  # velocity: N
+    assert chosen["effort"].iloc[0] == pytest.approx(ga["control_tv"], rel=1e-12)
 
 
 def test_cli_writes_the_picture_and_the_log(cli_run):
     assert {"pareto.png", "convergence.png", "run.json"} <= {p.name for p in cli_run.iterdir()}
-    log = pd.read_csv(cli_run / "ga_log.csv")
+    log = pd.read_csv(cli_run / "ga_log.csv").rename(columns=strip)
     assert list(log.columns)[-1] == "front_size" and len(log) == 4
     recorded = json.loads((cli_run / "run.json").read_text(encoding="utf-8"))
     assert recorded["settings"]["ga"]["objectives"] == ["itae", "effort"]
@@ -291,13 +292,13 @@ def test_config_file_objectives_and_a_pick_by_bound(run_cli, tmp_path):
     code, out, err = run_cli("velocity", "--config", str(config), "--no-plots",
                              "--out", str(tmp_path / "knee"))
     assert code == 0 and "ga: the front's knee" in out, err
-    knee = pd.read_csv(tmp_path / "knee" / "pareto.csv")
+    knee = pd.read_csv(tmp_path / "knee" / "pareto.csv").rename(columns=strip)
     front = knee[knee["rank"] == 1]
     bound = float(front["effort"].median())
     code, out, err = run_cli("velocity", "--config", str(config), "--no-plots",
                              "--pick", f"effort<={bound!r}", "--out", str(tmp_path / "bound"))
     assert code == 0, err
-    table = pd.read_csv(tmp_path / "bound" / "pareto.csv")
+    table = pd.read_csv(tmp_path / "bound" / "pareto.csv").rename(columns=strip)
     # the pick does not change the search: the same front, another chosen row
     pd.testing.assert_frame_equal(table.drop(columns="chosen"), knee.drop(columns="chosen"))
     chosen = table[table["chosen"]].iloc[0]
@@ -338,7 +339,7 @@ def test_batch_on_dask_gives_the_same_front(cli_run, tmp_path):
     assert (summary["status"] == "ok").all(), summary["error"].tolist()
     for name in "ab":
         _same_results(tmp_path / "dask" / name, cli_run)
-    ga = pd.read_csv(cli_run / "gains.csv").iloc[0]  # the summary's ga row is the pick
+    ga = pd.read_csv(cli_run / "gains.csv").rename(columns=strip).iloc[0]  # the summary's ga row is the pick
     assert summary.iloc[0][["kp", "ki", "kd"]].to_numpy(dtype=float) == pytest.approx(
         ga[["kp", "ki", "kd"]].to_numpy(dtype=float), rel=1e-12)
 

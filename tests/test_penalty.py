@@ -8,6 +8,7 @@ import pandas as pd
 import pytest
 
 from auvtune.sim.cost import COSTS, cost_bound, effort_term, integral_costs, penalised
+from auvtune.units import strip
 
 BOUND, HORIZON, STEPS, LIMIT, WEIGHT = 87.0, 20.0, 400, 1.0, 100.0
 
@@ -52,12 +53,12 @@ def test_cli_diverged_gains_cost_more_than_chattering_bounded_ones(run_cli, tmp_
                            "--gains", "1e5,0,0", "--gains", "30,0,60", "--horizon", "20",
                            "--filter", "200", "--no-plots", "--out", str(out))
     assert code == 0, err
-    table = pd.read_csv(out / "gains.csv")
+    table = pd.read_csv(out / "gains.csv").rename(columns=strip)
     bounded, diverged = table[~table["diverged"]], table[table["diverged"]]
     assert len(bounded) >= 2
     if saturation:
         assert len(diverged) == 2
-        assert bounded["control_tv_N_m"].max() > 2 * LIMIT * STEPS  # the effort term bends
+        assert bounded["control_tv"].max() > 2 * LIMIT * STEPS  # the effort term bends
         assert diverged["cost"].min() > bounded["cost"].max()
         # and a diverged run reports no step characteristics (auvtune.sim.metrics)
         step = ["overshoot_pct", "rise_time_s", "settling_time_s"]
@@ -65,7 +66,7 @@ def test_cli_diverged_gains_cost_more_than_chattering_bounded_ones(run_cli, tmp_
     else:  # saturated: nothing diverges, and every cost is itae + weight * TV exactly
         assert diverged.empty
         assert table["cost"].to_numpy() == pytest.approx(
-            (table["itae"] + WEIGHT * table["control_tv_N_m"]).to_numpy(), rel=1e-12)
+            (table["itae"] + WEIGHT * table["control_tv"]).to_numpy(), rel=1e-12)
 
 
 def test_negative_effort_weight_is_refused(run_cli, tmp_path):

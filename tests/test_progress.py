@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 
 from auvtune.runs import execute as runner
+from auvtune.units import strip
 
 TINY = ["--wave", "--population", "8", "--generations", "3", "--horizon", "20", "--no-plots"]
 
@@ -92,13 +93,13 @@ def test_validate_reports_every_gain_set_and_replays_them_as_one_call(pitch_run)
 
     calls = []
     result = module.validate_run(pitch_run, on_progress=lambda *args: calls.append(args))
-    sources = pd.read_csv(pitch_run / "gains.csv")["source"].tolist()
+    sources = pd.read_csv(pitch_run / "gains.csv").rename(columns=strip)["source"].tolist()
     _check_reports(calls, len(sources))
     # one gain set at a time gives exactly what all of them in one call give: replay with
     # every gain set at once and hand each row out
     from dataclasses import fields
 
-    full = pd.read_csv(pitch_run / "gains.csv")[["kp", "ki", "kd"]].to_numpy(dtype=float)
+    full = pd.read_csv(pitch_run / "gains.csv").rename(columns=strip)[["kp", "ki", "kd"]].to_numpy(dtype=float)
     real, batched = module.simulate_nonlinear, {}
 
     def at_once(model, loop, matrix, *args, **kwargs):
@@ -149,3 +150,19 @@ def test_a_resumed_batch_reports_its_total(tmp_path):
     run_batch(runs, out, workers=1, resume=True, batch_file=path, on_total=totals.append,
               on_done=done.append)
     assert totals == [2] and [row["status"] for row in done] == ["done", "done"]
+
+
+def test_progress_bar_prints_names_as_written():
+    """A gain set named like rich markup ("[/]x", from a user's gains.csv) is shown as written;
+    rendered as markup it raised MarkupError in the display thread."""
+    import io
+
+    from rich.console import Console
+
+    from auvtune.cli.show import progress_bar
+
+    console = Console(file=io.StringIO(), width=120, force_terminal=True)
+    with progress_bar("replays [bold]", console=console) as report:
+        report(1, 2, "[/]x")
+    text = console.file.getvalue()
+    assert "[/]x" in text and "replays [bold]" in text

@@ -26,6 +26,7 @@ from auvtune.tuning.robust import (
     unstabilisable,
 )
 from auvtune.tuning.tune import tune
+from auvtune.units import strip
 
 # a short velocity run: two current levels, 40 s
 SHORT = {"current": "0.5-3", "current_levels": 2, "current_time": 20.0, "horizon": 40.0}
@@ -242,13 +243,13 @@ def test_cli_robust_run_and_robust_report_side_by_side(run_cli, tmp_path):
                       'combine = "worst"\n', encoding="utf-8")
     code, stdout, err = run_cli(*CLI_SHORT, "--config", str(config), "--out", str(out))
     assert code == 0, err
-    gains = pd.read_csv(out / "gains.csv")
+    gains = pd.read_csv(out / "gains.csv").rename(columns=strip)
     assert list(gains["source"]) == ["ga", "ga_nominal", "baseline", "paper"]
     record = json.loads((out / "run.json").read_text())
     assert record["settings"]["robust"] == {"samples": 3, "spread": 0.1, "combine": "worst"}
     assert record["robust"]["perturbation_seed"] == perturbation_seed(0)
     assert record["robust"]["combine"] == "worst" and record["robust"]["plants"] == 4
-    samples = pd.read_csv(out / "robust_samples.csv")
+    samples = pd.read_csv(out / "robust_samples.csv").rename(columns=strip)
     assert len(samples) == 4 * 4 and samples.groupby("source")["sample"].nunique().eq(4).all()
     code, stdout, err = run_cli("robust", str(out), "--samples", "4", "--spread", "10%",
                                 "--seed", "1")

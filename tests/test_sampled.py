@@ -25,6 +25,7 @@ from auvtune.loop.sampled import (
     sampled_margins,
     spectral_radius,
 )
+from auvtune.units import strip
 
 DT = 0.05  # [s], the default sample time
 FILTER = 20.0  # [rad/s], the default derivative filter
@@ -264,7 +265,7 @@ def test_gains_csv_and_robust_report_the_sampled_loop(run_cli, tmp_path, loops):
                            "--horizon", "40",
                            "--out", str(out), "--no-plots")
     assert code == 0, err
-    table = pd.read_csv(out / "gains.csv").set_index("source")
+    table = pd.read_csv(out / "gains.csv").rename(columns=strip).set_index("source")
     paper = table.loc["paper"]
     assert not paper["closed_loop_stable"] and not paper["diverged"]
     exact = sampled_margins(discretise(loops["roll"], DT), PAPER_GAINS[("roll", True)], FILTER)

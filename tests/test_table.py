@@ -10,9 +10,9 @@ import pandas as pd
 import pytest
 from rich.console import Console
 
-from auvtune.cli.table import gain_units, print_table, result_table
+from auvtune.cli.table import print_table, result_table
 from auvtune.loop.plants import build_loop
-from auvtune.tuning.tune import file_columns
+from auvtune.tuning.columns import file_columns
 
 GOLDEN = Path(__file__).parent / "golden"  # real gains.csv rows of the golden runs
 
@@ -40,8 +40,8 @@ def test_key_columns_print_whole_at_80_and_100_columns(vehicle, loop, width):
         assert f" {ga[key]:.5g} " in f"{ga_line} "
     assert f" {ga['cost']:.4g} " in ga_line
     assert "Ms" in text and "stable/" in text and "verdict" in text
-    kp_unit = gain_units(*(("N", "m/s") if loop == "velocity" else ("N*m", "rad")))[0]
-    assert kp_unit.split("/")[0] in text  # the units are in the headers
+    kp_unit = "N s/m" if loop == "velocity" else "N m/rad"  # command per output
+    assert kp_unit in text  # the units are in the headers
 
 
 def test_wide_prints_every_column_at_its_own_width(vehicle):
@@ -50,16 +50,3 @@ def test_wide_prints_every_column_at_its_own_width(vehicle):
         assert header in text
     assert "…" not in text
     assert f"{ga['gain_margin_db']:.3g}" in text
-
-
-def test_gain_units_follow_the_loop():
-    # Kp: command per output; Ki: per output-second; Kd: command-seconds per output
-    assert gain_units("N", "m/s") == ("N s/m", "N/m", "N s²/m")
-    assert gain_units("N*m", "rad") == ("N m/rad", "N m/(rad s)", "N m s/rad")
-
-
-def test_the_cli_prints_the_table(run_cli, tmp_path):
-    code, out, _ = run_cli("simulate", "pitch", "--gains", "11.789,4.04,23.83", "--no-plots",
-                           "--out", str(tmp_path / "run"))
-    assert code == 0
-    assert "Kp" in out and "[N m/rad]" in out and "11.789" in out

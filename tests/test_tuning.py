@@ -19,6 +19,7 @@ from auvtune.sim.scenarios import build_scenarios
 from auvtune.sim.simulate import Scenarios, simulate_batch
 from auvtune.tuning.ga import GASettings, run_ga
 from auvtune.tuning.tune import tune
+from auvtune.units import strip
 
 SMALL_GA = GAOptions(population=12, generations=4)
 
@@ -230,11 +231,12 @@ def test_same_seed_identical_files_other_seed_other_search(vehicle, tmp_path):
     other = RunSettings(loop="pitch", scenario=settings.scenario, ga=SMALL_GA, seed=12)
     write_run(tune(vehicle, other), tmp_path / "c", command_line=[],
               vehicle_path="default", plots=False)
-    first, second = (pd.read_csv(tmp_path / name / "gains.csv").set_index("source")
-                     for name in ("a", "c"))
+    first, second = (pd.read_csv(tmp_path / name / "gains.csv").rename(columns=strip)
+                     .set_index("source") for name in ("a", "c"))
     gains = ["kp", "ki", "kd"]
     assert not np.array_equal(first.loc["ga", gains], second.loc["ga", gains])
-    first_log, second_log = (pd.read_csv(tmp_path / name / "ga_log.csv") for name in ("a", "c"))
+    first_log, second_log = (pd.read_csv(tmp_path / name / "ga_log.csv").rename(columns=strip)
+                             for name in ("a", "c"))
     assert not first_log["mean"].equals(second_log["mean"])
 
 
@@ -247,7 +249,7 @@ def test_cli_tuning_run_writes_documented_files(run_cli, tmp_path):
     for name in ("gains.csv", "response.csv", "ga_log.csv", "run.json", "response.png",
                  "convergence.png"):
         assert (out / name).exists()
-    gains = pd.read_csv(out / "gains.csv")
+    gains = pd.read_csv(out / "gains.csv").rename(columns=strip)
     assert list(gains["source"]) == ["ga", "baseline", "paper"]
     import json
 
@@ -262,10 +264,10 @@ def test_cli_simulate_paper_gains(run_cli, tmp_path):
     code, _, err = run_cli("simulate", "roll", "--wave", "--gains", "78.35,0.249,131.53",
                            "--horizon", "40", "--out", str(out), "--no-plots")
     assert code == 0, err
-    gains = pd.read_csv(out / "gains.csv").set_index("source")
+    gains = pd.read_csv(out / "gains.csv").rename(columns=strip).set_index("source")
     assert list(gains.index) == ["baseline", "paper", "user"]
     # the user's gains are Eq. 62's, which the paper row carries too: same loop, same results
-    columns = ["kp", "ki", "kd", "cost", "itae", "control_tv_N_m", "spectral_radius", "diverged"]
+    columns = ["kp", "ki", "kd", "cost", "itae", "control_tv", "spectral_radius", "diverged"]
     assert gains.loc["user", columns].equals(gains.loc["paper", columns])
 
 

@@ -131,7 +131,7 @@ def joint(
     for row in report.coupling.itertuples():
         console.print(f"{row.source}: joint cost {row.joint_cost:.4g}; peak roll from the "
                       f"velocity steps {row.peak_roll_from_velocity_deg:.3g} deg; peak speed "
-                      f"error from the waves {row.peak_speed_error_from_waves_m_s:.3g} m/s")
+                      f"error from the waves {row.peak_speed_error_from_waves_m_per_s:.3g} m/s")
     for row in report.rga.itertuples():
         console.print(f"RGA lambda_11 at {row.frequency} ({row.omega_rad_s:.3g} rad/s): "
                       f"{row.lambda_11_real:.4g}{row.lambda_11_imag:+.3g}j")

@@ -55,16 +55,19 @@ def progress_bar(description: str, console: Console | None = None,
     its work starts prints nothing but its error."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    progress = Progress(TextColumn("[bold]{task.description}"), BarColumn(),
-                        TextColumn("{task.completed}/{task.total}"),
-                        TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
+    from auvtune.errors import plain
+
+    # text, not markup: the info names gain sets and scenarios from files ("[/]x" is a name)
+    progress = Progress(TextColumn("{task.description}", style="bold", markup=False),
+                        BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                        TextColumn("{task.fields[info]}", markup=False), TimeElapsedColumn(),
                         console=console or console_for())
-    task = progress.add_task(description, total=total, info="")
+    task = progress.add_task(plain(description), total=total, info="")
 
     def report(done: int, total: int, info: str = "") -> None:
         if not progress.live.is_started:
             progress.start()
-        progress.update(task, completed=done, total=total, info=info)
+        progress.update(task, completed=done, total=total, info=plain(info))
 
     try:
         yield report

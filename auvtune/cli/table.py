@@ -15,7 +15,7 @@ from rich.measure import Measurement
 from rich.table import Table
 from rich.text import Text
 
-__all__ = ["gain_units", "print_table", "result_table"]
+__all__ = ["print_table", "result_table"]
 
 # (key of gains.csv, header, format); KEY are printed by default, WIDE only with --wide
 _KEY = [("source", "source", "s"), ("kp", "Kp", ".5g"), ("ki", "Ki", ".5g"),
@@ -28,21 +28,6 @@ _WIDE = [("itae", "ITAE", ".4g"), ("overshoot_pct", "overshoot [%]", ".3g"),
          ("control_rms", "RMS(u)", ".3g"), ("recovery_time_s", "recovery [s]", ".3g"),
          ("gain_margin_db", "GM [dB]", ".3g"), ("phase_margin_deg", "PM [deg]", ".3g")]
 _VERDICT = ("verdict", "verdict", "s")  # filled by a verdict column of gains.csv, if any
-
-
-def gain_units(command: str, output: str) -> tuple[str, str, str]:
-    """The units of Kp, Ki, Kd for a loop from ``output`` [unit] to ``command`` [unit]."""
-    command = command.replace("*", " ")
-    if output == "m/s":
-        return f"{command} s/m", f"{command}/m", f"{command} s²/m"
-    return f"{command}/{output}", f"{command}/({output} s)", f"{command} s/{output}"
-
-
-def _cost_unit(cost: str, output: str) -> str:
-    """ITAE [out s²], IAE [out s], ISE [out² s], ITSE [out² s²] of the error in ``output``."""
-    base = f"({output})" if "/" in output else output
-    squared = base + "²" if cost in ("ise", "itse") else base
-    return f"{squared} s²" if cost in ("itae", "itse") else f"{squared} s"
 
 
 def _cell(row: dict, key: str, fmt: str) -> str:
@@ -71,14 +56,17 @@ def result_table(gains, *, loop, scenarios: list[str], cost: str, combine: str,
     wide : bool
         Every column instead of the key ones.
     """
-    out, cmd = loop.units[loop.output], loop.units[loop.command]
-    kp, ki, kd = gain_units(cmd, out)
-    cmd_unit = cmd.replace("*", " ")
-    headers = {"kp": f"Kp\n[{kp}]", "ki": f"Ki\n[{ki}]", "kd": f"Kd\n[{kd}]",
-               "cost": f"{cost.upper()}\n{combine}\n[{_cost_unit(cost, out)}]",
-               "itae": f"ITAE\n[{_cost_unit('itae', out)}]",
-               "steady_state_error": f"ss error\n[{out}]", "peak_control": f"peak u\n[{cmd_unit}]",
-               "control_tv": f"TV(u)\n[{cmd_unit}]", "control_rms": f"RMS(u)\n[{cmd_unit}]"}
+    from auvtune import units
+    from auvtune.tuning.columns import quantity_units
+
+    unit = {name: units.text(value) for name, value in quantity_units(loop, cost).items()}
+    itae = units.text(quantity_units(loop, "itae")["itae"])
+    headers = {"kp": f"Kp\n[{unit['kp']}]", "ki": f"Ki\n[{unit['ki']}]",
+               "kd": f"Kd\n[{unit['kd']}]", "cost": f"{cost.upper()}\n{combine}\n[{unit['cost']}]",
+               "itae": f"ITAE\n[{itae}]", "steady_state_error": f"ss error\n[{unit['output']}]",
+               "peak_control": f"peak u\n[{unit['control']}]",
+               "control_tv": f"TV(u)\n[{unit['control']}]",
+               "control_rms": f"RMS(u)\n[{unit['control']}]"}
     columns = [*_KEY, *(_WIDE if wide else []), _VERDICT]
     table = Table(title=f"{loop.name} loop, scenarios: {', '.join(scenarios)}",
                   caption="stable, Ms: the linear sampled loop (zero-order-hold plant, sampled "

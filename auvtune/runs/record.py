@@ -11,7 +11,8 @@ from pathlib import Path
 
 from auvtune.files import read_json
 from auvtune.runs.folders import csv_text, write_csv, write_json, write_text
-from auvtune.tuning.tune import RunResult, file_columns
+from auvtune.tuning.columns import file_columns, log_columns
+from auvtune.tuning.tune import RunResult
 
 __all__ = ["read_verdict", "verdict_columns", "write_run"]
 
@@ -41,14 +42,15 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
     """
     settings = result.settings
     folder.mkdir(parents=True, exist_ok=True)
-    names = file_columns(result.loop)  # the signals' columns with their units
+    names = file_columns(result.loop, settings.cost)  # every quantity with its unit
     write_csv(folder / "gains.csv", result.gains.rename(columns=names))
     write_text(folder / "response.csv", csv_text(result.response.rename(columns=names)))
-    write_csv(folder / "ga_log.csv", result.ga_log)
+    write_csv(folder / "ga_log.csv", result.ga_log.rename(
+        columns=log_columns(result.loop, settings.cost) if not settings.objectives else {}))
     if result.pareto is not None:
-        write_csv(folder / "pareto.csv", result.pareto)
+        write_csv(folder / "pareto.csv", result.pareto.rename(columns=names))
     if result.robust is not None:  # robust tuning: every gain set on every plant
-        write_csv(folder / "robust_samples.csv", result.robust["samples"])
+        write_csv(folder / "robust_samples.csv", result.robust["samples"].rename(columns=names))
     verdict = getattr(result, "verdict", None)  # none under --checks none
     if verdict is not None:
         write_csv(folder / "checks.csv", verdict.table)

@@ -42,7 +42,7 @@ JOINT_GAINS_COLUMNS = [
     "peak_control", "saturation_time_s", "diverged", "feasible", "violation", "seed",
 ]
 COUPLING_COLUMNS = ["source", "peak_roll_from_velocity_rad", "peak_roll_from_velocity_deg",
-                    "peak_speed_error_from_waves_m_s", "joint_cost", "sequential_cost"]
+                    "peak_speed_error_from_waves_m_per_s", "joint_cost", "sequential_cost"]
 RGA_COLUMNS = ["frequency", "omega_rad_s", "lambda_11_real", "lambda_11_imag",
                "lambda_11_abs"]
 JOINT_RESPONSE_COLUMNS = ["time_s", "source", "scenario", "reference_u", "u", "F_a_cmd",
@@ -142,7 +142,8 @@ def joint_report(tuning: JointTuning) -> JointReport:
         coupling.append({
             "source": source, "peak_roll_from_velocity_rad": roll,
             "peak_roll_from_velocity_deg": math.degrees(roll),
-            "peak_speed_error_from_waves_m_s": _peak(result.outputs[k, scenarios.owner == 1, 0]),
+            "peak_speed_error_from_waves_m_per_s":
+                _peak(result.outputs[k, scenarios.owner == 1, 0]),
             "joint_cost": float(joint_cost[k]), "sequential_cost": sequential_cost})
     rga = _rga_frame(problem, crossovers)
     summary = {"rga": rga.to_dict(orient="records"), "seconds": tuning.seconds,

@@ -39,7 +39,7 @@ from auvtune.tuning.robust import (
 )
 
 __all__ = ["RunSettings", "RunResult", "GAINS_COLUMNS", "RESPONSE_COLUMNS", "GA_LOG_COLUMNS",
-           "MARGIN_COLUMNS", "UNIT_SUFFIX", "file_columns", "tune"]
+           "MARGIN_COLUMNS", "tune"]
 
 # the sampled loop's figures (fields of auvtune.loop.sampled.SampledMargins)
 MARGIN_COLUMNS = ["closed_loop_stable", "spectral_radius", "ms", "mt", "gain_margin_db",
@@ -54,22 +54,6 @@ RESPONSE_COLUMNS = ["time_s", "source", "scenario", "reference", "output", "cont
                     "disturbance"]
 GA_LOG_COLUMNS = ["generation", "evaluations", "best", "mean", "std", "worst", "feasible",
                   "best_violation"]
-
-# The files name the columns of a loop's signals with the loop's units (SI, as in run.json's
-# "units"), written as a suffix: output_m_s for the velocity loop, output_rad for roll and
-# pitch, control_N or control_N_m. The frames in memory keep the plain names above.
-UNIT_SUFFIX = {"m/s": "m_s", "rad": "rad", "N": "N", "N*m": "N_m"}
-_SIGNAL_OF = {"reference": "output", "output": "output", "steady_state_error": "output",
-              "control": "command", "peak_control": "command", "control_tv": "command",
-              "control_rms": "command", "disturbance": "disturbance"}
-
-
-def file_columns(loop: LoopPlant) -> dict[str, str]:
-    """The name in gains.csv and response.csv of each column that carries one of ``loop``'s
-    signals (``{"output": "output_m_s", ...}``); the other names are the same."""
-    return {name: f"{name}_{UNIT_SUFFIX[loop.units[getattr(loop, signal)]]}"
-            for name, signal in _SIGNAL_OF.items()}
-
 
 @dataclass
 class RunResult:
