@@ -164,9 +164,12 @@ class Runs:
 
 
 def _csv(path: Path):
+    """A result file with the plain column names (kp, not kp_N_s_per_m)."""
     import pandas as pd
 
-    return pd.read_csv(path)
+    from auvtune.units import strip
+
+    return pd.read_csv(path).rename(columns=strip)
 
 
 def g(value, digits: int = 4) -> str:
