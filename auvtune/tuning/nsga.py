@@ -23,53 +23,28 @@ one survives and the rest are the least violating (what constrained domination g
 Rank and crowding distance of the survivors are computed from the survivors alone, so
 they are a function of the population that a checkpoint stores.
 
-Randomness: DEAP's operators and ``selTournamentDCD`` draw from the module ``random``
-and NSGA-III's niching from ``numpy.random``; a run lends them its private
-``random.Random(seed)`` while it selects and varies (as :mod:`auvtune.tuning.ga` does), so
-the same seed gives the same front wherever it runs and the global generators are untouched.
+The generations run in :func:`auvtune.tuning.generations.run_generations` (its random
+generator lent to DEAP's operators, tournament and niching, its checkpoints and resume), as
+the single-objective GA's do; this module is the strategy that the loop runs.
 """
 
 from __future__ import annotations
 
 import math
-import random
 from collections.abc import Callable
-from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
 from deap import base, tools
-from deap.tools import emo
 
 from auvtune.errors import ConfigError
-from auvtune.tuning.ga import GASettings, _operators_drawing_from, first_population, ga_state
+from auvtune.tuning.ga import GASettings
+from auvtune.tuning.generations import Strategy, run_generations
 
 __all__ = ["ALGORITHMS", "FrontResult", "check_population", "front_ranks", "rank_and_crowding",
            "reference_points", "run_nsga"]
 
 ALGORITHMS = {2: "NSGA-II", 3: "NSGA-III"}
-
-
-class _NumpyDrawingFrom:
-    """``numpy`` as DEAP's ``emo`` module sees it, with ``random.shuffle`` from ``rng``."""
-
-    def __init__(self, rng: random.Random) -> None:
-        self.random = type("_Shuffle", (), {"shuffle": staticmethod(rng.shuffle)})
-
-    def __getattr__(self, name: str):
-        return getattr(np, name)
-
-
-@contextmanager
-def _drawing_from(rng: random.Random):
-    """DEAP's operators and its ``emo`` module (tournament, niching) draw from ``rng``."""
-    with _operators_drawing_from(rng):  # holds the GA's lock: one GA at a time swaps
-        saved = emo.random, emo.numpy
-        emo.random, emo.numpy = rng, _NumpyDrawingFrom(rng)
-        try:
-            yield
-        finally:
-            emo.random, emo.numpy = saved
 
 
 class ConstrainedFitness(base.Fitness):
@@ -188,6 +163,74 @@ def check_population(settings: GASettings, objectives: int) -> None:
                           f"{settings.population}")
 
 
+class _Dominance(Strategy):
+    """Tournament on constrained domination and crowding (``selTournamentDCD``), survival of
+    the best of parents and offspring together (:func:`_survivors`); the checkpoint keeps
+    the feasible non-dominated individuals."""
+
+    def __init__(self, bounds: np.ndarray, settings: GASettings, objectives: int) -> None:
+        super().__init__(bounds, settings)
+        self.objectives = objectives
+        self.individual = _individual_class(objectives)
+        self.points = (reference_points(objectives, settings.population) if objectives == 3
+                       else None)
+
+    def make(self, genes):
+        return self.individual(genes)
+
+    def values(self, evaluated, count):
+        values = np.asarray(evaluated, dtype=float)
+        if values.shape != (count, 1 + self.objectives):
+            raise ValueError(f"evaluate returned shape {values.shape}, expected "
+                             f"({count}, {1 + self.objectives})")
+        return values
+
+    def assign(self, individual, row):
+        violation, *scores = row
+        individual.fitness.violation = violation
+        individual.fitness.values = scores if violation == 0.0 else [math.inf] * len(scores)
+
+    def select(self, population):
+        return [_clone(ind, self.individual)
+                for ind in tools.selTournamentDCD(population, len(population))]
+
+    def start(self, population):
+        rank_and_crowding(population)
+
+    def survive(self, population, offspring):
+        survivors = _survivors(population + offspring, self.settings.population, self.points)
+        rank_and_crowding(survivors)
+        return survivors
+
+    def summary(self, population):
+        feasible = [ind.fitness.values[0] for ind in population if ind.fitness.violation == 0]
+        first = np.array(feasible) if feasible else np.array([np.nan])
+        return {"best": float(first.min()) if feasible else math.inf,
+                "mean": float(first.mean()), "std": float(first.std()),
+                "worst": float(first.max()), "feasible": len(feasible),
+                "best_violation": min(ind.fitness.violation for ind in population),
+                "front_size": len(_front(population))}
+
+    def rows(self, population):
+        return _rows(population), _rows(_front(population) or population[:1])
+
+    def restore(self, population, kept):
+        genes = len(self.low)
+        out = []
+        for row in population:
+            ind = self.individual(row[:genes])
+            ind.fitness.violation = row[genes]
+            ind.fitness.values = row[genes + 1:]
+            out.append(ind)
+        rank_and_crowding(out)
+        return out
+
+
+def _front(population: list) -> list:
+    """The feasible non-dominated individuals (rank 1) of ``population``."""
+    return [ind for ind in population if ind.fitness.rank == 1 and ind.fitness.violation == 0.0]
+
+
 def run_nsga(
     evaluate: Callable[[np.ndarray], np.ndarray],
     bounds: np.ndarray,
@@ -224,98 +267,15 @@ def run_nsga(
         the rows of its non-dominated feasible ones.
     """
     check_population(settings, objectives)
-    bounds = np.asarray(bounds, dtype=float)
-    low, up = bounds[:, 0].tolist(), bounds[:, 1].tolist()
-    rng = random.Random(seed)
-    individual = _individual_class(objectives)
-    points = reference_points(objectives, settings.population) if objectives == 3 else None
-    log: list[dict] = []
-    evaluations = 0
-
-    def assess(individuals) -> int:
-        pending = [ind for ind in individuals if not ind.fitness.valid]
-        if not pending:
-            return 0
-        values = np.asarray(evaluate(np.array(pending, dtype=float)), dtype=float)
-        if values.shape != (len(pending), 1 + objectives):
-            raise ValueError(f"evaluate returned shape {values.shape}, expected "
-                             f"({len(pending)}, {1 + objectives})")
-        for ind, (violation, *scores) in zip(pending, values.tolist(), strict=True):
-            ind.fitness.violation = violation
-            ind.fitness.values = scores if violation == 0.0 else [math.inf] * objectives
-        return len(pending)
-
-    def restore(rows) -> list:
-        out = []
-        for row in rows:
-            ind = individual(row[: len(low)])
-            ind.fitness.violation = row[len(low)]
-            ind.fitness.values = row[len(low) + 1:]
-            out.append(ind)
-        return out
-
-    def front() -> list:
-        return [ind for ind in population if ind.fitness.rank == 1
-                and ind.fitness.violation == 0.0]
-
-    def record(generation: int, count: int) -> None:
-        feasible = [ind.fitness.values[0] for ind in population if ind.fitness.violation == 0]
-        first = np.array(feasible) if feasible else np.array([np.nan])
-        entry = {"generation": generation, "evaluations": count,
-                 "best": float(first.min()) if feasible else math.inf,
-                 "mean": float(first.mean()), "std": float(first.std()),
-                 "worst": float(first.max()), "feasible": len(feasible),
-                 "best_violation": min(ind.fitness.violation for ind in population),
-                 "front_size": len(front())}
-        log.append(entry)
-        if on_generation is not None:
-            on_generation(entry)
-
-    def save(generation: int) -> None:
-        if checkpoint is not None:
-            checkpoint(ga_state(generation, _rows(population), _rows(front() or population[:1]),
-                                log, evaluations, rng))
-
-    if resume is None:
-        population = first_population(initial, bounds, settings.population, rng, individual)
-        evaluations += (count := assess(population))
-        rank_and_crowding(population)
-        record(0, count)
-        save(0)
-        start = 1
-    else:
-        population = restore(resume["population"])
-        rank_and_crowding(population)
-        log.extend(resume["log"])
-        evaluations = int(resume["evaluations"])
-        version, internal, gauss = resume["random_state"]
-        rng.setstate((version, tuple(internal), gauss))
-        start = int(resume["generation"]) + 1
-    for generation in range(start, settings.generations + 1):
-        with _drawing_from(rng):
-            offspring = [_clone(ind, individual)
-                         for ind in tools.selTournamentDCD(population, len(population))]
-            for first, second in zip(offspring[::2], offspring[1::2], strict=False):
-                if rng.random() < settings.crossover_prob:
-                    tools.cxSimulatedBinaryBounded(first, second, settings.eta_crossover,
-                                                   low, up)
-                    del first.fitness.values, second.fitness.values
-            for ind in offspring:
-                if rng.random() < settings.mutation_prob:
-                    tools.mutPolynomialBounded(ind, settings.eta_mutation, low, up,
-                                               1.0 / len(low))
-                    del ind.fitness.values
-        evaluations += (count := assess(offspring))
-        with _drawing_from(rng):  # NSGA-III's niching draws
-            population = _survivors(population + offspring, settings.population, points)
-        rank_and_crowding(population)
-        record(generation, count)
-        save(generation)
+    strategy = _Dominance(bounds, settings, objectives)
+    run = run_generations(strategy, evaluate, seed, initial=initial,
+                          on_generation=on_generation, checkpoint=checkpoint, resume=resume)
+    population, genes = run.population, len(strategy.low)
     rows = np.array(_rows(population))
-    return FrontResult(genes=rows[:, : len(low)], values=rows[:, len(low):],
+    return FrontResult(genes=rows[:, :genes], values=rows[:, genes:],
                        rank=np.array([ind.fitness.rank for ind in population]),
                        crowding=np.array([ind.fitness.crowding_dist for ind in population]),
-                       log=log, evaluations=evaluations)
+                       log=run.log, evaluations=run.evaluations)
 
 
 def _clone(ind, individual):

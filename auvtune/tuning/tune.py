@@ -23,15 +23,17 @@ from auvtune.settings import RunSettings
 from auvtune.sim.cost import COSTS, combine_costs
 from auvtune.sim.metrics import recovery_time, step_metrics, worst_metrics
 from auvtune.sim.simulate import Scenarios
-from auvtune.tuning.ga import GASettings, run_ga
+from auvtune.tuning.ga import GAResult, GASettings, run_ga
 from auvtune.tuning.genes import GeneMap
-from auvtune.tuning.pareto import tune_front
+from auvtune.tuning.pareto import FrontOutcome, tune_front
 from auvtune.tuning.problem import (
     GENE_BOUNDS,
+    TuningProblem,
     make_evaluator,
     tuning_problem,
 )
 from auvtune.tuning.robust import (
+    RobustRun,
     prepare_robust,
     sample_summary,
     sample_table,
@@ -39,7 +41,8 @@ from auvtune.tuning.robust import (
 )
 
 __all__ = ["RunSettings", "RunResult", "GAINS_COLUMNS", "RESPONSE_COLUMNS", "GA_LOG_COLUMNS",
-           "MARGIN_COLUMNS", "UNIT_SUFFIX", "file_columns", "tune"]
+           "MARGIN_COLUMNS", "UNIT_SUFFIX", "Search", "evaluate_gain_sets", "file_columns",
+           "reference_gains", "run_problem", "search_gains", "tune"]
 
 # the sampled loop's figures (fields of auvtune.loop.sampled.SampledMargins)
 MARGIN_COLUMNS = ["closed_loop_stable", "spectral_radius", "ms", "mt", "gain_margin_db",
@@ -103,7 +106,8 @@ def tune(
     checkpoint: Callable[[dict], None] | None = None,
     resume: dict | None = None,
 ) -> RunResult:
-    """Tune (or only evaluate) one loop.
+    """Tune (or only evaluate) one loop: the problem, the search, then the evaluation of
+    every gain set.
 
     Parameters
     ----------
@@ -117,105 +121,165 @@ def tune(
     on_generation : callable, optional
         Progress callback with each generation's log record.
     checkpoint, resume :
-        Passed to :func:`auvtune.tuning.ga.run_ga`: the GA's state after every generation, and
-        a state to continue from.
+        Passed to the GA (:func:`auvtune.tuning.generations.run_generations`): its state
+        after every generation, and a state to continue from.
     """
     started = clock.perf_counter()
-    problem = tuning_problem(vehicle, settings)
-    # robust tuning: the samples are drawn and checked before any GA runs
-    robust = (prepare_robust(vehicle, settings, problem, make_evaluator, problem.constraints)
-              if settings.robust.samples else None)
-    nominal_problem, problem = problem, robust.problem if robust is not None else problem
-    loop, model, scenarios = problem.loop, problem.model, problem.scenarios
-    evaluate, fitness, gene_map = problem.evaluate, problem.fitness, problem.gene_map
-    baseline, paper, bounds = problem.baseline, problem.paper, gene_map.bounds
-    gain_sets: dict[str, PIDGains] = {}
-    log: list[dict] = []
-    notes: list[str] = []
-    evaluations = 0
-    front = None
-    if optimise and settings.objectives:
-        seeds, notes = problem.seeds()
+    problem, robust, nominal = run_problem(vehicle, settings)
+    search = (search_gains(problem, settings, nominal if robust is not None else None,
+                           on_generation=on_generation, checkpoint=checkpoint, resume=resume)
+              if optimise else Search())
+    gain_sets = {**search.gain_sets, **reference_gains(problem, user_gains)}
+    notes = list(search.notes)
+    gains, response, matrix = evaluate_gain_sets(problem, settings, gain_sets, notes)
+    front = search.front
+    return RunResult(
+        settings=settings, loop=problem.loop, scenarios=problem.scenarios,
+        gain_sets=gain_sets, gains=gains, response=response,
+        ga_log=pd.DataFrame(search.log, columns=GA_LOG_COLUMNS + (
+            ["front_size"] if front is not None else [])),
+        bounds=problem.gene_map.bounds, elapsed_s=clock.perf_counter() - started,
+        evaluations=search.evaluations, near_bounds=_near_bounds(problem.gene_map, gain_sets),
+        notes=notes, robust=_robust_record(robust, settings, list(gain_sets), matrix),
+        pareto=front.table if front is not None else None,
+        pareto_marks=front.marks if front is not None else None)
+
+
+@dataclass
+class Search:
+    """What the search found: gain sets by source (``ga``; ``ga_nominal`` beside it in a
+    robust run), the GA's log, its evaluations, notes and a multi-objective run's front."""
+
+    gain_sets: dict[str, PIDGains] = field(default_factory=dict)
+    log: list[dict] = field(default_factory=list)
+    evaluations: int = 0
+    notes: list[str] = field(default_factory=list)
+    front: FrontOutcome | None = None
+
+
+def run_problem(vehicle: Vehicle, settings: RunSettings
+                ) -> tuple[TuningProblem, RobustRun | None, TuningProblem]:
+    """The problem a run solves, its robust run (None without samples) and the nominal
+    problem: robust tuning's samples are drawn and checked here, before any GA runs."""
+    nominal = tuning_problem(vehicle, settings)
+    if not settings.robust.samples:
+        return nominal, None, nominal
+    robust = prepare_robust(vehicle, settings, nominal, make_evaluator, nominal.constraints)
+    return robust.problem, robust, nominal
+
+
+def search_gains(problem: TuningProblem, settings: RunSettings,
+                 nominal: TuningProblem | None = None, *,
+                 on_generation: Callable[[dict], None] | None = None,
+                 checkpoint: Callable[[dict], None] | None = None,
+                 resume: dict | None = None) -> Search:
+    """The GA's gains of ``problem``: the front's chosen point with objectives, else the
+    single-objective GA's best; ``nominal`` (robust tuning) also gets the GA of the
+    nominal vehicle alone, its gains as ``ga_nominal``."""
+    seeds, notes = problem.seeds()
+    if settings.objectives:
         front = tune_front(problem, settings, seeds, problem.constraints,
                            on_generation=on_generation, checkpoint=checkpoint, resume=resume)
-        gain_sets["ga"], log, evaluations = front.chosen, front.log, front.evaluations
-        notes += front.notes
-    elif optimise:
-        seeds, notes = problem.seeds()
-        size = GASettings(population=settings.ga.population,
-                          generations=settings.ga.generations)
-        ga = run_ga(problem.gene_fitness, GENE_BOUNDS, size, settings.seed,
-                    initial=seeds, on_generation=on_generation, checkpoint=checkpoint,
-                    resume=resume, violation=problem.gene_violation)
-        gain_sets["ga"] = PIDGains(*gene_map.gains(ga.best))
-        log, evaluations = ga.log, ga.evaluations
-        if ga.refine_evaluations and ga.best_cost < ga.unrefined_cost:
-            notes.append(f"local refinement lowered the GA's best cost from "
-                         f"{ga.unrefined_cost:.6g} to {ga.best_cost:.6g} "
-                         f"({ga.refine_evaluations} of {ga.evaluations} evaluations)")
-        if robust is not None:  # the nominal-tuned gains beside them, as a plain run finds them
-            nominal = tune_nominal(nominal_problem, size, settings.seed, GENE_BOUNDS)
-            gain_sets["ga_nominal"] = PIDGains(*gene_map.gains(nominal.best))
-            evaluations += nominal.evaluations
-        if ga.best_violation > 0:
-            notes.append(f"no feasible gains found: the GA's best violates the constraints "
-                         f"by {ga.best_violation:.3g}")
-    gain_sets["baseline"] = baseline
-    if paper is not None:
-        gain_sets["paper"] = paper
+        return Search({"ga": front.chosen}, front.log, front.evaluations,
+                      [*notes, *front.notes], front)
+    size = GASettings(population=settings.ga.population, generations=settings.ga.generations)
+    ga = run_ga(problem.gene_fitness, GENE_BOUNDS, size, settings.seed, initial=seeds,
+                on_generation=on_generation, checkpoint=checkpoint, resume=resume,
+                violation=problem.gene_violation)
+    search = Search({"ga": PIDGains(*problem.gene_map.gains(ga.best))}, ga.log,
+                    ga.evaluations, [*notes, *_ga_notes(ga)])
+    if nominal is not None:  # the nominal-tuned gains beside them, as a plain run finds them
+        found = tune_nominal(nominal, size, settings.seed, GENE_BOUNDS)
+        search.gain_sets["ga_nominal"] = PIDGains(*problem.gene_map.gains(found.best))
+        search.evaluations += found.evaluations
+    return search
+
+
+def _ga_notes(ga: GAResult) -> list[str]:
+    """What the run's notes say of the GA: a refinement that helped, no feasible gains."""
+    notes = []
+    if ga.refine_evaluations and ga.best_cost < ga.unrefined_cost:
+        notes.append(f"local refinement lowered the GA's best cost from "
+                     f"{ga.unrefined_cost:.6g} to {ga.best_cost:.6g} "
+                     f"({ga.refine_evaluations} of {ga.evaluations} evaluations)")
+    if ga.best_violation > 0:
+        notes.append(f"no feasible gains found: the GA's best violates the constraints "
+                     f"by {ga.best_violation:.3g}")
+    return notes
+
+
+def reference_gains(problem: TuningProblem, user_gains: list[PIDGains] = ()
+                    ) -> dict[str, PIDGains]:
+    """The gain sets evaluated beside the GA's: the baseline, the paper's (where it has
+    some) and the user's (``user``, or ``user1``, ``user2``, ...)."""
+    gain_sets = {"baseline": problem.baseline}
+    if problem.paper is not None:
+        gain_sets["paper"] = problem.paper
     for index, gains in enumerate(user_gains):
         gain_sets["user" if len(user_gains) == 1 else f"user{index + 1}"] = gains
+    return gain_sets
 
+
+def evaluate_gain_sets(problem: TuningProblem, settings: RunSettings,
+                       gain_sets: dict[str, PIDGains], notes: list[str]
+                       ) -> tuple[pd.DataFrame, pd.DataFrame, np.ndarray]:
+    """Every gain set simulated on the run's scenarios in one batch: gains.csv's table
+    (figures, margins, feasibility), response.csv's traces (and the open loop's) and the
+    gains ``(N, 3)`` in the order of ``gain_sets``. Margins that cannot be computed are
+    NaN, with a note appended to ``notes``."""
     sources = list(gain_sets)
     matrix = np.array([gain_sets[s].as_array() for s in sources])
-    result, costs = evaluate(matrix, record=True)
-    fitness_values = fitness(matrix)
+    result, costs = problem.evaluate(matrix, record=True)
+    fitness = problem.fitness(matrix)
+    rows = [{"loop": problem.loop.name, "source": source, "kp": gains.kp, "ki": gains.ki,
+             "kd": gains.kd, "cost_name": settings.cost,
+             "cost": float(combine_costs(costs[settings.cost][i:i + 1], settings.combine)[0]),
+             **_simulated_figures(problem, settings, result, i),
+             **_margins(problem.model, gains, settings.filter_bandwidth, source, notes),
+             "feasible": bool(fitness[i, 0] == 0.0), "violation": float(fitness[i, 0]),
+             "seed": settings.seed}
+            for i, (source, gains) in enumerate(gain_sets.items())]
+    response = _response_frame(problem.loop, problem.scenarios, sources, result, problem.model)
+    return pd.DataFrame(rows, columns=GAINS_COLUMNS), response, matrix
+
+
+def _simulated_figures(problem: TuningProblem, settings: RunSettings, result,
+                       index: int) -> dict:
+    """Gain set ``index``'s figures of the simulation: the mean integral costs over the
+    scenarios, the worst step figures, divergence, recovery time and control RMS."""
+    scenarios, scenario = problem.scenarios, settings.scenario
     reference = float(scenarios.reference[0, 0])
-    window = settings.scenario.current_time if settings.scenario.currents else None
-    rows = []
-    for i, source in enumerate(sources):
-        gains = gain_sets[source]
-        per_scenario = [step_metrics(scenarios.time, result.outputs[i, s], result.controls[i, s],
-                                     reference, loop.limit, window)
-                        for s in range(len(scenarios.names))]
-        worst = worst_metrics(per_scenario)
-        margins = _margins(model, gains, settings.filter_bandwidth, source, notes)
-        recovery = [recovery_time(scenarios.time, result.outputs[i, s], reference,
-                                  settings.scenario.current_time)
-                    for s in range(len(scenarios.names))] if settings.scenario.currents else []
-        row = {"loop": loop.name, "source": source, "kp": gains.kp, "ki": gains.ki,
-               "kd": gains.kd, "cost_name": settings.cost,
-               "cost": float(combine_costs(costs[settings.cost][i:i + 1], settings.combine)[0]),
-               **{name: float(result.costs[name][i].mean()) for name in (*COSTS, "control_tv")},
-               **worst,
-               **{name: margins[name] for name in MARGIN_COLUMNS},
-               "diverged": bool(result.diverged[i].any()),
-               # NaN: no current step, or not recovered within the horizon
-               "recovery_time_s": float(np.max(recovery)) if recovery else float("nan"),
-               "control_rms": float(result.costs["control_rms"][i].max()),
-               "feasible": bool(fitness_values[i, 0] == 0.0),
-               "violation": float(fitness_values[i, 0]), "seed": settings.seed}
-        rows.append(row)
-    gains_frame = pd.DataFrame(rows, columns=GAINS_COLUMNS)
-    response = _response_frame(loop, scenarios, sources, result, model)
-    multi = front is not None
-    ga_log = pd.DataFrame(log, columns=GA_LOG_COLUMNS + (["front_size"] if multi else []))
-    near = [{"source": source, "gain": ("kp", "ki", "kd")[index], "bound": side,
+    window = scenario.current_time if scenario.currents else None
+    runs = range(len(scenarios.names))
+    per_scenario = [step_metrics(scenarios.time, result.outputs[index, s],
+                                 result.controls[index, s], reference, problem.loop.limit,
+                                 window) for s in runs]
+    recovery = [recovery_time(scenarios.time, result.outputs[index, s], reference,
+                              scenario.current_time) for s in runs] if scenario.currents else []
+    return {**{name: float(result.costs[name][index].mean()) for name in (*COSTS, "control_tv")},
+            **worst_metrics(per_scenario),
+            "diverged": bool(result.diverged[index].any()),
+            # NaN: no current step, or not recovered within the horizon
+            "recovery_time_s": float(np.max(recovery)) if recovery else float("nan"),
+            "control_rms": float(result.costs["control_rms"][index].max())}
+
+
+def _near_bounds(gene_map: GeneMap, gain_sets: dict[str, PIDGains]) -> list[dict]:
+    """The GA's and the user's gains that lie near a bound of the genes."""
+    return [{"source": source, "gain": ("kp", "ki", "kd")[index], "bound": side,
              "value": float(gain_sets[source].as_array()[index]),
              "limit": _bound_value(gene_map, gain_sets[source].as_array(), index, side)}
-            for source in sources if source == "ga" or source.startswith("user")
+            for source in gain_sets if source == "ga" or source.startswith("user")
             for index, side in gene_map.near_bounds(gain_sets[source].as_array())]
-    robust_record = None
-    if robust is not None:
-        samples = sample_table(robust, settings, sources, matrix)
-        robust_record = {"samples": samples,
-                         "summary": sample_summary(samples, robust.plants, settings)}
-    return RunResult(settings=settings, loop=loop, scenarios=scenarios, gain_sets=gain_sets,
-                     gains=gains_frame, response=response, ga_log=ga_log, bounds=bounds,
-                     elapsed_s=clock.perf_counter() - started, evaluations=evaluations,
-                     near_bounds=near, notes=notes, robust=robust_record,
-                     pareto=front.table if multi else None,
-                     pareto_marks=front.marks if multi else None)
+
+
+def _robust_record(robust: RobustRun | None, settings: RunSettings, sources: list[str],
+                   gains: np.ndarray) -> dict | None:
+    """A robust run's table of every gain set on every plant, and its summary."""
+    if robust is None:
+        return None
+    samples = sample_table(robust, settings, sources, gains)
+    return {"samples": samples, "summary": sample_summary(samples, robust.plants, settings)}
 
 
 def _bound_value(gene_map: GeneMap, gains: np.ndarray, index: int, side: str) -> float:
@@ -259,7 +323,8 @@ def _margins(model, gains: PIDGains, filter_bandwidth: float, source: str,
     """:func:`sampled_margins` of one gain set; NaN (and a note) where a degenerate loop's
     analysis fails numerically: after the GA, such a failure must not lose the run."""
     try:
-        return asdict(sampled_margins(model, gains, filter_bandwidth))
+        margins = asdict(sampled_margins(model, gains, filter_bandwidth))
+        return {name: margins[name] for name in MARGIN_COLUMNS}
     except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
         detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         notes.append(f"the sampled-loop margins of the {source} gains could not be computed "
