@@ -17,13 +17,15 @@ the same result wherever it runs, and the global generators are untouched.
 
 Checkpoints: after every generation the loop gives ``checkpoint`` the whole state as a
 JSON-ready dict (:func:`loop_state`); ``resume`` with such a state continues the loop to
-exactly the result of an uninterrupted run.
+exactly the result of an uninterrupted run. GA runs one after another (a joint tuning's)
+are checkpointed as one run by :class:`Stages`.
 """
 
 from __future__ import annotations
 
 import random
 import threading
+import time as clock
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -32,8 +34,8 @@ import numpy as np
 from deap import tools
 from deap.tools import crossover, emo, mutation, selection
 
-__all__ = ["LENT_ATTRIBUTES", "Generations", "Strategy", "first_population", "lend_generator",
-           "loop_state", "run_generations"]
+__all__ = ["LENT_ATTRIBUTES", "Generations", "Stages", "Strategy", "first_population",
+           "lend_generator", "loop_state", "run_generations"]
 
 # The module attributes of DEAP that its operators draw through (DEAP 1.4): ``random`` in
 # the operator modules, ``numpy`` (for ``numpy.random.shuffle``) in ``emo``.
@@ -255,3 +257,40 @@ def run_generations(
             population = strategy.survive(population, offspring)
         record(generation, count)
     return Generations(population=population, log=log, evaluations=evaluations)
+
+
+class Stages:
+    """GA runs one after another (a joint tuning's stages), checkpointed and resumed as one.
+
+    After every generation of a stage, ``checkpoint`` gets ``{"stage": name, "ga": that
+    stage's loop state, "done": {stage: its result}}`` for the finished stages, a result
+    being the GA's best genes, log, evaluations, best violation, the stage's seconds and
+    notes. ``resume``, such a state, gives the finished stages' results back and continues
+    the interrupted stage from its loop state; ``on_stage`` is called with the name of each
+    stage that runs.
+    """
+
+    def __init__(self, checkpoint: Callable[[dict], None] | None = None,
+                 resume: dict | None = None,
+                 on_stage: Callable[[str], None] | None = None) -> None:
+        self.checkpoint, self.resume, self.on_stage = checkpoint, resume, on_stage
+        self.done: dict[str, dict] = dict(resume["done"]) if resume else {}
+
+    def run(self, name: str, run: Callable[[Callable | None, dict | None], tuple]) -> dict:
+        """Stage ``name``'s result: from the checkpoint if it finished, else from
+        ``run(checkpoint, resume) -> (GAResult, notes)`` with the stage's checkpoint
+        callback and the loop state to resume from (None: from the start)."""
+        if name in self.done:
+            return self.done[name]
+        if self.on_stage is not None:
+            self.on_stage(name)
+        started = clock.perf_counter()
+        saving = None if self.checkpoint is None else (
+            lambda state: self.checkpoint({"stage": name, "ga": state, "done": dict(self.done)}))
+        resume = self.resume["ga"] if self.resume and self.resume["stage"] == name else None
+        ga, notes = run(saving, resume)
+        self.done[name] = {"best": [float(g) for g in ga.best], "log": ga.log,
+                           "evaluations": ga.evaluations,
+                           "best_violation": float(ga.best_violation),
+                           "seconds": clock.perf_counter() - started, "notes": notes}
+        return self.done[name]

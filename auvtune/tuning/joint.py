@@ -26,7 +26,6 @@ return a result at least as good under the feasibility rules.
 
 from __future__ import annotations
 
-import time as clock
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -50,6 +49,7 @@ from auvtune.sim.cost import combine_costs, penalised
 from auvtune.sim.joint import JointScenarios, joint_scenarios, simulate_joint
 from auvtune.tuning.constraints import Constraints, violation
 from auvtune.tuning.ga import GASettings, run_ga
+from auvtune.tuning.generations import Stages
 from auvtune.tuning.genes import GeneMap
 from auvtune.tuning.problem import GENE_BOUNDS, TuningProblem, constraints_of, tuning_problem
 
@@ -269,31 +269,14 @@ def tune_joint(vehicle: Vehicle, settings: JointSettings,
 
     ``on_stage`` is called with each stage's name as it starts, ``on_generation`` with each
     GA generation's log record (of every stage). ``checkpoint`` is called after every
-    generation of every stage with the run's state: ``{"stage": name, "ga": the stage's GA
-    state, "done": {stage: its result}}`` for the finished stages (best genes, log,
-    evaluations, best violation, seconds, notes); ``resume``, such a state, continues the
-    run from it to exactly the uninterrupted run's result.
+    generation of every stage with the run's state, ``resume`` such a state continues the
+    run to exactly the uninterrupted run's result
+    (:class:`auvtune.tuning.generations.Stages`).
     """
     problem = joint_problem(vehicle, settings)
     velocity, roll = problem.singles
-    done: dict[str, dict] = dict(resume["done"]) if resume else {}
+    stages = Stages(checkpoint, resume, on_stage)
     baseline = np.concatenate([s.baseline.as_array() for s in problem.singles])
-
-    def stage(name: str, run: Callable) -> dict:
-        """Run (or resume, or take from the checkpoint) one stage's GA."""
-        if name in done:
-            return done[name]
-        if on_stage is not None:
-            on_stage(name)
-        started = clock.perf_counter()
-        saving = None if checkpoint is None else (
-            lambda state: checkpoint({"stage": name, "ga": state, "done": dict(done)}))
-        ga, notes = run(saving, resume["ga"] if resume and resume["stage"] == name else None)
-        done[name] = {"best": [float(g) for g in ga.best], "log": ga.log,
-                      "evaluations": ga.evaluations,
-                      "best_violation": float(ga.best_violation),
-                      "seconds": clock.perf_counter() - started, "notes": notes}
-        return done[name]
 
     def single_stage(name, single, loop_settings):
         def run(saving, state):
@@ -302,7 +285,7 @@ def tune_joint(vehicle: Vehicle, settings: JointSettings,
                         initial=seeds, on_generation=on_generation, checkpoint=saving,
                         resume=state, violation=single.gene_violation)  # the single run's GA
             return ga, [f"{name} alone: {note}" for note in seed_notes]
-        return stage(name, run)
+        return stages.run(name, run)
 
     singles = [single_stage(name, single, loop_settings) for name, single, loop_settings in
                (("velocity", velocity, settings.velocity), ("roll", roll, settings.roll))]
@@ -317,7 +300,8 @@ def tune_joint(vehicle: Vehicle, settings: JointSettings,
             f"by {ga.best_violation:.3g}"]
         return ga, notes
 
-    joint = stage("joint", joint_run)
+    joint = stages.run("joint", joint_run)
+    done = stages.done
     logs = {name: done[name]["log"] for name in STAGES}
     evaluations = {name: done[name]["evaluations"] for name in STAGES}
     seconds = {name: done[name]["seconds"] for name in STAGES}
