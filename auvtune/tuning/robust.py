@@ -50,13 +50,12 @@ from auvtune.model.vehicle import Vehicle
 from auvtune.settings import RobustTuningSettings, RunSettings
 from auvtune.sim.cost import combine_costs
 from auvtune.tuning.constraints import Constraints, violation
-from auvtune.tuning.ga import GAResult, GASettings, run_ga
 from auvtune.tuning.genes import GeneMap
 from auvtune.tuning.problem import screen
 
 __all__ = ["PROBE_GENES", "RobustPlants", "RobustRun", "check_samples",
            "inner_loop_failures", "make_robust_fitness", "prepare_robust", "robust_plants",
-           "sample_summary", "sample_table", "tune_nominal", "unstabilisable"]
+           "sample_summary", "sample_table", "unstabilisable"]
 
 # genes of the probe grid per gain (0 is an exact zero gain): 12**3 = 1728 probes over the
 # bounds, six decades of each gain
@@ -223,14 +222,6 @@ def make_robust_fitness(models: list[DiscreteLoop], settings: RunSettings,
         return np.column_stack([excess, cost])
 
     return fitness
-
-
-def tune_nominal(problem, size: GASettings, seed: int, gene_bounds: np.ndarray) -> GAResult:
-    """The GA on the nominal vehicle alone (``problem``), exactly as a run without samples
-    runs it: the same seeds, GA settings and seed, so the same gains."""
-    seeds, _ = problem.seeds()
-    return run_ga(problem.gene_fitness, gene_bounds, size, seed, initial=seeds,
-                  violation=problem.gene_violation)
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,6 @@ from auvtune.tuning.robust import (
     prepare_robust,
     sample_summary,
     sample_table,
-    tune_nominal,
 )
 
 __all__ = ["RunSettings", "RunResult", "GAINS_COLUMNS", "RESPONSE_COLUMNS", "GA_LOG_COLUMNS",
@@ -182,17 +181,24 @@ def search_gains(problem: TuningProblem, settings: RunSettings,
                            on_generation=on_generation, checkpoint=checkpoint, resume=resume)
         return Search({"ga": front.chosen}, front.log, front.evaluations,
                       [*notes, *front.notes], front)
-    size = GASettings(population=settings.ga.population, generations=settings.ga.generations)
-    ga = run_ga(problem.gene_fitness, GENE_BOUNDS, size, settings.seed, initial=seeds,
-                on_generation=on_generation, checkpoint=checkpoint, resume=resume,
-                violation=problem.gene_violation)
+    ga = _single_objective(problem, settings, seeds, on_generation=on_generation,
+                           checkpoint=checkpoint, resume=resume)
     search = Search({"ga": PIDGains(*problem.gene_map.gains(ga.best))}, ga.log,
                     ga.evaluations, [*notes, *_ga_notes(ga)])
     if nominal is not None:  # the nominal-tuned gains beside them, as a plain run finds them
-        found = tune_nominal(nominal, size, settings.seed, GENE_BOUNDS)
+        found = _single_objective(nominal, settings, nominal.seeds()[0])
         search.gain_sets["ga_nominal"] = PIDGains(*problem.gene_map.gains(found.best))
         search.evaluations += found.evaluations
     return search
+
+
+def _single_objective(problem: TuningProblem, settings: RunSettings, seeds: list[np.ndarray],
+                      **loop) -> GAResult:
+    """The single-objective GA on ``problem``'s genes from ``seeds``; ``loop`` holds the
+    generation loop's callbacks and state to resume (:func:`auvtune.tuning.ga.run_ga`)."""
+    size = GASettings(population=settings.ga.population, generations=settings.ga.generations)
+    return run_ga(problem.gene_fitness, GENE_BOUNDS, size, settings.seed, initial=seeds,
+                  violation=problem.gene_violation, **loop)
 
 
 def _ga_notes(ga: GAResult) -> list[str]:
