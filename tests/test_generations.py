@@ -1,4 +1,5 @@
-"""The generation loop's random generator lent to DEAP (auvtune.tuning.generations).
+"""The generation loop (auvtune.tuning.generations): a strategy of its own plugged in, its
+checkpoints and resume, and its random generator lent to DEAP.
 
 DEAP's operators draw from module attributes (``random`` in its operator modules, ``numpy``
 in ``emo``); a run lends its private generator by replacing them. These tests fail if DEAP
@@ -6,6 +7,8 @@ moves the operators or the attributes (a new DEAP release), instead of a run qui
 from the process's global generators again.
 """
 
+import copy
+import json
 import random
 
 import numpy as np
@@ -13,7 +16,13 @@ import pytest
 from deap import base, tools
 from deap.tools import crossover, emo, mutation, selection
 
-from auvtune.tuning.generations import LENT_ATTRIBUTES, lend_generator
+from auvtune.tuning.ga import GASettings
+from auvtune.tuning.generations import (
+    LENT_ATTRIBUTES,
+    Strategy,
+    lend_generator,
+    run_generations,
+)
 
 
 class _Fitness(base.Fitness):
@@ -123,3 +132,81 @@ def test_lending_refuses_a_deap_whose_attribute_moved(monkeypatch):
     with pytest.raises(AttributeError), lend_generator(random.Random(1)):
         pass
     assert crossover.random is random  # nothing was replaced
+
+
+class _Cost(base.Fitness):
+    weights = (-1.0,)
+
+
+class _Point(list):
+    def __init__(self, genes):
+        super().__init__(genes)
+        self.fitness = _Cost()
+
+
+class _Truncation(Strategy):
+    """(mu + lambda) on one cost: random parents, the best of parents and offspring
+    survive; the checkpoint keeps the best."""
+
+    def make(self, genes):
+        return _Point(genes)
+
+    def values(self, evaluated, count):
+        return np.asarray(evaluated, dtype=float).reshape(count, 1)
+
+    def assign(self, individual, row):
+        individual.fitness.values = tuple(row)
+
+    def select(self, population):
+        return [copy.deepcopy(ind) for ind in tools.selRandom(population, len(population))]
+
+    def survive(self, population, offspring):
+        pool = population + offspring
+        return sorted(pool, key=lambda ind: ind.fitness.values)[:len(population)]
+
+    def summary(self, population):
+        return {"best": min(ind.fitness.values[0] for ind in population)}
+
+    def rows(self, population):
+        rows = [[*ind, *ind.fitness.values] for ind in population]
+        return rows, rows[:1]
+
+    def restore(self, population, kept):
+        out = []
+        for row in population:
+            ind = _Point(row[:-1])
+            ind.fitness.values = (row[-1],)
+            out.append(ind)
+        return out
+
+
+def _sphere(points: np.ndarray) -> np.ndarray:
+    return ((points - 0.3) ** 2).sum(axis=1)
+
+
+def _run(**kwargs):
+    settings = GASettings(population=8, generations=6)
+    return run_generations(_Truncation(np.array([[-1.0, 1.0]] * 3), settings), _sphere, 11,
+                           **kwargs)
+
+
+def test_a_strategy_of_its_own_runs_and_resumes_from_every_checkpoint_to_the_same_end():
+    global_state = random.getstate()
+    states = []
+    whole = _run(checkpoint=lambda state: states.append(json.loads(json.dumps(state))))
+    assert random.getstate() == global_state  # the run drew from its own generator only
+    assert [entry["generation"] for entry in whole.log] == list(range(7))
+    assert [state["generation"] for state in states] == list(range(7))
+    # 8 individuals in the first generation; crossover 0.9 per pair and mutation 0.4 each
+    # leave few offspring unchanged, and only the changed ones are evaluated
+    assert whole.log[0]["evaluations"] == 8
+    assert whole.evaluations == sum(entry["evaluations"] for entry in whole.log)
+    bests = [entry["best"] for entry in whole.log]
+    assert bests == sorted(bests, reverse=True)  # truncation survival never loses the best
+    assert bests[-1] < bests[0]
+    for state in states:
+        resumed = _run(resume=state)
+        assert resumed.log == whole.log
+        assert resumed.evaluations == whole.evaluations
+        assert [list(ind) for ind in resumed.population] == [list(i) for i in whole.population]
+    assert [list(ind) for ind in _run().population] == [list(i) for i in whole.population]
