@@ -76,9 +76,15 @@ def _added_mass_coriolis(mass, nu, munk, entries, out):  # pragma: no cover - nu
 
 @njit(cache=True)
 def rhs(x, inputs, current, external, minv, m_rb, m_a, munk, entries, d_lin, d_quad, r_g, r_b,
-         weight, buoyancy, fin_a, fin_b, fin_c, limits, out):  # pragma: no cover - numba
+         weight, buoyancy, fin_a, fin_b, fin_c, limits, added,
+         out):  # pragma: no cover - numba
     """Time derivative of one state vector ``x`` (19,) into ``out``; returns the fin's
-    unclipped thrust demand [N]."""
+    unclipped thrust demand [N].
+
+    The added mass ``added`` (M_A) acts on the relative acceleration,
+    ``M_A nu_r' = M_A nu' - M_A [-w x R^T v_c, 0]`` for a current constant in NED (Fossen
+    2021, Sec. 10.3, the equations of motion in relative velocity); ``m_a``, its symmetric
+    part, forms C_A."""
     phi, theta, psi = x[9], x[10], x[11]
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
@@ -95,8 +101,10 @@ def rhs(x, inputs, current, external, minv, m_rb, m_a, munk, entries, d_lin, d_q
     rot[2, 2] = ct * cf
     nu = x[:6]
     nu_r = nu.copy()
+    flow = np.empty(3)  # the current in body axes, R^T v_c
     for i in range(3):
-        nu_r[i] -= rot[0, i] * current[0] + rot[1, i] * current[1] + rot[2, i] * current[2]
+        flow[i] = rot[0, i] * current[0] + rot[1, i] * current[1] + rot[2, i] * current[2]
+        nu_r[i] -= flow[i]
     fin = x[12:19]
     demand = 0.0
     moment = 0.0
@@ -135,6 +143,10 @@ def rhs(x, inputs, current, external, minv, m_rb, m_a, munk, entries, d_lin, d_q
     force[3] += g0 + b0
     force[4] += g1 + b1
     force[5] += g2 + b2
+    # M_A nu_r' = M_A nu' + M_A [w x R^T v_c, 0]: the second part moves to the right-hand side
+    w0, w1, w2 = _cross(nu[3], nu[4], nu[5], flow[0], flow[1], flow[2])
+    for i in range(6):
+        force[i] -= added[i, 0] * w0 + added[i, 1] * w1 + added[i, 2] * w2
     for i in range(6):
         acc = 0.0
         for j in range(6):

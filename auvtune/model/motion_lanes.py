@@ -61,7 +61,7 @@ BUFFER_ROWS = 57
 
 @njit(cache=True, error_model="numpy")  # no zero-division test: it stops vectorisation
 def rhs_lanes(b, minv, m_rb, m_a, munk, d_lin, d_quad, r_g, r_b, weight, buoyancy, fin_a,
-              fin_b, fin_c, limits):  # pragma: no cover - compiled by numba
+              fin_b, fin_c, limits, added):  # pragma: no cover - compiled by numba
     """:func:`rhs` for :data:`LANES` state vectors at once, in the buffer ``b``.
 
     ``b`` is one flat array of :data:`BUFFER_ROWS` rows of :data:`LANES` values (lane
@@ -142,6 +142,12 @@ def rhs_lanes(b, minv, m_rb, m_a, munk, d_lin, d_quad, r_g, r_b, weight, buoyanc
     minv52, minv53, minv54, minv55 = minv[5, 2], minv[5, 3], minv[5, 4], minv[5, 5]
     r_b0, r_b1, r_b2 = r_b[0], r_b[1], r_b[2]
     r_g0, r_g1, r_g2 = r_g[0], r_g[1], r_g[2]
+    added00, added01, added02 = added[0, 0], added[0, 1], added[0, 2]
+    added10, added11, added12 = added[1, 0], added[1, 1], added[1, 2]
+    added20, added21, added22 = added[2, 0], added[2, 1], added[2, 2]
+    added30, added31, added32 = added[3, 0], added[3, 1], added[3, 2]
+    added40, added41, added42 = added[4, 0], added[4, 1], added[4, 2]
+    added50, added51, added52 = added[5, 0], added[5, 1], added[5, 2]
     for j in range(LANES):
         cf, sf = b[TRIG * LANES + j], b[(TRIG + 1) * LANES + j]
         ct, st = b[(TRIG + 2) * LANES + j], b[(TRIG + 3) * LANES + j]
@@ -162,9 +168,12 @@ def rhs_lanes(b, minv, m_rb, m_a, munk, d_lin, d_quad, r_g, r_b, weight, buoyanc
         z3, z4, z5 = b[15 * LANES + j], b[16 * LANES + j], b[17 * LANES + j]
         z6 = b[18 * LANES + j]
         c_n = b[CURRENT * LANES + j]  # nu_r = nu - R^T v_c, v_c = [c_n, 0, 0]
-        r0 = n0 - (t00 * c_n + t10 * 0.0 + t20 * 0.0)
-        r1 = n1 - (t01 * c_n + t11 * 0.0 + t21 * 0.0)
-        r2 = n2 - (t02 * c_n + t12 * 0.0 + t22 * 0.0)
+        v0 = t00 * c_n + t10 * 0.0 + t20 * 0.0  # R^T v_c
+        v1 = t01 * c_n + t11 * 0.0 + t21 * 0.0
+        v2 = t02 * c_n + t12 * 0.0 + t22 * 0.0
+        r0 = n0 - v0
+        r1 = n1 - v1
+        r2 = n2 - v2
         r3, r4, r5 = n3, n4, n5
         demand = fin_c00 * z0 + fin_c01 * z1 + fin_c02 * z2 + fin_c03 * z3 + \
             fin_c04 * z4 + fin_c05 * z5 + fin_c06 * z6
@@ -235,6 +244,14 @@ def rhs_lanes(b, minv, m_rb, m_a, munk, d_lin, d_quad, r_g, r_b, weight, buoyanc
         f3 = f3 + (g0 + h0)
         f4 = f4 + (g1 + h1)
         f5 = f5 + (g2 + h2)
+        # the added mass on the relative acceleration: -M_A [w x R^T v_c, 0]
+        w0, w1, w2 = _cross(n3, n4, n5, v0, v1, v2)
+        f0 = f0 - (added00 * w0 + added01 * w1 + added02 * w2)
+        f1 = f1 - (added10 * w0 + added11 * w1 + added12 * w2)
+        f2 = f2 - (added20 * w0 + added21 * w1 + added22 * w2)
+        f3 = f3 - (added30 * w0 + added31 * w1 + added32 * w2)
+        f4 = f4 - (added40 * w0 + added41 * w1 + added42 * w2)
+        f5 = f5 - (added50 * w0 + added51 * w1 + added52 * w2)
         b[(DERIV + 0) * LANES + j] = minv00 * f0 + minv01 * f1 + minv02 * f2 + minv03 * f3 + \
             minv04 * f4 + minv05 * f5
         b[(DERIV + 1) * LANES + j] = minv10 * f0 + minv11 * f1 + minv12 * f2 + minv13 * f3 + \

@@ -2,14 +2,19 @@
 
 .. math::
 
-    M \\dot\\nu + C_{RB}(\\nu)\\nu + C_A(\\nu_r)\\nu_r - D_L \\nu_r - D_Q |\\nu_r| \\nu_r
-        - g(\\eta) = \\tau, \\qquad \\dot\\eta = J(\\eta)\\nu, \\qquad
+    M_{RB} \\dot\\nu + C_{RB}(\\nu)\\nu + M_A \\dot\\nu_r + C_A(\\nu_r)\\nu_r
+        - D_L \\nu_r - D_Q |\\nu_r| \\nu_r - g(\\eta) = \\tau, \\qquad
+    \\dot\\nu_r = \\dot\\nu + [\\omega \\times R^T v_c, 0], \\qquad
+    \\dot\\eta = J(\\eta)\\nu, \\qquad
     \\dot x_f = (A_f - B_f K) x_f + B_f N [F_{a,cmd}, \\tau_{a,cmd}]^T
 
 (Fossen 2011, *Handbook of Marine Craft Hydrodynamics and Motion Control*: Ch. 2
 kinematics, Ch. 3 rigid-body kinetics, Ch. 4 restoring forces, Ch. 6 added mass and its
 Coriolis matrix, Ch. 7 the underwater-vehicle model, Ch. 8 currents; SNAME signs: ``D_L``
-and ``D_Q`` hold the coefficients <= 0).
+and ``D_Q`` hold the coefficients <= 0). The added mass and its Coriolis forces act on the
+velocity relative to the water, as in the equations of motion in relative velocity (Fossen
+2021, 2nd ed., Sec. 10.3) for an irrotational current constant in NED: its body-axis
+components R^T v_c change as the vehicle turns, ``d/dt (R^T v_c) = -omega x R^T v_c``.
 
 Symbols
 -------
@@ -18,9 +23,9 @@ nu = [u, v, w, p, q, r] : body velocities [m/s, rad/s]; nu_r = nu - R^T v_c, the
 eta = [x, y, z, phi, theta, psi] : NED position [m] and Euler angles (zyx) [rad].
 x_f : the caudal fin's seven states (:mod:`auvtune.model.caudal`), closed by its
     pole-placement loop (Sec. 4.2.1) as in the linear loops.
-M = M_RB + M_A : rigid-body inertia about the body origin with the centre of gravity at
+M_RB, M_A : rigid-body inertia about the body origin with the centre of gravity at
     r_g (inertias I_x, I_y, I_z of the vehicle file taken about the origin, as the linear
-    models do) plus the added mass of the vehicle file.
+    models do) and the added mass of the vehicle file.
 C_RB, C_A : Coriolis-centripetal forces from the inertia (Sagatun & Fossen 1991; Fossen
     2011 Ch. 3, 6): ``[w x p1, w x p2 + v x p1]`` with ``p = M nu`` for C_RB, the
     skew-symmetric matrix form for C_A. C_A acting on nu_r gives the Munk moment by itself;
@@ -114,7 +119,8 @@ class NonlinearModel:
         """The arguments of the compiled right-hand side, in its order."""
         return (self.mass_inverse, self.rigid_mass, self.coriolis_added_mass, self.munk_factor,
                 MUNK_ENTRIES, self.linear_damping, self.quadratic_damping, self.r_g, self.r_b,
-                self.weight, self.buoyancy, self.fin_a, self.fin_b, self.fin_c, self.fin_limits)
+                self.weight, self.buoyancy, self.fin_a, self.fin_b, self.fin_c, self.fin_limits,
+                self.added_mass)
 
 
 def _skew(a: np.ndarray) -> np.ndarray:
