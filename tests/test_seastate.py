@@ -94,7 +94,27 @@ def test_wave_loads_follow_the_vehicle_and_decay_with_depth(vehicle):
     assert velocity.sea_wave_gain(w0, 40.0) == pytest.approx(expected * math.exp(-w0**2 / g * 40))
     pitch = build_loop(vehicle, "pitch")
     assert pitch.sea_wave_gain(w0, 0.0) == pytest.approx(
-        (h.mass - h.Z_wdot) * h.length**2 / 12 * w0**4 / g)
+        (h.mass - h.Z_wdot) * _spheroid_second_moment(h.length) * w0**4 / g, rel=1e-12)
+
+
+def _spheroid_second_moment(length):
+    """int x^2 dm / m over a prolate spheroid's length, by quadrature of its section area
+    pi r(x)^2, r = (D/2) sqrt(1 - (2x/L)^2) (the diameter cancels)."""
+    half = length / 2
+
+    def area(x):  # the section area in units of pi (D/2)^2
+        return 1.0 - (x / half) ** 2
+
+    second, _ = scipy.integrate.quad(lambda x: x**2 * area(x), -half, half, epsabs=0,
+                                     epsrel=1e-13)
+    mass, _ = scipy.integrate.quad(area, -half, half, epsabs=0, epsrel=1e-13)
+    return second / mass
+
+
+def test_pitch_wave_moment_is_the_spheroids_not_a_rods():
+    """The quadrature gives L^2 / 20, 3/5 of a uniform rod's L^2 / 12."""
+    assert _spheroid_second_moment(1.2) == pytest.approx(1.2**2 / 20, rel=1e-12)
+    assert _spheroid_second_moment(1.2) / (1.2**2 / 12) == pytest.approx(0.6, rel=1e-12)
 
 
 def test_cli_sea_state_options(run_cli, tmp_path):

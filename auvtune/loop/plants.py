@@ -42,6 +42,12 @@ __all__ = ["LOOPS", "PAPER_GAINS", "LoopPlant", "build_loop", "closed_loop_poles
 
 
 # Paper Eqs. 60-63, in the loops' actuator units (N or N*m per unit of output error).
+# int x^2 dm / (m L^2) along a prolate spheroid of length L about its centre: the section
+# area, hence the mass and the strip added mass (pi rho r(x)^2 per length), goes as
+# 1 - (2x/L)^2, so int x^2 dm = m (L/2)^2 / 5 = m L^2 / 20 (the a^2 part of the spheroid's
+# I_y = m (a^2 + b^2) / 5, Fossen 2021 Sec. 8.4.2); a uniform rod would give 1/12
+SPHEROID_LENGTH_MOMENT = 1.0 / 20.0
+
 PAPER_GAINS = {
     ("velocity", False): PIDGains(2.8879, 3.0501, 10.0419),  # Eq. 60, no disturbance
     ("velocity", True): PIDGains(5.789, 0.161, 17.516),  # Eq. 61, ocean current
@@ -75,7 +81,8 @@ class LoopPlant:
         The mass that turns the waves' orbital acceleration into the disturbance
         (``--wave-form sea-state``, :meth:`sea_wave_gain`): velocity ``(m - X_udot) / -X_u``
         [s] (a surge force as an equivalent current), roll the dorsal fin's added mass times
-        its lever arm about the hull axis [kg*m], pitch ``(m - Z_wdot) L^2 / 12`` [kg*m^2].
+        its lever arm about the hull axis [kg*m], pitch ``(m - Z_wdot) L^2 / 20`` [kg*m^2]
+        (:data:`SPHEROID_LENGTH_MOMENT`).
     wave_slope : int
         1 if the load comes from the acceleration's gradient along the hull (pitch), else 0.
     gravity : float
@@ -113,7 +120,8 @@ class LoopPlant:
         e^(-k z)`` at depth z, ``k = omega0^2 / g``: as a Froude-Krylov plus added-mass
         (Morison inertia) force ``(m - X_udot) omega0^2 e^(-kz) eta`` in surge (head seas);
         in pitch, the acceleration varies along the hull by ``k x`` (long-wave expansion)
-        and its moment about the centre is ``(m - Z_wdot) k L^2 / 12 omega0^2 e^(-kz) eta``;
+        and its moment about the centre, with the inertia distributed as the spheroid's
+        sections, is ``(m - Z_wdot) k L^2 / 20 omega0^2 e^(-kz) eta``;
         in roll (beam seas), an axisymmetric hull feels none, and the dorsal fin's sway
         added mass ``pi rho a^2 s`` at its lever arm does.
         """
@@ -186,7 +194,7 @@ def build_loop(vehicle: Vehicle, loop: str, placement: PolePlacement | None = No
         parts = [pectoral_fin(vehicle)]
         names = ("tau_M", "M_wave", "theta")
         limit, gain = vehicle.pectoral_fin.max_moment, vehicle.hull.wave_pitch_gain
-        inertia, slope = (h.mass - h.Z_wdot) * h.length**2 / 12, 1
+        inertia, slope = (h.mass - h.Z_wdot) * h.length**2 * SPHEROID_LENGTH_MOMENT, 1
         units = {"tau_M": "N*m", "theta": "rad", "M_wave": "N*m"}
     else:
         raise ConfigError(f"unknown loop {loop!r}: expected one of {', '.join(LOOPS)}")
