@@ -16,6 +16,8 @@ import math
 import numpy as np
 from numba import njit
 
+from auvtune.model.hull_flow import hull_flow_forces
+
 __all__ = ["MUNK_ENTRIES", "rhs"]
 
 
@@ -76,7 +78,7 @@ def _added_mass_coriolis(mass, nu, munk, entries, out):  # pragma: no cover - nu
 
 @njit(cache=True)
 def rhs(x, inputs, current, external, minv, m_rb, m_a, munk, entries, d_lin, d_quad, r_g, r_b,
-         weight, buoyancy, fin_a, fin_b, fin_c, limits, added,
+         weight, buoyancy, fin_a, fin_b, fin_c, limits, added, lift, strips,
          out):  # pragma: no cover - numba
     """Time derivative of one state vector ``x`` (19,) into ``out``; returns the fin's
     unclipped thrust demand [N].
@@ -84,7 +86,8 @@ def rhs(x, inputs, current, external, minv, m_rb, m_a, munk, entries, d_lin, d_q
     The added mass ``added`` (M_A) acts on the relative acceleration,
     ``M_A nu_r' = M_A nu' - M_A [-w x R^T v_c, 0]`` for a current constant in NED (Fossen
     2021, Sec. 10.3, the equations of motion in relative velocity); ``m_a``, its symmetric
-    part, forms C_A."""
+    part, forms C_A. ``lift`` and ``strips`` add the hull's lift and strip cross-flow drag
+    (:mod:`auvtune.model.hull_flow`) when either is non-empty."""
     phi, theta, psi = x[9], x[10], x[11]
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
@@ -152,6 +155,13 @@ def rhs(x, inputs, current, external, minv, m_rb, m_a, munk, entries, d_lin, d_q
         for j in range(6):
             acc += minv[i, j] * force[j]
         out[i] = acc
+    if strips.shape[0] > 0 or lift[0] != 0.0 or lift[1] != 0.0:
+        # the hull's lift and strip drag, their rate added as rhs_lanes adds it
+        hx, hy, hz, hm, hn = hull_flow_forces(nu_r[0], nu_r[1], nu_r[2], nu_r[4], nu_r[5],
+                                              lift, strips)
+        for i in range(6):
+            out[i] += minv[i, 0] * hx + minv[i, 1] * hy + minv[i, 2] * hz + \
+                minv[i, 4] * hm + minv[i, 5] * hn
     for i in range(3):  # position rate, R nu_1
         out[6 + i] = rot[i, 0] * nu[0] + rot[i, 1] * nu[1] + rot[i, 2] * nu[2]
     p, q, r = nu[3], nu[4], nu[5]  # Euler-angle rates, T(Theta) nu_2 (Fossen 2011 Ch. 2)

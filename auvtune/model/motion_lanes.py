@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from auvtune.model.hull_flow import hull_flow_forces
 from auvtune.model.motion import _cross
 
 __all__ = ["BUFFER_ROWS", "CURRENT", "DERIV", "EXTERNAL", "INPUTS", "LANES", "rhs_lanes",
@@ -54,14 +55,15 @@ LANES = 16  # lanes of rhs_lanes (a compile-time constant: the offsets below are
 DERIV = 19  # rows 0-18 hold the state the right-hand side is evaluated at, 19-37 its rate,
 INPUTS = 38  # 38-43 the inputs (INPUTS), 44-49 the external forces, 50 the current's north
 EXTERNAL = 44  # component [m/s] (the only one the loops use), 51-56 the sines and cosines of
-CURRENT = 50  # the Euler angles (scratch)
+CURRENT = 50  # the Euler angles (scratch), 57-59 the relative velocity u_r, v_r, w_r (scratch)
 TRIG = 51
-BUFFER_ROWS = 57
+RELATIVE = 57
+BUFFER_ROWS = 60
 
 
 @njit(cache=True, error_model="numpy")  # no zero-division test: it stops vectorisation
 def rhs_lanes(b, minv, m_rb, m_a, munk, d_lin, d_quad, r_g, r_b, weight, buoyancy, fin_a,
-              fin_b, fin_c, limits, added):  # pragma: no cover - compiled by numba
+              fin_b, fin_c, limits, added, lift, strips):  # pragma: no cover - compiled by numba
     """:func:`rhs` for :data:`LANES` state vectors at once, in the buffer ``b``.
 
     ``b`` is one flat array of :data:`BUFFER_ROWS` rows of :data:`LANES` values (lane
@@ -72,7 +74,8 @@ def rhs_lanes(b, minv, m_rb, m_a, munk, d_lin, d_quad, r_g, r_b, weight, buoyanc
     every sum, are :func:`auvtune.model.motion.rhs`'s, written out in scalars (the Munk
     entries of C_A are :data:`auvtune.model.motion.MUNK_ENTRIES`); the sines and cosines
     are :func:`sin_cos`'s (libm's are scalar calls), within 2 ulp of libm's. A lane's
-    result does not depend on the other lanes.
+    result does not depend on the other lanes. The hull's lift and strip drag, if on, are
+    added after the vector loop (:func:`_add_hull_flow`).
     """
     for j in range(LANES):
         for k in range(3):
@@ -175,6 +178,9 @@ def rhs_lanes(b, minv, m_rb, m_a, munk, d_lin, d_quad, r_g, r_b, weight, buoyanc
         r1 = n1 - v1
         r2 = n2 - v2
         r3, r4, r5 = n3, n4, n5
+        b[RELATIVE * LANES + j] = r0
+        b[(RELATIVE + 1) * LANES + j] = r1
+        b[(RELATIVE + 2) * LANES + j] = r2
         demand = fin_c00 * z0 + fin_c01 * z1 + fin_c02 * z2 + fin_c03 * z3 + \
             fin_c04 * z4 + fin_c05 * z5 + fin_c06 * z6
         moment = fin_c10 * z0 + fin_c11 * z1 + fin_c12 * z2 + fin_c13 * z3 + \
@@ -294,4 +300,19 @@ def rhs_lanes(b, minv, m_rb, m_a, munk, d_lin, d_quad, r_g, r_b, weight, buoyanc
         b[(DERIV + 18) * LANES + j] = fin_b60 * u0 + fin_b61 * u1 + fin_a60 * z0 + fin_a61 * z1 + \
             fin_a62 * z2 + fin_a63 * z3 + fin_a64 * z4 + fin_a65 * z5 + \
             fin_a66 * z6
+    if strips.shape[0] > 0 or lift[0] != 0.0 or lift[1] != 0.0:
+        _add_hull_flow(b, minv, lift, strips)
 
+
+@njit(cache=True, error_model="numpy")
+def _add_hull_flow(b, minv, lift, strips):  # pragma: no cover - compiled by numba
+    """Add M^-1 of the hull's lift and strip drag (:mod:`auvtune.model.hull_flow`) to the
+    rates, lane by lane (scalar calls: outside the vector loop of :func:`rhs_lanes`), in the
+    order of :func:`auvtune.model.motion.rhs`."""
+    for j in range(LANES):
+        hx, hy, hz, hm, hn = hull_flow_forces(
+            b[RELATIVE * LANES + j], b[(RELATIVE + 1) * LANES + j],
+            b[(RELATIVE + 2) * LANES + j], b[4 * LANES + j], b[5 * LANES + j], lift, strips)
+        for i in range(6):
+            b[(DERIV + i) * LANES + j] += minv[i, 0] * hx + minv[i, 1] * hy + \
+                minv[i, 2] * hz + minv[i, 4] * hm + minv[i, 5] * hn

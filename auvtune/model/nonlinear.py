@@ -47,7 +47,7 @@ is its Python entry.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize
@@ -55,6 +55,7 @@ import scipy.optimize
 from auvtune.errors import ModelError, exact
 from auvtune.model.caudal import CAUDAL_STATES, PolePlacement, stabilised_caudal_fin
 from auvtune.model.hull import fin_lift_terms
+from auvtune.model.hull_flow import body_lift_coefficients, cross_flow_strips
 from auvtune.model.motion import MUNK_ENTRIES, rhs
 from auvtune.model.vehicle import Vehicle
 
@@ -96,6 +97,11 @@ class NonlinearModel:
         ``[min_thrust, max_thrust, -max_roll_moment, max_roll_moment]`` [N, N, N*m, N*m].
     cruise_speed : float
         U [m/s], the speed the fin model and the linear loops are built at.
+    body_lift : (2,) ndarray
+        The hull's lift and induced-drag coefficients [kg/m] (zeros: off).
+    strips : (n, 2) ndarray
+        The cross-flow strips' centroids [m] and weights [kg/m^2] (none: off; their drag then
+        replaces the quadratic sway, heave, pitch and yaw damping).
     """
 
     rigid_mass: np.ndarray
@@ -114,13 +120,15 @@ class NonlinearModel:
     fin_c: np.ndarray
     fin_limits: np.ndarray
     cruise_speed: float
+    body_lift: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    strips: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     def arrays(self) -> tuple:
         """The arguments of the compiled right-hand side, in its order."""
         return (self.mass_inverse, self.rigid_mass, self.coriolis_added_mass, self.munk_factor,
                 MUNK_ENTRIES, self.linear_damping, self.quadratic_damping, self.r_g, self.r_b,
                 self.weight, self.buoyancy, self.fin_a, self.fin_b, self.fin_c, self.fin_limits,
-                self.added_mass)
+                self.added_mass, self.body_lift, self.strips)
 
 
 def _skew(a: np.ndarray) -> np.ndarray:
@@ -183,6 +191,9 @@ def nonlinear_model(vehicle: Vehicle, placement: PolePlacement | None = None) ->
         damping[row, col] += lift[name]
     quadratic = np.array([h.X_u_abs_u, h.Y_v_abs_v, h.Z_w_abs_w, h.K_p_abs_p, h.M_q_abs_q,
                           h.N_r_abs_r])
+    strips = cross_flow_strips(vehicle)
+    if strips.size:  # the strips' drag replaces the hull's diagonal cross-flow terms
+        quadratic[[1, 2, 4, 5]] = 0.0
     fin = stabilised_caudal_fin(vehicle, placement)
     c = vehicle.caudal_fin
     return NonlinearModel(
@@ -203,6 +214,8 @@ def nonlinear_model(vehicle: Vehicle, placement: PolePlacement | None = None) ->
         fin_limits=np.array([c.min_thrust, c.max_thrust, -c.max_roll_moment,
                              c.max_roll_moment]),
         cruise_speed=speed,
+        body_lift=body_lift_coefficients(vehicle),
+        strips=strips,
     )
 
 

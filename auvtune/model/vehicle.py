@@ -41,18 +41,8 @@ from auvtune.model.vehicle_rules import (
     check_value,
 )
 
-__all__ = [
-    "Vehicle",
-    "Environment",
-    "Hull",
-    "CaudalFin",
-    "PectoralFin",
-    "DorsalFin",
-    "Theodorsen",
-    "Sensors",
-    "default_vehicle_path",
-    "load_vehicle",
-]
+__all__ = ["Vehicle", "Environment", "Hull", "CaudalFin", "PectoralFin", "DorsalFin",
+           "Theodorsen", "Sensors", "default_vehicle_path", "load_vehicle"]
 
 
 def _coef(unit: str, rule: str = ANY, limits: tuple[float, float] | None = None, *,
@@ -138,6 +128,14 @@ class Hull:
     munk: bool = field(default=False, metadata={"unit": "-", "rule": "flag", "limits": None})
     # optional: add the pectoral and dorsal fins' lift as damping and restoring terms
     fin_lift: bool = field(default=False, metadata={"unit": "-", "rule": "flag", "limits": None})
+    # optional, nonlinear model only: the hull's lift (Fossen's forceLiftDrag, planform area
+    # and Oswald efficiency) and its cross-flow drag by strips (section drag coefficient)
+    body_lift: bool = field(default=False, metadata={"unit": "-", "rule": "flag", "limits": None})
+    body_lift_area: float = _coef("m^2", NONNEGATIVE, default=0.0)
+    body_lift_efficiency: float = _coef("-", POSITIVE, (0.1, 1.0), default=0.7)
+    cross_flow_strips: bool = field(default=False, metadata={"unit": "-", "rule": "flag",
+                                                             "limits": None})
+    cross_flow_drag_coefficient: float = _coef("-", NONNEGATIVE, (0.0, 3.0), default=0.0)
 
 
 @dataclass(frozen=True)

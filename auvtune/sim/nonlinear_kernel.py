@@ -35,7 +35,7 @@ def _step_block(x0, held, command_index, output_index, wave_index, bias, operati
                 first_row):  # pragma: no cover - compiled by numba
     """Step the NL_LANES rows of one block through the horizon; see :func:`_nonlinear_blocks`."""
     (minv, m_rb, m_a, munk, d_lin, d_quad, r_g, r_b, weight, buoyancy, fin_a, fin_b, fin_c,
-     limits, added) = model
+     limits, added, lift, strips) = model
     lanes = NL_LANES
     n = x0.size
     size = n * lanes
@@ -126,22 +126,22 @@ def _step_block(x0, held, command_index, output_index, wave_index, bias, operati
             for i in range(size):
                 b[i] = x[i]
             rhs_lanes(b, minv, m_rb, m_a, munk, d_lin, d_quad, r_g, r_b, weight, buoyancy,
-                      fin_a, fin_b, fin_c, limits, added)
+                      fin_a, fin_b, fin_c, limits, added, lift, strips)
             for i in range(size):
                 k1[i] = b[rate + i]
                 b[i] = x[i] + 0.5 * h * k1[i]
             rhs_lanes(b, minv, m_rb, m_a, munk, d_lin, d_quad, r_g, r_b, weight, buoyancy,
-                      fin_a, fin_b, fin_c, limits, added)
+                      fin_a, fin_b, fin_c, limits, added, lift, strips)
             for i in range(size):
                 k2[i] = b[rate + i]
                 b[i] = x[i] + 0.5 * h * k2[i]
             rhs_lanes(b, minv, m_rb, m_a, munk, d_lin, d_quad, r_g, r_b, weight, buoyancy,
-                      fin_a, fin_b, fin_c, limits, added)
+                      fin_a, fin_b, fin_c, limits, added, lift, strips)
             for i in range(size):
                 k3[i] = b[rate + i]
                 b[i] = x[i] + h * k3[i]
             rhs_lanes(b, minv, m_rb, m_a, munk, d_lin, d_quad, r_g, r_b, weight, buoyancy,
-                      fin_a, fin_b, fin_c, limits, added)
+                      fin_a, fin_b, fin_c, limits, added, lift, strips)
             for i in range(size):
                 k4[i] = b[rate + i]
                 x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])

@@ -27,8 +27,8 @@ def _closed_loop(x0, held, command_index, output_index, wave_index, bias, operat
                  kdn, decay, dt, substeps, limit, saturate, setpoint_weight, on_measurement,
                  noise, noisy, reference, current, wave, n_scen, bound, minv,
                  m_rb, m_a, munk, entries, d_lin, d_quad, r_g, r_b, weight, buoyancy,
-                 fin_a, fin_b, fin_c, limits, added, outputs, controls, thrust, moment, roll, pitch,
-                 diverged):  # pragma: no cover - compiled by numba
+                 fin_a, fin_b, fin_c, limits, added, lift, strips, outputs, controls, thrust,
+                 moment, roll, pitch, diverged):  # pragma: no cover - compiled by numba
     """Sampled PID on the nonlinear plant, RK4 between samples; row = cand * n_scen + s.
 
     The controller is the linear kernel's (:func:`auvtune.sim.kernel._step_block`), step for
@@ -98,19 +98,23 @@ def _closed_loop(x0, held, command_index, output_index, wave_index, bias, operat
             pitch[row, k] = x[10]
             for _ in range(substeps):
                 rhs(x, inputs, vc, ext, minv, m_rb, m_a, munk, entries, d_lin, d_quad, r_g,
-                    r_b, weight, buoyancy, fin_a, fin_b, fin_c, limits, added, k1)
+                    r_b, weight, buoyancy, fin_a, fin_b, fin_c, limits, added, lift,
+                    strips, k1)
                 for i in range(n):
                     stage[i] = x[i] + 0.5 * h * k1[i]
                 rhs(stage, inputs, vc, ext, minv, m_rb, m_a, munk, entries, d_lin, d_quad,
-                    r_g, r_b, weight, buoyancy, fin_a, fin_b, fin_c, limits, added, k2)
+                    r_g, r_b, weight, buoyancy, fin_a, fin_b, fin_c, limits, added, lift,
+                    strips, k2)
                 for i in range(n):
                     stage[i] = x[i] + 0.5 * h * k2[i]
                 rhs(stage, inputs, vc, ext, minv, m_rb, m_a, munk, entries, d_lin, d_quad,
-                    r_g, r_b, weight, buoyancy, fin_a, fin_b, fin_c, limits, added, k3)
+                    r_g, r_b, weight, buoyancy, fin_a, fin_b, fin_c, limits, added, lift,
+                    strips, k3)
                 for i in range(n):
                     stage[i] = x[i] + h * k3[i]
                 rhs(stage, inputs, vc, ext, minv, m_rb, m_a, munk, entries, d_lin, d_quad,
-                    r_g, r_b, weight, buoyancy, fin_a, fin_b, fin_c, limits, added, k4)
+                    r_g, r_b, weight, buoyancy, fin_a, fin_b, fin_c, limits, added, lift,
+                    strips, k4)
                 for i in range(n):
                     x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
