@@ -39,6 +39,9 @@ Damping: the linear coefficients of the vehicle file plus the quadratic ones
 (``X_u_abs_u`` ...). In surge the two are split so that the drag at cruise speed U is the
 linear model's: ``X(u_r) = (X_u - X_u|u| U) u_r + X_u|u| |u_r| u_r`` (so ``X(U) = X_u U``);
 the other axes are at rest at the cruise trim, where the quadratic terms have zero slope.
+Options of the vehicle file (off in the shipped one): ``hull.body_lift`` adds the hull's lift
+and ``hull.cross_flow_strips`` replaces the diagonal sway, heave, pitch and yaw drag by the
+spheroid's strips (:mod:`auvtune.model.hull_flow`).
 
 The state vector is :data:`STATES` (19), the inputs :data:`INPUTS` (6). The right-hand side
 is compiled (numba) for one state vector in :mod:`auvtune.model.motion`; :func:`derivatives`
