@@ -2,14 +2,19 @@
 
 .. math::
 
-    M \\dot\\nu + C_{RB}(\\nu)\\nu + C_A(\\nu_r)\\nu_r - D_L \\nu_r - D_Q |\\nu_r| \\nu_r
-        - g(\\eta) = \\tau, \\qquad \\dot\\eta = J(\\eta)\\nu, \\qquad
+    M_{RB} \\dot\\nu + C_{RB}(\\nu)\\nu + M_A \\dot\\nu_r + C_A(\\nu_r)\\nu_r
+        - D_L \\nu_r - D_Q |\\nu_r| \\nu_r - g(\\eta) = \\tau, \\qquad
+    \\dot\\nu_r = \\dot\\nu + [\\omega \\times R^T v_c, 0], \\qquad
+    \\dot\\eta = J(\\eta)\\nu, \\qquad
     \\dot x_f = (A_f - B_f K) x_f + B_f N [F_{a,cmd}, \\tau_{a,cmd}]^T
 
 (Fossen 2011, *Handbook of Marine Craft Hydrodynamics and Motion Control*: Ch. 2
 kinematics, Ch. 3 rigid-body kinetics, Ch. 4 restoring forces, Ch. 6 added mass and its
 Coriolis matrix, Ch. 7 the underwater-vehicle model, Ch. 8 currents; SNAME signs: ``D_L``
-and ``D_Q`` hold the coefficients <= 0).
+and ``D_Q`` hold the coefficients <= 0). The added mass and its Coriolis forces act on the
+velocity relative to the water, as in the equations of motion in relative velocity (Fossen
+2021, 2nd ed., Sec. 10.3) for an irrotational current constant in NED: its body-axis
+components R^T v_c change as the vehicle turns, ``d/dt (R^T v_c) = -omega x R^T v_c``.
 
 Symbols
 -------
@@ -18,9 +23,9 @@ nu = [u, v, w, p, q, r] : body velocities [m/s, rad/s]; nu_r = nu - R^T v_c, the
 eta = [x, y, z, phi, theta, psi] : NED position [m] and Euler angles (zyx) [rad].
 x_f : the caudal fin's seven states (:mod:`auvtune.model.caudal`), closed by its
     pole-placement loop (Sec. 4.2.1) as in the linear loops.
-M = M_RB + M_A : rigid-body inertia about the body origin with the centre of gravity at
+M_RB, M_A : rigid-body inertia about the body origin with the centre of gravity at
     r_g (inertias I_x, I_y, I_z of the vehicle file taken about the origin, as the linear
-    models do) plus the added mass of the vehicle file.
+    models do) and the added mass of the vehicle file.
 C_RB, C_A : Coriolis-centripetal forces from the inertia (Sagatun & Fossen 1991; Fossen
     2011 Ch. 3, 6): ``[w x p1, w x p2 + v x p1]`` with ``p = M nu`` for C_RB, the
     skew-symmetric matrix form for C_A. C_A acting on nu_r gives the Munk moment by itself;
@@ -34,6 +39,9 @@ Damping: the linear coefficients of the vehicle file plus the quadratic ones
 (``X_u_abs_u`` ...). In surge the two are split so that the drag at cruise speed U is the
 linear model's: ``X(u_r) = (X_u - X_u|u| U) u_r + X_u|u| |u_r| u_r`` (so ``X(U) = X_u U``);
 the other axes are at rest at the cruise trim, where the quadratic terms have zero slope.
+Options of the vehicle file (off in the shipped one): ``hull.body_lift`` adds the hull's lift
+and ``hull.cross_flow_strips`` replaces the diagonal sway, heave, pitch and yaw drag by the
+spheroid's strips (:mod:`auvtune.model.hull_flow`).
 
 The state vector is :data:`STATES` (19), the inputs :data:`INPUTS` (6). The right-hand side
 is compiled (numba) for one state vector in :mod:`auvtune.model.motion`; :func:`derivatives`
@@ -42,7 +50,7 @@ is its Python entry.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.optimize
@@ -50,6 +58,7 @@ import scipy.optimize
 from auvtune.errors import ModelError, exact
 from auvtune.model.caudal import CAUDAL_STATES, PolePlacement, stabilised_caudal_fin
 from auvtune.model.hull import fin_lift_terms
+from auvtune.model.hull_flow import body_lift_coefficients, cross_flow_strips
 from auvtune.model.motion import MUNK_ENTRIES, rhs
 from auvtune.model.vehicle import Vehicle
 
@@ -91,6 +100,11 @@ class NonlinearModel:
         ``[min_thrust, max_thrust, -max_roll_moment, max_roll_moment]`` [N, N, N*m, N*m].
     cruise_speed : float
         U [m/s], the speed the fin model and the linear loops are built at.
+    body_lift : (2,) ndarray
+        The hull's lift and induced-drag coefficients [kg/m] (zeros: off).
+    strips : (n, 2) ndarray
+        The cross-flow strips' centroids [m] and weights [kg/m^2] (none: off; their drag then
+        replaces the quadratic sway, heave, pitch and yaw damping).
     """
 
     rigid_mass: np.ndarray
@@ -109,12 +123,15 @@ class NonlinearModel:
     fin_c: np.ndarray
     fin_limits: np.ndarray
     cruise_speed: float
+    body_lift: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    strips: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     def arrays(self) -> tuple:
         """The arguments of the compiled right-hand side, in its order."""
         return (self.mass_inverse, self.rigid_mass, self.coriolis_added_mass, self.munk_factor,
                 MUNK_ENTRIES, self.linear_damping, self.quadratic_damping, self.r_g, self.r_b,
-                self.weight, self.buoyancy, self.fin_a, self.fin_b, self.fin_c, self.fin_limits)
+                self.weight, self.buoyancy, self.fin_a, self.fin_b, self.fin_c, self.fin_limits,
+                self.added_mass, self.body_lift, self.strips)
 
 
 def _skew(a: np.ndarray) -> np.ndarray:
@@ -177,6 +194,9 @@ def nonlinear_model(vehicle: Vehicle, placement: PolePlacement | None = None) ->
         damping[row, col] += lift[name]
     quadratic = np.array([h.X_u_abs_u, h.Y_v_abs_v, h.Z_w_abs_w, h.K_p_abs_p, h.M_q_abs_q,
                           h.N_r_abs_r])
+    strips = cross_flow_strips(vehicle)
+    if strips.size:  # the strips' drag replaces the hull's diagonal cross-flow terms
+        quadratic[[1, 2, 4, 5]] = 0.0
     fin = stabilised_caudal_fin(vehicle, placement)
     c = vehicle.caudal_fin
     return NonlinearModel(
@@ -197,6 +217,8 @@ def nonlinear_model(vehicle: Vehicle, placement: PolePlacement | None = None) ->
         fin_limits=np.array([c.min_thrust, c.max_thrust, -c.max_roll_moment,
                              c.max_roll_moment]),
         cruise_speed=speed,
+        body_lift=body_lift_coefficients(vehicle),
+        strips=strips,
     )
 
 
