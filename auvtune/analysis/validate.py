@@ -196,7 +196,8 @@ def compare_loops(settings, gain_sets: dict[str, PIDGains], *, vehicle=None,
     model = nonlinear_model(vehicle, placement)
     force_per_disturbance = -vehicle.hull.X_u if loop.name == "velocity" else 1.0
     scenarios = nonlinear_scenarios(loop, settings, vehicle.environment.cruise_speed,
-                                    force_per_disturbance)
+                                    force_per_disturbance,
+                                    settings.noise_std(vehicle.sensors.of_loop(loop.name)))
     linear = scenarios.linear
     matrix = np.array([gain_sets[s].as_array() for s in sources])
     dt = settings.scenario.dt

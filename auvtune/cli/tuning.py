@@ -71,6 +71,7 @@ def tune_command(
     inner: o.Inner = D.inner,
     plant: o.Plant = D.plant,
     max_ms: o.MaxMs = D.max_ms,
+    max_ms_roll: o.MaxMsRoll = D.max_ms_roll,
     min_gm: o.MinGm = D.min_gm,
     min_pm: o.MinPm = D.min_pm,
     max_mt: o.MaxMt = D.max_mt,

@@ -116,6 +116,11 @@ class ConstraintSettings(Section):
                                  "constraint.", flag="--no-constraints")
     max_ms: Number(1, low_open=True) | None = option(
         2.0, "Constraint: sensitivity peak Ms = max|S| of the sampled loop.")
+    max_ms_roll: Number(1, low_open=True) | None = option(
+        1.8, "Constraint on the roll loop as flown: Ms at most this too (the smaller bound "
+             "holds; not with --idealised). Roll's Ms grows most with the model's errors "
+             "(pivot offset, z_gb): on vehicles at +-10 % its 95th percentile is 1.18 times "
+             "the nominal, so 1.8 keeps Ms <= 2.2 on 95 % of them (docs/model.md).")
     min_gm: Number(0, low_open=True, unit="dB") | None = option(
         None, "Constraint: least gain margin [dB] of the sampled loop.", unit="dB")
     min_pm: Number(0, 180, low_open=True, high_open=True, unit="deg") | None = option(

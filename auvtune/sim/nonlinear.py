@@ -92,8 +92,13 @@ class NonlinearBatch:
 
 
 def nonlinear_scenarios(loop: LoopPlant, settings: RunSettings, cruise_speed: float,
-                        force_per_disturbance: float) -> NonlinearScenarios:
+                        force_per_disturbance: float,
+                        noise_std: float | None = None) -> NonlinearScenarios:
     """The run's scenarios (same seed, same order) with current and waves kept apart.
+
+    ``noise_std`` [m/s or rad] is the run's sensor noise (the linear scenarios' record, so
+    both loops measure the same noise); ``None``: ``--sensor-noise`` alone, as
+    :func:`auvtune.sim.scenarios.build_scenarios`.
 
     ``force_per_disturbance`` turns the linear loop's wave disturbance into the nonlinear
     model's force or moment: ``-X_u`` [N*s/m] for the velocity loop, whose waves enter as an
@@ -107,7 +112,8 @@ def nonlinear_scenarios(loop: LoopPlant, settings: RunSettings, cruise_speed: fl
         If current and waves do not add up to the linear scenarios' disturbance.
     """
     spec = settings.scenario
-    linear = build_scenarios(loop, spec, cruise_speed, np.random.default_rng(settings.seed))
+    linear = build_scenarios(loop, spec, cruise_speed, np.random.default_rng(settings.seed),
+                             noise_std=noise_std)
     time = linear.time
     rng = np.random.default_rng(settings.seed)  # build_scenarios draws only the waves
     currents = [current_step(time, speed, spec.current_time) for speed in spec.currents]
@@ -294,7 +300,8 @@ def nonlinear_evaluation(vehicle: Vehicle, loop: LoopPlant,
     model = nonlinear_model(vehicle, inner_feedback(vehicle, settings.inner_loop))
     force_per_disturbance = -vehicle.hull.X_u if loop.name == "velocity" else 1.0
     scenarios = nonlinear_scenarios(loop, settings, vehicle.environment.cruise_speed,
-                                    force_per_disturbance)
+                                    force_per_disturbance,
+                                    settings.noise_std(vehicle.sensors.of_loop(loop.name)))
     options = controller_options(settings, loop)
     substeps = substeps_for(model, settings.scenario.dt)
 

@@ -85,21 +85,25 @@ def make_evaluator(model: DiscreteLoop | list[DiscreteLoop], scenarios: Scenario
 
 
 def constraints_of(limits: ConstraintSettings, model: DiscreteLoop | None = None,
-                   noise_std: float = 0.0) -> Constraints:
+                   noise_std: float = 0.0, flown_loop: str | None = None) -> Constraints:
     """The constraints of :mod:`auvtune.tuning.constraints` that the settings set.
 
     The deployability limits need the sampled loop ``model``: the delay margin at least
     ``min_delay_margin`` times its latency (none without latency), the command's RMS from
     sensor noise of std ``noise_std`` at most ``max_noise_rms`` of its range (none without
-    noise).
+    noise). ``flown_loop`` names the loop tuned as flown (``None`` when idealised): the roll
+    loop's Ms is then also bounded by ``max_ms_roll``.
     """
     delay = noise = None
+    max_ms = limits.max_ms
+    if flown_loop == "roll" and limits.max_ms_roll is not None:
+        max_ms = limits.max_ms_roll if max_ms is None else min(max_ms, limits.max_ms_roll)
     if model is not None and limits.min_delay_margin is not None and model.latency:
         delay = limits.min_delay_margin * model.latency * model.dt
     if model is not None and limits.max_noise_rms is not None and noise_std > 0:
         low, high = model.bounds
         noise = limits.max_noise_rms * (high - low) / noise_std
-    return Constraints(enabled=limits.enabled, max_ms=limits.max_ms, max_mt=limits.max_mt,
+    return Constraints(enabled=limits.enabled, max_ms=max_ms, max_mt=limits.max_mt,
                        min_gm_db=limits.min_gm, min_pm_deg=limits.min_pm,
                        max_recovery_s=limits.max_recovery, min_delay_margin_s=delay,
                        max_noise_gain=noise)
@@ -274,7 +278,8 @@ def tuning_problem(vehicle: Vehicle, settings: RunSettings) -> TuningProblem:
     paper = loop.paper_gains(disturbed)
     bounds = (np.array(settings.bounds, dtype=float) if settings.bounds is not None
               else default_bounds(baseline, paper))
-    constraints = constraints_of(settings.constraints, model, scenarios.noise_std)
+    constraints = constraints_of(settings.constraints, model, scenarios.noise_std,
+                                 None if settings.idealised else loop.name)
     return TuningProblem(loop=loop, model=model, scenarios=scenarios, evaluate=evaluate,
                          fitness=make_fitness(model, settings, evaluate, constraints),
                          baseline=baseline, paper=paper, gene_map=GeneMap(bounds),
