@@ -82,3 +82,35 @@ def test_default_gains_hold_on_perturbed_vehicles(tmp_path, args):
     assert len(ga) == 200
     assert ga["stable"].mean() >= 0.99
     assert np.mean(ga["ms"] <= 2.2) >= 0.95
+
+
+def test_the_joint_loop_is_flown_by_default_and_one_loop_is_the_single_loop_kernel(vehicle):
+    """Joint tuning as flown: the LQR inner loop, one sample of latency, the fin's thrust
+    range [0, 127] N. With the other loop open the joint kernel is the single-loop kernel
+    (an independent implementation: its own delay line in auvtune.loop.discrete, its own
+    per-side clamping) on the same loop as flown, so latency and asymmetric limits reach
+    the joint loop exactly; --idealised gives the paper's loop (no delay states)."""
+    from auvtune.runs.joint import joint_settings
+    from auvtune.sim.simulate import simulate_batch
+    from auvtune.tuning.joint import as_the_joint_kernel_steps, joint_problem
+
+    options = {"current": "0.5-3", "current_levels": 2, "current_time": 10.0,
+               "horizon": 20.0, "population": 4, "generations": 1}
+    flown = joint_problem(vehicle, joint_settings("velocity,roll", options))
+    paper = joint_problem(vehicle, joint_settings("velocity,roll",
+                                                  {**options, "idealised": True}))
+    assert flown.singles[0].model.bounds == pytest.approx((0.0, 127.0), abs=0.5)
+    assert flown.model.ad.shape[0] > paper.model.ad.shape[0]  # the inner loop, the delay
+    for i, single in enumerate(flown.singles):
+        assert single.model.latency == 1
+        gains = np.zeros((2, 6))
+        gains[:, 3 * i:3 * i + 3] = [[30.0, 5.0, 8.0], [400.0, 60.0, 40.0]]
+        settings = as_the_joint_kernel_steps((flown.settings.velocity,
+                                              flown.settings.roll)[i])
+        result = flown.evaluate(gains)[0]  # a 3 m/s current from astern needs F < 0
+        reference = simulate_batch(single.model, gains[:, 3 * i:3 * i + 3], single.scenarios,
+                                   **settings.simulation_options())
+        own = flown.scenarios.owner == i
+        for name in ("itae", "iae", "control_tv"):
+            np.testing.assert_allclose(result.costs[name][:, own, i], reference.costs[name],
+                                       rtol=1e-8)

@@ -29,9 +29,10 @@ from auvtune.sim.simulate import simulate_batch
 from auvtune.tuning.tune import tune
 
 DT, N = 0.05, 20.0
-# a short run: two current levels, one wave record, 30 s, small GAs
+# a short run: two current levels, one wave record, 30 s, small GAs; the paper's idealised
+# loop, which the python-control references below build (the loop as flown: test_joint_flown)
 OPTIONS = {"current": "0.5-2", "current_levels": 2, "current_time": 15.0, "horizon": 30.0,
-           "dt": DT, "population": 8, "generations": 2, "seed": 3}
+           "dt": DT, "population": 8, "generations": 2, "seed": 3, "idealised": True}
 FILES = ("gains.csv", "coupling.csv", "rga.csv", "response.csv", "ga_log.csv")
 
 
@@ -162,9 +163,7 @@ def test_joint_no_worse_than_sequential_and_sequential_is_each_loop_alone(vehicl
     assert coupling.loc["joint", "joint_cost"] <= coupling.loc["sequential", "joint_cost"]
     settings = joint_settings("velocity,roll", OPTIONS)
     for i, loop_settings in enumerate((settings.velocity, settings.roll)):
-        # joint tuning is on the paper's idealised loop (auvtune.tuning.joint.joint_problem)
-        idealised = loop_settings.model_copy(update={"idealised": True})
-        alone = tune(vehicle, idealised).gain_sets["ga"].as_array()
+        alone = tune(vehicle, loop_settings).gain_sets["ga"].as_array()  # idealised
         np.testing.assert_array_equal(tuning.gains["sequential"][3 * i:3 * i + 3], alone)
     # the same GA for each stage: its generations, then the local refinement's row
     sizes = {name: len(log) for name, log in tuning.logs.items()}
@@ -227,7 +226,8 @@ def test_existing_folder_needs_force(run_cli, joint_run, tmp_path):
 def test_cli_writes_the_same_run(run_cli, joint_run, tmp_path):
     folder, _, _ = joint_run
     flags = [item for key, value in OPTIONS.items()
-             for item in (f"--{key.replace('_', '-')}", str(value))]
+             for item in ((f"--{key.replace('_', '-')}",) if value is True
+                          else (f"--{key.replace('_', '-')}", str(value)))]
     code, out, err = run_cli("joint", "velocity,roll", *flags, "--no-plots", "--out",
                              str(tmp_path / "cli"))
     assert code == 0, err

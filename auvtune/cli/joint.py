@@ -53,6 +53,8 @@ def joint(
     max_ms: o.MaxMs = D.max_ms,
     max_mt: o.MaxMt = D.max_mt,
     no_constraints: o.NoConstraints = D.no_constraints,
+    idealised: o.Idealised = D.idealised,
+    latency: o.Latency = D.latency,
     vehicle: o.Vehicle = D.vehicle,
     checks: o.Checks = D.checks,
     check_ms: o.CheckMs = D.check_ms,

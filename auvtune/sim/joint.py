@@ -116,7 +116,7 @@ def _simulate_rows(ad, bu, bd, c, limits, gains, candidate, scenario, decay, dt,
                 e = bound if gone else e
                 v = kp * e + ki * integral[loop] + kdn * (e - filt[loop])
                 if saturate:
-                    v_sat = min(max(v, -limits[loop]), limits[loop])
+                    v_sat = min(max(v, limits[loop, 0]), limits[loop, 1])
                     if (v_sat == v) | (e * v < 0.0):
                         integral[loop] = integral[loop] + e * dt
                     v = v_sat
@@ -153,7 +153,7 @@ def _simulate_rows(ad, bu, bd, c, limits, gains, candidate, scenario, decay, dt,
 
 def simulate_joint(model: DiscreteJoint, gains: np.ndarray, scenarios: JointScenarios, *,
                    filter_bandwidth: float, saturate: bool = True,
-                   record: bool = False) -> JointBatchResult:
+                   record: bool = False, bounds: np.ndarray | None = None) -> JointBatchResult:
     """Simulate ``P`` joint gain sets ``[kp_v, ki_v, kd_v, kp_r, ki_r, kd_r]`` on every scenario.
 
     Parameters
@@ -168,6 +168,9 @@ def simulate_joint(model: DiscreteJoint, gains: np.ndarray, scenarios: JointScen
         Clip each command at its limit with clamping anti-windup; off gives the linear loop.
     record : bool
         Keep the output and command histories ``(P, S, 2, T)`` (NaN after divergence).
+    bounds : (2, 2) ndarray, optional
+        Each command's range ``[lower, upper]`` [N, N*m] (``lower <= 0 <= upper``, e.g. the
+        fin's thrust range as flown); ``+-model.limits`` by default.
 
     Each row's result is the same whatever the thread count: rows share nothing.
     """
@@ -185,7 +188,10 @@ def simulate_joint(model: DiscreteJoint, gains: np.ndarray, scenarios: JointScen
     dead_at = np.zeros((rows, 2), dtype=np.int64)
     shape = (rows, 2, steps) if record else (1, 2, 1)
     outputs, controls = np.zeros(shape), np.zeros(shape)
-    _simulate_rows(model.ad, model.bu, model.bd, model.c, np.asarray(model.limits, dtype=float),
+    limits = np.asarray(model.limits, dtype=float)
+    ranges = (np.column_stack([-limits, limits]) if bounds is None
+              else np.ascontiguousarray(bounds, dtype=float))
+    _simulate_rows(model.ad, model.bu, model.bd, model.c, ranges,
                    kernel_gains, candidate, scenario, math.exp(-filter_bandwidth * model.dt),
                    model.dt, saturate, np.ascontiguousarray(scenarios.reference),
                    np.ascontiguousarray(scenarios.disturbance),

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import time as clock
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -196,14 +196,46 @@ def joint_violation(constraints: Constraints, radius: np.ndarray, ms: np.ndarray
     return np.where(radius < 1.0, per_loop[0] + per_loop[1], per_loop[0])
 
 
+def as_the_joint_kernel_steps(settings: RunSettings) -> RunSettings:
+    """A loop's settings as the joint kernel steps them: as flown (the command's range, the
+    latency, the LQR inner loop) unless ``--idealised``, but without sensor noise and with
+    clamping anti-windup, which the joint kernel does not model."""
+    if settings.idealised:
+        return settings
+    return settings.model_copy(update={
+        "scenario": settings.scenario.model_copy(update={"sensor_noise": 0.0}),
+        "controller": settings.controller.model_copy(update={"antiwindup": "clamp"})})
+
+
+def with_latency(model: DiscreteJoint, samples: int) -> DiscreteJoint:
+    """``model`` with both commands delayed by ``samples`` samples: a delay line of states
+    ``[x, w_1, ..., w_n]`` (two each), ``w_1+ = u``, ``w_i+ = w_(i-1)``, ``x+ = ad x +
+    bu w_n + bd d``, i.e. ``P(z) z^-n`` (as :func:`auvtune.loop.discrete.discretise`)."""
+    if samples == 0:
+        return model
+    n = model.ad.shape[0]
+    size = n + 2 * samples
+    ad = np.zeros((size, size))
+    ad[:n, :n] = model.ad
+    ad[:n, size - 2:] = model.bu
+    for i in range(1, samples):
+        ad[n + 2 * i:n + 2 * i + 2, n + 2 * (i - 1):n + 2 * i] = np.eye(2)
+    bu = np.zeros((size, 2))
+    bu[n:n + 2] = np.eye(2)
+    bd = np.vstack([model.bd, np.zeros((2 * samples, 2))])
+    c = np.hstack([model.c, np.zeros((2, 2 * samples))])
+    return replace(model, ad=ad, bu=bu, bd=np.ascontiguousarray(bd), c=np.ascontiguousarray(c))
+
+
 def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
     """Build the joint plant, its ZOH model, both loops' scenarios, genes and evaluators."""
-    # the joint kernel steps the paper's idealised loop (symmetric limits, no latency, no
-    # noise, clamping): each loop's own problem is built the same way
-    singles = tuple(tuning_problem(vehicle, s.model_copy(update={"idealised": True}))
+    # each loop's own problem is built as the joint kernel steps the loop
+    singles = tuple(tuning_problem(vehicle, as_the_joint_kernel_steps(s))
                     for s in (settings.velocity, settings.roll))
-    joint = build_joint_plant(vehicle, settings.velocity.inner)
-    model = discretise_joint(joint, settings.velocity.scenario.dt)
+    joint = build_joint_plant(vehicle, settings.velocity.inner_loop)
+    model = with_latency(discretise_joint(joint, settings.velocity.scenario.dt),
+                         settings.velocity.latency)
+    bounds = np.array([s.model.bounds for s in singles], dtype=float)
     grid = joint_on_grid(model)
     scenarios = joint_scenarios(singles[0].scenarios, singles[1].scenarios)
     base = settings.velocity
@@ -211,7 +243,7 @@ def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
 
     def evaluate(gains: np.ndarray, record: bool = False):
         result = simulate_joint(model, gains, scenarios, filter_bandwidth=base.filter_bandwidth,
-                                saturate=base.saturate, record=record)
+                                saturate=base.saturate, record=record, bounds=bounds)
         return result, _loop_costs(settings, scenarios, result)
 
     def metrics(gains: np.ndarray) -> dict[str, np.ndarray]:
