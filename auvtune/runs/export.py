@@ -70,9 +70,7 @@ def run_coefficients(run: FinishedRun, source: str) -> dict[str, ControllerCoeff
     first = next(iter(run.settings.values()))
     vehicle = load_vehicle_for(first)
     coefficients = {}
-    for loop_name, settings in run.settings.items():
-        if run.kind == "joint":  # the joint kernel steps the paper's idealised loop
-            settings = settings.model_copy(update={"idealised": True})
+    for loop_name, settings in run.settings.items():  # a joint run's: as its kernel steps
         placement = (inner_feedback(vehicle, settings.inner_loop) if set(run.loops) - {"pitch"}
                      else None)
         loop = run_loop(vehicle, settings, placement)  # the command's range as flown

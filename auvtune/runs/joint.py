@@ -30,7 +30,13 @@ from auvtune.runs.execute import (
 from auvtune.runs.folders import csv_text, write_csv, write_json, write_text
 from auvtune.runs.record import _versions
 from auvtune.settings.records import read_joint_checkpoint
-from auvtune.tuning.joint import JointSettings, JointTuning, parse_joint_loops, tune_joint
+from auvtune.tuning.joint import (
+    JointSettings,
+    JointTuning,
+    as_the_joint_kernel_steps,
+    parse_joint_loops,
+    tune_joint,
+)
 from auvtune.tuning.joint_report import JointReport, joint_report
 
 __all__ = ["JOINT_CURRENT", "KIND", "joint_settings", "execute_joint"]
@@ -67,7 +73,10 @@ def joint_settings(loops: str, given: dict[str, Any] | None = None,
                                       "wave": True})
     for single in (velocity, roll):  # each loop's share, before anything is allocated
         admit(single.estimate())
-    return JointSettings(velocity=complete_settings(velocity), roll=complete_settings(roll),
+    # recorded as the joint kernel steps them (no noise, clamping), so that run.json, the
+    # export and the verdict read the controller the run tuned
+    return JointSettings(velocity=as_the_joint_kernel_steps(complete_settings(velocity)),
+                         roll=as_the_joint_kernel_steps(complete_settings(roll)),
                          combine=combine)
 
 
