@@ -13,6 +13,7 @@ import pytest
 
 from auvtune.settings import RunSettings
 from auvtune.tuning.problem import constraints_of
+from auvtune.units import strip
 
 
 def test_the_roll_loop_as_flown_has_the_tighter_ms_bound():
@@ -194,7 +195,7 @@ def test_default_gains_under_the_default_sensor_noise(tmp_path, args, vehicle):
 
     folder = _default_run(tmp_path, args)
     _, settings = read_run_record(folder / "run.json")
-    ga = pd.read_csv(folder / "gains.csv").set_index("source").loc["ga"]
+    ga = pd.read_csv(folder / "gains.csv").rename(columns=strip).set_index("source").loc["ga"]
     gains = ga[["kp", "ki", "kd"]].to_numpy(dtype=float)[None, :]
     problem = tuning_problem(vehicle, settings)
     sigma = problem.scenarios.noise_std
