@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from auvtune.analysis.reproduce import GROUPS, VERDICTS, Claim, reproduce, write_report
@@ -50,7 +51,8 @@ def test_cli_refuses_an_existing_folder_before_running(run_cli, tmp_path):
     code, _, err = run_cli("reproduce", "--out", str(tmp_path / "rep"))
     assert code == 1 and "already exists" in err
     assert [p.name for p in (tmp_path / "rep").iterdir()] == ["notes.txt"]
-    assert set(GROUPS) == {"stress", "analysis", "model", "velocity", "attitude", "ga"}
+    assert set(GROUPS) == {"stress", "analysis", "model", "equations", "velocity", "attitude",
+                           "ga"}
 
 
 def test_bad_group_and_verdict(vehicle):
@@ -62,29 +64,79 @@ def test_bad_group_and_verdict(vehicle):
 
 @pytest.fixture(scope="module")
 def analysis_subset(vehicle):
-    return reproduce(vehicle, ("analysis",))
+    return reproduce(vehicle, ("analysis", "equations"))
+
+
+# The claims whose check is a computation that reads back no number the model was built
+# from: only these may be a "match". The others hold by construction (C13: the targets are
+# the vehicle file's; C20: X_u is the secant of the claimed drag; C21: the reference gain is
+# normalised to Table 2; C24: the linear model puts the current in surge only), rest on
+# inputs the paper omits (C03-C06, C09, C14, C31) or compare the paper with itself
+# (C07, C32, C35-C40).
+INDEPENDENT = {"C01", "C02", "C08", "C10", "C11", "C12", "C15", "C16", "C17", "C18", "C19",
+               "C22", "C23", "C25", "C26", "C27", "C28", "C29", "C30", "C33", "C34"}
 
 
 def test_verdicts_say_what_the_evidence_is(subset, analysis_subset):
-    """Claims that hold because the model was built from them are 'by construction', never
-    'match' (drag: X_u is the secant of the claimed 26.14 N; no rotation from the current:
-    the linear model puts the current in surge only; pole placement: the targets are the
-    vehicle file's); claims whose inputs the paper omits are 'not checkable'; the sum of
-    the stresses of different parts is the paper's own inconsistency."""
-    by_id = {claim.id: claim for claim in subset.claims + analysis_subset.claims}
+    """The categories of the claims a reviewer questioned: the drag, the current's rotation
+    and the pole placement are no evidence; the disturbance stress, the listed inputs and
+    outputs and the GA are not checkable; the margins' phase half is vacuous with an inner
+    loop; the pitch wave moment is not negligible; the sum of stresses of different parts
+    and the equations checked against each other are the paper's own inconsistencies."""
+    claims = subset.claims + analysis_subset.claims
+    by_id = {claim.id: claim for claim in claims}
     for number in ("C13", "C20", "C21", "C24"):
         assert by_id[number].verdict == "by construction", number
     for number in ("C03", "C04", "C05", "C06", "C09", "C14"):
         assert by_id[number].verdict == "not checkable", number
-    for number in ("C07", "C32"):
+    for number in ("C07", "C32", "C35", "C36", "C37", "C38", "C39", "C40"):
         assert by_id[number].verdict == "paper inconsistent", number
     # C25: pitch is not negligible (the wave moment is a sizeable part of the actuator's)
     assert by_id["C25"].verdict == "mismatch" and set(by_id["C25"].auvtune) == {"roll", "pitch"}
-    # C12: the -180 deg phase exists in the other torque channel, with negative margins
+    # C12: the named channel's margin is not -180 deg; the phase crosses -180 deg in the
+    # other torque channel, tau_a -> tau_X, whose margins are negative
+    assert by_id["C12"].verdict == "mismatch"
     assert "PM -" in by_id["C12"].auvtune["tau_a -> tau_X"]
-    # every match is an independent check (the counts add up to the claims)
-    matches = {c.id for c in subset.claims + analysis_subset.claims if c.verdict == "match"}
-    assert matches == {"C01", "C02", "C10", "C16", "C17"}
+    # C16: with an inner loop there is no gain crossover, so no phase margin to be positive:
+    # the claim holds only where both margins exist (read literally, no inner loop)
+    assert by_id["C16"].verdict == "depends on reading"
+    assert "min PM n/a" in by_id["C16"].auvtune["placement"]
+    assert "min PM n/a" not in by_id["C16"].auvtune["none"]
+    assert all(c.id in INDEPENDENT for c in claims if c.verdict == "match")
+
+
+def test_printed_equations_have_a_pole_at_the_origin(vehicle):
+    """Eq. 38 as printed has no term in v and Eq. 42 none in theta (the restoring moment is
+    dropped): each has an eigenvalue 0 whatever the coefficients, where auvtune's models
+    (linear damping, restoring moment kept) have none."""
+    from auvtune.analysis.equation_claims import printed_heave_pitch, printed_sway_yaw
+    from auvtune.model import dorsal_fin, pectoral_fin
+
+    for printed, model in ((printed_sway_yaw, dorsal_fin), (printed_heave_pitch, pectoral_fin)):
+        poles = np.linalg.eigvals(printed(vehicle))
+        assert np.abs(poles).min() < 1e-12
+        assert np.abs(np.linalg.eigvals(model(vehicle).A)).min() > 1e-3
+
+
+def test_state_feedback_sign(vehicle, analysis_subset):
+    """Eq. 51's U_c = K x substituted gives A + B K: with the placed gain (u = -K x, so
+    A - B K has the targets' real parts) the other sign is unstable."""
+    from auvtune.model import caudal_fin, inner_feedback
+
+    fin, feedback = caudal_fin(vehicle), inner_feedback(vehicle, "placement")
+    assert np.linalg.eigvals(fin.A - fin.B @ feedback.gain).real.max() < 0
+    assert np.linalg.eigvals(fin.A + fin.B @ feedback.gain).real.max() > 0
+    claim = next(c for c in analysis_subset.claims if c.id == "C39")
+    plus = float(claim.auvtune["A + B K (Eq. 51 substituted)"].split("part ")[1].split()[0])
+    assert plus > 0
+
+
+def test_same_claims_give_the_same_bytes(subset, vehicle, tmp_path):
+    """Two runs of the same claims write byte-identical report.json and report.md."""
+    first = write_report(subset, tmp_path / "a")
+    second = write_report(reproduce(vehicle, ("stress", "model")), tmp_path / "b")
+    for name in ("report.json", "report.md"):
+        assert (first / name).read_bytes() == (second / name).read_bytes(), name
 
 
 def test_buckling_claim_uses_the_papers_own_proportions(subset):
@@ -100,23 +152,92 @@ def test_buckling_claim_uses_the_papers_own_proportions(subset):
     assert claim.verdict == "mismatch"
 
 
+@pytest.fixture(scope="module")
+def full(vehicle):
+    return reproduce(vehicle)
+
+
+def _analyze_radius(run_cli, inner: str, equation: str) -> float:
+    """The spectral radius `auvtune analyze --json` reports for a paper gain set."""
+    code, out, _ = run_cli("analyze", "--json", "--inner", inner)
+    assert code in (0, None)
+    entry = next(e for e in json.loads(out)["paper_loops"] if e["equation"] == equation)
+    return entry["dt"], entry["margins"]["spectral_radius"]
+
+
 @pytest.mark.slow
-def test_roll_claim_lists_the_sampled_loop_at_each_sample_time(vehicle):
-    """C29's spectral radius at each sample time is what `auvtune analyze` reports for the
-    paper's roll gains sampled at that dt (auvtune.analysis.stability.paper_loop_margins)."""
+@pytest.mark.parametrize(("number", "equation", "reading"), [
+    ("C29", "Eq. 62", "placement"), ("C29", "Eq. 62", "lqr"), ("C29", "Eq. 62", "none"),
+    ("C30", "Eq. 63", "model"), ("C26", "Eq. 60", "placement"), ("C26", "Eq. 60", "none"),
+    ("C27", "Eq. 61", "lqr")])
+def test_tuned_loop_claims_list_the_sampled_loop_at_each_sample_time(
+        full, vehicle, run_cli, number, equation, reading):
+    """Each claim about a tuned loop gives the continuous loop and the sampled loop's spectral
+    radius at every sample time: at a run's dt the number `auvtune analyze` prints, at the
+    others the same computation (auvtune.analysis.stability.paper_loop_margins)."""
     from auvtune.analysis.loop_claims import SAMPLE_TIMES
     from auvtune.analysis.stability import paper_loop_margins
     from auvtune.model import inner_feedback
 
-    claim = next(c for c in reproduce(vehicle, ("attitude",)).claims if c.id == "C29")
+    inner = "placement" if reading == "model" else reading  # the idealised loop's
+    text = next(c for c in full.claims if c.id == number).auvtune[reading]
+    assert "continuous loop stable" in text or "continuous loop unstable" in text
+    dt, radius = _analyze_radius(run_cli, inner, equation)
+    assert f"dt {dt:g} s: max|z| {radius:.6g}" in text
+    for step in SAMPLE_TIMES:
+        margins = next(m for m in paper_loop_margins(vehicle, inner_feedback(vehicle, inner),
+                                                     dt=step) if m.equation == equation)
+        radius = margins.margins.spectral_radius
+        assert f"dt {step:g} s: max|z| {radius:.6g} ({'stable' if radius < 1 else 'unstable'})" \
+            in text
+
+
+@pytest.mark.slow
+def test_roll_claim_depends_on_the_sample_time(full):
+    """The paper gives no sample time and Eq. 62's answer depends on it: with the pole
+    placement the sampled loop is stable at the shortest sample time and unstable at a
+    run's 0.05 s."""
+    claim = next(c for c in full.claims if c.id == "C29")
     text = claim.auvtune["placement"]
-    for dt in SAMPLE_TIMES:
-        margins = next(m for m in paper_loop_margins(
-            vehicle, inner_feedback(vehicle, "placement"), dt=dt) if m.loop == "roll")
-        assert f"dt {dt:g} s: max|z| {margins.margins.spectral_radius:.6g}" in text
-    # the paper gives no sample time, and the answer depends on it
     assert claim.verdict == "depends on reading"
     assert "(unstable)" in text.split("dt 0.05 s")[1] and "(stable)" in text.split("dt 0.01")[0]
+
+
+@pytest.mark.slow
+def test_full_report_categories(full):
+    """Every match is an independent check; the GA claim is not checkable (its settings and
+    model are not given); the report runs the paper's idealised loop and counts each
+    category."""
+    assert all(c.id in INDEPENDENT for c in full.claims if c.verdict == "match")
+    by_id = {c.id: c for c in full.claims}
+    assert by_id["C31"].verdict == "not checkable"
+    data = full.to_dict()
+    assert data["loop"] == "idealised"
+    assert data["verdicts"] == {v: sum(c.verdict == v for c in full.claims) for v in VERDICTS}
+
+
+@pytest.mark.slow
+def test_reproduce_gives_the_same_bytes_twice(run_cli, tmp_path):
+    for name in ("a", "b"):
+        code, _, err = run_cli("reproduce", "--out", str(tmp_path / name))
+        assert code in (0, None), err
+    for name in ("report.json", "report.md"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+
+
+@pytest.mark.slow
+def test_shipped_report_equals_a_fresh_run():
+    """docs/reproduce is `auvtune reproduce`'s output (numerically: docs/generate.py --check
+    compares numbers to their last printed digit)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    done = subprocess.run([sys.executable, str(root / "docs" / "generate.py"), "--check",
+                           "--only", "reproduce"], capture_output=True, text=True, cwd=root,
+                          timeout=1200)
+    assert done.returncode == 0, done.stdout[-4000:] + done.stderr[-2000:]
 
 
 def test_hull_friction_drag_by_hand():

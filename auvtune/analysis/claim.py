@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["READINGS", "VERDICTS", "VERDICT_MEANINGS", "Claim", "fmt"]
+__all__ = ["READINGS", "VERDICTS", "VERDICT_MEANINGS", "Claim", "by_reading", "fmt"]
 
 VERDICT_MEANINGS = {
     "match": "an independent computation reproduces it",
@@ -73,3 +73,11 @@ def fmt(value: float, digits: int = 4, unit: str = "") -> str:
         return "n/a"
     text = f"{value:.{digits}g}"
     return f"{text} {unit}".strip()
+
+
+def by_reading(holds: dict) -> str:
+    """The verdict of an independent check made under several readings: ``match`` if the
+    claim holds under every one, ``mismatch`` under none, else ``depends on reading``."""
+    if all(holds.values()):
+        return "match"
+    return "depends on reading" if any(holds.values()) else "mismatch"

@@ -1,6 +1,12 @@
 """The paper's claims about its loops (Secs. 6 and 7.2): the velocity gain sets under each
 inner-loop reading, roll and pitch against waves, and a short GA run. Each group function
-returns its :class:`Claim` list and registers its figures (:mod:`auvtune.analysis.reproduce`)."""
+returns its :class:`Claim` list and registers its figures (:mod:`auvtune.analysis.reproduce`).
+
+Every run here is the paper's idealised loop (``--idealised``, :data:`IDEALISED`): the paper
+states no latency, sensor noise, asymmetric actuator range or anti-windup, so adding
+auvtune's loop as flown would test auvtune's deployment choices rather than the paper's
+claims, and the simulated loop is then the one whose spectral radius `auvtune analyze`
+reports."""
 
 from __future__ import annotations
 
@@ -10,16 +16,67 @@ from pathlib import Path
 
 import numpy as np
 
-from auvtune.analysis.claim import READINGS, Claim, fmt
+from auvtune.analysis.claim import READINGS, Claim, by_reading, fmt
 from auvtune.model.vehicle import Vehicle
 
-__all__ = ["SAMPLE_TIMES", "attitude_claims", "ga_claims", "velocity_claims"]
+__all__ = ["IDEALISED", "SAMPLE_TIMES", "attitude_claims", "ga_claims", "paper_loop_stability",
+           "velocity_claims"]
+
+# the runs reproduce the paper's loop, not the loop as flown (module docstring)
+IDEALISED = True
+# The paper gives no sample time: claims about its tuned loops are checked on the continuous
+# loop and on the sampled loop at these sample times [s] (0.05 s is a run's default).
+SAMPLE_TIMES = (0.002, 0.01, 0.05)
+
+
+def paper_loop_stability(vehicle: Vehicle, loop: str, disturbed: bool,
+                         inner: str | None) -> tuple[bool, dict[float, float]]:
+    """Whether the paper's gain set ``(loop, disturbed)`` closes the continuous loop stably
+    (PID with the derivative filter, no saturation), and the sampled loop's spectral radius
+    at each of :data:`SAMPLE_TIMES` [-], as `auvtune analyze` computes it
+    (:func:`auvtune.analysis.stability.paper_loop_margins`) under the inner loop ``inner``
+    (the vehicle file's for ``None``)."""
+    from auvtune.loop.discrete import discretise
+    from auvtune.loop.plants import PAPER_GAINS, build_loop, closed_loop_poles
+    from auvtune.loop.sampled import sampled_margins
+    from auvtune.model import inner_feedback
+    from auvtune.settings import ControllerSettings
+
+    bandwidth = ControllerSettings.model_fields["filter_bandwidth"].default
+    plant = build_loop(vehicle, loop, inner_feedback(vehicle, inner))
+    gains = PAPER_GAINS[(loop, disturbed)]
+    continuous = bool(np.all(closed_loop_poles(plant, gains, bandwidth).real < 0))
+    return continuous, {dt: float(sampled_margins(discretise(plant, dt), gains,
+                                                  bandwidth).spectral_radius)
+                        for dt in SAMPLE_TIMES}
+
+
+def _stability_text(continuous: bool, radii: dict[float, float]) -> str:
+    return (f"continuous loop {'stable' if continuous else 'unstable'}; " + "; ".join(
+        f"dt {dt:g} s: max|z| {radius:.6g} ({'stable' if radius < 1.0 else 'unstable'})"
+        for dt, radius in radii.items()))
 
 
 def velocity_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
     from auvtune.analysis.readings import paper_velocity_runs
 
-    readings = paper_velocity_runs(vehicle)
+    readings = paper_velocity_runs(vehicle, idealised=IDEALISED)
+    stability = {(inner, disturbed): paper_loop_stability(vehicle, "velocity", disturbed, inner)
+                 for inner in READINGS for disturbed in (False, True)}
+    # does the sample time change any reading's answer (stability, continuous or sampled)?
+    steady = all(len({continuous, *(r < 1.0 for r in radii.values())}) == 1
+                 for continuous, radii in stability.values())
+    dt_note = (" The sample time does not change the answer: under every reading each gain "
+               "set is stable or unstable alike in continuous time and at "
+               + ", ".join(f"{dt:g}" for dt in SAMPLE_TIMES) + " s (max|z|: the sampled "
+               "loop's spectral radius, as `auvtune analyze` reports it), so the responses "
+               "are simulated at a run's dt only." if steady else
+               " The sample time changes the answer (see each reading's max|z|, the sampled "
+               "loop's spectral radius as `auvtune analyze` reports it); the responses are "
+               "simulated at a run's dt only.")
+
+    def stable_at(inner: str, disturbed: bool) -> str:
+        return _stability_text(*stability[(inner, disturbed)])
 
     def recovery(inner: str) -> str:
         values = readings[inner].eq61_recovery_s
@@ -40,23 +97,29 @@ def velocity_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
               "disturbance", "tracks (well tuned)",
               {inner: (f"settles in {readings[inner].eq60_settling_s:.1f} s" if ok60[inner]
                        else "linear loop unstable; saturated limit cycle")
-               for inner in READINGS},
-              "depends on reading",
-              "Eq. 60 works with an inner loop around the fin and not without one."),
+                      + f" at dt {readings[inner].eq60.settings.scenario.dt:g} s; "
+                      + stable_at(inner, False) for inner in READINGS},
+              by_reading(ok60),
+              "Cruise-speed step on the idealised loop, 2 % settling time. Eq. 60 works with "
+              "an inner loop around the fin and not without one." + dt_note),
         Claim("C27", "Sec. 7.2, Eq. 61, Fig. 14", "Eq. 61 rejects 0.1-4 m/s current steps, "
               "steady state after 70 s", "steady after 70 s",
-              {inner: recovery(inner) for inner in READINGS},
-              "depends on reading",
-              "Eq. 61 recovers as the paper says only read literally (no inner loop); with the "
-              "pole placement or LQR inside, its small integral gain leaves a pole near "
-              "-0.009 1/s. No reading makes both Eq. 60 and Eq. 61 work."),
+              {inner: recovery(inner) + f" at dt {readings[inner].eq61.settings.scenario.dt:g}"
+                      " s; " + stable_at(inner, True) for inner in READINGS},
+              by_reading(ok61),
+              "Current steps at 150 s on the idealised loop; the claim holds for a reading "
+              "under which the speed is back within 2 % of the cruise speed at most 80 s "
+              "after every step (the paper's 70 s, with a margin). A stable loop can fail "
+              "it: with an inner loop, Eq. 61's small integral gain leaves a slow "
+              "closed-loop pole." + dt_note),
         Claim("C28", "Sec. 6.1 and 7.2", "One model explains both velocity gain sets",
               "yes (implied)",
               {inner: f"Eq. 60 {'ok' if ok60[inner] else 'fails'}, Eq. 61 "
                       f"{'ok' if ok61[inner] else 'fails'}" for inner in READINGS},
               "mismatch" if not any(ok60[i] and ok61[i] for i in READINGS) else "match",
-              "The two gain sets imply two different loop structures (docs/model.md, "
-              "inner-loop readings)."),
+              "C26 and C27 under each reading: the claim holds for a reading under which both "
+              "gain sets do what the paper says. The two gain sets imply two different loop "
+              "structures (docs/model.md, inner-loop readings)."),
     ]
 
 
@@ -69,15 +132,7 @@ def _readings_figure(readings, folder: Path) -> None:
     readings_png(panels, folder / "fig13_14_velocity.png")
 
 
-# The paper gives no sample time: claims about its tuned loops are checked on the continuous
-# loop and on the sampled loop at these sample times [s] (0.05 s is a run's default).
-SAMPLE_TIMES = (0.002, 0.01, 0.05)
-
-
 def attitude_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
-    from auvtune.loop.discrete import discretise
-    from auvtune.loop.plants import PAPER_GAINS, closed_loop_poles
-    from auvtune.loop.sampled import sampled_margins
     from auvtune.settings import RunSettings, ScenarioSettings
     from auvtune.tuning.tune import tune
 
@@ -86,55 +141,57 @@ def attitude_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
         values, improved = {}, {}
         runs = {}
         inners = READINGS if loop == "roll" else ("model",)
-        gains = PAPER_GAINS[(loop, True)]
         for inner in inners:
-            parts = []
+            continuous, radii = paper_loop_stability(vehicle, loop, True,
+                                                     None if inner == "model" else inner)
+            parts = [f"continuous loop {'stable' if continuous else 'unstable'}"]
             for dt in SAMPLE_TIMES:
                 settings = RunSettings(loop=loop, inner=None if inner == "model" else inner,
+                                       idealised=IDEALISED,
                                        scenario=ScenarioSettings(horizon=200.0, wave=True,
                                                                  dt=dt))
                 run = tune(vehicle, settings, optimise=False)
                 if dt == SAMPLE_TIMES[-1]:
                     runs[inner] = run
-                if dt == SAMPLE_TIMES[0]:
-                    poles = closed_loop_poles(run.loop, gains, settings.filter_bandwidth)
-                    parts.append(f"continuous loop "
-                                 f"{'stable' if np.all(poles.real < 0) else 'unstable'}")
                 frame = run.response
                 rms = {source: float(np.sqrt(np.mean(frame[frame["source"] == source]
                                                      ["output"] ** 2)))
                        for source in ("paper", "open_loop")}
-                radius = sampled_margins(discretise(run.loop, dt), gains,
-                                         settings.filter_bandwidth).spectral_radius
                 saturated = float(run.gains.set_index("source").loc["paper",
                                                                     "saturation_time_s"])
-                improved[(inner, dt)] = radius < 1.0 and rms["paper"] < rms["open_loop"]
-                parts.append(f"dt {dt:g} s: max|z| {radius:.6g} "
-                             f"({'stable' if radius < 1.0 else 'unstable'}), RMS "
+                improved[(inner, dt)] = radii[dt] < 1.0 and rms["paper"] < rms["open_loop"]
+                parts.append(f"dt {dt:g} s: max|z| {radii[dt]:.6g} "
+                             f"({'stable' if radii[dt] < 1.0 else 'unstable'}), RMS "
                              f"{fmt(math.degrees(rms['paper']), 3, 'deg')} against open loop "
                              f"{fmt(math.degrees(rms['open_loop']), 3, 'deg')}, saturated "
                              f"{saturated:.3g} of {settings.scenario.horizon:g} s")
             values[inner] = "; ".join(parts)
-        verdict = ("match" if all(improved.values()) else
-                   "depends on reading" if any(improved.values()) else "mismatch")
         claims.append(Claim(
             number, f"Sec. 6.2, Eq. {eq}, Fig. {fig}b",
             f"Eq. {eq} holds the {loop} angle against waves better than the open loop",
-            "controlled response smaller than open loop", values, verdict,
-            "Sea-state waves (PM, Hs 4.1 m, Tp 8.6 s) at 5 m depth, one seeded record, with "
-            "the actuator limit. The paper gives no sample time, so each reading is checked "
-            "at " + ", ".join(f"{dt:g}" for dt in SAMPLE_TIMES) + " s (max|z|: the sampled "
-            "loop's spectral radius, as `auvtune analyze` reports it at a run's dt); the "
+            "controlled response smaller than open loop", values, by_reading(improved),
+            "Sea-state waves (PM, Hs 4.1 m, Tp 8.6 s) at 5 m depth, one seeded record, on "
+            "the idealised loop with the actuator limit. The paper gives no sample time, so "
+            "each reading is checked in continuous time and at "
+            + ", ".join(f"{dt:g}" for dt in SAMPLE_TIMES) + " s (max|z|: the sampled "
+            "loop's spectral radius, as `auvtune analyze` reports it at that dt); the "
             "claim holds for a (reading, sample time) where the sampled loop is stable and "
-            "the RMS below the open loop's. The paper's wave-force model is not given; "
-            "auvtune's is stated in docs/model.md." + (_ROLL_NOTE if loop == "roll" else "")))
+            "the RMS below the open loop's (n/a: the open loop diverges). The paper's "
+            "wave-force model is not given; auvtune's is stated in docs/model.md."
+            + (_roll_note() if loop == "roll" else "")))
         figures[f"fig{fig}_{loop}"] = _response_figure(runs[inners[0]], fig, loop)
     return claims
 
 
-_ROLL_NOTE = (" At a short sample time Eq. 62's large derivative gain (Kd N = 2631 N*m/rad) "
-              "is affordable; at 0.05 s the same gains make the sampled loop unstable, held "
-              "in a limit cycle by the actuator's saturation.")
+def _roll_note() -> str:
+    from auvtune.loop.plants import PAPER_GAINS
+    from auvtune.settings import ControllerSettings
+
+    bandwidth = ControllerSettings.model_fields["filter_bandwidth"].default
+    return (f" Eq. 62's derivative gain is large (Kd N = "
+            f"{PAPER_GAINS[('roll', True)].kd * bandwidth:.4g} N*m/rad at N = {bandwidth:g} "
+            "rad/s): where the sampled loop is unstable it is held in a limit cycle by the "
+            "actuator's saturation, which the saturated time shows.")
 
 
 def _response_figure(run, fig: str, loop: str) -> Callable[[Path], None]:
@@ -157,7 +214,7 @@ def ga_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
     from auvtune.tuning.tune import tune
 
     ga = GAOptions(population=16, generations=6)
-    settings = RunSettings(loop="velocity", ga=ga,
+    settings = RunSettings(loop="velocity", ga=ga, idealised=IDEALISED,
                            scenario=ScenarioSettings(horizon=300.0, current="0.1-4",
                                                      current_levels=3))
     run = tune(vehicle, settings)

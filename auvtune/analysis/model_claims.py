@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from auvtune.analysis.claim import READINGS, Claim, fmt
+from auvtune.analysis.claim import READINGS, Claim, by_reading, fmt
 from auvtune.model.vehicle import Vehicle
 
 __all__ = ["analysis_claims", "hull_friction_drag", "model_claims", "stress_claims"]
@@ -135,10 +135,11 @@ def analysis_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
     def positive(inner: str) -> bool:
         from auvtune.model.coupled import MAIN_CHANNELS
 
-        rep = reports[inner].systems["coupled_stabilised"]
-        return all((m.gain_margin_db is None or m.gain_margin_db > 0)
-                   and (m.phase_margin_deg is None or m.phase_margin_deg > 0)
-                   for m in rep.margins if (m.input, m.output) in MAIN_CHANNELS)
+        main = [m for m in reports[inner].systems["coupled_stabilised"].margins
+                if (m.input, m.output) in MAIN_CHANNELS]  # a phase margin must exist
+        return any(m.phase_margin_deg is not None for m in main) and all(
+            (m.gain_margin_db is None or m.gain_margin_db > 0)
+            and (m.phase_margin_deg is None or m.phase_margin_deg > 0) for m in main)
 
     munk = base.munk
     lifted = munk["with_fin_lift"]
@@ -191,13 +192,13 @@ def analysis_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
         Claim("C16", "Sec. 7, Fig. 12", "Gain and phase margins of the coupled system are "
               "positive", "positive",
               {inner: margins_positive(inner) for inner in READINGS},
-              "depends on reading" if len({positive(i) for i in READINGS}) > 1
-              else ("match" if positive("placement") else "mismatch"),
+              by_reading({inner: positive(inner) for inner in READINGS}),
               "Margins of each actuator's own channel read as unity-feedback loops "
-              "(python-control). Only the gain margins are evidence: with an inner loop no "
-              "channel has a gain crossover, so 'positive phase margin' is vacuous there. "
-              "Positive margins do not prove stability: under `none` the fin's zero "
-              "eigenvalues remain."),
+              "(python-control). The claim holds where both margins exist and are positive: "
+              "with an inner loop no channel has a gain crossover, so there is no phase "
+              "margin (n/a) and 'positive phase margin' says nothing; only the gain margins "
+              "are evidence there. Positive margins do not prove stability: under `none` "
+              "they are positive and the fin's zero eigenvalues remain."),
         Claim("C17", "Sec. 8", "The coupled system is completely state controllable",
               "controllable", {"model": f"rank {coupled.controllability_rank}/"
                                         f"{coupled.n_states}"},
@@ -205,8 +206,7 @@ def analysis_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
               "Orthogonal Krylov basis of the balanced system (the literal matrix gives 4)."),
         Claim("C18", "Sec. 8", "The coupled system is stable",
               "stable", {inner: "stable" if stable[inner] else "not stable" for inner in READINGS},
-              "depends on reading" if len(set(stable.values())) > 1
-              else ("match" if stable["placement"] else "mismatch"),
+              by_reading(stable),
               "Stable once the caudal fin is closed by its inner loop; read literally (no "
               "inner loop) the free fin keeps its zero eigenvalues."),
         Claim("C19", "Sec. 7 (Lyapunov), hull", "The hull's heave-pitch and sway-yaw dynamics "

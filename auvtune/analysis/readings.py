@@ -61,16 +61,18 @@ def _closed_loop_stable(run: RunResult) -> bool:
 def paper_velocity_runs(
     vehicle: Vehicle, inners: tuple[str, ...] = INNER_LOOPS, *, levels: int = 5,
     horizon: float = ScenarioSettings.model_fields["horizon"].default,
-    dt: float = ScenarioSettings.model_fields["dt"].default,
+    dt: float = ScenarioSettings.model_fields["dt"].default, idealised: bool = True,
 ) -> dict[str, ReadingResult]:
-    """Evaluate Eqs. 60 and 61 on the velocity loop under each reading in ``inners``."""
+    """Evaluate Eqs. 60 and 61 on the velocity loop under each reading in ``inners``, on
+    the paper's idealised loop (``--idealised``: no latency, no sensor noise, symmetric
+    limits, clamping) unless ``idealised`` is false."""
     currents = parse_current(PAPER_CURRENTS, levels)
     out = {}
     for inner in inners:
-        eq60 = tune(vehicle, RunSettings(loop="velocity", inner=inner,
+        eq60 = tune(vehicle, RunSettings(loop="velocity", inner=inner, idealised=idealised,
                                          scenario=ScenarioSettings(horizon=horizon, dt=dt)),
                     optimise=False)
-        eq61 = tune(vehicle, RunSettings(loop="velocity", inner=inner,
+        eq61 = tune(vehicle, RunSettings(loop="velocity", inner=inner, idealised=idealised,
                                          scenario=ScenarioSettings(horizon=horizon, dt=dt,
                                                                    current=currents)),
                     optimise=False)

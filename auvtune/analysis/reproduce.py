@@ -7,7 +7,8 @@ alone; :func:`reproduce` runs them and :func:`write_report` writes ``report.md``
 ``report.json`` and the figures (analogues of the paper's Figs. 9 and 12-16).
 
 The claims themselves are in :mod:`auvtune.analysis.model_claims` (Secs. 2-5, 7, 8) and
-:mod:`auvtune.analysis.loop_claims` (Secs. 6, 7.2); the verdicts are described in
+:mod:`auvtune.analysis.loop_claims` (Secs. 6, 7.2), the equations against each other in
+:mod:`auvtune.analysis.equation_claims`; the verdicts are described in
 :mod:`auvtune.analysis.claim`.
 """
 
@@ -19,7 +20,14 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from auvtune.analysis.claim import VERDICT_MEANINGS, VERDICTS, Claim
-from auvtune.analysis.loop_claims import attitude_claims, ga_claims, velocity_claims
+from auvtune.analysis.equation_claims import equation_claims
+from auvtune.analysis.loop_claims import (
+    IDEALISED,
+    SAMPLE_TIMES,
+    attitude_claims,
+    ga_claims,
+    velocity_claims,
+)
 from auvtune.analysis.model_claims import analysis_claims, model_claims, stress_claims
 from auvtune.errors import ConfigError
 from auvtune.model.vehicle import Vehicle
@@ -39,7 +47,7 @@ class ReproduceReport:
     def to_dict(self) -> dict:
         """JSON-ready summary (no run time, so that the same model gives the same bytes)."""
         counts = {v: sum(c.verdict == v for c in self.claims) for v in VERDICTS}
-        return {"vehicle": self.vehicle,
+        return {"vehicle": self.vehicle, "loop": "idealised" if IDEALISED else "as flown",
                 "claim_count": len(self.claims), "verdicts": counts,
                 "figures": sorted(self.figures), "claims": [asdict(c) for c in self.claims]}
 
@@ -49,6 +57,7 @@ GROUPS: dict[str, Callable[[Vehicle, dict], list[Claim]]] = {
     "stress": stress_claims,
     "analysis": analysis_claims,
     "model": model_claims,
+    "equations": equation_claims,
     "velocity": velocity_claims,
     "attitude": attitude_claims,
     "ga": ga_claims,
@@ -94,6 +103,15 @@ def _markdown(report: ReproduceReport) -> str:
         "loop: `placement` (Sec. 4.2.1 pole placement inside the PID loop, auvtune's "
         "default), `lqr` (a robust LQR), `none` (Sec. 6.1 literally: the PID drives the "
         "applied force). See docs/model.md for the model and every deviation.",
+        "",
+        "Every simulated loop is the paper's idealised one (`--idealised`: no latency, no "
+        "sensor noise, the actuator's symmetric +-limit, clamping anti-windup, the placement "
+        "inner loop unless a reading names another). The paper states none of the choices "
+        "of auvtune's loop as flown, so with them this report would test auvtune's "
+        "deployment settings rather than the paper's claims; and the loop simulated is then "
+        "the one whose spectral radius `auvtune analyze` reports. The paper gives no sample "
+        "time either: claims about its tuned loops give the continuous loop and the sampled "
+        "one at " + ", ".join(f"{dt:g}" for dt in SAMPLE_TIMES) + " s.",
         "",
         "Verdicts: " + ", ".join(f"{v} {n}" for v, n in data["verdicts"].items() if n) + ".",
         "",
