@@ -157,12 +157,12 @@ def full(vehicle):
     return reproduce(vehicle)
 
 
-def _analyze_radius(run_cli, inner: str, equation: str) -> float:
-    """The spectral radius `auvtune analyze --json` reports for a paper gain set."""
+def _analyze_margins(run_cli, inner: str, equation: str) -> tuple[float, dict]:
+    """The sample time and margins `auvtune analyze --json` reports for a paper gain set."""
     code, out, _ = run_cli("analyze", "--json", "--inner", inner)
     assert code in (0, None)
     entry = next(e for e in json.loads(out)["paper_loops"] if e["equation"] == equation)
-    return entry["dt"], entry["margins"]["spectral_radius"]
+    return entry["dt"], entry["margins"]
 
 
 @pytest.mark.slow
@@ -175,6 +175,7 @@ def test_tuned_loop_claims_list_the_sampled_loop_at_each_sample_time(
     """Each claim about a tuned loop gives the continuous loop and the sampled loop's spectral
     radius at every sample time: at a run's dt the number `auvtune analyze` prints, at the
     others the same computation (auvtune.analysis.stability.paper_loop_margins)."""
+    from auvtune.analysis.claim import fmt
     from auvtune.analysis.loop_claims import SAMPLE_TIMES
     from auvtune.analysis.stability import paper_loop_margins
     from auvtune.model import inner_feedback
@@ -182,13 +183,16 @@ def test_tuned_loop_claims_list_the_sampled_loop_at_each_sample_time(
     inner = "placement" if reading == "model" else reading  # the idealised loop's
     text = next(c for c in full.claims if c.id == number).auvtune[reading]
     assert "continuous loop stable" in text or "continuous loop unstable" in text
-    dt, radius = _analyze_radius(run_cli, inner, equation)
-    assert f"dt {dt:g} s: max|z| {radius:.6g}" in text
+    dt, margins = _analyze_margins(run_cli, inner, equation)
+    assert (f"dt {dt:g} s: max|z| {margins['spectral_radius']:.6g} "
+            f"({'stable' if margins['closed_loop_stable'] else 'unstable'}, GM "
+            f"{fmt(margins['gain_margin_db'], 3, 'dB')}, PM "
+            f"{fmt(margins['phase_margin_deg'], 3, 'deg')})") in text
     for step in SAMPLE_TIMES:
         margins = next(m for m in paper_loop_margins(vehicle, inner_feedback(vehicle, inner),
                                                      dt=step) if m.equation == equation)
         radius = margins.margins.spectral_radius
-        assert f"dt {step:g} s: max|z| {radius:.6g} ({'stable' if radius < 1 else 'unstable'})" \
+        assert f"dt {step:g} s: max|z| {radius:.6g} ({'stable' if radius < 1 else 'unstable'}," \
             in text
 
 
@@ -200,7 +204,7 @@ def test_roll_claim_depends_on_the_sample_time(full):
     claim = next(c for c in full.claims if c.id == "C29")
     text = claim.auvtune["placement"]
     assert claim.verdict == "depends on reading"
-    assert "(unstable)" in text.split("dt 0.05 s")[1] and "(stable)" in text.split("dt 0.01")[0]
+    assert "(unstable," in text.split("dt 0.05 s")[1] and "(stable," in text.split("dt 0.01")[0]
 
 
 @pytest.mark.slow

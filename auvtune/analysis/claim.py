@@ -68,8 +68,9 @@ class Claim:
 
 
 def fmt(value: float, digits: int = 4, unit: str = "") -> str:
-    """``value`` to ``digits`` significant digits with its unit; ``n/a`` for NaN or None."""
-    if value is None or (isinstance(value, float) and math.isnan(value)):
+    """``value`` to ``digits`` significant digits with its unit; ``n/a`` for None or a value
+    that is not finite (no margin: the loop never crosses)."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "n/a"
     text = f"{value:.{digits}g}"
     return f"{text} {unit}".strip()

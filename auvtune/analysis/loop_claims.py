@@ -30,10 +30,11 @@ SAMPLE_TIMES = (0.002, 0.01, 0.05)
 
 
 def paper_loop_stability(vehicle: Vehicle, loop: str, disturbed: bool,
-                         inner: str | None) -> tuple[bool, dict[float, float]]:
+                         inner: str | None) -> tuple[bool, dict]:
     """Whether the paper's gain set ``(loop, disturbed)`` closes the continuous loop stably
-    (PID with the derivative filter, no saturation), and the sampled loop's spectral radius
-    at each of :data:`SAMPLE_TIMES` [-], as `auvtune analyze` computes it
+    (PID with the derivative filter, no saturation), and the sampled loop's margins
+    (:class:`auvtune.loop.sampled.SampledMargins`: spectral radius, gain and phase margins)
+    at each of :data:`SAMPLE_TIMES`, as `auvtune analyze` computes them
     (:func:`auvtune.analysis.stability.paper_loop_margins`) under the inner loop ``inner``
     (the vehicle file's for ``None``)."""
     from auvtune.loop.discrete import discretise
@@ -46,15 +47,21 @@ def paper_loop_stability(vehicle: Vehicle, loop: str, disturbed: bool,
     plant = build_loop(vehicle, loop, inner_feedback(vehicle, inner))
     gains = PAPER_GAINS[(loop, disturbed)]
     continuous = bool(np.all(closed_loop_poles(plant, gains, bandwidth).real < 0))
-    return continuous, {dt: float(sampled_margins(discretise(plant, dt), gains,
-                                                  bandwidth).spectral_radius)
+    return continuous, {dt: sampled_margins(discretise(plant, dt), gains, bandwidth)
                         for dt in SAMPLE_TIMES}
 
 
-def _stability_text(continuous: bool, radii: dict[float, float]) -> str:
-    return (f"continuous loop {'stable' if continuous else 'unstable'}; " + "; ".join(
-        f"dt {dt:g} s: max|z| {radius:.6g} ({'stable' if radius < 1.0 else 'unstable'})"
-        for dt, radius in radii.items()))
+def _sampled_text(dt: float, margins) -> str:
+    """``dt``'s spectral radius, its stability and the loop's gain and phase margins."""
+    radius = margins.spectral_radius
+    return (f"dt {dt:g} s: max|z| {radius:.6g} ({'stable' if radius < 1.0 else 'unstable'}"
+            f", GM {fmt(margins.gain_margin_db, 3, 'dB')}, PM "
+            f"{fmt(margins.phase_margin_deg, 3, 'deg')})")
+
+
+def _stability_text(continuous: bool, sampled: dict) -> str:
+    return (f"continuous loop {'stable' if continuous else 'unstable'}; "
+            + "; ".join(_sampled_text(dt, margins) for dt, margins in sampled.items()))
 
 
 def velocity_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
@@ -64,8 +71,8 @@ def velocity_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
     stability = {(inner, disturbed): paper_loop_stability(vehicle, "velocity", disturbed, inner)
                  for inner in READINGS for disturbed in (False, True)}
     # does the sample time change any reading's answer (stability, continuous or sampled)?
-    steady = all(len({continuous, *(r < 1.0 for r in radii.values())}) == 1
-                 for continuous, radii in stability.values())
+    steady = all(len({continuous, *(m.spectral_radius < 1.0 for m in sampled.values())}) == 1
+                 for continuous, sampled in stability.values())
     dt_note = (" The sample time does not change the answer: under every reading each gain "
                "set is stable or unstable alike in continuous time and at "
                + ", ".join(f"{dt:g}" for dt in SAMPLE_TIMES) + " s (max|z|: the sampled "
@@ -142,8 +149,8 @@ def attitude_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
         runs = {}
         inners = READINGS if loop == "roll" else ("model",)
         for inner in inners:
-            continuous, radii = paper_loop_stability(vehicle, loop, True,
-                                                     None if inner == "model" else inner)
+            continuous, sampled = paper_loop_stability(vehicle, loop, True,
+                                                       None if inner == "model" else inner)
             parts = [f"continuous loop {'stable' if continuous else 'unstable'}"]
             for dt in SAMPLE_TIMES:
                 settings = RunSettings(loop=loop, inner=None if inner == "model" else inner,
@@ -159,9 +166,9 @@ def attitude_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
                        for source in ("paper", "open_loop")}
                 saturated = float(run.gains.set_index("source").loc["paper",
                                                                     "saturation_time_s"])
-                improved[(inner, dt)] = radii[dt] < 1.0 and rms["paper"] < rms["open_loop"]
-                parts.append(f"dt {dt:g} s: max|z| {radii[dt]:.6g} "
-                             f"({'stable' if radii[dt] < 1.0 else 'unstable'}), RMS "
+                improved[(inner, dt)] = (sampled[dt].spectral_radius < 1.0
+                                         and rms["paper"] < rms["open_loop"])
+                parts.append(f"{_sampled_text(dt, sampled[dt])}, RMS "
                              f"{fmt(math.degrees(rms['paper']), 3, 'deg')} against open loop "
                              f"{fmt(math.degrees(rms['open_loop']), 3, 'deg')}, saturated "
                              f"{saturated:.3g} of {settings.scenario.horizon:g} s")
