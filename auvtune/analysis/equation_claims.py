@@ -48,12 +48,14 @@ def _poles(a: np.ndarray) -> str:
 
 
 def _dc_row(system, row: np.ndarray, inputs: tuple[str, ...]) -> str:
-    """Steady output of the output row ``row`` per unit of each input (DC gain)."""
+    """Steady output of the output row ``row`` per unit of each force [N] and moment [N*m]
+    input (the DC gain)."""
     columns = [system.input_labels.index(name) for name in inputs]
+    units = {name: "N*m" if name in ("tau_N", "tau_M") else "N" for name in inputs}
     gain = row @ np.linalg.solve(-system.A, system.B[:, columns])
     gain = np.where(np.abs(gain) > 1e-9 * np.abs(gain).max(), gain, 0.0)  # rounding residue
-    return ", ".join(f"{value:.3g} per unit {name}" for value, name in
-                     zip(gain, inputs, strict=True))
+    return "steady value " + ", ".join(f"{value:.3g} per {units[name]} of {name}"
+                                       for value, name in zip(gain, inputs, strict=True))
 
 
 def equation_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
@@ -76,7 +78,7 @@ def equation_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
         Claim("C35", "Sec. 3.3, Eqs. 38-39; Sec. 8", "The sway-yaw model (Eq. 38) is part of "
               "a stable system", "stable (Sec. 8)",
               {"Eq. 38 as printed": f"poles {_poles(sway)} 1/s",
-               "model": f"poles {_poles(dorsal.A)} 1/s (linear damping kept)"},
+               "auvtune's model": f"poles {_poles(dorsal.A)} 1/s (linear damping kept)"},
               "paper inconsistent" if np.abs(sway_poles).min() < 1e-9 else "mismatch",
               "Eigenvalues of Eq. 38 with the vehicle file's masses and x_g: the printed "
               "equation has no term in v, so sway is a pure integrator (a pole at exactly 0) "
@@ -105,7 +107,7 @@ def equation_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
               "(docs/errata.md#E26)."),
         Claim("C38", "Sec. 3.4, Eqs. 41-42", "Eq. 42 linearises Eq. 41", "Eq. 42",
               {"Eq. 42 as printed": f"poles {_poles(heave)} 1/s",
-               "model": f"poles {_poles(pectoral.A)} 1/s (restoring moment "
+               "auvtune's model": f"poles {_poles(pectoral.A)} 1/s (restoring moment "
                         f"-W z_gb = {-vehicle.weight * h.z_gb:.3g} N*m/rad)"},
               "paper inconsistent" if np.abs(heave_poles).min() < 1e-9 else "mismatch",
               "Eq. 41 has the restoring moment x_gb W cos(theta) + z_gb W sin(theta); Eq. 42 "
