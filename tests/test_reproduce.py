@@ -72,7 +72,7 @@ def analysis_subset(vehicle):
 # the vehicle file's; C20: X_u is the secant of the claimed drag; C21: the reference gain is
 # normalised to Table 2; C24: the linear model puts the current in surge only), rest on
 # inputs the paper omits (C03-C06, C09, C14, C31) or compare the paper with itself
-# (C07, C32, C35-C40).
+# (C07, C32, C35-C42).
 INDEPENDENT = {"C01", "C02", "C08", "C10", "C11", "C12", "C15", "C16", "C17", "C18", "C19",
                "C22", "C23", "C25", "C26", "C27", "C28", "C29", "C30", "C33", "C34"}
 
@@ -89,7 +89,7 @@ def test_verdicts_say_what_the_evidence_is(subset, analysis_subset):
         assert by_id[number].verdict == "by construction", number
     for number in ("C03", "C04", "C05", "C06", "C09", "C14"):
         assert by_id[number].verdict == "not checkable", number
-    for number in ("C07", "C32", "C35", "C36", "C37", "C38", "C39", "C40"):
+    for number in ("C07", "C32", "C35", "C36", "C37", "C38", "C39", "C40", "C41", "C42"):
         assert by_id[number].verdict == "paper inconsistent", number
     # C25: pitch is not negligible (the wave moment is a sizeable part of the actuator's)
     assert by_id["C25"].verdict == "mismatch" and set(by_id["C25"].auvtune) == {"roll", "pitch"}
@@ -116,6 +116,17 @@ def test_printed_equations_have_a_pole_at_the_origin(vehicle):
         poles = np.linalg.eigvals(printed(vehicle))
         assert np.abs(poles).min() < 1e-12
         assert np.abs(np.linalg.eigvals(model(vehicle).A)).min() > 1e-3
+
+
+def test_eq29_read_literally_adds_a3(vehicle):
+    """At s = 0 Eq. 29 with Eq. 20's symbols is a3 + a0 / b0 (1.501 for the Venkatesan-
+    Friedmann set, a0 = b0), Eq. 20 is a0 / b0, so the difference is at least a3."""
+    from auvtune.analysis.equation_claims import eq29_literal_error
+
+    c = vehicle.theodorsen
+    steady, error = eq29_literal_error(vehicle, 1.0)
+    assert steady == pytest.approx(c.a3 + c.a0 / c.b0, rel=1e-12)
+    assert error >= c.a3 - 1e-12
 
 
 def test_state_feedback_sign(vehicle, analysis_subset):

@@ -1,8 +1,9 @@
-"""The paper's equations checked against each other (Secs. 3.3-4.3): the sway-yaw and
-heave-pitch models as printed, their output rows, the sign of the state feedback and the
-caudal fin's instability inside a stable coupled system. Each claim computes what the
-printed equation gives with the vehicle file's coefficients (docs/errata.md, E21-E31); the
-group function returns its :class:`Claim` list (:mod:`auvtune.analysis.reproduce`)."""
+"""The paper's equations checked against each other (Secs. 3.2-4.3): the sway-yaw and
+heave-pitch models as printed, their output rows, the sign of the state feedback, the
+caudal fin's instability inside a stable coupled system, the two forms of the Theodorsen
+filter and the thrust of a displaced fin. Each claim computes what the printed equation
+gives with the vehicle file's coefficients (docs/errata.md, E20-E29); the group function
+returns its :class:`Claim` list (:mod:`auvtune.analysis.reproduce`)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import numpy as np
 from auvtune.analysis.claim import Claim
 from auvtune.model.vehicle import Vehicle
 
-__all__ = ["equation_claims", "printed_heave_pitch", "printed_sway_yaw"]
+__all__ = ["eq29_literal_error", "equation_claims", "printed_heave_pitch", "printed_sway_yaw"]
 
 
 def printed_sway_yaw(vehicle: Vehicle) -> np.ndarray:
@@ -42,6 +43,19 @@ def printed_heave_pitch(vehicle: Vehicle) -> np.ndarray:
     return a
 
 
+def eq29_literal_error(vehicle: Vehicle, k_max: float, n: int = 2001) -> tuple[float, float]:
+    """Eq. 29 read with Eq. 20's coefficients, ``a3 + (a2 s^2 + a1 s + a0) / (s^3 + b2 s^2 +
+    b1 s + b0)``, against Eq. 20 itself at ``s = i k``: its quasi-steady value ``C(0)`` and
+    the largest difference over ``0 <= k <= k_max`` [-]."""
+    from auvtune.model.theodorsen import theodorsen_rational
+
+    c = vehicle.theodorsen
+    k = np.linspace(0.0, k_max, n)
+    s = 1j * k
+    literal = c.a3 + (c.a2 * s**2 + c.a1 * s + c.a0) / (s**3 + c.b2 * s**2 + c.b1 * s + c.b0)
+    return float(literal[0].real), float(np.abs(literal - theodorsen_rational(c, k)).max())
+
+
 def _poles(a: np.ndarray) -> str:
     return ", ".join(f"{p.real + 0.0:.3g}" + (f"{p.imag:+.3g}j" if abs(p.imag) > 1e-12 else "")
                      for p in sorted(np.linalg.eigvals(a), key=lambda p: (p.real, p.imag)))
@@ -59,9 +73,16 @@ def _dc_row(system, row: np.ndarray, inputs: tuple[str, ...]) -> str:
 
 
 def equation_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
+    from auvtune.analysis.stability import reduced_frequency_max
     from auvtune.model import caudal_fin, coupled_system, dorsal_fin, inner_feedback, pectoral_fin
+    from auvtune.model.theodorsen import theodorsen_rational
 
     h = vehicle.hull
+    k_max = reduced_frequency_max(vehicle)
+    steady29, error29 = eq29_literal_error(vehicle, k_max)
+    steady20 = float(theodorsen_rational(vehicle.theodorsen, 0.0)[0].real)
+    fin_spec = vehicle.caudal_fin
+    stroke = fin_spec.max_thrust / fin_spec.thrust_gain  # Z for Table 2's thrust [m]
     sway = printed_sway_yaw(vehicle)
     sway_poles = np.linalg.eigvals(sway)
     heave = printed_heave_pitch(vehicle)
@@ -135,4 +156,25 @@ def equation_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
               "(Sec. 4.1), the coupled system is not Hurwitz and no P solves Eq. 56. The "
               "paper's statements agree only if Eq. 53 contains the pole placement of Sec. "
               "4.2.1, which it does not say (docs/errata.md#E29; C15, C18)."),
+        Claim("C41", "Sec. 3.2, Eqs. 20 and 29", "Eq. 29 is Eq. 20 in the Laplace variable",
+              "C(s) = a_c + (a2 s^2 + a1 s + a0) / (s^3 + b2 s^2 + b1 s + b0), a_c = a3",
+              {"Eq. 20": f"C(0) = {steady20:.4g}",
+               "Eq. 29 read literally": f"C(0) = {steady29:.4g}; differs from Eq. 20 by up to "
+                                        f"{error29:.2g} over 0 <= k <= {k_max:.3g}"},
+              "paper inconsistent" if error29 > 1e-3 else "match",
+              "Both evaluated at s = i k with the vehicle file's Theodorsen coefficients, up to "
+              "the fin's largest reduced frequency: Eq. 29 equals Eq. 20 only if its "
+              "numerator's coefficients are a_i - a3 b_i, which the paper does not say; with "
+              "the same symbols it adds a3 to Eq. 20 (docs/errata.md#E23)."),
+        Claim("C42", "Sec. 3.2, Eq. 36 and Eqs. 16-19", "The fin's thrust is tau_X = 100 Z",
+              "100 N at full thrust",
+              {"model": f"Table 2's {fin_spec.max_thrust:g} N needs a steady Z = "
+                        f"{stroke:.3g} m, {stroke / fin_spec.chord:.3g} chords of the fin; "
+                        "Eqs. 18-19 give no force for a steady Z (Zdot = alpha = 0)"},
+              "paper inconsistent",
+              "Eq. 36 makes the thrust proportional to the fin's lateral displacement, while "
+              "the paper's own lift model (Eq. 18, Theodorsen) depends on Z only through its "
+              "rates: a displaced, still foil has no force. A flapping foil's thrust is the "
+              "mean streamwise force over a stroke, quadratic in amplitude and frequency "
+              "(docs/errata.md#E20). auvtune keeps Eq. 36 as the paper's reading."),
     ]
