@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["READINGS", "VERDICTS", "VERDICT_MEANINGS", "Claim", "fmt"]
+__all__ = ["READINGS", "VERDICTS", "VERDICT_MEANINGS", "Claim", "by_reading", "fmt"]
 
 VERDICT_MEANINGS = {
     "match": "an independent computation reproduces it",
@@ -68,8 +68,17 @@ class Claim:
 
 
 def fmt(value: float, digits: int = 4, unit: str = "") -> str:
-    """``value`` to ``digits`` significant digits with its unit; ``n/a`` for NaN or None."""
-    if value is None or (isinstance(value, float) and math.isnan(value)):
+    """``value`` to ``digits`` significant digits with its unit; ``n/a`` for None or a value
+    that is not finite (no margin: the loop never crosses)."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return "n/a"
     text = f"{value:.{digits}g}"
     return f"{text} {unit}".strip()
+
+
+def by_reading(holds: dict) -> str:
+    """The verdict of an independent check made under several readings: ``match`` if the
+    claim holds under every one, ``mismatch`` under none, else ``depends on reading``."""
+    if all(holds.values()):
+        return "match"
+    return "depends on reading" if any(holds.values()) else "mismatch"
