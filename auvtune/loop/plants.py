@@ -229,6 +229,7 @@ def closed_loop_poles(loop: LoopPlant, gains: PIDGains, filter_bandwidth: float)
     ``inner = "none"``, for one) are not the loop's.
     """
     a, b, c = minimal_realisation(loop.plant.A, loop.plant.B[:, :1], loop.plant.C)
-    pid = ct.ss(pid_transfer_function(gains, filter_bandwidth))
+    # a zero gain leaves a pole of C(s) cancelled by a zero (Ki = 0: s = 0): not the loop's
+    pid = ct.ss(pid_transfer_function(gains, filter_bandwidth).minreal())
     closed = ct.feedback(ct.series(pid, ct.ss(a, b, c, np.zeros((1, 1)))), 1)
     return np.linalg.eigvals(closed.A)
