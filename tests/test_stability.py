@@ -115,8 +115,9 @@ def _boundary_scale(radius_of, low: float = 1.0, high: float = 1.0):
 @pytest.mark.parametrize("dt", [0.05, 0.01])
 def test_no_certificate_just_past_the_boundary(loops, dt):
     """Along random rays of gains, the scale where the radius of the matrix built here
-    crosses 1: 1e-12, 1e-11 and 1e-10 beyond it nothing is certified (without the guard's
-    neighbours, about one ray in twelve was), 1e-3 inside it everything is."""
+    crosses 1: 1e-12, 1e-11 and 1e-10 beyond it nothing is certified, 1e-3 inside it
+    everything is. (These rays pass without the guard's neighbours too: the plant that needs
+    them is in test_reference_stability.py.)"""
     rng = np.random.default_rng(0)
     rays = 0
     for name, loop in loops.items():
