@@ -98,6 +98,19 @@ def test_a_nan_figure_violates_its_constraint(figure, limit):
     assert total[1] > 0.0
 
 
+
+def test_an_unstable_loop_with_an_undefined_radius_is_infeasible():
+    """An unstable loop scores 1e4 times its spectral radius (docs/model.md, Constraints);
+    one whose radius is undefined (NaN, or inf from overflowing gains) scores no less than
+    one just outside the unit circle, never 0."""
+    constraints = Constraints(max_ms=2.0)
+    metrics = {"ms": np.array([1.5, 1.5, 1.5, 1.5]), "stable": np.array([False] * 4),
+               "spectral_radius": np.array([1.0 + 1e-9, np.nan, np.inf, 3.0])}
+    total = violation(constraints, metrics)
+    assert total[0] == pytest.approx(1e4, rel=1e-6)
+    assert total[3] == pytest.approx(3e4, rel=1e-12)
+    assert total[1] >= total[0] and total[2] >= total[0]
+
 def _resonant_loop() -> LoopPlant:
     """An integrator in series with a lightly damped zero pair (1.5 rad/s) below a lightly
     damped pole pair (2 rad/s), as a collocated flexible mode: with a proportional gain of
