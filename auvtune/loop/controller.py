@@ -10,14 +10,13 @@ term z (the sampled controller of docs/model.md)::
     u = min(max(v, u_min), u_max)                  (u = v without saturation)
     clamp:    z += ki dt e_m, unless (v > u_max and e_m > 0) or (v < u_min and e_m < 0)
     backcalc: z += dt (ki e_m + (u - v) / Tt)
-    f = decay f + (1 - decay) e_d                  decay = exp(-N dt)
+    f = decay f + (1 - decay) e_d                  decay: SampledPID.decay
 
 and the actuator receives u from ``latency_samples`` samples earlier (zeros before).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import control as ct
@@ -27,6 +26,7 @@ from auvtune.errors import ConfigError
 from auvtune.loop.discrete import discretise
 from auvtune.loop.pid import PIDGains
 from auvtune.loop.plants import LoopPlant
+from auvtune.loop.sampled_pid import SampledPID
 from auvtune.model.caudal import CAUDAL_STATES, PolePlacement
 
 __all__ = ["ANTIWINDUP", "CAUDAL_STATE_UNITS", "ControllerCoefficients", "InnerLoop",
@@ -106,14 +106,19 @@ class ControllerCoefficients:
             raise ConfigError(f"u_min {self.u_min!r} must be below u_max {self.u_max!r}")
 
     @property
+    def pid(self) -> SampledPID:
+        """The controller's discretisation (:class:`auvtune.loop.sampled_pid.SampledPID`)."""
+        return SampledPID(self.filter_bandwidth, self.dt)
+
+    @property
     def kdn(self) -> float:
-        """Kd N [u/y], the derivative term's gain on ``e_d - f`` (as the simulator forms it)."""
-        return self.kd * self.filter_bandwidth
+        """Kd g [u/y], the derivative term's gain on ``e_d - f`` (as the simulator forms it)."""
+        return self.pid.kdn(self.kd)
 
     @property
     def decay(self) -> float:
-        """exp(-N dt) [-], the derivative filter's pole."""
-        return math.exp(-self.filter_bandwidth * self.dt)
+        """The derivative filter's pole [-] (:attr:`SampledPID.decay`)."""
+        return self.pid.decay
 
     @property
     def gains(self) -> PIDGains:
@@ -183,12 +188,9 @@ def controller_state_space(c: ControllerCoefficients) -> ct.StateSpace:
     ``d1 .. dn`` [u] (``dn`` is the command computed n samples earlier).
     """
     n = c.latency_samples
-    on_reference = 0.0 if c.derivative == "measurement" else 1.0
-    a_pid = np.array([[1.0, 0.0], [0.0, c.decay]])
-    b_pid = np.array([[c.ki * c.dt, -c.ki * c.dt],
-                      [(1.0 - c.decay) * on_reference, -(1.0 - c.decay)]])
-    c_pid = np.array([[1.0, -c.kdn]])
-    d_pid = np.array([[c.kp * c.setpoint_weight + c.kdn * on_reference, -(c.kp + c.kdn)]])
+    a_pid, b_pid, c_pid, d_pid = c.pid.state_space(
+        c.kp, c.ki, c.kd, setpoint_weight=c.setpoint_weight, derivative=c.derivative,
+        integral_gain_inside=True)
     states = ["z", "f", *[f"d{i + 1}" for i in range(n)]]
     a = np.zeros((2 + n, 2 + n))
     b = np.zeros((2 + n, 2))

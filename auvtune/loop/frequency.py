@@ -2,22 +2,10 @@
 :mod:`auvtune.loop.sampled` (one gain set) and :mod:`auvtune.loop.screening` (a whole
 population) are built from.
 
-The loop is the zero-order-hold plant of :func:`auvtune.loop.discrete.discretise` closed by
-the sampled PID of :mod:`auvtune.loop.pid` (no saturation), with ``y_k = c x_k`` and
-
-.. math::
-
-    u_k = K_p e_k + K_i I_k + K_d N (e_k - f_k), \\quad
-    I_{k+1} = I_k + \\Delta t\\, e_k, \\quad
-    f_{k+1} = a f_k + (1 - a) e_k, \\quad a = e^{-N \\Delta t},
-
-so that the controller's transfer function is
-
-.. math::
-
-    C(z) = K_p + \\frac{K_i \\Delta t}{z - 1} + K_d N \\frac{z - 1}{z - a}
-
-and the loop gain is ``L(z) = C(z) P(z)`` with ``P(z) = c (zI - A_d)^{-1} b_u``. Every
+The loop (:class:`SampledLoop`) is the zero-order-hold plant of
+:func:`auvtune.loop.discrete.discretise` closed by the sampled PID of
+:class:`auvtune.loop.sampled_pid.SampledPID` (no saturation, its ``C(z)``), with
+``y_k = c x_k``; the loop gain is ``L(z) = C(z) P(z)`` with ``P(z) = c (zI - A_d)^{-1} b_u``. Every
 figure is computed on the unit circle ``z = exp(j w dt)`` for ``0 <= w <= pi/dt`` (the
 Nyquist frequency). The continuous PID on the continuous plant is another loop: at
 dt = 0.05 s its margins can be several times too optimistic.
@@ -26,15 +14,17 @@ dt = 0.05 s its margins can be several times too optimistic.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
 from auvtune.loop.discrete import DiscreteLoop
+from auvtune.loop.sampled_pid import SampledPID, as_sampled_pid
 
-__all__ = ["POINTS_PER_DECADE", "DECADES", "as_gains", "closed_loop_matrices", "complex_schur",
-           "controller_response", "frequency_grid", "loop_frequency_response", "noise_gain",
-           "peak_values", "phase_margin_deg", "plant_response", "spectral_radius"]
+__all__ = ["POINTS_PER_DECADE", "DECADES", "SampledLoop", "as_gains", "closed_loop_matrices",
+           "complex_schur", "controller_response", "frequency_grid", "loop_frequency_response",
+           "noise_gain", "peak_values", "phase_margin_deg", "plant_response", "spectral_radius"]
 
 # Log-spaced grid: points per decade and decades below the Nyquist frequency. At 200 points
 # per decade a peak of |S| with the sharpness of Ms ~ 4 is sampled within 1e-3 of its top;
@@ -78,20 +68,11 @@ def plant_response(model: DiscreteLoop, omega: np.ndarray, schur=None) -> np.nda
     return response
 
 
-def controller_response(gains: np.ndarray, filter_bandwidth: float, dt: float,
+def controller_response(gains: np.ndarray, filter_bandwidth, dt: float,
                         omega: np.ndarray) -> np.ndarray:
-    """``C(exp(j w dt))``; ``gains`` (P, 3) against ``omega`` (W,) or (P, K)."""
-    z = np.exp(1j * np.asarray(omega, dtype=float) * dt)
-    if z.ndim == 1:
-        z = z[None, :]
-    a = math.exp(-filter_bandwidth * dt)
-    kp, ki, kd = (gains[:, i:i + 1] for i in range(3))
-    derivative = (z - 1.0) / (z - a)
-    with np.errstate(divide="ignore", invalid="ignore"):  # z = 1 at w = 0: integrator pole
-        response = kp + (ki * dt) * (1.0 / (z - 1.0)) + (kd * filter_bandwidth) * derivative
-    if np.any(z == 1.0):  # without integral gain C(1) is finite
-        response = np.where((ki == 0.0) & (z == 1.0), kp + 0.0 * derivative, response)
-    return response
+    """``C(exp(j w dt))``; ``gains`` (P, 3) against ``omega`` (W,) or (P, K);
+    ``filter_bandwidth`` N [rad/s] or a :class:`~auvtune.loop.sampled_pid.SampledPID`."""
+    return as_sampled_pid(filter_bandwidth, dt).response(gains, omega)
 
 
 def as_gains(gains) -> np.ndarray:
@@ -102,102 +83,144 @@ def as_gains(gains) -> np.ndarray:
     return gains
 
 
-def loop_frequency_response(model: DiscreteLoop, gains: np.ndarray, filter_bandwidth: float,
-                            omega: np.ndarray) -> np.ndarray:
-    """Loop gain ``L(exp(j w dt)) = C P`` of every candidate on one grid.
+@dataclass(frozen=True)
+class SampledLoop:
+    """The zero-order-hold plant closed by the sampled PID (module docstring): its loop
+    gain, closed-loop matrices, noise gain and stability test, for any number of gain sets.
 
-    Parameters
+    Attributes
     ----------
     model : DiscreteLoop
-    gains : (P, 3) ndarray
-        Rows ``[kp, ki, kd]``.
-    filter_bandwidth : float
-        Derivative filter N [rad/s].
-    omega : (W,) ndarray
-        Frequencies [rad/s], at most the Nyquist frequency ``pi / dt`` to be meaningful.
-
-    Returns
-    -------
-    (P, W) complex ndarray
-        The plant's response is computed once for the grid and shared by all candidates.
+    pid : SampledPID
+        The controller's discretisation (of the plant's ``dt``).
     """
-    gains = as_gains(gains)
-    omega = np.asarray(omega, dtype=float)
-    plant = plant_response(model, omega)
-    return controller_response(gains, filter_bandwidth, model.dt, omega) * plant[None, :]
 
+    model: DiscreteLoop
+    pid: SampledPID
 
-def closed_loop_matrices(model: DiscreteLoop, gains: np.ndarray,
-                         filter_bandwidth: float) -> np.ndarray:
-    """State matrices ``(P, n + 2, n + 2)`` of the linear sampled closed loop.
+    @classmethod
+    def of(cls, model: DiscreteLoop, controller) -> SampledLoop:
+        """The loop of ``model`` with ``controller``: a SampledPID or a filter bandwidth N
+        [rad/s] (step-invariant)."""
+        return cls(model, as_sampled_pid(controller, model.dt))
 
-    State ``[x, I, f]`` (plant, integral of the error, derivative filter); with ``e = -c x``
-    (zero reference) and ``u = (K_p + K_d N) e + K_i I - K_d N f``. With ``K_i = 0`` the
-    integrator no longer reaches ``u``: its eigenvalue 1 belongs to an unobservable state
-    and is replaced by 0 so that it does not count against stability.
-    """
-    gains = as_gains(gains)
-    n = model.ad.shape[0]
-    a = math.exp(-filter_bandwidth * model.dt)
-    kp, ki, kd = gains.T
-    kdn = kd * filter_bandwidth
-    b, c = model.bu, model.c
-    m = np.zeros((gains.shape[0], n + 2, n + 2))
-    m[:, :n, :n] = model.ad[None] - (kp + kdn)[:, None, None] * np.outer(b, c)[None]
-    m[:, :n, n] = ki[:, None] * b
-    m[:, :n, n + 1] = -kdn[:, None] * b
-    m[:, n, :n] = -model.dt * c
-    m[:, n, n] = np.where(ki != 0.0, 1.0, 0.0)
-    m[:, n + 1, :n] = -(1.0 - a) * c
-    m[:, n + 1, n + 1] = a
-    return m
+    def loop_response(self, gains: np.ndarray, omega: np.ndarray) -> np.ndarray:
+        """Loop gain ``L(exp(j w dt)) = C P`` ``(P, W)`` of every candidate on one grid
+        ``omega`` (W,) [rad/s] (at most the Nyquist frequency ``pi / dt`` to be meaningful);
+        the plant's response is computed once for the grid."""
+        gains = as_gains(gains)
+        omega = np.asarray(omega, dtype=float)
+        plant = plant_response(self.model, omega)
+        return self.pid.response(gains, omega) * plant[None, :]
 
+    def basis(self, omega: np.ndarray, plant: np.ndarray) -> np.ndarray:
+        """Real and imaginary parts ``(6, W)`` of ``P``, ``B_i = dt P/(z - 1)`` and
+        ``B_d = g (z - 1) P/(z - a)`` on ``omega``, given ``plant = P`` there:
+        ``L = kp P + ki B_i + kd B_d``."""
+        z = np.exp(1j * omega * self.model.dt)
+        integral = self.model.dt * plant / (z - 1.0)
+        derivative = self.pid.derivative_factor(z) * plant
+        return np.stack([part for response in (plant, integral, derivative)
+                         for part in (response.real, response.imag)])
 
-def spectral_radius(model: DiscreteLoop, gains: np.ndarray, filter_bandwidth: float) -> np.ndarray:
-    """Largest |eigenvalue| ``(P,)`` of each candidate's closed-loop matrix; < 1 is stable."""
-    return np.abs(np.linalg.eigvals(closed_loop_matrices(model, gains, filter_bandwidth))).max(-1)
+    def closed_loop_matrices(self, gains: np.ndarray) -> np.ndarray:
+        """State matrices ``(P, n + 2, n + 2)`` of the linear sampled closed loop.
 
+        State ``[x, I, f]`` (plant, integral of the error, derivative filter); with
+        ``e = -c x`` (zero reference) and ``u = (K_p + K_d g) e + K_i I - K_d g f``. With
+        ``K_i = 0`` the integrator no longer reaches ``u``: its eigenvalue 1 belongs to an
+        unobservable state and is replaced by 0 so that it does not count against stability.
+        """
+        gains = as_gains(gains)
+        model = self.model
+        n = model.ad.shape[0]
+        a = self.pid.decay
+        kp, ki, kd = gains.T
+        kdn = self.pid.kdn(kd)
+        b, c = model.bu, model.c
+        m = np.zeros((gains.shape[0], n + 2, n + 2))
+        m[:, :n, :n] = model.ad[None] - (kp + kdn)[:, None, None] * np.outer(b, c)[None]
+        m[:, :n, n] = ki[:, None] * b
+        m[:, :n, n + 1] = -kdn[:, None] * b
+        m[:, n, :n] = -model.dt * c
+        m[:, n, n] = np.where(ki != 0.0, 1.0, 0.0)
+        m[:, n + 1, :n] = -(1.0 - a) * c
+        m[:, n + 1, n + 1] = a
+        return m
 
-def noise_gain(model: DiscreteLoop, gains: np.ndarray, filter_bandwidth: float) -> np.ndarray:
-    """RMS of the command per unit std of white sensor noise ``(P,)`` [actuator unit per
-    m/s or rad]: the H2 norm of the sampled map from noise to command, ``-C S``.
+    def spectral_radius(self, gains: np.ndarray) -> np.ndarray:
+        """Largest |eigenvalue| ``(P,)`` of each candidate's closed-loop matrix; < 1 is
+        stable."""
+        return np.abs(np.linalg.eigvals(self.closed_loop_matrices(gains))).max(-1)
 
-    With the noise n added to the measurement, ``e = -c x - n`` in the closed loop of
-    :func:`closed_loop_matrices` (state ``[x, I, f]``, matrix M), so
-    ``s+ = M s + b_n n`` and ``u = c_u s + d_u n`` with ``b_n = -[(K_p + K_d N) b_u, dt,
-    1 - a]``, ``c_u = [-(K_p + K_d N) c, K_i, -K_d N]``, ``d_u = -(K_p + K_d N)``; the
-    stationary variance is ``d_u^2 + c_u X c_u^T`` with ``X = M X M^T + b_n b_n^T``
-    (discrete Lyapunov equation), solved for the whole population at once by Smith's
-    doubling, ``X <- X + A X A^T, A <- A^2`` from ``X = b_n b_n^T, A = M`` (each step
-    doubles the number of terms of ``sum M^k b_n b_n^T M^kT``; a sum of positive terms,
-    so no cancellation). The same for the derivative on the error or on the measurement
-    and any setpoint weight (the noise enters as the measurement does). ``inf`` where the
-    loop is not stable (spectral radius >= 1).
-    """
-    gains = as_gains(gains)
-    out = np.full(gains.shape[0], np.inf)
-    matrices = closed_loop_matrices(model, gains, filter_bandwidth)
-    stable = np.abs(np.linalg.eigvals(matrices)).max(axis=-1) < 1.0
-    if not stable.any():
+    def noise_gain(self, gains: np.ndarray) -> np.ndarray:
+        """RMS of the command per unit std of white sensor noise ``(P,)`` [actuator unit per
+        m/s or rad]: the H2 norm of the sampled map from noise to command, ``-C S``.
+
+        With the noise n added to the measurement, ``e = -c x - n`` in the closed loop of
+        :meth:`closed_loop_matrices` (state ``[x, I, f]``, matrix M), so
+        ``s+ = M s + b_n n`` and ``u = c_u s + d_u n`` with ``b_n = -[(K_p + K_d g) b_u,
+        dt, 1 - a]``, ``c_u = [-(K_p + K_d g) c, K_i, -K_d g]``, ``d_u = -(K_p + K_d g)``;
+        the stationary variance is ``d_u^2 + c_u X c_u^T`` with ``X = M X M^T + b_n b_n^T``
+        (discrete Lyapunov equation), solved for the whole population at once by Smith's
+        doubling, ``X <- X + A X A^T, A <- A^2`` from ``X = b_n b_n^T, A = M`` (each step
+        doubles the number of terms of ``sum M^k b_n b_n^T M^kT``; a sum of positive terms,
+        so no cancellation). The same for the derivative on the error or on the measurement
+        and any setpoint weight (the noise enters as the measurement does). ``inf`` where
+        the loop is not stable (spectral radius >= 1).
+        """
+        gains = as_gains(gains)
+        model = self.model
+        out = np.full(gains.shape[0], np.inf)
+        matrices = self.closed_loop_matrices(gains)
+        stable = np.abs(np.linalg.eigvals(matrices)).max(axis=-1) < 1.0
+        if not stable.any():
+            return out
+        a = matrices[stable]
+        kp, ki, kd = gains[stable].T
+        kdn = self.pid.kdn(kd)
+        direct = kp + kdn
+        count = a.shape[0]
+        b_n = -np.column_stack([direct[:, None] * model.bu[None, :], np.full(count, model.dt),
+                                np.full(count, 1.0 - self.pid.decay)])
+        c_u = np.column_stack([-direct[:, None] * model.c[None, :], ki, -kdn])
+        x = b_n[:, :, None] * b_n[:, None, :]
+        for _ in range(_DOUBLINGS):  # 2**64 terms: any stable loop has converged by then
+            x = x + a @ x @ np.swapaxes(a, 1, 2)
+            a = a @ a
+            if not np.abs(a).max() > 1e-30:  # the remaining terms are below rounding
+                break
+        variance = direct**2 + np.einsum("pi,pij,pj->p", c_u, x, c_u)
+        out[stable] = np.sqrt(np.maximum(variance, 0.0))
         return out
-    a = matrices[stable]
-    kp, ki, kd = gains[stable].T
-    direct = kp + kd * filter_bandwidth
-    decay = math.exp(-filter_bandwidth * model.dt)
-    count = a.shape[0]
-    b_n = -np.column_stack([direct[:, None] * model.bu[None, :], np.full(count, model.dt),
-                            np.full(count, 1.0 - decay)])
-    c_u = np.column_stack([-direct[:, None] * model.c[None, :], ki,
-                           -kd * filter_bandwidth])
-    x = b_n[:, :, None] * b_n[:, None, :]
-    for _ in range(_DOUBLINGS):  # 2**64 terms: any stable loop has converged by then
-        x = x + a @ x @ np.swapaxes(a, 1, 2)
-        a = a @ a
-        if not np.abs(a).max() > 1e-30:  # the remaining terms are below rounding
-            break
-    variance = direct**2 + np.einsum("pi,pij,pj->p", c_u, x, c_u)
-    out[stable] = np.sqrt(np.maximum(variance, 0.0))
-    return out
+
+    def stability_test(self):
+        """The polynomial stability test of the loop
+        (:func:`auvtune.loop.stability.stability_test`)."""
+        from auvtune.loop.stability import stability_test  # it builds on this module
+
+        return stability_test(self.model, self.pid)
+
+
+def loop_frequency_response(model: DiscreteLoop, gains: np.ndarray, filter_bandwidth,
+                            omega: np.ndarray) -> np.ndarray:
+    """:meth:`SampledLoop.loop_response` (``filter_bandwidth``: N [rad/s] or a SampledPID)."""
+    return SampledLoop.of(model, filter_bandwidth).loop_response(gains, omega)
+
+
+def closed_loop_matrices(model: DiscreteLoop, gains: np.ndarray, filter_bandwidth) -> np.ndarray:
+    """:meth:`SampledLoop.closed_loop_matrices`."""
+    return SampledLoop.of(model, filter_bandwidth).closed_loop_matrices(gains)
+
+
+def spectral_radius(model: DiscreteLoop, gains: np.ndarray, filter_bandwidth) -> np.ndarray:
+    """:meth:`SampledLoop.spectral_radius`: largest |eigenvalue| ``(P,)``; < 1 is stable."""
+    return SampledLoop.of(model, filter_bandwidth).spectral_radius(gains)
+
+
+def noise_gain(model: DiscreteLoop, gains: np.ndarray, filter_bandwidth) -> np.ndarray:
+    """:meth:`SampledLoop.noise_gain`: RMS command per unit std of white sensor noise."""
+    return SampledLoop.of(model, filter_bandwidth).noise_gain(gains)
 
 
 def peak_values(loop: np.ndarray, kind: str) -> np.ndarray:

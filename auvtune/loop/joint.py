@@ -14,7 +14,8 @@ commands are inputs at once:
 The sampled closed loop is the zero-order hold of that plant with both sampled PIDs of
 :mod:`auvtune.loop.pid` exactly as the simulator steps them (no saturation): for loop i,
 ``u_i = (K_p + K_d N) e_i + K_i I_i - K_d N f_i``, ``I_i+ = I_i + dt e_i``,
-``f_i+ = a f_i + (1 - a) e_i``, ``a = exp(-N dt)``, ``e_i = r_i - y_i``.
+``f_i+ = a f_i + (1 - a) e_i``, ``e_i = r_i - y_i``, with ``a`` and ``N`` the
+:class:`auvtune.loop.sampled_pid.SampledPID`'s ``decay`` and ``derivative_gain``.
 
 Loop-at-a-time sensitivity: with loop j closed, loop i sees the plant
 ``g_ii - g_ij c_j g_ji / (1 + c_j g_jj)``, so ``L_i = c_i (g_ii - g_ij c_j g_ji /
@@ -23,7 +24,6 @@ Loop-at-a-time sensitivity: with loop j closed, loop i sees the plant
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import control as ct
@@ -33,6 +33,7 @@ import scipy.signal
 
 from auvtune.loop.frequency import controller_response, frequency_grid
 from auvtune.loop.plants import LoopPlant, build_loop
+from auvtune.loop.sampled_pid import as_sampled_pid
 from auvtune.model import PolePlacement, hull_surge_roll, inner_feedback, stabilised_caudal_fin
 from auvtune.model.linalg import minimal_realisation
 from auvtune.model.vehicle import Vehicle
@@ -131,12 +132,13 @@ def joint_closed_loop_matrices(model: DiscreteJoint, gains: np.ndarray,
     """
     pairs = _split(gains)
     count, n = pairs.shape[0], model.ad.shape[0]
-    a = math.exp(-filter_bandwidth * model.dt)
+    pid = as_sampled_pid(filter_bandwidth, model.dt)
+    a = pid.decay
     m = np.zeros((count, n + 4, n + 4))
     m[:, :n, :n] = model.ad
     for i in range(2):
         kp, ki, kd = pairs[:, i].T
-        kdn = kd * filter_bandwidth
+        kdn = pid.kdn(kd)
         b, c = model.bu[:, i], model.c[i]
         m[:, :n, :n] -= (kp + kdn)[:, None, None] * np.outer(b, c)[None]
         m[:, :n, n + 2 * i] = ki[:, None] * b

@@ -5,7 +5,8 @@
     C(s) = K_p + \\frac{K_i}{s} + \\frac{K_d N s}{s + N}
 
 with N the derivative-filter bandwidth [rad/s]. Sampled at dt with a zero-order hold on the
-error: the integrator is the forward-rectangle sum and the filter is discretised exactly.
+error (:class:`auvtune.loop.sampled_pid.SampledPID`): the integrator is the forward-rectangle
+sum and the filter is discretised exactly (step-invariant).
 Saturation clips the output to +-limit; anti-windup is conditional integration (clamping):
 the integrator stops while the output is saturated and the error drives it further out.
 
@@ -25,6 +26,7 @@ import control as ct
 import numpy as np
 
 from auvtune.errors import ConfigError
+from auvtune.loop.sampled_pid import as_sampled_pid
 
 __all__ = ["PIDGains", "pid_transfer_function", "discrete_pid",
            "discrete_pid_2dof"]
@@ -57,27 +59,19 @@ def pid_transfer_function(gains: PIDGains, filter_bandwidth: float) -> ct.Transf
     return ct.tf(num, [1.0, n, 0.0])
 
 
-def discrete_pid(gains: PIDGains, filter_bandwidth: float, dt: float) -> ct.StateSpace:
+def discrete_pid(gains: PIDGains, filter_bandwidth, dt: float) -> ct.StateSpace:
     """The sampled PID without saturation as a discrete ``StateSpace`` (input e, output u).
 
-    States: integral of the error and the derivative filter's state.
+    States: integral of the error and the derivative filter's state;
+    ``filter_bandwidth`` N [rad/s] or a :class:`~auvtune.loop.sampled_pid.SampledPID`.
     """
-    a = math.exp(-filter_bandwidth * dt)
-    kdn = gains.kd * filter_bandwidth
-    return ct.ss(
-        [[1.0, 0.0], [0.0, a]],
-        [[dt], [1.0 - a]],
-        [[gains.ki, -kdn]],
-        [[gains.kp + kdn]],
-        dt,
-        inputs=["e"],
-        outputs=["u"],
-        states=["integral", "filter"],
-        name="pid",
-    )
+    a, b, c, d = as_sampled_pid(filter_bandwidth, dt).state_space(gains.kp, gains.ki,
+                                                                   gains.kd)
+    return ct.ss(a, b[:, :1], c, d[:, :1], dt, inputs=["e"], outputs=["u"],
+                 states=["integral", "filter"], name="pid")
 
 
-def discrete_pid_2dof(gains: PIDGains, filter_bandwidth: float, dt: float, *,
+def discrete_pid_2dof(gains: PIDGains, filter_bandwidth, dt: float, *,
                       setpoint_weight: float = 1.0, derivative: str = "error") -> ct.StateSpace:
     """The sampled two-degree-of-freedom PID without saturation (inputs r, y; output u).
 
@@ -85,17 +79,7 @@ def discrete_pid_2dof(gains: PIDGains, filter_bandwidth: float, dt: float, *,
     rectangle), derivative filter on r - y (``derivative="error"``) or on -y
     (``"measurement"``), proportional on b r - y.
     """
-    a = math.exp(-filter_bandwidth * dt)
-    kdn = gains.kd * filter_bandwidth
-    on_reference = 0.0 if derivative == "measurement" else 1.0  # the derivative's r part
-    return ct.ss(
-        [[1.0, 0.0], [0.0, a]],
-        [[dt, -dt], [(1.0 - a) * on_reference, -(1.0 - a)]],
-        [[gains.ki, -kdn]],
-        [[gains.kp * setpoint_weight + kdn * on_reference, -(gains.kp + kdn)]],
-        dt,
-        inputs=["r", "y"],
-        outputs=["u"],
-        states=["integral", "filter"],
-        name="pid",
-    )
+    a, b, c, d = as_sampled_pid(filter_bandwidth, dt).state_space(
+        gains.kp, gains.ki, gains.kd, setpoint_weight=setpoint_weight, derivative=derivative)
+    return ct.ss(a, b, c, d, dt, inputs=["r", "y"], outputs=["u"],
+                 states=["integral", "filter"], name="pid")

@@ -12,7 +12,8 @@ alone (its triangular form and its response on the grid) is prepared once per ru
    matrices;
 2. on the grid, the loop gain of every candidate as one weighted sum,
    ``L = K_p P + K_i B_i + K_d B_d`` with the candidate-independent responses
-   ``B_i = dt P/(z - 1)`` and ``B_d = N (z - 1) P/(z - a)``;
+   ``B_i = dt P/(z - 1)`` and ``B_d = g (z - 1) P/(z - a)``
+   (:meth:`auvtune.loop.frequency.SampledLoop.basis`);
 3. one compiled pass (numba) per candidate over the grid that keeps the highest sample of
    |S| (and of |T|) and refines every sign change of ``log|L|`` (gain crossover) and of
    ``Im L`` (phase crossover) where it finds it, by the Illinois variant of regula falsi;
@@ -37,12 +38,14 @@ from numba import njit
 
 from auvtune.loop.discrete import DiscreteLoop
 from auvtune.loop.frequency import (
+    SampledLoop,
     as_gains,
     complex_schur,
     frequency_grid,
     plant_response,
     spectral_radius,
 )
+from auvtune.loop.sampled_pid import as_sampled_pid
 from auvtune.loop.stability import StabilityTest, stability_test
 
 __all__ = ["FIGURES", "PlantOnGrid", "constraint_metrics", "plant_on_grid"]
@@ -82,14 +85,8 @@ class PlantOnGrid:
         """Real and imaginary parts ``(6, W)`` of the responses that the gains weight on the
         grid, ``L = kp P + ki B_i + kd B_d`` (module docstring); made once per bandwidth."""
         if filter_bandwidth not in self._bases:
-            z = np.exp(1j * self.omega * self.model.dt)
-            a = math.exp(-filter_bandwidth * self.model.dt)
-            plant = self.response
-            integral = self.model.dt * plant / (z - 1.0)
-            derivative = filter_bandwidth * (z - 1.0) / (z - a) * plant
-            self._bases[filter_bandwidth] = np.stack([
-                part for response in (plant, integral, derivative)
-                for part in (response.real, response.imag)])
+            self._bases[filter_bandwidth] = SampledLoop.of(self.model, filter_bandwidth).basis(
+                self.omega, self.response)
         return self._bases[filter_bandwidth]
 
 
@@ -110,9 +107,10 @@ def plant_on_grid(model: DiscreteLoop, omega: np.ndarray | None = None) -> Plant
 
 @njit(cache=True)
 def _loop_at(t, b, c, x, w, dt, a, bandwidth, kp, ki, kd):  # pragma: no cover - numba
-    """L(exp(j w dt)) of one gain set at one frequency w > 0 (``x``: workspace of size n),
-    the plant by the back substitution of :func:`auvtune.loop.frequency.plant_response`,
-    compiled, point by point."""
+    """L(exp(j w dt)) of one gain set at one frequency w > 0 (``x``: workspace of size n;
+    ``a``, ``bandwidth``: the SampledPID's ``decay`` and ``derivative_gain``), the plant by
+    the back substitution of :func:`auvtune.loop.frequency.plant_response`, compiled,
+    point by point."""
     z = complex(math.cos(w * dt), math.sin(w * dt))
     n = t.shape[0]
     plant = 0j
@@ -275,8 +273,8 @@ def constraint_metrics(model: DiscreteLoop | PlantOnGrid, gains: np.ndarray,
         (what a tuning run passes every generation; then ``omega`` must be ``None``).
     gains : (P, 3) ndarray
         Rows ``[kp, ki, kd]``.
-    filter_bandwidth : float
-        Derivative filter N [rad/s].
+    filter_bandwidth : float or SampledPID
+        Derivative filter N [rad/s] (step-invariant), or the controller's discretisation.
     omega : (W,) ndarray, optional
         Frequency grid [rad/s]; :func:`auvtune.loop.frequency.frequency_grid` by default
         (1201 points, six decades up to the Nyquist frequency).
@@ -336,13 +334,13 @@ def constraint_metrics(model: DiscreteLoop | PlantOnGrid, gains: np.ndarray,
     margins = any(name in figures for name in FIGURES[2:])
     if rows.size == 0 or not (kinds or margins):
         return out
-    a = math.exp(-filter_bandwidth * model.dt)
+    pid = as_sampled_pid(filter_bandwidth, model.dt)
     peaks = np.empty((rows.size, len(kinds)))
     gm, pm, dm = np.empty(rows.size), np.empty(rows.size), np.empty(rows.size)
     t, b, c = prepared.schur
     nyquist = bool(omega[-1] * model.dt >= math.pi * (1 - 1e-12))
     _scan(t, b, c, omega, prepared.basis(filter_bandwidth), nyquist,
-          np.ascontiguousarray(gains[rows]), model.dt, a, filter_bandwidth,
+          np.ascontiguousarray(gains[rows]), model.dt, pid.decay, pid.derivative_gain,
           np.array(kinds, dtype=np.int64), margins, peaks, gm, pm, dm)
     for column, kind in enumerate(kinds):
         out[("ms", "mt")[kind]][rows] = peaks[:, column]

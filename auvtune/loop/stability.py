@@ -3,13 +3,14 @@ characteristic polynomial in the bilinear variable and the Routh-Hurwitz test
 (:class:`StabilityTest`).
 
 The loop is that of :mod:`auvtune.loop.frequency`. With the plant ``P = N/D`` and the
-controller ``C(z) = K_p + K_i dt/(z - 1) + K_d N_f (z - 1)/(z - a)``, the closed loop's
+controller ``C(z) = K_p + K_i dt/(z - 1) + K_d g (z - 1)/(z - a)``
+(:class:`auvtune.loop.sampled_pid.SampledPID`), the closed loop's
 characteristic polynomial is affine in the gains,
 
 .. math::
 
     p(z) = D(z)(z - 1)(z - a) + N(z)\\,[K_p (z - 1)(z - a) + K_i\\,dt\\,(z - a)
-           + K_d N_f (z - 1)^2],
+           + K_d g (z - 1)^2],
 
 and its roots are the eigenvalues of :func:`auvtune.loop.frequency.closed_loop_matrices`.
 In ``z`` these polynomials lose every digit that matters: at dt = 0.05 s the poles crowd
@@ -42,7 +43,6 @@ perturbed, with every inner loop, it found none in 1.2 million candidates.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,6 +51,7 @@ from numba import njit
 
 from auvtune.loop.discrete import DiscreteLoop
 from auvtune.loop.frequency import as_gains, frequency_grid, plant_response
+from auvtune.loop.sampled_pid import as_sampled_pid
 
 __all__ = ["GUARD", "PIVOT_MARGIN", "StabilityTest", "routh_certified", "stability_test"]
 
@@ -102,18 +103,18 @@ class StabilityTest:
             _certify_guarded(self.basis, gains, GUARD, out)
         return out
 
-def stability_test(model: DiscreteLoop, filter_bandwidth: float) -> StabilityTest:
+def stability_test(model: DiscreteLoop, filter_bandwidth) -> StabilityTest:
     """The basis polynomials of the closed loop's characteristic polynomial in ``w``.
 
     Parameters
     ----------
     model : DiscreteLoop
-    filter_bandwidth : float
-        Derivative filter N [rad/s].
+    filter_bandwidth : float or SampledPID
+        Derivative filter N [rad/s] (step-invariant), or the controller's discretisation.
     """
+    pid = as_sampled_pid(filter_bandwidth, model.dt)
     n = model.ad.shape[0]
     dt = model.dt
-    a = math.exp(-filter_bandwidth * dt)
     poles = np.linalg.eigvals(model.ad)
     # zeros of c (zI - A)^-1 b: the pencil [[A, b], [c, 0]] - z [[I, 0], [0, 0]]; its n + 1
     # eigenvalues are the finite zeros and (relative degree + 1) infinite ones, one of
@@ -142,15 +143,14 @@ def stability_test(model: DiscreteLoop, filter_bandwidth: float) -> StabilityTes
         return StabilityTest(basis=None)
     numerator = (gain.real * numerator).real
     denominator = denominator.real
-    integrator = np.array([2.0, 0.0])  # z - 1 -> 2 w
-    filt = np.array([1.0 + a, 1.0 - a])  # z - a
+    integrator, filt = pid.bilinear_factors()  # z - 1 -> 2 w, z - a -> (1 + a) w + 1 - a
     hold = np.array([-1.0, 1.0])  # 1 - w: the one power of (1 - w) K_i's term lacks
     both = np.convolve(integrator, filt)
     basis = np.stack([
         np.convolve(denominator, both),
         np.convolve(numerator, both),
         dt * np.convolve(numerator, np.convolve(filt, hold)),
-        filter_bandwidth * np.convolve(numerator, np.convolve(integrator, integrator)),
+        pid.derivative_gain * np.convolve(numerator, np.convolve(integrator, integrator)),
     ])
     return StabilityTest(basis=basis)
 

@@ -11,17 +11,19 @@ derivative on the measurement are single-loop options only.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numba import njit, prange
 
 from auvtune.loop.joint import DiscreteJoint
+from auvtune.loop.sampled_pid import LAW_FIELDS, as_sampled_pid
 from auvtune.sim.simulate import Scenarios
 
 __all__ = ["JointScenarios", "JointBatchResult", "joint_scenarios", "simulate_joint"]
 
+_LAW_DT, _LAW_DECAY, _LAW_SATURATE = (LAW_FIELDS.index(name)
+                                      for name in ("dt", "decay", "saturate"))
 _COSTS = ("iae", "ise", "itae", "itse", "control_tv")
 
 
@@ -83,10 +85,15 @@ class JointBatchResult:
 
 
 @njit(cache=True, parallel=True)
-def _simulate_rows(ad, bu, bd, c, limits, gains, candidate, scenario, decay, dt, saturate,
-                   reference, disturbance, bounds, record, costs, diverged, dead_at, outputs,
+def _simulate_rows(ad, bu, bd, c, limits, gains, candidate, scenario, law, reference,
+                   disturbance, bounds, record, costs, diverged, dead_at, outputs,
                    controls):  # pragma: no cover - numba
-    """Step each row (a candidate-scenario pair) through the horizon; see the module."""
+    """Step each row (a candidate-scenario pair) through the horizon; see the module.
+    ``gains`` (P, 6) are ``[kp, ki, K_d g]`` of each loop, ``law`` the controller's
+    coefficient record (:data:`auvtune.loop.sampled_pid.LAW_FIELDS`; its dt, decay and
+    saturation are read)."""
+    dt, decay = law[_LAW_DT], law[_LAW_DECAY]
+    saturate = law[_LAW_SATURATE] != 0.0
     n = ad.shape[0]
     steps = reference.shape[2]
     for row in prange(candidate.size):
@@ -162,8 +169,8 @@ def simulate_joint(model: DiscreteJoint, gains: np.ndarray, scenarios: JointScen
     gains : (P, 6) ndarray
         Velocity gains [N per m/s, ...] then roll gains [N*m per rad, ...].
     scenarios : JointScenarios
-    filter_bandwidth : float
-        Derivative filter N [rad/s] of both PIDs.
+    filter_bandwidth : float or SampledPID
+        Derivative filter N [rad/s] of both PIDs (step-invariant), or their discretisation.
     saturate : bool
         Clip each command at its limit with clamping anti-windup; off gives the linear loop.
     record : bool
@@ -174,8 +181,8 @@ def simulate_joint(model: DiscreteJoint, gains: np.ndarray, scenarios: JointScen
     gains = np.atleast_2d(np.asarray(gains, dtype=float))
     if gains.ndim != 2 or gains.shape[1] != 6:
         raise ValueError(f"joint gains must have shape (P, 6), got {gains.shape}")
-    kernel_gains = gains.copy()
-    kernel_gains[:, [2, 5]] *= filter_bandwidth  # Kd N
+    pid = as_sampled_pid(filter_bandwidth, model.dt)
+    kernel_gains = pid.kernel_gains(gains.reshape(-1, 2, 3)).reshape(-1, 6)  # Kd g
     n_cand, n_scen = gains.shape[0], scenarios.reference.shape[0]
     steps = scenarios.time.size
     scenario, candidate = np.divmod(np.arange(n_cand * n_scen), n_cand)
@@ -186,8 +193,8 @@ def simulate_joint(model: DiscreteJoint, gains: np.ndarray, scenarios: JointScen
     shape = (rows, 2, steps) if record else (1, 2, 1)
     outputs, controls = np.zeros(shape), np.zeros(shape)
     _simulate_rows(model.ad, model.bu, model.bd, model.c, np.asarray(model.limits, dtype=float),
-                   kernel_gains, candidate, scenario, math.exp(-filter_bandwidth * model.dt),
-                   model.dt, saturate, np.ascontiguousarray(scenarios.reference),
+                   kernel_gains, candidate, scenario, pid.law(saturate=saturate),
+                   np.ascontiguousarray(scenarios.reference),
                    np.ascontiguousarray(scenarios.disturbance),
                    np.asarray(scenarios.error_bound, dtype=float), record, costs, diverged,
                    dead_at, outputs, controls)

@@ -9,7 +9,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from auvtune.loop.sampled_pid import LAW_FIELDS
+
 __all__ = ["LANES"]
+
+# the slots of the controller's coefficient record (auvtune.loop.sampled_pid.LAW_FIELDS)
+(_LAW_DT, _LAW_DECAY, _LAW_SETPOINT_WEIGHT, _LAW_ON_MEASUREMENT, _LAW_SATURATE, _LAW_BACKCALC,
+ _LAW_TRACKING_GAIN) = (LAW_FIELDS.index(name) for name in (
+    "dt", "decay", "setpoint_weight", "on_measurement", "saturate", "backcalc",
+    "tracking_gain"))
 
 # Rows stepped together by one thread. Each of the kernel's per-row loops runs over the
 # LANES rows of a block, with a constant trip count long enough that the compiler vectorises
@@ -22,13 +30,18 @@ LANES = 64
 
 
 @njit(cache=True)
-def _step_block(ad, first_column, n, bu, bd, c, lower, upper, kp, ki, kdn, scenario, decay,
-                dt, saturate, reference, disturbance, bound, costs, diverged, divergence_step,
-                record, outputs, controls, first_row, setpoint_weight, on_measurement, noise,
-                noisy, step_index, band, last_outside, backcalc,
-                tracking_gain):  # pragma: no cover - numba
+def _step_block(ad, first_column, n, bu, bd, c, lower, upper, gains, scenario, law,
+                reference, disturbance, noise, noisy, bound, step_index, band, record, costs,
+                diverged, divergence_step, last_outside, outputs, controls,
+                first_row):  # pragma: no cover - numba
     """Step the LANES rows of one block (one plant) through the horizon; see
     :func:`_simulate_blocks`."""
+    dt, decay = law[_LAW_DT], law[_LAW_DECAY]
+    setpoint_weight = law[_LAW_SETPOINT_WEIGHT]
+    on_measurement = law[_LAW_ON_MEASUREMENT] != 0.0
+    saturate = law[_LAW_SATURATE] != 0.0
+    backcalc = law[_LAW_BACKCALC] != 0.0
+    tracking_gain = law[_LAW_TRACKING_GAIN]
     steps = reference.shape[1]
     n_max = ad.shape[0]
     lanes = LANES
@@ -36,9 +49,9 @@ def _step_block(ad, first_column, n, bu, bd, c, lower, upper, kp, ki, kdn, scena
     x = np.zeros((n_max, lanes))  # state i of every lane
     x_next = np.zeros((n_max, lanes))
     for lane in range(lanes):
-        buf[_KP * lanes + lane] = kp[lane]
-        buf[_KI * lanes + lane] = ki[lane]
-        buf[_KDN * lanes + lane] = kdn[lane]
+        buf[_KP * lanes + lane] = gains[lane, 0]
+        buf[_KI * lanes + lane] = gains[lane, 1]
+        buf[_KDN * lanes + lane] = gains[lane, 2]
         buf[_DEAD_AT * lanes + lane] = steps
         buf[_OUTSIDE * lanes + lane] = -1.0
     bounds = np.zeros(lanes + 1, dtype=np.int64)  # lanes bounds[m]:bounds[m + 1] share s
@@ -158,20 +171,26 @@ def _step_block(ad, first_column, n, bu, bd, c, lower, upper, kp, ki, kdn, scena
 
 
 @njit(cache=True, parallel=True)
-def _simulate_blocks(ad, first_column, order, bu, bd, c, lower, upper, kp, ki, kdn, scenario,
-                     decay, dt, saturate, reference, disturbance, bound, record, costs,
-                     diverged, divergence_step, outputs, controls, setpoint_weight,
-                     on_measurement, noise, noisy, step_index, band, last_outside, backcalc,
-                     tracking_gain):  # pragma: no cover - numba
+def _simulate_blocks(plants, gains, scenario, law, signals, checks, record,
+                     results):  # pragma: no cover - numba
     """Step every (plant, row) through the horizon, LANES rows per block, blocks in parallel.
 
-    Kernel row ``p * W + q`` is plant p's row q (``W = kp.size``, a multiple of LANES),
-    the candidate-scenario pair the caller put there (``scenario[q]`` is its scenario, its
-    gains are ``kp[q], ki[q], kdn[q]``). A block is LANES consecutive rows of one plant, so
-    the plant's matrices are shared by the block and every per-row update runs across its
-    rows in vector lanes. Every row does exactly the operations of a scalar, one-row
-    kernel in the same order (branches become selects per lane; no sum across rows), so a
-    row's result does not depend on its block, its thread or the number of threads.
+    ``plants`` is ``(ad, first_column, order, bu, bd, c, lower, upper)`` of the stacked
+    plants; ``gains`` (rows, 3) ``[kp, ki, K_d g]`` per kernel row and ``scenario`` its
+    scenario; ``law`` the controller's coefficient record
+    (:data:`auvtune.loop.sampled_pid.LAW_FIELDS`: dt, the filter's decay, setpoint weight,
+    derivative on the measurement, saturation, back-calculation, its tracking gain 1/Tt);
+    ``signals`` ``(reference, disturbance, noise, noisy)``; ``checks`` ``(bound,
+    step_index, band)``; ``results`` ``(costs, diverged, divergence_step, last_outside,
+    outputs, controls)``, written.
+
+    Kernel row ``p * W + q`` is plant p's row q (``W = gains.shape[0]``, a multiple of
+    LANES), the candidate-scenario pair the caller put there. A block is LANES consecutive
+    rows of one plant, so the plant's matrices are shared by the block and every per-row
+    update runs across its rows in vector lanes. Every row does exactly the operations of a
+    scalar, one-row kernel in the same order (branches become selects per lane; no sum
+    across rows), so a row's result does not depend on its block, its thread or the number
+    of threads.
 
     Accumulates IAE, ISE, ITAE, ITSE of the true error r - y (rectangle rule,
     :mod:`auvtune.sim.cost`), the total variation of the actuator command,
@@ -179,36 +198,32 @@ def _simulate_blocks(ad, first_column, order, bu, bd, c, lower, upper, kp, ki, k
     After divergence the error is held at ``bound`` for the rest of the horizon.
     The controller sees y_m = y + noise: proportional on b r - y_m, integral on r - y_m,
     derivative on r - y_m (error) or -y_m (measurement); the command saturates in
-    ``[lower, upper]`` of its plant, with clamping or (``backcalc``) back-calculation
-    anti-windup of tracking gain ``tracking_gain = 1/Tt`` [1/s] (docs/model.md, "The sampled
-    controller"). A latency is a delay line in the plant's states (auvtune.loop.discrete).
-    ``last_outside[row]`` is the last sample at or after ``step_index`` with
-    |r - y| > band |r| (-1: none).
+    ``[lower, upper]`` of its plant, with clamping or back-calculation anti-windup
+    (docs/model.md, "The sampled controller"). A latency is a delay line in the plant's
+    states (auvtune.loop.discrete). ``last_outside[row]`` is the last sample at or after
+    ``step_index`` with |r - y| > band |r| (-1: none).
     """
-    per_plant = kp.size // LANES
-    for block in prange(ad.shape[0] * per_plant):
-        _run_block(block, per_plant, ad, first_column, order, bu, bd, c, lower, upper, kp, ki,
-                   kdn, scenario, decay, dt, saturate, reference, disturbance, bound, record,
-                   costs, diverged, divergence_step, outputs, controls, setpoint_weight,
-                   on_measurement, noise, noisy, step_index, band, last_outside, backcalc,
-                   tracking_gain)
+    per_plant = gains.shape[0] // LANES
+    for block in prange(plants[0].shape[0] * per_plant):
+        _run_block(block, per_plant, plants, gains, scenario, law, signals, checks, record,
+                   results)
 
 
 @njit(cache=True)
-def _run_block(block, per_plant, ad, first_column, order, bu, bd, c, lower, upper, kp, ki,
-               kdn, scenario, decay, dt, saturate, reference, disturbance, bound, record,
-               costs, diverged, divergence_step, outputs, controls, setpoint_weight,
-               on_measurement, noise, noisy, step_index, band, last_outside, backcalc,
-               tracking_gain):  # pragma: no cover - numba
+def _run_block(block, per_plant, plants, gains, scenario, law, signals, checks, record,
+               results):  # pragma: no cover - numba
     """Block ``block`` of :func:`_simulate_blocks`: plant ``block // per_plant``, its rows
     ``LANES`` from ``(block % per_plant) * LANES``. A batch of a single block calls this
     directly, ``_run_block(0, 1, ...)``, in the calling thread: a parallel region would only
     make it wait for idle threads, which on a busy machine can take longer than the block."""
+    ad, first_column, order, bu, bd, c, lower, upper = plants
+    reference, disturbance, noise, noisy = signals
+    bound, step_index, band = checks
+    costs, diverged, divergence_step, last_outside, outputs, controls = results
     plant = block // per_plant
     q = (block % per_plant) * LANES
     _step_block(ad[plant], first_column[plant], order[plant], bu[plant], bd[plant],
-                c[plant], lower[plant], upper[plant], kp[q:q + LANES], ki[q:q + LANES],
-                kdn[q:q + LANES], scenario[q:q + LANES], decay, dt, saturate, reference,
-                disturbance, bound, costs, diverged, divergence_step, record, outputs,
-                controls, block * LANES, setpoint_weight, on_measurement, noise, noisy,
-                step_index, band, last_outside, backcalc, tracking_gain)
+                c[plant], lower[plant], upper[plant], gains[q:q + LANES],
+                scenario[q:q + LANES], law, reference, disturbance, noise, noisy, bound,
+                step_index, band, record, costs, diverged, divergence_step, last_outside,
+                outputs, controls, block * LANES)

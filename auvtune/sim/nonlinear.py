@@ -35,6 +35,7 @@ import numpy as np
 
 from auvtune.errors import ConfigError, ModelError
 from auvtune.loop.plants import LoopPlant
+from auvtune.loop.sampled_pid import as_sampled_pid
 from auvtune.model.caudal import inner_feedback
 from auvtune.model.nonlinear import INPUTS, STATES, NonlinearModel, nonlinear_model, trim
 from auvtune.model.vehicle import Vehicle
@@ -248,10 +249,11 @@ def simulate_nonlinear_batch(
     noisy = linear.noise is not None
     noise = np.ascontiguousarray(linear.noise) if noisy else np.zeros((1, 1))
     arrays = model.arrays()
+    pid = as_sampled_pid(filter_bandwidth, dt)
+    kp, ki, kdn = np.ascontiguousarray(pid.kernel_gains(gains[candidate]).T)  # Kd g
     arguments = (
         x0, held, command, output, wave_index, float(bias), float(operating),
-        gains[candidate, 0], gains[candidate, 1], gains[candidate, 2] * filter_bandwidth,
-        scenario, math.exp(-filter_bandwidth * dt), dt, substeps, low, high, bool(saturate),
+        kp, ki, kdn, scenario, pid.decay, dt, substeps, low, high, bool(saturate),
         backcalc, float(tracking_time or 1.0), int(latency), float(setpoint_weight),
         derivative == "measurement", noise, noisy, np.ascontiguousarray(linear.reference),
         np.ascontiguousarray(scenarios.current), np.ascontiguousarray(scenarios.wave),

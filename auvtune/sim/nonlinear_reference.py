@@ -10,11 +10,10 @@ latency. No command uses it; tests compare the batched loop with it row by row, 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
+from auvtune.loop.sampled_pid import as_sampled_pid
 from auvtune.model.motion import rhs
 from auvtune.model.nonlinear import INPUTS, STATES, NonlinearModel, trim
 from auvtune.sim.nonlinear import LOOP_SIGNALS, NonlinearScenarios, substeps_for
@@ -135,10 +134,11 @@ def replay_rows(model: NonlinearModel, loop: str, gains: np.ndarray,
     diverged = np.zeros(n_cand * n_scen, dtype=np.bool_)
     noisy = linear.noise is not None
     noise = np.ascontiguousarray(linear.noise) if noisy else np.zeros((1, 1))
+    pid = as_sampled_pid(filter_bandwidth, dt)
     _closed_loop(
         x0, held, command, output, wave_index, 0.0, 0.0,
         np.repeat(gains[:, 0], n_scen), np.repeat(gains[:, 1], n_scen),
-        np.repeat(gains[:, 2] * filter_bandwidth, n_scen), math.exp(-filter_bandwidth * dt),
+        np.repeat(pid.kdn(gains[:, 2]), n_scen), pid.decay,
         dt, substeps_for(model, dt), float(limit), saturate, float(setpoint_weight),
         derivative == "measurement", noise, noisy, np.ascontiguousarray(linear.reference),
         np.ascontiguousarray(scenarios.current), np.ascontiguousarray(scenarios.wave), n_scen,

@@ -3,18 +3,17 @@ every plant) at once.
 
 This is the GA's hot path. The loop plant is discretised once (exact zero-order hold); all
 ``P`` candidates times ``K`` plants times ``S`` scenarios are stepped with the sampled PID
-of :mod:`auvtune.loop.pid` (saturation and clamping anti-windup optional) by one compiled
-kernel (numba, :mod:`auvtune.sim.kernel`), which accumulates the integral costs as it goes,
-so no history is stored unless asked for. Rows run in blocks of :data:`LANES` across
-vector lanes, blocks in parallel over the cores (:func:`set_threads`); each row does the
-operations of a one-row scalar loop in the same order, so results are the same bits for
-any thread count and row order.
+of :class:`auvtune.loop.sampled_pid.SampledPID` (saturation and anti-windup optional) by
+one compiled kernel (numba, :mod:`auvtune.sim.kernel`), which accumulates the integral
+costs as it goes, so no history is stored unless asked for. Rows run in blocks of
+:data:`LANES` across vector lanes, blocks in parallel over the cores (:func:`set_threads`);
+each row does the operations of a one-row scalar loop in the same order, so results are the
+same bits for any thread count and row order.
 No python-control call happens inside the time loop.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import partial
@@ -24,6 +23,7 @@ import numpy as np
 
 from auvtune.errors import ConfigError, ModelError
 from auvtune.loop.discrete import DiscreteLoop
+from auvtune.loop.sampled_pid import as_sampled_pid
 from auvtune.sim.kernel import LANES, _run_block, _simulate_blocks
 from auvtune.sim.metrics import RECOVERY_BAND
 
@@ -168,8 +168,8 @@ def simulate_batch(
     gains : (P, 3) ndarray
         Rows ``[kp, ki, kd]``.
     scenarios : Scenarios
-    filter_bandwidth : float
-        Derivative filter N [rad/s].
+    filter_bandwidth : float or SampledPID
+        Derivative filter N [rad/s] (step-invariant), or the controller's discretisation.
     saturate : bool
         Clip the command at the plant's ``[lower, upper]`` (:attr:`DiscreteLoop.bounds`)
         with anti-windup; off gives the linear loop.
@@ -213,15 +213,14 @@ def simulate_batch(
     noise = np.ascontiguousarray(scenarios.noise) if noisy else np.zeros((1, 1))
     last_outside = np.full(rows, -1, dtype=np.int64)
     kernel = _simulate_blocks if rows > LANES else partial(_run_block, 0, 1)  # one block
-    kernel(
-        *_stack(models), gains[candidate, 0], gains[candidate, 1],
-        gains[candidate, 2] * filter_bandwidth, scenario, math.exp(-filter_bandwidth * dt), dt,
-        saturate, np.ascontiguousarray(scenarios.reference),
-        np.ascontiguousarray(scenarios.disturbance), scenarios.error_bound, record, costs,
-        diverged, divergence_step, outputs, controls, float(setpoint_weight),
-        derivative == "measurement", noise, noisy, scenarios.step_index, RECOVERY_BAND,
-        last_outside, antiwindup == "backcalc", 1.0 / tracking_time,
-    )
+    pid = as_sampled_pid(filter_bandwidth, dt)
+    law = pid.law(setpoint_weight=float(setpoint_weight), derivative=derivative,
+                  saturate=saturate, antiwindup=antiwindup, tracking_time=tracking_time)
+    kernel(_stack(models), pid.kernel_gains(gains[candidate]), scenario, law,
+           (np.ascontiguousarray(scenarios.reference),
+            np.ascontiguousarray(scenarios.disturbance), noise, noisy),
+           (float(scenarios.error_bound), int(scenarios.step_index), RECOVERY_BAND), record,
+           (costs, diverged, divergence_step, last_outside, outputs, controls))
     costs[:, 5] = np.sqrt(costs[:, 5] / steps)
     recovery = _recovery_time(last_outside, diverged, scenarios.step_index, steps, dt)
 
