@@ -10,6 +10,7 @@ import pytest
 from auvtune.loop.discrete import DiscreteLoop, discretise
 from auvtune.loop.plants import build_loop
 from auvtune.loop.sampled import constraint_metrics
+from auvtune.loop.sampled_pid import run_pid
 from auvtune.runs.config import validated
 from auvtune.settings import ConstraintSettings, ScenarioSettings
 from auvtune.sim.metrics import recovery_time
@@ -111,7 +112,7 @@ def test_paper_cases_with_defaults_give_feasible_interior_gains(vehicle, case):
     table = result.gains.set_index("source")
     ga = table.loc["ga", ["kp", "ki", "kd"]].to_numpy(dtype=float)
     model = discretise(result.loop, settings.scenario.dt)
-    metrics = constraint_metrics(model, ga[None, :], settings.filter_bandwidth)
+    metrics = constraint_metrics(model, ga[None, :], run_pid(settings, model.dt))  # the run's
     assert metrics["stable"][0] and metrics["ms"][0] <= 2.0
     assert table.loc["ga", "feasible"]
     assert result.near_bounds == []

@@ -27,6 +27,7 @@ from auvtune.errors import ConfigError, ResultsError
 from auvtune.files import read_gains
 from auvtune.limits import MAX_SAMPLES, check_count
 from auvtune.loop.sampled import constraint_metrics
+from auvtune.loop.sampled_pid import run_pid
 from auvtune.model import inner_feedback
 from auvtune.model.perturbation import PERTURBED, draw_factors, perturbed_vehicle
 from auvtune.runs.execute import is_complete, load_vehicle_for
@@ -106,7 +107,7 @@ def assess_robustness(run_dir: Path, *, samples: int, spread: float, seed: int =
 
     def stability(model) -> dict[str, np.ndarray]:
         """Stability and Ms of every source on one vehicle, ``(sources,)`` each."""
-        metrics = constraint_metrics(model, gains, settings.filter_bandwidth)
+        metrics = constraint_metrics(model, gains, run_pid(settings, model.dt))
         return {"stable": metrics["stable"], "spectral_radius": metrics["spectral_radius"],
                 "ms": metrics["ms"]}
 

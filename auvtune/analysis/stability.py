@@ -14,6 +14,7 @@ import scipy.linalg
 from auvtune.loop.discrete import discretise
 from auvtune.loop.plants import PAPER_GAINS, build_loop
 from auvtune.loop.sampled import SampledMargins, sampled_margins
+from auvtune.loop.sampled_pid import SampledPID
 from auvtune.model import coupled_system, inner_feedback, subsystems
 from auvtune.model.caudal import PolePlacement
 from auvtune.model.linalg import controllable_basis
@@ -87,6 +88,7 @@ class PaperLoopMargins:
     dt: float
     filter_bandwidth: float
     margins: SampledMargins
+    discretisation: str = "step-invariant"
 
 
 # the paper's equation of each gain set of auvtune.loop.plants.PAPER_GAINS
@@ -247,18 +249,21 @@ def _transfer_matrix(system: ct.StateSpace) -> list[dict]:
 def paper_loop_margins(vehicle: Vehicle, placement: PolePlacement | None = None, *,
                        dt: float = ScenarioSettings.model_fields["dt"].default,
                        filter_bandwidth: float = ControllerSettings.model_fields[
-                           "filter_bandwidth"].default
+                           "filter_bandwidth"].default,
+                       discretisation: str = ControllerSettings.model_fields[
+                           "discretisation"].default
                        ) -> list[PaperLoopMargins]:
     """Stability and margins of each loop closed by the paper's gains (Eqs. 60-63), sampled
-    at ``dt`` [s] with the derivative filter ``filter_bandwidth`` [rad/s] as a tuning run
-    simulates it (defaults: those of a run)."""
+    at ``dt`` [s] with the derivative filter ``filter_bandwidth`` [rad/s] discretised by
+    ``discretisation`` as a tuning run simulates it (defaults: those of a run)."""
+    pid = SampledPID(float(filter_bandwidth), float(dt), discretisation)
     result = []
     for (loop, disturbed), gains in PAPER_GAINS.items():
         model = discretise(build_loop(vehicle, loop, placement), dt)
         result.append(PaperLoopMargins(
             loop=loop, equation=_PAPER_EQUATIONS[(loop, disturbed)],
             gains=gains.as_array().tolist(), dt=dt, filter_bandwidth=filter_bandwidth,
-            margins=sampled_margins(model, gains, filter_bandwidth)))
+            margins=sampled_margins(model, gains, pid), discretisation=discretisation))
     return result
 
 

@@ -31,6 +31,7 @@ from auvtune.analysis import checks as c
 from auvtune.analysis.robust import perturbed_models
 from auvtune.loop.frequency import noise_gain
 from auvtune.loop.sampled import constraint_metrics
+from auvtune.loop.sampled_pid import run_pid
 from auvtune.model import inner_feedback
 from auvtune.model.nonlinear import nonlinear_model
 from auvtune.model.perturbation import draw_factors
@@ -132,7 +133,7 @@ def _robustness(result, vehicle: Vehicle, matrix: np.ndarray, samples: int, spre
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         models = perturbed_models(vehicle, settings, placement, factors, result.loop)[1:]
-        figures = [constraint_metrics(model, matrix, settings.filter_bandwidth)
+        figures = [constraint_metrics(model, matrix, run_pid(settings, model.dt))
                    for model in models]
     open_loop = sum(bool(np.max(np.abs(np.linalg.eigvals(m.ad))) >= 1) for m in models)
     return (np.array([f["stable"] for f in figures]), np.array([f["ms"] for f in figures]),
@@ -191,7 +192,8 @@ def run_verdict(result, vehicle: Vehicle) -> Verdict | None:
     replay = _nonlinear(result, vehicle, holdable) if level == "full" else {}
     # the command's RMS per unit of sensor noise of every gain set, on the sampled loop with
     # the run's latency (the constraints' own figure)
-    noise_gains = noise_gain(run_model(loop, settings), matrix, settings.filter_bandwidth)
+    model = run_model(loop, settings)
+    noise_gains = noise_gain(model, matrix, run_pid(settings, model.dt))
     rows: list[c.Check] = [c.Check("all", "physical limit", item["scenario"], "LIMIT",
                                    item["needed"], detail=item["detail"]) for item in limits]
     overall = {}

@@ -129,7 +129,8 @@ def _print_analysis(report) -> None:
 def _print_paper_loops(entries, console: Console) -> None:
     first = entries[0]
     table = Table(title=f"Sampled loops with the paper's gains (dt = {first.dt:g} s, "
-                        f"N = {first.filter_bandwidth:g} rad/s, no saturation)")
+                        f"N = {first.filter_bandwidth:g} rad/s, {first.discretisation}, "
+                        "no saturation)")
     for column in ("loop", "gains", "Kp, Ki, Kd", "stable", "max |z|", "Ms", "Mt", "GM [dB]",
                    "PM [deg]", "delay margin [s]", "w_gc [rad/s]", "bandwidth [rad/s]"):
         table.add_column(column, justify="right")

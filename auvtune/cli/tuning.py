@@ -81,6 +81,7 @@ def tune_command(
     latency: o.Latency = D.latency,
     antiwindup: o.Antiwindup = D.antiwindup,
     tracking_time: o.TrackingTime = D.tracking_time,
+    discretisation: o.Discretisation = D.discretisation,
     min_delay_margin: o.MinDelayMargin = D.min_delay_margin,
     max_noise_rms: o.MaxNoiseRms = D.max_noise_rms,
     derivative: o.Derivative = D.derivative,

@@ -130,10 +130,12 @@ double {fn}_step({fn}_state *state, double reference, double measurement);
     constants = [
         ("KP", c.kp, f"{u}/({y})", "proportional gain"),
         ("KI", c.ki, f"{u}/({y}*s)", "integral gain"),
-        ("KDN", c.kdn, f"{u}/({y})", f"Kd N = {c_literal(c.kd)} [{u}*s/({y})] * "
-                                     f"{c_literal(c.filter_bandwidth)} [rad/s]"),
+        ("KDN", c.kdn, f"{u}/({y})", f"Kd g = {c_literal(c.kd)} [{u}*s/({y})] * "
+                                     f"{c_literal(c.pid.derivative_gain)} [rad/s] (N = "
+                                     f"{c_literal(c.filter_bandwidth)} rad/s, "
+                                     f"{c.discretisation})"),
         ("B", c.setpoint_weight, "-", "setpoint weight of the proportional term"),
-        ("DECAY", c.decay, "-", "derivative filter pole exp(-N dt)"),
+        ("DECAY", c.decay, "-", f"derivative filter pole ({c.discretisation})"),
         ("DT", c.dt, "s", "sample time"),
     ]
     if c.saturate and c.antiwindup == "backcalc":

@@ -10,7 +10,7 @@ term z (the sampled controller of docs/model.md)::
     u = min(max(v, u_min), u_max)                  (u = v without saturation)
     clamp:    z += ki dt e_m, unless (v > u_max and e_m > 0) or (v < u_min and e_m < 0)
     backcalc: z += dt (ki e_m + (u - v) / Tt)
-    f = decay f + (1 - decay) e_d                  decay: SampledPID.decay
+    f = decay f + (1 - decay) e_d                  decay, kdn: SampledPID's
 
 and the actuator receives u from ``latency_samples`` samples earlier (zeros before).
 """
@@ -91,6 +91,7 @@ class ControllerCoefficients:
     tracking_time: float | None = None
     latency_samples: int = 0
     inner: InnerLoop | None = field(default=None)
+    discretisation: str = "step-invariant"
 
     def __post_init__(self) -> None:
         if self.derivative not in ("error", "measurement"):
@@ -104,11 +105,12 @@ class ControllerCoefficients:
                               f"{self.latency_samples!r}")
         if not self.u_min < self.u_max:
             raise ConfigError(f"u_min {self.u_min!r} must be below u_max {self.u_max!r}")
+        SampledPID(self.filter_bandwidth, self.dt, self.discretisation)  # checks it
 
     @property
     def pid(self) -> SampledPID:
         """The controller's discretisation (:class:`auvtune.loop.sampled_pid.SampledPID`)."""
-        return SampledPID(self.filter_bandwidth, self.dt)
+        return SampledPID(self.filter_bandwidth, self.dt, self.discretisation)
 
     @property
     def kdn(self) -> float:
@@ -130,14 +132,15 @@ PARAMETER_UNITS = {
     "dt": "s", "kp": "u/y", "ki": "u/(y*s)", "kd": "u*s/y", "filter_bandwidth": "rad/s",
     "setpoint_weight": "-", "derivative": "-", "saturate": "-", "u_min": "u", "u_max": "u",
     "antiwindup": "-", "tracking_time": "s", "latency_samples": "samples",
+    "discretisation": "-",
 }
 
 
 def controller_coefficients(loop: LoopPlant, gains: PIDGains, controller, dt: float,
                             placement: PolePlacement | None = None,
                             limits: tuple[float, float] | None = None, *,
-                            latency: int | None = None,
-                            antiwindup: str | None = None) -> ControllerCoefficients:
+                            latency: int | None = None, antiwindup: str | None = None,
+                            discretisation: str | None = None) -> ControllerCoefficients:
     """The coefficients of the controller a run simulated on ``loop``.
 
     Parameters
@@ -154,9 +157,10 @@ def controller_coefficients(loop: LoopPlant, gains: PIDGains, controller, dt: fl
         The caudal fin's inner loop of the velocity and roll loops.
     limits : (float, float), optional
         ``(u_min, u_max)``; the loop's own (``loop.u_min``/``loop.u_max``) by default.
-    latency, antiwindup : optional
-        The run's resolved values (``RunSettings.latency``, ``.antiwindup``: the paper's
-        under ``--idealised``); the raw ``controller`` fields by default.
+    latency, antiwindup, discretisation : optional
+        The run's resolved values (``RunSettings.latency``, ``.antiwindup``,
+        ``.discretisation``: the paper's under ``--idealised``); the raw ``controller``
+        fields by default.
     """
     if limits is None:
         limits = (getattr(loop, "u_min", -loop.limit), getattr(loop, "u_max", loop.limit))
@@ -176,7 +180,9 @@ def controller_coefficients(loop: LoopPlant, gains: PIDGains, controller, dt: fl
         antiwindup=antiwindup or getattr(controller, "antiwindup", "clamp"),
         tracking_time=getattr(controller, "tracking_time", None),
         latency_samples=int(latency if latency is not None
-                            else getattr(controller, "latency_samples", 0)), inner=inner)
+                            else getattr(controller, "latency_samples", 0)), inner=inner,
+        discretisation=discretisation or getattr(controller, "discretisation",
+                                                 "step-invariant"))
 
 
 def controller_state_space(c: ControllerCoefficients) -> ct.StateSpace:

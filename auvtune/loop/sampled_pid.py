@@ -14,19 +14,39 @@ so that the controller's transfer function is
 
     C(z) = K_p + \\frac{K_i \\Delta t}{z - 1} + K_d\\, g\\, \\frac{z - 1}{z - a}.
 
-The derivative term ``K_d g (z - 1)/(z - a)`` samples the continuous ``K_d N s/(s + N)``;
-the step-invariant (zero-order-hold) discretisation of the filter gives ``a = exp(-N dt)``
-and ``g = N`` (docs/model.md, "The sampled controller").
+The derivative term ``K_d g (z - 1)/(z - a)`` samples the continuous ``K_d N s/(s + N)``
+by one of :data:`DISCRETISATIONS` (docs/model.md, "The sampled controller"):
+
+=================  ==========================  =========================
+discretisation     a                           g
+=================  ==========================  =========================
+step-invariant     exp(-N dt)                  N
+tustin             (2 - N dt)/(2 + N dt)       2 N/(2 + N dt)
+tustin-prewarp     (c - N)/(c + N)             c N/(c + N),  c = N/tan(N dt/2)
+backward-euler     1/(1 + N dt)                N/(1 + N dt)
+=================  ==========================  =========================
+
+(``s -> (2/dt)(z - 1)/(z + 1)`` for Tustin, the same with ``2/dt`` replaced by ``c`` so that
+the filter's corner N maps exactly, and ``s -> (z - 1)/(z dt)`` for backward Euler; the
+step-invariant filter is the zero-order hold of the filter's own step response). The
+integrator is the forward rectangle in every case.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import get_args
 
 import numpy as np
 
-__all__ = ["LAW_FIELDS", "LAW_SIZE", "SampledPID", "as_sampled_pid"]
+from auvtune.errors import ConfigError
+from auvtune.settings.schema import Discretisation
+
+__all__ = ["DISCRETISATIONS", "LAW_FIELDS", "LAW_SIZE", "SampledPID", "as_sampled_pid",
+           "run_pid"]
+
+DISCRETISATIONS = get_args(Discretisation)
 
 # Slots of the coefficient record (one float64 array) the compiled kernels read, in order;
 # flags are 0.0 or 1.0. ``tracking_gain`` is 1/Tt [1/s] of back-calculation.
@@ -38,7 +58,7 @@ LAW_SIZE = len(LAW_FIELDS)
 @dataclass(frozen=True)
 class SampledPID:
     """The discretised PID of one run: derivative filter bandwidth ``N`` [rad/s] at sample
-    time ``dt`` [s].
+    time ``dt`` [s], discretised by ``discretisation`` (one of :data:`DISCRETISATIONS`).
 
     Attributes
     ----------
@@ -50,16 +70,45 @@ class SampledPID:
 
     filter_bandwidth: float
     dt: float
+    discretisation: str = "step-invariant"
+
+    def __post_init__(self) -> None:
+        if self.discretisation not in DISCRETISATIONS:
+            raise ConfigError(f"discretisation {self.discretisation!r}: expected one of "
+                             f"{', '.join(DISCRETISATIONS)}")
+        if self.discretisation == "tustin-prewarp" and not (
+                self.filter_bandwidth * self.dt < math.pi):
+            raise ConfigError(f"tustin-prewarp needs the filter bandwidth "
+                             f"{self.filter_bandwidth:g} rad/s below the Nyquist frequency "
+                             f"pi/dt = {math.pi / self.dt:g} rad/s")
+
+    def _bilinear_scale(self) -> float:
+        """``c`` of ``s -> c (z - 1)/(z + 1)`` [1/s]."""
+        if self.discretisation == "tustin":
+            return 2.0 / self.dt
+        return self.filter_bandwidth / math.tan(0.5 * self.filter_bandwidth * self.dt)
 
     @property
     def decay(self) -> float:
-        """``a = exp(-N dt)`` [-], the filter's pole (step-invariant filter)."""
-        return math.exp(-self.filter_bandwidth * self.dt)
+        """The filter's pole ``a`` [-] (module docstring's table)."""
+        n, dt = self.filter_bandwidth, self.dt
+        if self.discretisation == "step-invariant":
+            return math.exp(-n * dt)
+        if self.discretisation == "backward-euler":
+            return 1.0 / (1.0 + n * dt)
+        c = self._bilinear_scale()
+        return (c - n) / (c + n)
 
     @property
     def derivative_gain(self) -> float:
-        """``g`` [rad/s] of ``K_d g (z - 1)/(z - a)``."""
-        return self.filter_bandwidth
+        """``g`` [rad/s] of ``K_d g (z - 1)/(z - a)`` (module docstring's table)."""
+        n, dt = self.filter_bandwidth, self.dt
+        if self.discretisation == "step-invariant":
+            return n
+        if self.discretisation == "backward-euler":
+            return n / (1.0 + n * dt)
+        c = self._bilinear_scale()
+        return c * n / (c + n)
 
     def kdn(self, kd):
         """``K_d g`` [u/y], the derivative term's gain on ``e_d - f`` (scalar or array)."""
@@ -118,12 +167,19 @@ class SampledPID:
         return np.array([float(values[name]) for name in LAW_FIELDS])
 
 
-def as_sampled_pid(controller, dt: float) -> SampledPID:
-    """``controller`` if it is a :class:`SampledPID` (of sample time ``dt``), else the
-    step-invariant PID of filter bandwidth ``controller`` [rad/s]."""
+def as_sampled_pid(controller, dt: float,
+                   discretisation: str = "step-invariant") -> SampledPID:
+    """``controller`` if it is a :class:`SampledPID` (of sample time ``dt``), else the PID of
+    filter bandwidth ``controller`` [rad/s] discretised by ``discretisation``."""
     if isinstance(controller, SampledPID):
         if controller.dt != dt:
             raise ValueError(f"the controller's dt {controller.dt!r} s is not the plant's "
                              f"{dt!r} s")
         return controller
-    return SampledPID(float(controller), float(dt))
+    return SampledPID(float(controller), float(dt), discretisation)
+
+
+def run_pid(settings, dt: float) -> SampledPID:
+    """The PID a run simulates and analyses at ``dt`` [s]: ``settings``' (a RunSettings)
+    filter bandwidth and resolved discretisation (step-invariant under ``--idealised``)."""
+    return SampledPID(float(settings.filter_bandwidth), float(dt), settings.discretisation)

@@ -78,7 +78,8 @@ def run_coefficients(run: FinishedRun, source: str) -> dict[str, ControllerCoeff
         loop = run_loop(vehicle, settings, placement)  # the command's range as flown
         coefficients[loop_name] = controller_coefficients(
             loop, run.gains[name][loop_name], settings.controller, settings.scenario.dt,
-            placement, latency=settings.latency, antiwindup=settings.antiwindup)
+            placement, latency=settings.latency, antiwindup=settings.antiwindup,
+            discretisation=settings.discretisation)
     return coefficients
 
 
@@ -236,7 +237,9 @@ def _matrix(entry, key: str, shape: tuple[int, int], where: str) -> tuple:
 
 
 _KINDS = {"derivative": str, "saturate": bool, "antiwindup": str, "tracking_time":
-          (float, type(None)), "latency_samples": int}
+          (float, type(None)), "latency_samples": int, "discretisation": str}
+# parameters a file written before they existed may lack, and the value it then meant
+_OPTIONAL = {"discretisation": "step-invariant"}
 
 
 def read_controller_file(path: str | Path) -> tuple[dict[str, ControllerCoefficients], dict]:
@@ -276,6 +279,9 @@ def read_controller_file(path: str | Path) -> tuple[dict[str, ControllerCoeffici
             loop=str(name), **names, dt=1.0, kp=0.0, ki=0.0, kd=0.0, filter_bandwidth=1.0,
             setpoint_weight=1.0, derivative="error", saturate=False, u_min=-1.0, u_max=1.0))
         for key in PARAMETER_UNITS:
+            if key in _OPTIONAL and isinstance(parameters, dict) and key not in parameters:
+                values[key] = _OPTIONAL[key]
+                continue
             item = _need(parameters, key, dict, f"{here}.parameters")
             values[key] = _need(item, "value", _KINDS.get(key, float),
                                 f"{here}.parameters.{key}")

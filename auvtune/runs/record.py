@@ -55,12 +55,14 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
     if plots:
         from auvtune.loop.discrete import discretise
         from auvtune.loop.sampled import sampled_margins
+        from auvtune.loop.sampled_pid import run_pid
         from auvtune.plots import convergence_png, loop_png, pareto_png, response_png
 
         loop = result.loop
         unit = loop.units[loop.output]
         model = discretise(loop, settings.scenario.dt)
-        margins = {source: sampled_margins(model, gains, settings.filter_bandwidth)
+        pid = run_pid(settings, model.dt)
+        margins = {source: sampled_margins(model, gains, pid)
                    for source, gains in result.gain_sets.items()}
         with _DRAWING:
             response_png(result.response, folder / "response.png",
@@ -68,7 +70,7 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
                          f"{loop.output} [{unit}]",
                          command_label=f"{loop.command} [{loop.units[loop.command]}]",
                          limits=(-loop.limit, loop.limit) if settings.saturate else None)
-            loop_png(model, result.gain_sets, margins, settings.filter_bandwidth,
+            loop_png(model, result.gain_sets, margins, pid,
                      folder / "loop.png", f"{loop.name} loop: the sampled loop gain L of "
                      f"each gain set (dt {settings.scenario.dt:g} s)")
             if not result.ga_log.empty:

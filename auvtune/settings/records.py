@@ -142,6 +142,12 @@ def _read(path: str | Path, schema: type[BaseModel], what: str,
         # a run recorded before the loop as flown became the default: the paper's loop (a
         # joint run's settings hold both loops', each with the key)
         data = {**data, "settings": {**settings, "idealised": True}}
+    settings = data.get("settings") if isinstance(data, dict) else None
+    controller = settings.get("controller") if isinstance(settings, dict) else None
+    if isinstance(controller, dict) and "discretisation" not in controller:
+        # recorded before the derivative filter's discretisation was a choice: step-invariant
+        data = {**data, "settings": {**settings, "controller": {
+            **controller, "discretisation": "step-invariant"}}}
     try:
         return data, schema.model_validate(data)
     except ValidationError as exc:

@@ -12,6 +12,7 @@ alone) passes ``context={"partial": True}`` to leave them for the merged result.
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal, get_args
 
 from pydantic import Field, PlainValidator, ValidationInfo
@@ -85,6 +86,10 @@ class GAOptions(Section):
                 "bounds on objectives then the best first one, e.g. 'ms<=1.6'.")
 
 
+# the derivative filter's discretisations (auvtune.loop.sampled_pid)
+Discretisation = Literal["step-invariant", "tustin", "tustin-prewarp", "backward-euler"]
+
+
 class ControllerSettings(Section):
     """The sampled PID: derivative filter, saturation, two-degree-of-freedom form."""
 
@@ -107,6 +112,11 @@ class ControllerSettings(Section):
     tracking_time: Number(0, low_open=True, unit="s") = option(
         0.25, "Back-calculation tracking time Tt [s]: the integral term relaxes toward the "
               "saturated command at rate 1/Tt.", unit="s")
+    discretisation: Discretisation = option(
+        "tustin", "The derivative filter's discretisation: tustin (bilinear, the closest to "
+                  "the continuous Kd N s/(s + N) at the default dt), tustin-prewarp (exact "
+                  "at N), backward-euler, or step-invariant (the paper's idealised loop; "
+                  "always with --idealised).")
 
 
 class ConstraintSettings(Section):
@@ -214,6 +224,11 @@ class RunSettings(Section):
             raise ConfigError("--max-recovery needs a current step (--current): recovery is "
                               "measured from it")
         self._check_objectives()
+        if self.discretisation == "tustin-prewarp" and not (
+                self.filter_bandwidth * self.scenario.dt < math.pi):
+            raise ConfigError(f"--discretisation tustin-prewarp needs --filter below the "
+                              f"Nyquist frequency pi/dt = {math.pi / self.scenario.dt:g} rad/s, "
+                              f"got {self.filter_bandwidth:g}")
         if self.plant == "nonlinear" and self.robust.samples:
             raise ConfigError("--plant nonlinear cannot be combined with --robust-samples: "
                               "robust tuning perturbs the linear model (use one of the two)")
@@ -306,6 +321,11 @@ class RunSettings(Section):
         return self.controller.tracking_time
 
     @property
+    def discretisation(self) -> str:
+        """The derivative filter's discretisation (step-invariant when idealised)."""
+        return "step-invariant" if self.idealised else self.controller.discretisation
+
+    @property
     def inner_loop(self) -> str:
         """The caudal fin's inner loop: ``--inner``, else the LQR (chosen for robustness,
         docs/model.md "The loop as it will fly"), placement when idealised."""
@@ -329,7 +349,8 @@ class RunSettings(Section):
         """The controller's keyword arguments of :func:`auvtune.sim.simulate.simulate_batch`."""
         return {"filter_bandwidth": self.filter_bandwidth, "saturate": self.saturate,
                 "setpoint_weight": self.setpoint_weight, "derivative": self.derivative,
-                "antiwindup": self.antiwindup, "tracking_time": self.tracking_time}
+                "antiwindup": self.antiwindup, "tracking_time": self.tracking_time,
+                "discretisation": self.discretisation}
 
     @property
     def bounds(self) -> tuple[tuple[float, float], ...] | None:

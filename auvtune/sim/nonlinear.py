@@ -139,13 +139,14 @@ def substeps_for(model: NonlinearModel, dt: float) -> int:
 
 def controller_options(settings: RunSettings, loop: LoopPlant) -> dict:
     """The controller of ``settings`` on ``loop`` as :func:`simulate_nonlinear_batch` takes
-    it: the run's resolved latency and anti-windup (the paper's under ``--idealised``) and
-    the command's range, ``(u_min, u_max)`` as flown or the symmetric ``limit``."""
+    it: the run's resolved latency, anti-windup and discretisation (the paper's under
+    ``--idealised``) and the command's range, ``(u_min, u_max)`` as flown or the
+    symmetric ``limit``."""
     flown = loop.lower is not None or loop.upper is not None
     return {"filter_bandwidth": settings.filter_bandwidth, "saturate": settings.saturate,
             "setpoint_weight": settings.setpoint_weight, "derivative": settings.derivative,
             "antiwindup": settings.antiwindup, "tracking_time": settings.tracking_time,
-            "latency": int(settings.latency),
+            "latency": int(settings.latency), "discretisation": settings.discretisation,
             "limit": (loop.u_min, loop.u_max) if flown else loop.limit}
 
 
@@ -168,6 +169,7 @@ def simulate_nonlinear_batch(
     antiwindup: str = "clamp",
     tracking_time: float | None = None,
     latency: int = 0,
+    discretisation: str = "step-invariant",
 ) -> NonlinearBatch:
     """Simulate ``P`` gain sets on ``S`` scenarios on the nonlinear model, all at once.
 
@@ -180,8 +182,9 @@ def simulate_nonlinear_batch(
         Rows ``[kp, ki, kd]``.
     scenarios : NonlinearScenarios
         Their ``linear.noise`` (none if ``None``) is the sensor noise, the linear record.
-    filter_bandwidth : float
-        Derivative filter N [rad/s].
+    filter_bandwidth : float or SampledPID
+        Derivative filter N [rad/s], discretised by ``discretisation``
+        (:data:`auvtune.loop.sampled_pid.DISCRETISATIONS`), or the controller's SampledPID.
     limit : float or (float, float)
         Actuator limits of the loop's command, ``+-limit`` or ``(u_min, u_max)`` [N or N*m].
     saturate : bool
@@ -249,7 +252,7 @@ def simulate_nonlinear_batch(
     noisy = linear.noise is not None
     noise = np.ascontiguousarray(linear.noise) if noisy else np.zeros((1, 1))
     arrays = model.arrays()
-    pid = as_sampled_pid(filter_bandwidth, dt)
+    pid = as_sampled_pid(filter_bandwidth, dt, discretisation)
     kp, ki, kdn = np.ascontiguousarray(pid.kernel_gains(gains[candidate]).T)  # Kd g
     arguments = (
         x0, held, command, output, wave_index, float(bias), float(operating),

@@ -117,7 +117,8 @@ def _closed_loop(x0, held, command_index, output_index, wave_index, bias, operat
 def replay_rows(model: NonlinearModel, loop: str, gains: np.ndarray,
                 scenarios: NonlinearScenarios, *, filter_bandwidth: float, limit: float,
                 saturate: bool = True, setpoint_weight: float = 1.0,
-                derivative: str = "error") -> dict[str, np.ndarray]:
+                derivative: str = "error",
+                discretisation: str = "step-invariant") -> dict[str, np.ndarray]:
     """Histories ``(P, S, T)`` (``outputs``, ``controls``, ``thrust``, ``moment``, ``roll``,
     ``pitch``, NaN from divergence on) and ``diverged`` ``(P, S)`` of the loops started as
     :func:`auvtune.sim.nonlinear.simulate_nonlinear_batch` starts them (rest or trim, no
@@ -134,7 +135,7 @@ def replay_rows(model: NonlinearModel, loop: str, gains: np.ndarray,
     diverged = np.zeros(n_cand * n_scen, dtype=np.bool_)
     noisy = linear.noise is not None
     noise = np.ascontiguousarray(linear.noise) if noisy else np.zeros((1, 1))
-    pid = as_sampled_pid(filter_bandwidth, dt)
+    pid = as_sampled_pid(filter_bandwidth, dt, discretisation)
     _closed_loop(
         x0, held, command, output, wave_index, 0.0, 0.0,
         np.repeat(gains[:, 0], n_scen), np.repeat(gains[:, 1], n_scen),

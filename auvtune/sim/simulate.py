@@ -151,6 +151,7 @@ def simulate_batch(
     derivative: str = "error",
     antiwindup: str = "clamp",
     tracking_time: float = 1.0,
+    discretisation: str = "step-invariant",
 ) -> BatchResult:
     """Simulate ``P`` gain sets on ``S`` scenarios (and ``K`` plants) together.
 
@@ -184,6 +185,9 @@ def simulate_batch(
         Clamping (conditional integration), or back-calculation with tracking time
         ``tracking_time`` [s] (continuous in the gains; docs/model.md, "The sampled
         controller").
+    discretisation : str
+        The derivative filter's (:data:`auvtune.loop.sampled_pid.DISCRETISATIONS`) when
+        ``filter_bandwidth`` is a number.
     """
     models = [model] if isinstance(model, DiscreteLoop) else list(model)
     if not models:
@@ -213,7 +217,7 @@ def simulate_batch(
     noise = np.ascontiguousarray(scenarios.noise) if noisy else np.zeros((1, 1))
     last_outside = np.full(rows, -1, dtype=np.int64)
     kernel = _simulate_blocks if rows > LANES else partial(_run_block, 0, 1)  # one block
-    pid = as_sampled_pid(filter_bandwidth, dt)
+    pid = as_sampled_pid(filter_bandwidth, dt, discretisation)
     law = pid.law(setpoint_weight=float(setpoint_weight), derivative=derivative,
                   saturate=saturate, antiwindup=antiwindup, tracking_time=tracking_time)
     kernel(_stack(models), pid.kernel_gains(gains[candidate]), scenario, law,

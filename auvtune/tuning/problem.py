@@ -15,6 +15,7 @@ from auvtune.loop.frequency import noise_gain
 from auvtune.loop.pid import PIDGains
 from auvtune.loop.plants import LoopPlant, build_loop
 from auvtune.loop.sampled import constraint_metrics, plant_on_grid
+from auvtune.loop.sampled_pid import run_pid
 from auvtune.loop.screening import FIGURES
 from auvtune.model.vehicle import Vehicle
 from auvtune.settings import ConstraintSettings, RunSettings
@@ -113,13 +114,13 @@ def screen(plant, gains: np.ndarray, settings: RunSettings, constraints: Constra
     violation is its spectral radius alone), and the spectral radius of none that the
     polynomial test certifies stable."""
     figures = tuple(name for name in FIGURES if name in constraints.figures or name in also)
-    metrics = constraint_metrics(plant, gains, settings.filter_bandwidth, figures=figures,
-                                 stable_only=True, radius_of_stable=False)
+    pid = run_pid(settings, plant.model.dt)
+    metrics = constraint_metrics(plant, gains, pid, figures=figures, stable_only=True,
+                                 radius_of_stable=False)
     if constraints.needs_noise or "noise_gain" in also:
         gain = np.full(len(gains), np.nan)
         stable = np.asarray(metrics["stable"], dtype=bool)
-        gain[stable] = noise_gain(plant.model, np.atleast_2d(gains)[stable],
-                                  settings.filter_bandwidth)
+        gain[stable] = noise_gain(plant.model, np.atleast_2d(gains)[stable], pid)
         metrics["noise_gain"] = gain
     return metrics
 

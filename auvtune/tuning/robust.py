@@ -39,6 +39,7 @@ from auvtune.loop.discrete import DiscreteLoop, discretise
 from auvtune.loop.frequency import noise_gain
 from auvtune.loop.plants import build_loop
 from auvtune.loop.sampled import constraint_metrics, plant_on_grid, spectral_radius
+from auvtune.loop.sampled_pid import run_pid
 from auvtune.model import INNER_LOOPS, PolePlacement, caudal_fin, inner_feedback
 from auvtune.model.perturbation import (
     PERTURBED,
@@ -127,7 +128,7 @@ def inner_loop_failures(plants: RobustPlants) -> list[int]:
 
 
 def unstabilisable(plants: RobustPlants, gene_map: GeneMap,
-                   filter_bandwidth: float) -> list[int]:
+                   filter_bandwidth) -> list[int]:
     """Samples (1-based) whose sampled loop no gain of the probe grid makes stable.
 
     The probes are every combination of :data:`PROBE_GENES` for kp, ki and kd mapped into
@@ -154,7 +155,7 @@ def _listed(samples: list[int], total: int) -> str:
     return f"{len(samples)} of {total} samples ({shown}{more})"
 
 
-def check_samples(plants: RobustPlants, gene_map: GeneMap, filter_bandwidth: float,
+def check_samples(plants: RobustPlants, gene_map: GeneMap, filter_bandwidth,
                   inner: str, spread: float) -> None:
     """Refuse a robust run on which some sample is unstable for every candidate.
 
@@ -261,7 +262,7 @@ def prepare_robust(vehicle: Vehicle, settings: RunSettings, problem, make_evalua
     inner = settings.inner_loop if settings.inner_loop is not None else vehicle.caudal_fin.inner
     plants = robust_plants(vehicle, settings.loop, inner, settings.robust, settings.seed,
                            problem.model)
-    check_samples(plants, problem.gene_map, settings.filter_bandwidth, inner,
+    check_samples(plants, problem.gene_map, run_pid(settings, problem.model.dt), inner,
                   settings.robust.spread)
     evaluate_all = make_evaluator(plants.models, problem.scenarios, settings)
     fitness = make_robust_fitness(plants.models, settings, constraints, evaluate_all)
@@ -284,9 +285,10 @@ def sample_table(robust: RobustRun, settings: RunSettings, sources: list[str],
     factors = np.vstack([np.ones(len(PERTURBED)), plants.factors])
     rows = []
     for k, model in enumerate(plants.models):
-        metrics = constraint_metrics(model, gains, settings.filter_bandwidth)
+        pid = run_pid(settings, model.dt)
+        metrics = constraint_metrics(model, gains, pid)
         if constraints.needs_noise:
-            metrics["noise_gain"] = noise_gain(model, gains, settings.filter_bandwidth)
+            metrics["noise_gain"] = noise_gain(model, gains, pid)
         excess = violation(constraints, metrics,
                            recovery[:, k] if constraints.needs_recovery else None)
         for i, source in enumerate(sources):

@@ -18,6 +18,7 @@ from auvtune.loop.discrete import DiscreteLoop
 from auvtune.loop.pid import PIDGains
 from auvtune.loop.plants import LoopPlant
 from auvtune.loop.sampled import sampled_margins
+from auvtune.loop.sampled_pid import run_pid
 from auvtune.model.vehicle import Vehicle
 from auvtune.settings import RunSettings
 from auvtune.sim.cost import COSTS, combine_costs
@@ -179,7 +180,7 @@ def tune(
                                      reference, loop.limit, window)
                         for s in range(len(scenarios.names))]
         worst = worst_metrics(per_scenario)
-        margins = _margins(model, gains, settings.filter_bandwidth, source, notes)
+        margins = _margins(model, gains, run_pid(settings, model.dt), source, notes)
         recovery = [recovery_time(scenarios.time, result.outputs[i, s], reference,
                                   settings.scenario.current_time)
                     for s in range(len(scenarios.names))] if settings.scenario.currents else []
@@ -254,7 +255,7 @@ def _response_frame(loop, scenarios, sources, result, model) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)[RESPONSE_COLUMNS]
 
 
-def _margins(model, gains: PIDGains, filter_bandwidth: float, source: str,
+def _margins(model, gains: PIDGains, filter_bandwidth, source: str,
              notes: list[str]) -> dict:
     """:func:`sampled_margins` of one gain set; NaN (and a note) where a degenerate loop's
     analysis fails numerically: after the GA, such a failure must not lose the run."""
