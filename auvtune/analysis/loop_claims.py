@@ -78,7 +78,6 @@ def attitude_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
     from auvtune.loop.discrete import discretise
     from auvtune.loop.plants import PAPER_GAINS, closed_loop_poles
     from auvtune.loop.sampled import sampled_margins
-    from auvtune.loop.sampled_pid import run_pid
     from auvtune.settings import RunSettings, ScenarioSettings
     from auvtune.tuning.tune import tune
 
@@ -106,7 +105,7 @@ def attitude_claims(vehicle: Vehicle, figures: dict) -> list[Claim]:
                                                      ["output"] ** 2)))
                        for source in ("paper", "open_loop")}
                 radius = sampled_margins(discretise(run.loop, dt), gains,
-                                         run_pid(settings, dt)).spectral_radius
+                                         settings.filter_bandwidth).spectral_radius
                 saturated = float(run.gains.set_index("source").loc["paper",
                                                                     "saturation_time_s"])
                 improved[(inner, dt)] = radius < 1.0 and rms["paper"] < rms["open_loop"]

@@ -250,12 +250,12 @@ def paper_loop_margins(vehicle: Vehicle, placement: PolePlacement | None = None,
                        dt: float = ScenarioSettings.model_fields["dt"].default,
                        filter_bandwidth: float = ControllerSettings.model_fields[
                            "filter_bandwidth"].default,
-                       discretisation: str = ControllerSettings.model_fields[
-                           "discretisation"].default
+                       discretisation: str = "step-invariant"
                        ) -> list[PaperLoopMargins]:
     """Stability and margins of each loop closed by the paper's gains (Eqs. 60-63), sampled
     at ``dt`` [s] with the derivative filter ``filter_bandwidth`` [rad/s] discretised by
-    ``discretisation`` as a tuning run simulates it (defaults: those of a run)."""
+    ``discretisation``: the paper's idealised loop (no latency, the filter of
+    ``--idealised``) as a tuning run with the default ``dt`` and filter simulates it."""
     pid = SampledPID(float(filter_bandwidth), float(dt), discretisation)
     result = []
     for (loop, disturbed), gains in PAPER_GAINS.items():
