@@ -115,3 +115,18 @@ def test_kernel_steps_the_chosen_discretisation(vehicle, discretisation, g):
     margins = sampled_margins(model, PIDGains(40.0, 8.0, 15.0), pid)
     baseline = sampled_margins(model, PIDGains(40.0, 8.0, 15.0), N)
     assert (margins.ms == baseline.ms) == (discretisation == "step-invariant")
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--discretisation", "foo"], "error: --discretisation 'foo': expected one of "
+                                  "step-invariant, tustin, tustin-prewarp, backward-euler"),
+    (["--discretisation", "tustin-prewarp", "--filter", "100"],
+     "error: --discretisation tustin-prewarp needs --filter below the Nyquist frequency "
+     "pi/dt = 62.8319 rad/s, got 100"),
+])
+def test_bad_discretisation_is_one_line_and_writes_nothing(run_cli, tmp_path, args, message):
+    out = tmp_path / "run"
+    code, _, err = run_cli("roll", *args, "--no-plots", "--out", str(out))
+    assert code == 1
+    assert err.strip() == message
+    assert not out.exists()
