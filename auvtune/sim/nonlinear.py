@@ -35,6 +35,7 @@ import numpy as np
 
 from auvtune.errors import ConfigError, ModelError
 from auvtune.loop.plants import LoopPlant
+from auvtune.loop.sampled_pid import as_sampled_pid
 from auvtune.model.caudal import inner_feedback
 from auvtune.model.nonlinear import INPUTS, STATES, NonlinearModel, nonlinear_model, trim
 from auvtune.model.vehicle import Vehicle
@@ -144,13 +145,14 @@ def substeps_for(model: NonlinearModel, dt: float) -> int:
 
 def controller_options(settings: RunSettings, loop: LoopPlant) -> dict:
     """The controller of ``settings`` on ``loop`` as :func:`simulate_nonlinear_batch` takes
-    it: the run's resolved latency and anti-windup (the paper's under ``--idealised``) and
-    the command's range, ``(u_min, u_max)`` as flown or the symmetric ``limit``."""
+    it: the run's resolved latency, anti-windup and discretisation (the paper's under
+    ``--idealised``) and the command's range, ``(u_min, u_max)`` as flown or the
+    symmetric ``limit``."""
     flown = loop.lower is not None or loop.upper is not None
     return {"filter_bandwidth": settings.filter_bandwidth, "saturate": settings.saturate,
             "setpoint_weight": settings.setpoint_weight, "derivative": settings.derivative,
             "antiwindup": settings.antiwindup, "tracking_time": settings.tracking_time,
-            "latency": int(settings.latency),
+            "latency": int(settings.latency), "discretisation": settings.discretisation,
             "limit": (loop.u_min, loop.u_max) if flown else loop.limit}
 
 
@@ -173,6 +175,7 @@ def simulate_nonlinear_batch(
     antiwindup: str = "clamp",
     tracking_time: float | None = None,
     latency: int = 0,
+    discretisation: str = "step-invariant",
 ) -> NonlinearBatch:
     """Simulate ``P`` gain sets on ``S`` scenarios on the nonlinear model, all at once.
 
@@ -185,8 +188,9 @@ def simulate_nonlinear_batch(
         Rows ``[kp, ki, kd]``.
     scenarios : NonlinearScenarios
         Their ``linear.noise`` (none if ``None``) is the sensor noise, the linear record.
-    filter_bandwidth : float
-        Derivative filter N [rad/s].
+    filter_bandwidth : float or SampledPID
+        Derivative filter N [rad/s], discretised by ``discretisation``
+        (:data:`auvtune.loop.sampled_pid.DISCRETISATIONS`), or the controller's SampledPID.
     limit : float or (float, float)
         Actuator limits of the loop's command, ``+-limit`` or ``(u_min, u_max)`` [N or N*m].
     saturate : bool
@@ -254,10 +258,11 @@ def simulate_nonlinear_batch(
     noisy = linear.noise is not None
     noise = np.ascontiguousarray(linear.noise) if noisy else np.zeros((1, 1))
     arrays = model.arrays()
+    pid = as_sampled_pid(filter_bandwidth, dt, discretisation)
+    kp, ki, kdn = np.ascontiguousarray(pid.kernel_gains(gains[candidate]).T)  # Kd g
     arguments = (
         x0, held, command, output, wave_index, float(bias), float(operating),
-        gains[candidate, 0], gains[candidate, 1], gains[candidate, 2] * filter_bandwidth,
-        scenario, math.exp(-filter_bandwidth * dt), dt, substeps, low, high, bool(saturate),
+        kp, ki, kdn, scenario, pid.decay, dt, substeps, low, high, bool(saturate),
         backcalc, float(tracking_time or 1.0), int(latency), float(setpoint_weight),
         derivative == "measurement", noise, noisy, np.ascontiguousarray(linear.reference),
         np.ascontiguousarray(scenarios.current), np.ascontiguousarray(scenarios.wave),

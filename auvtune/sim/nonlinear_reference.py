@@ -10,11 +10,10 @@ latency. No command uses it; tests compare the batched loop with it row by row, 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
+from auvtune.loop.sampled_pid import as_sampled_pid
 from auvtune.model.motion import rhs
 from auvtune.model.nonlinear import INPUTS, STATES, NonlinearModel, trim
 from auvtune.sim.nonlinear import LOOP_SIGNALS, NonlinearScenarios, substeps_for
@@ -122,7 +121,8 @@ def _closed_loop(x0, held, command_index, output_index, wave_index, bias, operat
 def replay_rows(model: NonlinearModel, loop: str, gains: np.ndarray,
                 scenarios: NonlinearScenarios, *, filter_bandwidth: float, limit: float,
                 saturate: bool = True, setpoint_weight: float = 1.0,
-                derivative: str = "error") -> dict[str, np.ndarray]:
+                derivative: str = "error",
+                discretisation: str = "step-invariant") -> dict[str, np.ndarray]:
     """Histories ``(P, S, T)`` (``outputs``, ``controls``, ``thrust``, ``moment``, ``roll``,
     ``pitch``, NaN from divergence on) and ``diverged`` ``(P, S)`` of the loops started as
     :func:`auvtune.sim.nonlinear.simulate_nonlinear_batch` starts them (rest or trim, no
@@ -139,10 +139,11 @@ def replay_rows(model: NonlinearModel, loop: str, gains: np.ndarray,
     diverged = np.zeros(n_cand * n_scen, dtype=np.bool_)
     noisy = linear.noise is not None
     noise = np.ascontiguousarray(linear.noise) if noisy else np.zeros((1, 1))
+    pid = as_sampled_pid(filter_bandwidth, dt, discretisation)
     _closed_loop(
         x0, held, command, output, wave_index, 0.0, 0.0,
         np.repeat(gains[:, 0], n_scen), np.repeat(gains[:, 1], n_scen),
-        np.repeat(gains[:, 2] * filter_bandwidth, n_scen), math.exp(-filter_bandwidth * dt),
+        np.repeat(pid.kdn(gains[:, 2]), n_scen), pid.decay,
         dt, substeps_for(model, dt), float(limit), saturate, float(setpoint_weight),
         derivative == "measurement", noise, noisy, np.ascontiguousarray(linear.reference),
         np.ascontiguousarray(scenarios.current), np.ascontiguousarray(scenarios.wave), n_scen,

@@ -18,6 +18,7 @@ from auvtune.loop.discrete import DiscreteLoop
 from auvtune.loop.pid import PIDGains
 from auvtune.loop.plants import LoopPlant
 from auvtune.loop.sampled import sampled_margins
+from auvtune.loop.sampled_pid import run_pid
 from auvtune.model.vehicle import Vehicle
 from auvtune.settings import RunSettings
 from auvtune.sim.cost import COSTS, combine_costs
@@ -226,7 +227,8 @@ def evaluate_gain_sets(problem: TuningProblem, settings: RunSettings,
              "kd": gains.kd, "cost_name": settings.cost,
              "cost": float(combine_costs(costs[settings.cost][i:i + 1], settings.combine)[0]),
              **_simulated_figures(problem, settings, result, i),
-             **_margins(problem.model, gains, settings.filter_bandwidth, source, notes),
+             **_margins(problem.model, gains, run_pid(settings, problem.model.dt), source,
+                        notes),
              "feasible": bool(fitness[i, 0] == 0.0), "violation": float(fitness[i, 0]),
              "seed": settings.seed}
             for i, (source, gains) in enumerate(gain_sets.items())]
@@ -309,12 +311,12 @@ def _response_frame(loop, scenarios, sources, result, model) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)[RESPONSE_COLUMNS]
 
 
-def _margins(model, gains: PIDGains, filter_bandwidth: float, source: str,
+def _margins(model, gains: PIDGains, pid, source: str,
              notes: list[str]) -> dict:
     """:func:`sampled_margins` of one gain set; NaN (and a note) where a degenerate loop's
     analysis fails numerically: after the GA, such a failure must not lose the run."""
     try:
-        margins = asdict(sampled_margins(model, gains, filter_bandwidth))
+        margins = asdict(sampled_margins(model, gains, pid))
         return {name: margins[name] for name in MARGIN_COLUMNS}
     except (ArithmeticError, ValueError, RuntimeError, np.linalg.LinAlgError) as exc:
         detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
