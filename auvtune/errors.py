@@ -4,8 +4,8 @@ its control characters escaped (:func:`plain`)."""
 
 import unicodedata
 
-__all__ = ["AuvtuneError", "ConfigError", "Interrupted", "ModelError", "ResultsError", "exact",
-           "plain"]
+__all__ = ["AuvtuneError", "ConfigError", "Interrupted", "ModelError", "ResultsError",
+           "UsageError", "exact", "plain"]
 
 # control characters, format characters (bidirectional overrides) and line separators
 _UNPRINTABLE = ("Cc", "Cf", "Zl", "Zp")
@@ -53,6 +53,11 @@ class AuvtuneError(Exception):
 
 class ConfigError(AuvtuneError, ValueError):
     """A vehicle file, run option or config file is malformed or non-physical."""
+
+
+class UsageError(ConfigError):
+    """A command-line value (an option, ``--set``) or a settings key is malformed, out of
+    range, unknown or given in a combination that makes no sense (the command line exits 2)."""
 
 
 class ModelError(AuvtuneError, ValueError):

@@ -285,7 +285,7 @@ def test_robustness(run_cli, tmp_path):
     assert (out / "robust" / "robust.png").exists()
     code, _, err = run_cli("robust", str(out), "--samples", "6", "--spread", "150%",
                            "--out", str(tmp_path / "r2"))
-    assert (code, err) == (1, "error: --spread '150%': expected a fraction in (0, 1) such as "
+    assert (code, err) == (2, "error: --spread '150%': expected a fraction in (0, 1) such as "
                               "0.05, or a percentage such as 5%\n")
 
 

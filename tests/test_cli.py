@@ -92,12 +92,12 @@ def test_stress_report(run_cli):
 @pytest.mark.parametrize(
     "args, code, message",
     [
-        (["stress", "--depth", "-5"], 1, "error: depth must be a number >= 0 m, got -5"),
-        (["stress", "--material", "wood"], 1,
+        (["stress", "--depth", "-5"], 2, "error: depth must be a number >= 0 m, got -5"),
+        (["stress", "--material", "wood"], 2,
          "error: unknown material 'wood': expected one of aluminium, titanium"),
         (["stress", "--depth", "abc"], 2, "error: Invalid value for '--depth'"),
         (["analyze", "--vehicle", "missing.toml"], 1, "error: vehicle file missing.toml: not found"),
-        (["analyze", "--poles", "a,b"], 1,
+        (["analyze", "--poles", "a,b"], 2,
          "error: --poles 'a,b': expected comma-separated numbers such as -40,-20+20j,-20-20j"),
         (["analyze", "--poles", "-1,-2"], 1, "error: pole placement needs 7 poles, got 2"),
         (["analyze", "--bogus"], 2, "error: No such option: --bogus"),

@@ -373,7 +373,7 @@ def test_bad_inputs_get_one_line_errors(runs, joint_run, run_cli, tmp_path):
     empty = tmp_path / "empty"
     empty.mkdir()
     target = tmp_path / "out"
-    for args, message in [
+    for args, message in [  # 2: a command-line usage error, 1: a run folder's
         (["export", str(empty), "--out", str(target)], "holds no finished run"),
         (["export", str(runs["roll_waves"]), "--source", "nope", "--out", str(target)],
          "no such gain set; expected one of baseline, paper, user"),
@@ -391,7 +391,9 @@ def test_bad_inputs_get_one_line_errors(runs, joint_run, run_cli, tmp_path):
          "auvtune simulate roll --from"),
     ]:
         code, out, err = run_cli(*args)
-        assert code == 1 and err.startswith("error: ") and err.count("\n") == 1, (args, err)
+        usage = message in ("--format 'pdf'", "not both", "auvtune simulate roll --from")
+        assert code == (2 if usage else 1), (args, err)
+        assert err.startswith("error: ") and err.count("\n") == 1, (args, err)
         assert message in err, (args, err)
         assert not target.exists()
 

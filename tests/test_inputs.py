@@ -87,7 +87,7 @@ SIZE_CASES = [
 
 @pytest.mark.parametrize("args, message", SIZE_CASES, ids=lambda v: str(v)[:40])
 def test_size_limits(refused, args, message):
-    refused([*args, "--out", "{tmp}/out"], 1, message)
+    refused([*args, "--out", "{tmp}/out"], 2, message)  # a command-line value: usage
 
 
 def _need(steps: int, scenarios: int, traces: int, population: int = 40) -> float:
@@ -325,8 +325,8 @@ def test_every_run_option_is_a_settings_field_and_settings_round_trip():
 
     command = typer.main.get_command(app).commands["velocity"]
     # not run settings (--from and --source name a finished run to simulate again)
-    own = {"config", "resume", "out", "force", "no_plots", "threads", "wide", "from_run",
-           "source"}
+    own = {"config", "resume", "set_", "out", "force", "no_plots", "threads", "wide",
+           "from_run", "source"}
     assert {param.name for param in command.params} - own == set(command_line_fields())
     settings = RunSettings(loop="pitch", ga={"bounds": "0:123.456789,0:1e-7,0:0.1"},
                            gains=["1.1,2.2,3.3"], scenario={"current": None, "wave": True})
@@ -442,7 +442,7 @@ PARSE_CASES = [
 @pytest.mark.parametrize("args, message", PARSE_CASES, ids=lambda v: str(v)[:40])
 def test_bad_options(refused, args, message):
     out = [] if args[0] in ("stress", "analyze") else ["--out", "{tmp}/out"]
-    refused([*args, *out], 1, message)
+    refused([*args, *out], 2, message)
 
 
 @pytest.mark.parametrize("text, expected", [
@@ -546,7 +546,7 @@ def test_help_states_the_limits(run_cli):
     text = " ".join(out.split())
     for limit in ("at most 1,000,000 steps", "above the machine's available memory is refused",
                   "GA population size (4 to 10,000)", "GA generations (1 to 10,000)",
-                  "(at most 1,000)", "at most 20 m/s", "at most 1 MiB"):
+                  "at most 20 m/s", "at most 1 MiB"):
         assert limit in text, limit
     _, out, _ = run_cli("batch", "--help")
     assert "at most 10,000 runs" in " ".join(out.split())
@@ -558,46 +558,46 @@ def test_help_states_the_limits(run_cli):
 # a finished run's record
 
 NEW_OPTION_CASES = [
-    (["--max-ms", "0.5"], 1, "--max-ms must be > 1, got 0.5"),  # Ms = max|S| >= 1 always
-    (["--max-mt", "nan"], 1, "--max-mt must be > 1, got nan"),
-    (["--min-gm", "-inf"], 1, "--min-gm must be > 0 dB, got -inf"),
-    (["--min-pm", "180"], 1, "--min-pm must be below 180 deg, got 180"),
-    (["--max-recovery", "0"], 1, "--max-recovery must be > 0 s, got 0"),
-    (["--max-recovery", "5"], 1,
+    (["--max-ms", "0.5"], 2, "--max-ms must be > 1, got 0.5"),  # Ms = max|S| >= 1 always
+    (["--max-mt", "nan"], 2, "--max-mt must be > 1, got nan"),
+    (["--min-gm", "-inf"], 2, "--min-gm must be > 0 dB, got -inf"),
+    (["--min-pm", "180"], 2, "--min-pm must be below 180 deg, got 180"),
+    (["--max-recovery", "0"], 2, "--max-recovery must be > 0 s, got 0"),
+    (["--max-recovery", "5"], 2,
      "--max-recovery needs a current step (--current): recovery is measured from it"),
-    (["--setpoint-weight", "5"], 1, "--setpoint-weight must be in [0, 1], got 5"),
-    (["--derivative", "foo"], 1, "--derivative 'foo': expected one of error, measurement"),
-    (["--inner", "foo"], 1, "--inner 'foo': expected one of placement, lqr, none"),
-    (["--sensor-noise", "-1"], 1, "--sensor-noise must be >= 0 (m/s or rad), got -1"),
-    (["--sensor-noise", "1e308"], 1, "--sensor-noise must be at most 100 (m/s or rad), got "
+    (["--setpoint-weight", "5"], 2, "--setpoint-weight must be in [0, 1], got 5"),
+    (["--derivative", "foo"], 2, "--derivative 'foo': expected one of error, measurement"),
+    (["--inner", "foo"], 2, "--inner 'foo': expected one of placement, lqr, none"),
+    (["--sensor-noise", "-1"], 2, "--sensor-noise must be >= 0 (m/s or rad), got -1"),
+    (["--sensor-noise", "1e308"], 2, "--sensor-noise must be at most 100 (m/s or rad), got "
      "1e+308"),
-    (["--effort-weight", "1e308"], 1,
+    (["--effort-weight", "1e308"], 2,
      "--effort-weight must be at most 1e+06 (larger overflow the cost), got 1e+308"),
-    (["--spectrum", "foo"], 1, "--spectrum 'foo': expected one of pm, jonswap"),
-    (["--wave-form", "fossen"], 1,
+    (["--spectrum", "foo"], 2, "--spectrum 'foo': expected one of pm, jonswap"),
+    (["--wave-form", "fossen"], 2,
      "--wave-form 'fossen': expected one of sea-state, paper, eq46"),
-    (["--gamma", "0"], 1, "--gamma must be >= 1, got 0"),
+    (["--gamma", "0"], 2, "--gamma must be >= 1, got 0"),
     # issue 23: a peak enhancement of 1e-300 made every cost 0
-    (["--gamma", "1e-300"], 1, "--gamma must be >= 1, got 1e-300"),
-    (["--hs", "-1"], 1, "--hs must be > 0 m, got -1"),
-    (["--tp", "nan"], 1, "--tp must be > 0 s, got nan"),
-    (["--depth", "-5"], 1, "--depth must be >= 0 m, got -5"),
+    (["--gamma", "1e-300"], 2, "--gamma must be >= 1, got 1e-300"),
+    (["--hs", "-1"], 2, "--hs must be > 0 m, got -1"),
+    (["--tp", "nan"], 2, "--tp must be > 0 s, got nan"),
+    (["--depth", "-5"], 2, "--depth must be >= 0 m, got -5"),
     # beyond these the spectrum overflowed into a traceback (hs, tp, gamma) or a wave
     # record of no sea
-    (["--wave", "--hs", "1e308"], 1, "--hs must be at most 30 m (above any sea state), got "
+    (["--wave", "--hs", "1e308"], 2, "--hs must be at most 30 m (above any sea state), got "
      "1e+308"),
-    (["--wave", "--tp", "1e308"], 1, "--tp must be at most 30 s (longer than any swell), got "
+    (["--wave", "--tp", "1e308"], 2, "--tp must be at most 30 s (longer than any swell), got "
      "1e+308"),
-    (["--wave", "--spectrum", "jonswap", "--gamma", "1e308"], 1,
+    (["--wave", "--spectrum", "jonswap", "--gamma", "1e308"], 2,
      "--gamma must be at most 7 (DNV-RP-C205's range is 1 to 7), got 1e+308"),
-    (["--wave", "--depth", "1e308"], 1,
+    (["--wave", "--depth", "1e308"], 2,
      "--depth must be at most 11000 m (the deepest ocean), got 1e+308"),
-    (["--wave", "--wave-form", "paper", "--wave-damping", "1e308"], 1,
+    (["--wave", "--wave-form", "paper", "--wave-damping", "1e308"], 2,
      "--wave-damping must be at most 10 (the wave filter is a resonance), got 1e+308"),
-    (["--wave", "--wave-form", "paper", "--wave-intensity", "1e308"], 1,
+    (["--wave", "--wave-form", "paper", "--wave-intensity", "1e308"], 2,
      "--wave-intensity must be at most 1e+06 (larger overflow the wave record), got 1e+308"),
     # a peak at 628 rad/s, above the Nyquist frequency of dt = 0.05 s (62.8 rad/s)
-    (["--wave", "--tp", "0.01"], 1, "--tp 0.01 s: the peak frequency 2 pi/tp must be below "
+    (["--wave", "--tp", "0.01"], 2, "--tp 0.01 s: the peak frequency 2 pi/tp must be below "
      "the Nyquist frequency pi/dt, so tp above 2 dt = 0.1 s"),
     (["--max-ms", "abc"], 2, "Invalid value for '--max-ms': Input should be a valid number, "
      "unable to parse string as a number (see 'auvtune --help')"),
@@ -632,13 +632,17 @@ NEW_CONFIG_CASES = [
     ("[scenario]\ngamma = 0\n", "key 'scenario.gamma': must be >= 1, got 0"),
     ("[scenario]\ndepth = -5\n", "key 'scenario.depth': must be >= 0 m, got -5"),
     ("[ga]\nthreads = 2\n", "key 'ga.threads': unknown key"),
+    ("[scenario]\nhorizn = 2\n", "key 'scenario.horizn': unknown key; did you mean "
+     "'scenario.horizon'?"),
+    ("horizon = 2\n", "key 'horizon': unknown key; did you mean 'scenario.horizon'?"),
 ]
 
 
 @pytest.mark.parametrize("text, message", NEW_CONFIG_CASES, ids=lambda v: str(v)[:30])
 def test_bad_merged_config_keys(refused, tmp_path, text, message):
     _write(tmp_path / "c.toml", text)
-    refused(["velocity", "--config", "{tmp}/c.toml", "--out", "{tmp}/out"], 1,
+    code = 2 if "unknown key" in message else 1  # an unknown key is a usage error
+    refused(["velocity", "--config", "{tmp}/c.toml", "--out", "{tmp}/out"], code,
             "config file {tmp}/c.toml: " + message)
 
 
@@ -769,7 +773,7 @@ ROUND_TWO_OPTION_CASES = [
 @pytest.mark.parametrize("args, message", ROUND_TWO_OPTION_CASES, ids=lambda v: str(v)[:40])
 def test_round_two_options(refused, args, message):
     out = [] if args[0] == "stress" or "--resume" in args else ["--out", "{tmp}/out"]
-    refused([*args, *out], 1, message)
+    refused([*args, *out], 2, message)
 
 
 ROUND_TWO_CONFIG_CASES = [

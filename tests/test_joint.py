@@ -203,10 +203,11 @@ def test_run_folder_contents(joint_run):
 @pytest.mark.parametrize("loops, message", [
     ("velocity,pitch", "pitch is driven by the pectoral fins"),
     ("foo", "unknown loop 'foo'"),
+    ("velocity,rol", "did you mean 'roll'?"),
 ])
 def test_bad_loops_one_line_error(run_cli, tmp_path, loops, message):
     code, out, err = run_cli("joint", loops, "--out", str(tmp_path / "x"))
-    assert code == 1
+    assert code == 2  # a command-line value: a usage error
     assert message in err and len(err.strip().splitlines()) == 1
     assert "Traceback" not in err
     assert not (tmp_path / "x").exists()

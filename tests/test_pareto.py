@@ -313,7 +313,7 @@ def test_config_file_objectives_and_a_pick_by_bound(run_cli, tmp_path):
 ])
 def test_bad_multi_objective_options_write_nothing(run_cli, tmp_path, args, message):
     code, _, err = run_cli("velocity", *args, "--out", str(tmp_path / "run"))
-    assert code == 1 and err.startswith("error: ") and message in err
+    assert code == 2 and err.startswith("error: ") and message in err
     assert not (tmp_path / "run").exists()
 
 
@@ -345,6 +345,6 @@ def test_batch_on_dask_gives_the_same_front(cli_run, tmp_path):
 
 def test_a_pick_without_objectives_is_refused(run_cli, tmp_path):
     code, _, err = run_cli("velocity", "--pick", "ms<=1.6", "--out", str(tmp_path / "run"))
-    assert (code, err) == (1, "error: --pick 'ms<=1.6' chooses from a Pareto front: it needs "
+    assert (code, err) == (2, "error: --pick 'ms<=1.6' chooses from a Pareto front: it needs "
                               "--objectives\n")
     assert not (tmp_path / "run").exists()

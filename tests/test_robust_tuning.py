@@ -232,7 +232,7 @@ def test_cli_refuses_samples_the_inner_loop_cannot_hold_before_tuning(run_cli, t
                          (["--spread", "0%"], "--spread '0%': expected a fraction in (0, 1)"),
                          (["--robust-samples", "1001"], "--robust-samples 1001 is above")):
         code, _, err = run_cli(*CLI_SHORT, "--robust-samples", "2", *bad, "--out", str(out))
-        assert code == 1 and message in err and not out.exists()
+        assert code == 2 and message in err and not out.exists()
 
 
 def test_cli_robust_run_and_robust_report_side_by_side(run_cli, tmp_path):

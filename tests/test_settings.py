@@ -20,15 +20,38 @@ PARAMS = {param.name: param for param in COMMAND.params}
 
 @pytest.mark.parametrize("name", sorted(command_line_fields()))
 def test_the_command_line_shows_the_schemas_help_and_default(name):
+    """Every run option's help and default are the schema's field's: the option itself
+    defaults to None (not given), so the schema's default is the only one."""
     path, inverted = command_line_fields()[name]
     info = field_info(path)
     param = PARAMS[name]
-    assert param.help == info.description and info.description
+    assert param.help.startswith(info.description) and info.description
+    assert param.default is None
     default = info.get_default(call_default_factory=True)
-    expected = (not default) if inverted else default
-    if name == "gains":
-        expected = None  # a repeatable option: none given
-    assert param.default == expected
+    if not inverted and default is not None and not isinstance(default, bool) and default != ():
+        shown = f"{default:g}" if isinstance(default, float) else str(default)
+        assert param.help.endswith(f"[default: {shown}]")
+
+
+def _commands(group):
+    for command in group.commands.values():
+        if getattr(command, "commands", None):
+            yield from _commands(command)
+        else:
+            yield command
+
+
+@pytest.mark.parametrize("command", list(_commands(typer.main.get_command(app))),
+                         ids=lambda command: command.name)
+def test_no_default_value_is_written_in_the_command_line(command):
+    """Every option of every command defaults to "not given" (None, an empty list or an off
+    switch): its value comes from a settings section of the schema, or it is the command
+    line's own switch (``--force``, ``--json``)."""
+    for param in command.params:
+        if param.param_type_name != "option" or param.name == "help":
+            continue
+        off_switch = getattr(param, "is_flag", False) and param.default is False
+        assert param.default in (None, ()) or off_switch, (param.name, param.default)
 
 
 def test_flags_config_file_and_python_give_the_same_settings(tmp_path):
@@ -89,3 +112,75 @@ def test_a_record_from_before_the_flown_loop_reads_as_the_paper_loop(tmp_path):
     data["settings"]["idealised"] = False
     path.write_text(json.dumps(data), encoding="utf-8")
     assert not read_run_record(path)[1].idealised
+
+
+# --------------------------------------------------------------------------- --set KEY=VALUE
+
+
+def _text(value) -> str:
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, tuple):  # bounds pairs
+        return ",".join(f"{low!r}:{high!r}" for low, high in value)
+    return "none" if value is None else repr(value) if isinstance(value, float) else str(value)
+
+
+@pytest.mark.parametrize("name", sorted(command_line_fields()))
+def test_every_setting_is_given_by_its_key(name):
+    """``--set KEY=VALUE`` reaches every field: the schema's default written as text comes
+    back as the default (the right type: strict fields refuse a wrong one)."""
+    from auvtune.settings.options import assignments
+
+    path, _ = command_line_fields()[name]
+    default = field_info(path).get_default(call_default_factory=True)
+    if default == () or (default is None and name == "inner"):
+        return  # a list key (gains), and inner's "none" is a choice: below
+    settings = resolve_run("roll", sets=[f"{'.'.join(path)}={_text(default)}"])
+    value = settings.model_dump(by_alias=True)
+    for part in path:
+        value = value[part]
+    assert value == default
+    assert assignments([f"{'.'.join(path)}={_text(default)}"])  # one key set
+
+
+@pytest.mark.parametrize("flags, sets", [
+    ({"horizon": 120.0, "tp": 9.5, "wave": True}, ["scenario.horizon=120", "scenario.tp=9.5",
+                                                   "scenario.wave=true"]),
+    ({"latency": 0, "no_saturation": True}, ["controller.latency_samples=0",
+                                             "controller.saturate=false"]),
+    ({"max_ms": None, "min_gm": 6.0}, ["constraints.max_ms=none", "constraints.min_gm=6"]),
+    ({"bounds": "0:100,0:20,0:50", "spread": "20%", "robust_samples": 3},
+     ["ga.bounds=0:100,0:20,0:50", "robust.spread=20%", "robust.samples=3"]),
+    ({"gains": ["1,2,3", "4,5,6"], "inner": "none", "wave_form": "paper"},
+     ["gains=1,2,3", "gains=4,5,6", "inner=none", "scenario.wave_form=paper"]),
+])
+def test_set_gives_what_the_flags_give(flags, sets):
+    assert resolve_run("roll", sets=sets) == resolve_run("roll", given=flags)
+
+
+def test_set_wins_over_flags_and_config(tmp_path):
+    config = tmp_path / "c.toml"
+    config.write_text("[scenario]\nhorizon = 200.0\n", encoding="utf-8")
+    settings = resolve_run("roll", config=config, given={"horizon": 150.0},
+                           sets=["scenario.horizon=120"])
+    assert settings.scenario.horizon == 120.0
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--set", "scenario.horizn=5"],
+     "--set scenario.horizn: unknown key; did you mean 'scenario.horizon'?"),
+    (["--set", "horizon=5"], "--set horizon: unknown key; did you mean 'scenario.horizon'?"),
+    (["--set", "scenario.horizon=-1"], "--set scenario.horizon=-1: must be > 0 s, got -1"),
+    (["--set", "scenario.tp=abc"], "--set scenario.tp=abc: expected a number, got 'abc'"),
+    (["--set", "controller.saturate=maybe"],
+     "--set controller.saturate=maybe: expected true or false, got 'maybe'"),
+    (["--set", "controller.derivative=measurment"],
+     "--set controller.derivative=measurment: 'measurment': expected one of error, "
+     "measurement; did you mean 'measurement'?"),
+    (["--set", "horizon"], "--set 'horizon': expected KEY=VALUE such as "
+                           "scenario.horizon=100 (the keys of a run config file)"),
+])
+def test_a_bad_set_is_a_usage_error(run_cli, tmp_path, args, message):
+    code, out, err = run_cli("roll", *args, "--out", str(tmp_path / "run"))
+    assert (code, err) == (2, f"error: {message}\n")
+    assert not (tmp_path / "run").exists()

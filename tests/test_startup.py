@@ -31,10 +31,10 @@ def _auvtune(*args: str) -> tuple[int, str, set[str]]:
 
 
 @pytest.mark.parametrize("args, code, message", [
-    (["velocity", "--current", "4-0.1"], 1, "error: --current '4-0.1': LOW must be below HIGH"),
+    (["velocity", "--current", "4-0.1"], 2, "error: --current '4-0.1': LOW must be below HIGH"),
     (["--version"], 0, f"auvtune {__version__}"),
     (["simulate", "veloctiy"], 2, "Did you mean 'velocity'?"),
-    (["velocity", "--cost", "itea"], 1, "did you mean 'itae'?"),
+    (["velocity", "--cost", "itea"], 2, "did you mean 'itae'?"),
     (["--help"], 0, "--version"),
 ])
 def test_answered_without_numpy(args, code, message):
@@ -59,7 +59,7 @@ def test_misspelt_choices_get_a_suggestion(run_cli):
     code, _, err = run_cli("simulate", "rol")
     assert code == 2 and "Did you mean 'roll'?" in err
     code, _, err = run_cli("velocity", "--combine", "maxx")
-    assert code == 1 and err.startswith("error: --combine 'maxx': expected one of mean, max; "
+    assert code == 2 and err.startswith("error: --combine 'maxx': expected one of mean, max; "
                                         "did you mean 'max'?")
     code, _, err = run_cli("velocity", "--cost", "zzz")  # nothing close: no suggestion
-    assert code == 1 and "did you mean" not in err
+    assert code == 2 and "did you mean" not in err

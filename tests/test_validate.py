@@ -127,7 +127,7 @@ def test_validate_refuses_bad_input(pitch_run, tmp_path, run_cli):
     # the run's 20 s horizon ends before its 150 s current step
     code, out, err = run_cli("validate", str(pitch_run), "--current", "2", "--out",
                              str(tmp_path / "x"))
-    assert code == 1 and err == "error: --current-time must lie in [0, horizon), got 150 s\n"
+    assert code == 2 and err == "error: --current-time must lie in [0, horizon), got 150 s\n"
     assert out == "" and not (tmp_path / "x").exists()
 
 

@@ -17,13 +17,14 @@ from auvtune.loop.plants import closed_loop_poles
 from auvtune.model import INNER_LOOPS
 from auvtune.model.vehicle import Vehicle
 from auvtune.settings import RunSettings, ScenarioSettings
+from auvtune.settings.base import PAPER_CURRENT
 from auvtune.settings.fields import parse_current
 from auvtune.sim.metrics import recovery_time
 from auvtune.tuning.tune import RunResult, tune
 
 __all__ = ["PAPER_CURRENTS", "ReadingResult", "paper_outputs", "paper_velocity_runs"]
 
-PAPER_CURRENTS = "0.1-4"  # m/s, paper Sec. 7.2
+PAPER_CURRENTS = PAPER_CURRENT  # m/s, paper Sec. 7.2
 
 
 @dataclass(frozen=True)

@@ -45,9 +45,9 @@ the factor it needs.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
-from auvtune.errors import ConfigError, exact
+from auvtune.errors import UsageError, exact
 from auvtune.limits import MAX_CURRENT_SPEED, MAX_DEPTH, MAX_SPEED_REFERENCE
 from auvtune.model.vehicle import Vehicle
 from auvtune.settings.fields import suggestion
@@ -64,6 +64,7 @@ __all__ = [
     "Material",
     "StressReport",
     "assess_stress",
+    "stress_data",
     "buckling_pressure",
     "fin_hydrodynamic_force",
 ]
@@ -161,6 +162,12 @@ class StressReport:
     collapse_depth_m: float
 
 
+def stress_data(report: StressReport) -> dict:
+    """The report as JSON data (``auvtune stress --json``), with the paper's stresses [MPa]
+    beside it."""
+    return {**asdict(report), "paper_stress_mpa": PAPER_STRESS_MPA}
+
+
 def buckling_pressure(diameter: float, thickness: float, length: float, elastic_modulus: float,
                       poisson_ratio: float) -> tuple[float, str]:
     """Elastic collapse pressure [Pa] of a thin cylinder under external pressure, and which
@@ -214,18 +221,18 @@ def assess_stress(
     """
     speed = vehicle.environment.cruise_speed if speed is None else speed
     if not math.isfinite(current) or abs(current) > MAX_CURRENT_SPEED:
-        raise ConfigError(f"current must be a number from {-MAX_CURRENT_SPEED:g} to "
+        raise UsageError(f"current must be a number from {-MAX_CURRENT_SPEED:g} to "
                           f"{MAX_CURRENT_SPEED:g} m/s (positive from astern, negative a head "
                           f"current), got {current!r}")
     for label, value, unit, most in (("depth", depth, "m", MAX_DEPTH),
                                      ("speed", speed, "m/s", MAX_SPEED_REFERENCE)):
         if not math.isfinite(value) or value < 0:
-            raise ConfigError(f"{label} must be a number >= 0 {unit}, got {exact(value)}")
+            raise UsageError(f"{label} must be a number >= 0 {unit}, got {exact(value)}")
         if value > most:
-            raise ConfigError(f"{label} must be at most {most:g} {unit} (see README, Limits), "
+            raise UsageError(f"{label} must be at most {most:g} {unit} (see README, Limits), "
                               f"got {exact(value)}")
     if material not in MATERIALS:
-        raise ConfigError(f"unknown material {material!r}: expected one of {', '.join(MATERIALS)}"
+        raise UsageError(f"unknown material {material!r}: expected one of {', '.join(MATERIALS)}"
                           f"{suggestion(material, MATERIALS)}")
     chosen = MATERIALS[material]
     rho, g = vehicle.environment.water_density, vehicle.environment.gravity

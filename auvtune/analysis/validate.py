@@ -38,7 +38,7 @@ from auvtune.sim.nonlinear import controller_options
 from auvtune.tuning.problem import make_evaluator, run_loop, run_model
 
 __all__ = ["ITAE_THRESHOLD", "OUTPUT_THRESHOLD", "LARGE_ANGLE_DEG", "VALIDATE_COLUMNS",
-           "Validation", "compare_loops", "validate_run"]
+           "Validation", "compare_loops", "validate_run", "write_validation"]
 
 ITAE_THRESHOLD = 0.10
 OUTPUT_THRESHOLD = 0.05
@@ -179,6 +179,21 @@ def validate_run(run_dir: Path, overrides: dict | None = None,
     gain_sets = {s: PIDGains(*row) for s, row in
                  zip(sources, table[["kp", "ki", "kd"]].astype(float).to_numpy(), strict=True)}
     return compare_loops(settings, gain_sets, started=started, on_progress=on_progress)
+
+
+def write_validation(result: Validation, folder: Path, *, force: bool = False,
+                     inputs=()) -> None:
+    """validate.csv, response_nonlinear.csv and validate.png into a new folder, staged and
+    moved into place whole (:func:`auvtune.runs.folders.run_folder`)."""
+    from auvtune.plots import validation_png
+    from auvtune.runs.folders import run_folder, write_csv
+
+    with run_folder(folder, force=force, kind="validate", inputs=inputs) as staging:
+        write_csv(staging / "validate.csv", result.table)
+        write_csv(staging / "response_nonlinear.csv", result.response)
+        validation_png(result.response, staging / "validate.png",
+                       f"{result.loop} loop: nonlinear (solid) and linear (dashed)",
+                       f"output [{result.output_unit}]")
 
 
 def compare_loops(settings, gain_sets: dict[str, PIDGains], *, vehicle=None,

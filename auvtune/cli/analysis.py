@@ -13,23 +13,24 @@ from rich.table import Table
 
 from auvtune.cli import options as o
 from auvtune.cli.show import console_for, fmt, vehicle_from
-from auvtune.settings.options import AnalysisSettings, StressSettings
+from auvtune.settings.options import AnalysisSettings, ModelSettings, StressSettings
 
 __all__ = ["analyze", "model", "stress"]
 
 _ANALYSIS = AnalysisSettings.model_fields
 _STRESS = StressSettings.model_fields
+_MODEL = ModelSettings.model_fields
 
 
 def analyze(
     vehicle: o.Vehicle = None,
-    poles: Annotated[str | None, typer.Option(help=_ANALYSIS["poles"].description)] = None,
+    poles: o.schema_option(_ANALYSIS["poles"]) = None,
     json_out: o.Json = False,
     plots: Annotated[
         Path | None, typer.Option(help="Write Bode plots (PNG) into this new folder.")
     ] = None,
     force: o.Force = False,
-    inner: Annotated[str | None, typer.Option(help=_ANALYSIS["inner"].description)] = None,
+    inner: o.schema_option(_ANALYSIS["inner"]) = None,
 ) -> None:
     """Stability analysis of every subsystem and the coupled system.
 
@@ -146,9 +147,8 @@ def _print_paper_loops(entries, console: Console) -> None:
 def model(
     out: Annotated[Path, typer.Option(help="New folder for the matrices (CSV).")],
     vehicle: o.Vehicle = None,
-    dt: Annotated[float, typer.Option(
-        help="Sample time [s] of the discretised loop plants (a run's dt).")] = o.DEFAULTS.dt,
-    inner: o.Inner = None,
+    dt: o.schema_option(_MODEL["dt"]) = None,
+    inner: o.schema_option(_MODEL["inner"]) = None,
     force: o.Force = False,
 ) -> None:
     """Write A, B, C, D of every subsystem and the coupled system to CSV.
@@ -156,21 +156,20 @@ def model(
     Rows and columns carry the signal names. Also each loop plant exactly as its PID closes
     it (with the caudal inner loop): LOOP_plant (continuous) and LOOP_plant_discrete (the
     simulator's zero-order hold at --dt)."""
+    chosen = o.chosen(ModelSettings, dt=dt, inner=inner)
     from auvtune.analysis.stability import write_matrices
 
     systems = write_matrices(vehicle_from(vehicle), out, force=force,
-                             inputs=[("vehicle file", vehicle)], dt=dt, inner=inner)
+                             inputs=[("vehicle file", vehicle)], dt=chosen.dt,
+                             inner=chosen.inner)
     console_for().print(f"wrote {4 * len(systems)} matrices of {len(systems)} systems to {out}")
 
 
 def stress(
-    depth: Annotated[float, typer.Option(help=_STRESS["depth"].description)] = _STRESS[
-        "depth"].default,
-    speed: Annotated[float | None, typer.Option(help=_STRESS["speed"].description)] = None,
-    material: Annotated[str, typer.Option(help=_STRESS["material"].description)] = _STRESS[
-        "material"].default,
-    current: Annotated[float, typer.Option(help=_STRESS["current"].description)] = _STRESS[
-        "current"].default,
+    depth: o.schema_option(_STRESS["depth"]) = None,
+    speed: o.schema_option(_STRESS["speed"]) = None,
+    material: o.schema_option(_STRESS["material"]) = None,
+    current: o.schema_option(_STRESS["current"]) = None,
     vehicle: o.Vehicle = None,
     json_out: o.Json = False,
 ) -> None:
@@ -179,17 +178,14 @@ def stress(
     Static and dynamic pressure, per-part stress and the paper's total (Sec. 5); hoop
     yield, buckling (Windenburg-Trilling) and fin bending with their safety factors, the
     governing mode and the hull's collapse depth."""
-    from dataclasses import asdict
+    chosen = o.chosen(StressSettings, depth=depth, speed=speed, current=current,
+                      material=material)
+    from auvtune.analysis.stress import PAPER_STRESS_MPA, assess_stress, stress_data
 
-    from auvtune.analysis.stress import PAPER_STRESS_MPA, assess_stress
-
-    report = assess_stress(
-        vehicle_from(vehicle), depth=depth, speed=speed, current=current, material=material
-    )
+    report = assess_stress(vehicle_from(vehicle), depth=chosen.depth, speed=chosen.speed,
+                           current=chosen.current, material=chosen.material)
     if json_out:
-        data = asdict(report)
-        data["paper_stress_mpa"] = PAPER_STRESS_MPA
-        print(json.dumps(data, indent=2))
+        print(json.dumps(stress_data(report), indent=2))
         return
     console = console_for()
     console.print(

@@ -9,18 +9,17 @@ import typer
 
 from auvtune.cli import options as o
 from auvtune.cli.show import console_for
+from auvtune.settings.options import ExportSettings
+
+_EXPORT = ExportSettings.model_fields
 
 __all__ = ["export"]
 
 
 def export(
     run_dir: o.RunDir,
-    source: Annotated[str, typer.Option(
-        help="The gain set: ga, baseline, paper or another source of the run's gains.csv "
-             "(a joint run's ga is its joint gains).")] = "ga",
-    fmt: Annotated[str, typer.Option(
-        "--format", help="c (a C99 header and source per loop), json or yaml (every "
-                         "coefficient with its unit, and the run's provenance).")] = "c",
+    source: o.schema_option(_EXPORT["source"]) = None,
+    fmt: o.schema_option(_EXPORT["format"], flag="--format") = None,
     out: Annotated[Path | None, typer.Option(
         help="New folder for the files (default: RUNDIR/export).")] = None,
     force: o.Force = False,
@@ -30,8 +29,9 @@ def export(
     The C code steps exactly the simulated difference equations (derivative filter,
     integrator, anti-windup, limits, setpoint weight, derivative mode, latency) and holds
     the caudal fin's inner loop where the run has one; see docs/deploy.md."""
+    chosen = o.chosen(ExportSettings, source=source, format=fmt)
     from auvtune.runs.export import export_run
 
     folder = out or run_dir / "export"
-    files = export_run(run_dir, folder, source=source, fmt=fmt, force=force)
+    files = export_run(run_dir, folder, source=chosen.source, fmt=chosen.format, force=force)
     console_for().print(f"wrote {', '.join(files)} to {folder}")

@@ -1,7 +1,8 @@
 """``auvtune joint velocity,roll``: the thin command over :mod:`auvtune.runs.joint`.
 
-Its run options are the single loops' (help and defaults from the settings schema, through
-:mod:`auvtune.cli.options`), except ``--combine``, which here combines the two loops' costs.
+Its run options are the single loops' (generated from the settings schema by
+:mod:`auvtune.cli.options`) but those of one loop alone, and ``--combine``, which here
+combines the two loops' costs (:class:`~auvtune.settings.options.JointOptions`).
 """
 
 from __future__ import annotations
@@ -15,85 +16,60 @@ from rich.table import Table
 
 from auvtune.cli import options as o
 from auvtune.cli.show import check_threads, console_for, progress_bar, set_threads
-from auvtune.cli.tuning import _given
+from auvtune.errors import UsageError
+from auvtune.settings.options import JOINT_LEAVES_OUT, JointOptions
 
-D = o.DEFAULTS
 __all__ = ["joint"]
 
+_JOINT = JointOptions.model_fields
+# the run options joint's --help shows (the others through --set or their hidden flags)
+JOINT_SHOWN = ("current", "current_time", "seed", "population", "generations", "cost",
+               "horizon", "dt", "checks", "vehicle")
 
+
+@o.with_run_options(JOINT_SHOWN, leave_out=(*JOINT_LEAVES_OUT, "combine"))
 def joint(
     ctx: typer.Context,
-    loops: Annotated[str, typer.Argument(
-        metavar="LOOPS", help="The loops to tune together: velocity,roll.")],
-    current: o.Current = "0.1-4",
-    current_levels: o.CurrentLevels = D.current_levels,
-    current_time: o.CurrentTime = D.current_time,
-    loop_combine: Annotated[str, typer.Option(
-        "--combine", help="Combine the two loops' costs: sum, or max.")] = "sum",
-    omega0: o.Omega0 = D.omega0,
-    wave_intensity: o.WaveIntensity = D.wave_intensity,
-    wave_damping: o.WaveDamping = D.wave_damping,
-    wave_height: o.WaveHeight = D.wave_height,
-    wave_form: o.WaveForm = D.wave_form,
-    hs: o.Hs = D.hs,
-    tp: o.Tp = D.tp,
-    spectrum: o.Spectrum = D.spectrum,
-    gamma: o.Gamma = D.gamma,
-    depth: o.Depth = D.depth,
-    wave_realisations: o.WaveRealisations = D.wave_realisations,
-    seed: o.Seed = D.seed,
-    population: o.Population = D.population,
-    generations: o.Generations = D.generations,
-    cost: o.Cost = D.cost,
-    horizon: o.Horizon = D.horizon,
-    dt: o.Dt = D.dt,
-    filter: o.Filter = D.filter,
-    no_saturation: o.NoSaturation = D.no_saturation,
-    inner: o.Inner = D.inner,
-    max_ms: o.MaxMs = D.max_ms,
-    max_mt: o.MaxMt = D.max_mt,
-    no_constraints: o.NoConstraints = D.no_constraints,
-    vehicle: o.Vehicle = D.vehicle,
-    checks: o.Checks = D.checks,
-    check_ms: o.CheckMs = D.check_ms,
-    check_mt: o.CheckMt = D.check_mt,
-    check_saturation: o.CheckSaturation = D.check_saturation,
+    loops: Annotated[str, typer.Argument(metavar="LOOPS", help=_JOINT["loops"].description)],
+    combine: o.schema_option(_JOINT["combine"], flag="--combine") = None,
+    set_: o.Set = None,
     out: Annotated[Path | None, typer.Option(
         "--out", help="New run folder (default: results/joint-TIME-seedN).")] = None,
     force: o.Force = False,
     no_plots: o.NoPlots = False,
     threads: o.Threads = None,
     resume: o.Resume = None,
+    **options,
 ) -> None:
     """Tune the velocity and roll PIDs together on the caudal fin (six genes).
 
     Tunes each loop alone first (as 'auvtune velocity' and 'auvtune roll' would), then both
     at once with the same GA size and seed, seeded with the sequential pair, under joint
     (MIMO) closed-loop stability and each loop's Ms with the other loop closed: current
-    steps for velocity, waves for roll. Writes gains.csv, coupling.csv, rga.csv,
-    response.csv, ga_log.csv, PNGs and run.json to a new run folder; --resume continues a
-    killed joint run from its checkpoint."""
+    steps for velocity (by default the paper's 0.1-4 m/s), waves for roll. Writes
+    gains.csv, coupling.csv, rga.csv, response.csv, ga_log.csv, PNGs and run.json to a new
+    run folder; --resume continues a killed joint run from its checkpoint."""
     from auvtune.runs.config import command_line_settings
+    from auvtune.settings.options import assignments
 
     check_threads(threads)
-    command_line_settings(_given(ctx))  # the shared options checked before numpy is loaded
+    given = o.given_options(options)
+    chosen = o.chosen(JointOptions, loops=loops, combine=combine)
+    command_line_settings(given)  # the shared options checked before numpy is loaded
+    assignments(set_)
+    if resume is not None and (given or set_ or out is not None or combine is not None):
+        raise UsageError("--resume continues a run with its recorded options: give no others")
     from auvtune.analysis.verdict import joint_verdict
     from auvtune.cli.verdict import print_verdict
-    from auvtune.errors import ConfigError
     from auvtune.runs.folders import default_run_folder
     from auvtune.runs.joint import execute_joint, joint_settings
-    from auvtune.tuning.joint import parse_joint_loops
 
     set_threads(threads)
     if resume is not None:
-        parse_joint_loops(loops)
-        given = _given(ctx)
-        if given or out is not None or loop_combine != "sum":
-            raise ConfigError("--resume continues a run with its recorded options: give no "
-                              "others")
         settings, folder = None, resume
     else:
-        settings = joint_settings(loops, _given(ctx), combine=loop_combine)
+        settings = joint_settings(chosen.loops, given, combine=chosen.combine,
+                                  sets=set_ or ())
         folder = out or default_run_folder("joint", settings.seed)
     console = console_for()
     # three GAs (velocity alone, roll alone, joint), each of generations 0 to G (a resumed

@@ -16,7 +16,7 @@ from auvtune.cli import analysis, results, tuning
 from auvtune.cli.export import export
 from auvtune.cli.joint import joint
 from auvtune.cli.show import plain
-from auvtune.errors import AuvtuneError, ConfigError, Interrupted
+from auvtune.errors import AuvtuneError, ConfigError, Interrupted, UsageError
 from auvtune.settings import LOOPS
 
 __all__ = ["app", "main"]
@@ -104,8 +104,9 @@ def _check_numba_threads(environ) -> None:
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: runs the app and turns known errors into one line and an exit code.
 
-    Exit codes: 0 success, 1 an auvtune error (bad file, bad value, existing output),
-    2 a command-line usage error, 130 interrupted.
+    Exit codes: 0 success, 1 an auvtune error (a bad file or vehicle, an existing output, a
+    failed run), 2 a usage error (a bad command-line value, ``--set`` or settings key),
+    130 interrupted.
     """
     # idle evaluator threads sleep instead of spinning between GA generations (CPU time)
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
@@ -128,6 +129,9 @@ def _main(argv: list[str] | None) -> None:
     except Interrupted as exc:
         _error(str(exc))
         sys.exit(_INTERRUPTED)
+    except UsageError as exc:  # a command-line value or a settings key
+        _error(str(exc))
+        sys.exit(2)
     except AuvtuneError as exc:
         _error(str(exc))
         sys.exit(1)

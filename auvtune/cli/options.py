@@ -1,117 +1,104 @@
-"""The command line's options as shared ``Annotated`` aliases.
+"""The command line's options as shared ``Annotated`` aliases, and a run's options generated
+from the settings schema.
 
-A run's options take their help text and default from the settings schema
-(:mod:`auvtune.settings.schema`), so neither is written twice; the others (output folder,
-threads, ``--json``) are the command line's own.
+A run's options (:func:`with_run_options`) are made from the schema's fields
+(:mod:`auvtune.settings.schema`): help text, type and default come from there, so no
+default is written in ``cli/``. The common ones are shown in ``--help``; every key is given
+with ``--set section.key=value``, and the other fields' flags stay accepted (hidden) for the
+scripts that use them. The others (output folder, threads, ``--json``) are the command
+line's own switches.
 """
 
 from __future__ import annotations
 
+import inspect
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Annotated, Any
 
 import typer
 
 from auvtune import limits
-from auvtune.settings.options import command_line_fields, field_info
+from auvtune.settings.options import command_line_fields, field_info, field_kind
 
-__all__ = ["DEFAULTS", "default", "run_option"]
+__all__ = ["COMMON", "chosen", "given_options", "option_help", "schema_option",
+           "with_run_options"]
 
-
-def _info(name: str):
-    path, _ = command_line_fields()[name]
-    return field_info(path)
-
-
-def run_option(name: str, kind: Any, flag: str | None = None) -> Any:
-    """``Annotated[kind, typer.Option]`` for the run option ``name`` (its help from the
-    schema)."""
-    flag = flag or "--" + name.replace("_", "-")
-    return Annotated[kind, typer.Option(flag, help=_info(name).description)]
+# the run options shown in --help (the others through --set, or their hidden flags)
+COMMON = ("current", "current_time", "wave", "reference", "gains", "seed", "population",
+          "generations", "cost", "horizon", "dt", "objectives", "idealised", "checks",
+          "vehicle")
 
 
-def default(name: str) -> Any:
-    """The schema's default of the run option ``name`` (``False`` for a ``--no-`` flag)."""
-    _, inverted = command_line_fields()[name]
-    value = _info(name).get_default(call_default_factory=True)
-    return (not value) if inverted else value
+def option_help(info) -> str:
+    """A field's help text with its default (the schema's), as ``--help`` shows it."""
+    default = info.get_default(call_default_factory=True)
+    if default is None or isinstance(default, bool) or default == ():
+        return info.description
+    return f"{info.description} [default: {default:g}]" if isinstance(default, float) else (
+        f"{info.description} [default: {default}]")
 
 
-# --------------------------------------------------------------------------- a run's options
+def _run_option(name: str, hidden: bool) -> Any:
+    path, inverted = command_line_fields()[name]
+    info = field_info(path)
+    kind = field_kind(info)
+    if inverted:
+        kind = bool
+    cli_type = list[str] if kind is list else kind
+    flag = "--" + name.replace("_", "-")
+    return Annotated[cli_type | None, typer.Option(
+        flag, help=info.description if inverted else option_help(info), hidden=hidden,
+        show_default=False, metavar="KP,KI,KD" if kind is list else None)]
 
-DEFAULTS = SimpleNamespace(**{name: default(name) for name in command_line_fields()})
 
-Current = run_option("current", str | None)
-CurrentLevels = run_option("current_levels", int)
-CurrentTime = run_option("current_time", float)
-Combine = run_option("combine", str)
-Wave = run_option("wave", bool)
-Omega0 = run_option("omega0", float)
-WaveIntensity = run_option("wave_intensity", float)
-WaveDamping = run_option("wave_damping", float)
-WaveHeight = run_option("wave_height", float)
-WaveForm = run_option("wave_form", str)
-Hs = run_option("hs", float)
-Tp = run_option("tp", float)
-Spectrum = run_option("spectrum", str)
-Gamma = run_option("gamma", float)
-Depth = run_option("depth", float)
-WaveRealisations = run_option("wave_realisations", int)
-Reference = run_option("reference", float | None)
-Seed = run_option("seed", int)
-Population = run_option("population", int)
-Generations = run_option("generations", int)
-Bounds = run_option("bounds", str | None)
-Cost = run_option("cost", str)
-EffortWeight = run_option("effort_weight", float)
-Horizon = run_option("horizon", float)
-Dt = run_option("dt", float)
-Filter = run_option("filter", float)
-NoSaturation = run_option("no_saturation", bool)
-Inner = run_option("inner", str | None)
-Plant = run_option("plant", str)
-MaxMs = run_option("max_ms", float)
-MinGm = run_option("min_gm", float | None)
-MinPm = run_option("min_pm", float | None)
-MaxMt = run_option("max_mt", float | None)
-MaxRecovery = run_option("max_recovery", float | None)
-NoConstraints = run_option("no_constraints", bool)
-SensorNoise = run_option("sensor_noise", float | None)
-Idealised = run_option("idealised", bool)
-Latency = run_option("latency", int)
-Antiwindup = run_option("antiwindup", str)
-TrackingTime = run_option("tracking_time", float)
-MinDelayMargin = run_option("min_delay_margin", float)
-MaxNoiseRms = run_option("max_noise_rms", float)
-Derivative = run_option("derivative", str)
-SetpointWeight = run_option("setpoint_weight", float)
-Objectives = run_option("objectives", str | None)
-Pick = run_option("pick", str)
-RobustSamples = run_option("robust_samples", int)
-Spread = run_option("spread", str)
-RobustCombine = run_option("robust_combine", str)
-Gains = run_option("gains", list[str] | None)
-Vehicle = run_option("vehicle", Path | None)
-Checks = run_option("checks", str)
-CheckMs = run_option("check_ms", float)
-CheckMt = run_option("check_mt", float)
-CheckGm = run_option("check_gm", float)
-CheckPm = run_option("check_pm", float)
-CheckDelay = run_option("check_delay", float)
-CheckNoise = run_option("check_noise", float)
-CheckSaturation = run_option("check_saturation", float)
-CheckSamples = run_option("check_samples", int)
-CheckSamplesFull = run_option("check_samples_full", int)
-CheckSpread = run_option("check_spread", str)
-CheckStable = run_option("check_stable", float)
-CheckRobustMs = run_option("check_robust_ms", float)
-CheckNonlinear = run_option("check_nonlinear", float)
-CheckRecovery = run_option("check_recovery", float)
-CheckPhysical = run_option("check_physical", float)
+def with_run_options(shown: Iterable[str] = COMMON, *, leave_out: Iterable[str] = ()
+                     ) -> Callable:
+    """Give a command's function every run option of the schema as a keyword parameter
+    (``None`` when not given; see :func:`given_options`), after its own parameters; those in
+    ``shown`` appear in ``--help``. The function takes them as ``**options``."""
+    shown, leave_out = set(shown), set(leave_out)
+
+    def decorate(function: Callable) -> Callable:
+        signature = inspect.signature(function)
+        own = [p for p in signature.parameters.values() if p.kind is not p.VAR_KEYWORD]
+        generated = [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=None,
+                                       annotation=_run_option(name, name not in shown))
+                     for name in command_line_fields() if name not in leave_out]
+        function.__signature__ = signature.replace(parameters=own + generated)
+        return function
+
+    return decorate
+
+
+def given_options(options: dict[str, Any]) -> dict[str, Any]:
+    """The run options given on the command line, by name (each not given is ``None``)."""
+    names = command_line_fields()
+    return {name: value for name, value in options.items()
+            if name in names and value is not None and value != [] and value != ()}
+
+
+def chosen(section, **values):
+    """``section``'s settings from the values given on the command line (``None``: not
+    given, the schema's default), validated (a bad value is a usage error)."""
+    return section.checked(**{k: v for k, v in values.items() if v is not None})
+
+
+def schema_option(info, *, flag: str | None = None, kind: Any = None) -> Any:
+    """``Annotated[kind | None, typer.Option]`` for a field of a command's settings section
+    (its help and default from the schema; ``None`` when not given)."""
+    kind = kind or field_kind(info)
+    decls = (flag,) if flag else ()
+    return Annotated[kind | None, typer.Option(*decls, help=option_help(info),
+                                               show_default=False)]
+
 
 # --------------------------------------------------------------------------- the others
 
+Set = Annotated[list[str] | None, typer.Option(
+    "--set", metavar="KEY=VALUE",
+    help="Any run setting by its config-file key, e.g. scenario.tp=8 or "
+         "constraints.max_ms=1.6 (repeatable; every key in docs/options.md).")]
 Config = Annotated[Path | None, typer.Option(
     help=f"Run config TOML (at most {limits.MAX_TEXT_FILE_BYTES >> 20} MiB); options given "
          "here override it.")]
@@ -129,6 +116,8 @@ Threads = Annotated[int | None, typer.Option(
 Wide = Annotated[bool, typer.Option(
     "--wide", help="Print every column of the result table (default: the key ones, which fit "
                    "100 columns).")]
+Vehicle = Annotated[Path | None, typer.Option(
+    help=field_info(("vehicle",)).description)]
 RunDir = Annotated[Path, typer.Argument(metavar="RUNDIR", help="A finished run folder.")]
 FromRun = Annotated[Path | None, typer.Option(
     "--from", help="simulate: a finished run whose settings and gain sets to evaluate again "

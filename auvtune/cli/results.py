@@ -21,11 +21,12 @@ from auvtune.cli.show import (
     vehicle_from,
 )
 from auvtune.errors import AuvtuneError, Interrupted
-from auvtune.settings.options import RobustSettings
+from auvtune.settings.options import ReproduceSettings, RobustSettings, ValidateSettings
 
 __all__ = ["batch", "reproduce", "robust", "validate"]
 
 _ROBUST = RobustSettings.model_fields
+_VALIDATE = ValidateSettings.model_fields
 
 
 def batch(
@@ -115,13 +116,10 @@ def _verdict_cell(row: dict) -> str:
 
 def robust(
     run_dir: o.RunDir,
-    samples: Annotated[int, typer.Option(help=_ROBUST["samples"].description)] = _ROBUST[
-        "samples"].default,
-    spread: Annotated[str, typer.Option(help=_ROBUST["spread"].description)] = "20%",
-    seed: Annotated[int, typer.Option(help=_ROBUST["seed"].description)] = _ROBUST[
-        "seed"].default,
-    source: Annotated[list[str] | None, typer.Option(
-        help=_ROBUST["source"].description)] = None,
+    samples: o.schema_option(_ROBUST["samples"]) = None,
+    spread: o.schema_option(_ROBUST["spread"]) = None,
+    seed: o.schema_option(_ROBUST["seed"]) = None,
+    source: o.schema_option(_ROBUST["source"], kind=list[str]) = None,
     out: Annotated[Path | None, typer.Option(
         help="New folder for the results (default: RUNDIR/robust).")] = None,
     force: o.Force = False,
@@ -134,7 +132,8 @@ def robust(
     percentile and worst case, and the coefficients that hurt most; writes robust.csv,
     sensitivity.csv, summary.json and robust.png."""
     check_threads(threads)
-    chosen = RobustSettings.checked(samples=samples, spread=spread, seed=seed, source=source)
+    chosen = o.chosen(RobustSettings, samples=samples, spread=spread, seed=seed,
+                      source=source or None)
     from auvtune.analysis.robust import assess_robustness, write_robustness
     from auvtune.runs.execute import run_inputs
     from auvtune.runs.folders import refuse_existing
@@ -191,12 +190,9 @@ def _print_robustness(report, chosen: RobustSettings) -> None:
 
 def validate(
     run_dir: o.RunDir,
-    current: Annotated[str | None, typer.Option(
-        help="Replace the run's current: a speed [m/s] such as 2, or a range 0.1-4.")] = None,
-    wave: Annotated[bool, typer.Option(
-        "--wave", help="Add the run's wave disturbance (seeded as the run).")] = False,
-    reference: Annotated[float | None, typer.Option(
-        help="Replace the run's reference step [m/s or rad].")] = None,
+    current: o.schema_option(_VALIDATE["current"], kind=str) = None,
+    wave: o.schema_option(_VALIDATE["wave"], flag="--wave") = None,
+    reference: o.schema_option(_VALIDATE["reference"]) = None,
     out: Annotated[Path | None, typer.Option(
         help="New folder for the results (default: RUNDIR/validate).")] = None,
     force: o.Force = False,
@@ -206,26 +202,23 @@ def validate(
     Same sampled PID, saturation, inner loop and scenarios as the linear evaluation; writes
     validate.csv (linear and nonlinear metrics, their differences and where they disagree),
     response_nonlinear.csv and validate.png."""
-    from auvtune.analysis.validate import ITAE_THRESHOLD, OUTPUT_THRESHOLD, validate_run
-    from auvtune.plots import validation_png
+    replaced = o.chosen(ValidateSettings, current=current, wave=wave, reference=reference)
+    from auvtune.analysis.validate import (
+        ITAE_THRESHOLD,
+        OUTPUT_THRESHOLD,
+        validate_run,
+        write_validation,
+    )
     from auvtune.runs.execute import run_inputs
-    from auvtune.runs.folders import refuse_existing, run_folder, write_csv
+    from auvtune.runs.folders import refuse_existing
 
     folder = out or run_dir / "validate"
     inputs = run_inputs(run_dir)
     refuse_existing(folder, force=force, inputs=inputs, kind="validate")  # before simulating
-    scenario = {key: value for key, value in
-                (("current", current), ("reference", reference)) if value is not None}
-    if wave:
-        scenario["wave"] = True
     with progress_bar("validate") as on_progress:
-        result = validate_run(run_dir, {"scenario": scenario}, on_progress=on_progress)
-    with run_folder(folder, force=force, kind="validate", inputs=inputs) as staging:
-        write_csv(staging / "validate.csv", result.table)
-        write_csv(staging / "response_nonlinear.csv", result.response)
-        validation_png(result.response, staging / "validate.png",
-                       f"{result.loop} loop: nonlinear (solid) and linear (dashed)",
-                       f"output [{result.output_unit}]")
+        result = validate_run(run_dir, {"scenario": replaced.scenario()},
+                              on_progress=on_progress)
+    write_validation(result, folder, force=force, inputs=inputs)
     console = console_for()
     table = Table(title=f"{result.loop} loop: linear vs nonlinear 6-DOF "
                         f"(disagree: ITAE beyond {ITAE_THRESHOLD:.0%} or outputs beyond "
@@ -244,9 +237,7 @@ def validate(
 
 
 def reproduce(
-    out: Annotated[Path, typer.Option(
-        help="New folder for report.md, report.json and the figures.")] = Path(
-            "results/reproduce"),
+    out: o.schema_option(ReproduceSettings.model_fields["out"], kind=Path) = None,
     vehicle: o.Vehicle = None,
     force: o.Force = False,
 ) -> None:
@@ -255,6 +246,7 @@ def reproduce(
     For each claim: the paper's value, auvtune's value under each inner-loop reading, a
     verdict and the explanation; writes report.md, report.json and the analogues of the
     paper's Figs. 9 and 12-16 (short GA runs included; well under two minutes)."""
+    out = Path(o.chosen(ReproduceSettings, out=None if out is None else str(out)).out)
     from auvtune.analysis.reproduce import reproduce as run_reproduce
     from auvtune.analysis.reproduce import write_report
     from auvtune.runs.folders import refuse_existing

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from auvtune.errors import ConfigError, plain
+from auvtune.errors import UsageError, plain
 
 __all__ = ["check_threads", "console_for", "fmt", "plain", "progress_bar", "set_threads",
            "vehicle_from"]
@@ -42,7 +42,7 @@ def check_threads(threads: int | None) -> None:
     """Refuse ``--threads`` below 1 before numba is loaded (:func:`set_threads` checks the
     upper bound, the cores numba may use)."""
     if threads is not None and threads < 1:
-        raise ConfigError(f"--threads must be between 1 and the cores (or NUMBA_NUM_THREADS), "
+        raise UsageError(f"--threads must be between 1 and the cores (or NUMBA_NUM_THREADS), "
                           f"got {threads}")
 
 

@@ -11,9 +11,7 @@ import typer
 from auvtune.cli import options as o
 from auvtune.cli.show import check_threads, console_for, set_threads
 from auvtune.cli.table import print_table, result_table
-from auvtune.settings.options import command_line_fields
 
-D = o.DEFAULTS
 __all__ = ["SIMULATE_HELP", "TUNE_HELP", "tune_command"]
 
 TUNE_HELP = {
@@ -29,92 +27,20 @@ SIMULATE_HELP = ("Evaluate given gains (--gains KP,KI,KD) on a loop's scenarios,
                  "same files as a tuning run are written.")
 
 
-def _given(ctx: typer.Context) -> dict:
-    """The run options given on the command line (not defaulted), by name."""
-    names = command_line_fields()
-    return {name: value for name, value in ctx.params.items() if name in names
-            and (source := ctx.get_parameter_source(name)) is not None
-            and source.name not in ("DEFAULT", "DEFAULT_MAP")}
-
-
+@o.with_run_options()
 def tune_command(
     ctx: typer.Context,
     config: o.Config = None,
     resume: o.Resume = None,
-    current: o.Current = D.current,
-    current_levels: o.CurrentLevels = D.current_levels,
-    current_time: o.CurrentTime = D.current_time,
-    combine: o.Combine = D.combine,
-    wave: o.Wave = D.wave,
-    omega0: o.Omega0 = D.omega0,
-    wave_intensity: o.WaveIntensity = D.wave_intensity,
-    wave_damping: o.WaveDamping = D.wave_damping,
-    wave_height: o.WaveHeight = D.wave_height,
-    wave_form: o.WaveForm = D.wave_form,
-    hs: o.Hs = D.hs,
-    tp: o.Tp = D.tp,
-    spectrum: o.Spectrum = D.spectrum,
-    gamma: o.Gamma = D.gamma,
-    depth: o.Depth = D.depth,
-    wave_realisations: o.WaveRealisations = D.wave_realisations,
-    reference: o.Reference = D.reference,
-    seed: o.Seed = D.seed,
-    population: o.Population = D.population,
-    generations: o.Generations = D.generations,
-    bounds: o.Bounds = D.bounds,
-    cost: o.Cost = D.cost,
-    effort_weight: o.EffortWeight = D.effort_weight,
-    horizon: o.Horizon = D.horizon,
-    dt: o.Dt = D.dt,
-    filter: o.Filter = D.filter,
-    no_saturation: o.NoSaturation = D.no_saturation,
-    inner: o.Inner = D.inner,
-    plant: o.Plant = D.plant,
-    max_ms: o.MaxMs = D.max_ms,
-    min_gm: o.MinGm = D.min_gm,
-    min_pm: o.MinPm = D.min_pm,
-    max_mt: o.MaxMt = D.max_mt,
-    max_recovery: o.MaxRecovery = D.max_recovery,
-    no_constraints: o.NoConstraints = D.no_constraints,
-    sensor_noise: o.SensorNoise = D.sensor_noise,
-    idealised: o.Idealised = D.idealised,
-    latency: o.Latency = D.latency,
-    antiwindup: o.Antiwindup = D.antiwindup,
-    tracking_time: o.TrackingTime = D.tracking_time,
-    min_delay_margin: o.MinDelayMargin = D.min_delay_margin,
-    max_noise_rms: o.MaxNoiseRms = D.max_noise_rms,
-    derivative: o.Derivative = D.derivative,
-    setpoint_weight: o.SetpointWeight = D.setpoint_weight,
-    objectives: o.Objectives = None,
-    pick: o.Pick = D.pick,
-    robust_samples: o.RobustSamples = D.robust_samples,
-    spread: o.Spread = D.spread,
-    robust_combine: o.RobustCombine = D.robust_combine,
-    gains: o.Gains = None,
+    set_: o.Set = None,
     from_run: o.FromRun = None,
     source: o.Source = None,
-    vehicle: o.Vehicle = D.vehicle,
-    checks: o.Checks = D.checks,
-    check_ms: o.CheckMs = D.check_ms,
-    check_mt: o.CheckMt = D.check_mt,
-    check_gm: o.CheckGm = D.check_gm,
-    check_pm: o.CheckPm = D.check_pm,
-    check_delay: o.CheckDelay = D.check_delay,
-    check_noise: o.CheckNoise = D.check_noise,
-    check_saturation: o.CheckSaturation = D.check_saturation,
-    check_samples: o.CheckSamples = D.check_samples,
-    check_samples_full: o.CheckSamplesFull = D.check_samples_full,
-    check_spread: o.CheckSpread = D.check_spread,
-    check_stable: o.CheckStable = D.check_stable,
-    check_robust_ms: o.CheckRobustMs = D.check_robust_ms,
-    check_nonlinear: o.CheckNonlinear = D.check_nonlinear,
-    check_recovery: o.CheckRecovery = D.check_recovery,
-    check_physical: o.CheckPhysical = D.check_physical,
     out: o.RunOut = None,
     force: o.Force = False,
     no_plots: o.NoPlots = False,
     threads: o.Threads = None,
     wide: o.Wide = False,
+    **options,
 ) -> None:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -123,10 +49,10 @@ def tune_command(
     loop = ctx.info_name
     optimise = ctx.parent is None or ctx.parent.info_name != "simulate"
     check_threads(threads)
-    given = _given(ctx)
+    given = o.given_options(options)
     base, renamed = _from_run(loop, from_run, source, optimise, given)
     plan = plan_run(loop, given=given, config=config, resume=resume, out=out,
-                    optimise=optimise, base=base)  # the settings checked first, then numpy
+                    optimise=optimise, base=base, sets=set_ or ())  # settings first, then numpy
     set_threads(threads)
     from auvtune.analysis.verdict import run_verdict
     from auvtune.cli.verdict import print_verdict
@@ -166,12 +92,9 @@ def tune_command(
     _print_gains(result, console, wide)
     print_verdict(result.verdict, console)
     if result.pareto is not None:
-        front = result.pareto[(result.pareto["rank"] == 1) & result.pareto["feasible"]]
-        names, pick = result.settings.objectives, result.settings.pick
-        chosen = ("the front's knee" if pick.strip() == "knee"
-                  else f"the best {names[0]} with {pick}")
-        console.print(f"Pareto front ({', '.join(names)}): {len(front)} feasible "
-                      f"non-dominated gain sets in pareto.csv; ga: {chosen}")
+        from auvtune.tuning.pareto import front_summary
+
+        console.print(front_summary(result.pareto, result.settings))
     users = ["user"] if len(renamed) == 1 else [f"user{i + 1}" for i in range(len(renamed))]
     moved = [f"{user} is {name} of {from_run}" for user, name in zip(users, renamed,
                                                                        strict=True)]
@@ -185,19 +108,19 @@ def _from_run(loop: str, from_run, source, optimise: bool,
               given: dict) -> tuple[dict | None, list[str]]:
     """``simulate --from RUNDIR [--source S]``: the run's settings with its gain sets, and
     their names in the run."""
-    from auvtune.errors import ConfigError
+    from auvtune.errors import UsageError
 
     if from_run is None:
         if source is not None:
-            raise ConfigError("--source chooses a gain set of --from RUNDIR: give --from")
+            raise UsageError("--source chooses a gain set of --from RUNDIR: give --from")
         return None, []
     from auvtune.runs.finished import rerun_settings  # numpy and pandas: only with --from
 
     if optimise:
-        raise ConfigError(f"--from re-simulates a finished run: use 'auvtune simulate {loop} "
+        raise UsageError(f"--from re-simulates a finished run: use 'auvtune simulate {loop} "
                           "--from RUNDIR'")
     if "gains" in given:
-        raise ConfigError("--from evaluates the run's gain sets: give --gains or --from, "
+        raise UsageError("--from evaluates the run's gain sets: give --gains or --from, "
                           "not both")
     return rerun_settings(from_run, loop, source)
 

@@ -20,12 +20,13 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 # the run's settings are resolved and checked before numpy and the model are loaded (a bad
 # value is answered at once): the model, the vehicle and the run folders are imported where
 # they are needed
-from auvtune.errors import AuvtuneError, ConfigError
+from auvtune.errors import AuvtuneError, ConfigError, UsageError
 from auvtune.files import read_toml
 from auvtune.limits import MAX_BATCH_RUNS, RunEstimate, admit
 from auvtune.settings import RunSettings
+from auvtune.settings.base import PAPER_CURRENT
 from auvtune.settings.fields import Override, settings_error
-from auvtune.settings.options import command_line_fields
+from auvtune.settings.options import assignments, command_line_fields
 from auvtune.settings.schema import Loop
 
 __all__ = ["BatchRun", "PlannedRun", "command_line_settings", "load_batch", "load_run_config",
@@ -102,9 +103,11 @@ def command_line_settings(given: dict[str, Any]) -> dict[str, Any]:
 
 def resolve_run(loop: str, *, given: dict[str, Any] | None = None,
                 config: str | Path | None = None, optimise: bool = True,
-                base: dict | None = None) -> RunSettings:
+                base: dict | None = None, sets: list[str] | tuple[str, ...] = ()
+                ) -> RunSettings:
     """A run's settings: the defaults (or ``base``, a finished run's settings for
-    ``simulate --from``), then a run config file, then the command line.
+    ``simulate --from``), then a run config file, then the command line's options, then its
+    ``--set KEY=VALUE`` (:func:`auvtune.settings.options.assignments`).
 
     Parameters
     ----------
@@ -116,6 +119,8 @@ def resolve_run(loop: str, *, given: dict[str, Any] | None = None,
         A run config file (TOML).
     optimise : bool
         False for ``simulate``, which needs ``--gains``.
+    sets : list of str
+        ``--set KEY=VALUE`` assignments.
 
     Raises
     ------
@@ -127,11 +132,11 @@ def resolve_run(loop: str, *, given: dict[str, Any] | None = None,
         command = loop if optimise else f"simulate {loop}"
         raise ConfigError(f"config file {config}: loop {from_file['loop']!r} does not match "
                           f"'auvtune {command}'")
-    raw = merged(merged(merged(base or {}, from_file), command_line_settings(given or {})),
-                 {"loop": loop})
+    raw = merged(merged(base or {}, from_file), command_line_settings(given or {}))
+    raw = merged(merged(raw, assignments(sets)), {"loop": loop})
     settings = validated(raw)
     if not optimise and not settings.gains:
-        raise ConfigError("simulate needs --gains KP,KI,KD")
+        raise UsageError("simulate needs --gains KP,KI,KD")
     return settings
 
 
@@ -148,7 +153,7 @@ class PlannedRun:
 def plan_run(loop: str, *, given: dict[str, Any] | None = None,
              config: str | Path | None = None, resume: str | Path | None = None,
              out: str | Path | None = None, optimise: bool = True,
-             base: dict | None = None) -> PlannedRun:
+             base: dict | None = None, sets: list[str] | tuple[str, ...] = ()) -> PlannedRun:
     """Everything a tuning command settles before it starts: the settings
     (:func:`resolve_run`), the run folder (``out``, or ``results/LOOP-TIME-seedN``) and the
     vehicle's numerical scales; or, with ``resume``, the folder to continue.
@@ -159,10 +164,11 @@ def plan_run(loop: str, *, given: dict[str, Any] | None = None,
         For bad settings or vehicle, or options given with ``resume``.
     """
     if resume is not None:
-        if config is not None or given:
-            raise ConfigError("--resume continues a run with its recorded options: give no others")
+        if config is not None or given or sets:
+            raise UsageError("--resume continues a run with its recorded options: give no others")
         return PlannedRun(None, _resumable(resume), None)
-    settings = resolve_run(loop, given=given, config=config, optimise=optimise, base=base)
+    settings = resolve_run(loop, given=given, config=config, optimise=optimise, base=base,
+                           sets=sets)
     from auvtune.model.scales import check_scales
     from auvtune.runs.execute import load_vehicle_for
     from auvtune.runs.folders import default_run_folder
@@ -182,7 +188,7 @@ def _resumable(resume: str | Path) -> Path:
     except (ValueError, OSError):  # a NUL character, a loop of symbolic links
         named = False
     if not named:
-        raise ConfigError(f"--resume {str(resume)!r}: expected the folder of an interrupted "
+        raise UsageError(f"--resume {str(resume)!r}: expected the folder of an interrupted "
                           "run such as results/run1, not the current, parent or root folder")
     return folder
 
@@ -212,10 +218,11 @@ class BatchRun(BaseModel):
 
 
 def _disturbance(raw: dict, kind: str, base: RunSettings) -> dict:
-    """A matrix entry's scenario: no disturbance, the base's current (or 0.1-4), or waves."""
+    """A matrix entry's scenario: no disturbance, the base's current (or the paper's), or
+    waves."""
     scenario = dict(raw.get("scenario", {}))
     if kind == "current":
-        scenario["current"] = base.scenario.current or "0.1-4"
+        scenario["current"] = base.scenario.current or PAPER_CURRENT
     else:
         scenario["current"] = None
     scenario["wave"] = kind == "wave"

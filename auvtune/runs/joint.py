@@ -13,7 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from auvtune.errors import ConfigError
+from auvtune.errors import UsageError
 from auvtune.limits import admit
 from auvtune.model.vehicle import default_vehicle_path
 from auvtune.runs.config import resolve_run
@@ -29,6 +29,8 @@ from auvtune.runs.execute import (
 )
 from auvtune.runs.folders import csv_text, write_csv, write_json, write_text
 from auvtune.runs.record import _versions
+from auvtune.settings.base import JOINT_COMBINE, PAPER_CURRENT
+from auvtune.settings.options import JOINT_LEAVES_OUT, command_line_fields
 from auvtune.settings.records import read_joint_checkpoint
 from auvtune.tuning.joint import JointSettings, JointTuning, parse_joint_loops, tune_joint
 from auvtune.tuning.joint_report import JointReport, joint_report
@@ -37,14 +39,12 @@ __all__ = ["JOINT_CURRENT", "KIND", "joint_settings", "execute_joint"]
 
 KIND = "joint"  # the checkpoint's and the folder marker's kind
 
-JOINT_CURRENT = "0.1-4"  # the velocity scenarios without --current: the paper's range
-# a single loop's options that joint tuning does not take (each loop's own scenario is set)
-_SINGLE_ONLY = ("gains", "bounds", "wave", "reference", "effort_weight", "sensor_noise",
-                "derivative", "setpoint_weight", "min_gm", "min_pm", "max_recovery")
+JOINT_CURRENT = PAPER_CURRENT  # the velocity scenarios without --current
 
 
 def joint_settings(loops: str, given: dict[str, Any] | None = None,
-                   combine: str = "sum") -> JointSettings:
+                   combine: str = JOINT_COMBINE[0], sets: tuple[str, ...] = ()
+                   ) -> JointSettings:
     """Each loop's run settings from one set of command-line values (by option name, as
     :func:`auvtune.runs.config.resolve_run` takes them): the schema's defaults, then
     ``given``; the velocity loop's scenarios are the current steps (``--current``,
@@ -57,14 +57,19 @@ def joint_settings(loops: str, given: dict[str, Any] | None = None,
     """
     parse_joint_loops(loops)
     given = dict(given or {})
-    for name in _SINGLE_ONLY:
-        if name in given:
-            raise ConfigError(f"--{name.replace('_', '-')} applies to single-loop runs, not "
-                              "to joint tuning")
+    fields = command_line_fields()
+    set_keys = {text.partition("=")[0].strip() for text in sets}
+    for name in JOINT_LEAVES_OUT:
+        key = ".".join(fields[name][0])
+        if name in given or key in set_keys:
+            shown = f"--{name.replace('_', '-')}" if name in given else f"--set {key}"
+            raise UsageError(f"{shown} applies to single-loop runs, not to joint tuning")
     velocity = resolve_run("velocity", given={"current": JOINT_CURRENT, **given,
-                                              "wave": False})
+                                              "wave": False}, sets=sets)
     roll = resolve_run("roll", given={**{k: v for k, v in given.items() if k != "current"},
-                                      "wave": True})
+                                      "wave": True},
+                       sets=tuple(t for t in sets
+                                  if t.partition("=")[0].strip() != "scenario.current"))
     for single in (velocity, roll):  # each loop's share, before anything is allocated
         admit(single.estimate())
     return JointSettings(velocity=complete_settings(velocity), roll=complete_settings(roll),

@@ -11,9 +11,9 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, ValidationError, Val
 from auvtune.settings.fields import problem
 from auvtune.settings.fields import settings_error as _settings_error
 
-__all__ = ["ANTIWINDUP", "COMBINE", "COSTS", "DERIVATIVE_MODES", "INNER_LOOPS",
-           "JONSWAP_GAMMA", "LOOPS", "SPECTRA", "TABLE3_OMEGA0", "TABLE3_PEAK_PERIOD",
-           "WAVE_FORMS", "Section", "Seed", "partial"]
+__all__ = ["ANTIWINDUP", "COMBINE", "COSTS", "DERIVATIVE_MODES", "INNER_LOOPS", "JOINT_COMBINE",
+           "JONSWAP_GAMMA", "LOOPS", "PAPER_CURRENT", "SPECTRA", "TABLE3_OMEGA0",
+           "TABLE3_PEAK_PERIOD", "WAVE_FORMS", "Section", "Seed", "partial"]
 
 Loop = Literal["velocity", "roll", "pitch"]
 Cost = Literal["itae", "iae", "ise", "itse"]
@@ -24,10 +24,14 @@ Antiwindup = Literal["clamp", "backcalc"]
 Plant = Literal["linear", "nonlinear"]
 WaveForm = Literal["sea-state", "paper", "eq46"]
 Spectrum = Literal["pm", "jonswap"]
+JointCombine = Literal["sum", "max"]  # the two loops' costs of a joint run
 LOOPS, COSTS, COMBINE = get_args(Loop), get_args(Cost), get_args(Combine)
 DERIVATIVE_MODES, INNER_LOOPS = get_args(Derivative), get_args(Inner)
 ANTIWINDUP = get_args(Antiwindup)
 WAVE_FORMS, SPECTRA = get_args(WaveForm), get_args(Spectrum)
+JOINT_COMBINE = get_args(JointCombine)
+
+PAPER_CURRENT = "0.1-4"  # m/s, the paper's current steps (Sec. 7.2, Eq. 61)
 
 TABLE3_OMEGA0 = 0.7302  # rad/s, the paper's Table 3 dominant wave frequency
 TABLE3_PEAK_PERIOD = 2 * math.pi / TABLE3_OMEGA0  # s, Table 3's omega_0 read as the peak

@@ -8,7 +8,6 @@ and key (``config file c.toml: key 'scenario.horizon': must be > 0 s, got nan``)
 
 from __future__ import annotations
 
-import difflib
 import math
 import re
 from typing import Annotated, Any
@@ -23,7 +22,7 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from auvtune.errors import ConfigError, exact
+from auvtune.errors import ConfigError, UsageError, exact
 from auvtune.limits import (
     MAX_CURRENT_LEVELS,
     MAX_CURRENT_SPEED,
@@ -31,10 +30,11 @@ from auvtune.limits import (
     MAX_GAIN_SETS,
     check_count,
 )
+from auvtune.settings.suggest import nearest_key, suggestion
 
 __all__ = ["Count", "Number", "flag_of", "option", "parse_bounds", "parse_current",
-           "parse_current_text", "parse_spread",
-           "parse_gains_text", "problem", "settings_error", "suggestion"]
+           "parse_current_text", "parse_spread", "parse_gains_text", "nearest_key", "problem",
+           "problem_of", "settings_error", "suggestion"]
 
 _PROBLEM = "auvtune"  # the type of the errors raised here: their message is the problem
 
@@ -327,17 +327,8 @@ def _choices(expected: str) -> str:
     return ", ".join(re.findall(r"'([^']*)'", expected))
 
 
-def suggestion(value: Any, choices) -> str:
-    """``"; did you mean 'x'?"`` for a misspelt choice close to one of ``choices``, else
-    ``""``: a choice with the same letters (two swapped, ``itea``), else the closest by
-    :mod:`difflib`, as click's own suggestions."""
-    text, names = str(value), [str(c) for c in choices]
-    close = [name for name in names if sorted(name) == sorted(text)]
-    close = close or difflib.get_close_matches(text, names, n=1)
-    return f"; did you mean {close[0]!r}?" if close else ""
-
-
-def _problem_of(error: dict) -> str:
+def problem_of(error: dict) -> str:
+    """The problem of one of a ``ValidationError``'s errors, without its place."""
     if error["type"] == _PROBLEM:
         return error["ctx"]["problem"]
     if error["type"] == "extra_forbidden":
@@ -352,24 +343,32 @@ def _problem_of(error: dict) -> str:
 
 
 def settings_error(exc: ValidationError, model: type[BaseModel], where: str | None = None,
-                   prefix: str = "") -> ConfigError:
+                   prefix: str = "", *, usage: bool = True) -> ConfigError:
     """One line for the first problem of a validation.
 
     ``where`` (a file, ``"config file c.toml"``) names the key; without it the problem came
     from the command line or a Python call and is named by its flag. A check of the whole
     run (:class:`~auvtune.errors.ConfigError` raised by a model validator) says its own
-    message.
+    message. A problem named by its flag, and an unknown key, is a
+    :class:`~auvtune.errors.UsageError`; a bad value in a file a :class:`ConfigError`, and
+    so is every problem with ``usage=False`` (a record auvtune wrote, not a user's input).
     """
     error = exc.errors()[0]
     cause = (error.get("ctx") or {}).get("error")
+    if not usage:
+        return ConfigError(str(settings_error(exc, model, where, prefix)))
     if isinstance(cause, ConfigError):
-        return ConfigError(str(cause))
+        return (UsageError if where is None else ConfigError)(str(cause))
     loc = tuple(error["loc"])
-    text = _problem_of(error)
+    text = problem_of(error)
+    dotted = ".".join(map(str, loc))
+    if error["type"] == "extra_forbidden":
+        hint = nearest_key(dotted, model)
+        if where is None:
+            return UsageError(f"unknown option {dotted!r}{hint}")
+        return UsageError(f"{where}: key '{prefix}{dotted}': unknown key{hint}")
     if where is None:
-        if error["type"] == "extra_forbidden":
-            return ConfigError(f"unknown option {'.'.join(map(str, loc))!r}")
-        return ConfigError(f"{flag_of(model, loc)} {text}")
+        return UsageError(f"{flag_of(model, loc)} {text}")
     if not loc:
         return ConfigError(f"{where}: {text}")
-    return ConfigError(f"{where}: key '{prefix}{'.'.join(map(str, loc))}': {text}")
+    return ConfigError(f"{where}: key '{prefix}{dotted}': {text}")

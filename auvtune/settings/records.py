@@ -152,7 +152,7 @@ def _read(path: str | Path, schema: type[BaseModel], what: str,
             problem = "missing" if error["type"] == "missing" else f"got {_shown(error['input'])}"
             raise ConfigError(f"{where}: key '{error['loc'][0]}': {problem}, expected "
                               f"{field.description}") from None
-        raise settings_error(exc, schema, where) from None
+        raise settings_error(exc, schema, where, usage=False) from None
 
 
 def read_checkpoint(path: str | Path) -> tuple[dict[str, Any], RunSettings]:

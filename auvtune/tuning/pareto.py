@@ -33,7 +33,7 @@ from auvtune.tuning.nsga import ALGORITHMS, front_ranks, run_nsga
 from auvtune.tuning.objectives import make_objectives
 
 __all__ = ["FRONT_EXTRA_COLUMNS", "FrontOutcome", "Pick", "choose", "front_columns",
-           "knee_index", "parse_pick", "tune_front"]
+           "front_summary", "knee_index", "parse_pick", "tune_front"]
 
 FRONT_EXTRA_COLUMNS = ["feasible", "violation", "rank", "crowding_distance", "chosen"]
 _COMPARE: dict[str, Callable[[np.ndarray, float], np.ndarray]] = {
@@ -55,6 +55,16 @@ class Pick:
     @property
     def text(self) -> str:
         return ",".join(f"{n}{op}{v:g}" for n, op, v in self.bounds) or "knee"
+
+
+def front_summary(pareto: pd.DataFrame, settings) -> str:
+    """One line on a run's Pareto front: its objectives, its feasible non-dominated gain
+    sets and how the ``ga`` gains were chosen from it."""
+    front = pareto[(pareto["rank"] == 1) & pareto["feasible"]]
+    names, pick = settings.objectives, settings.pick
+    chosen = "the front's knee" if pick.strip() == "knee" else f"the best {names[0]} with {pick}"
+    return (f"Pareto front ({', '.join(names)}): {len(front)} feasible non-dominated gain sets "
+            f"in pareto.csv; ga: {chosen}")
 
 
 def parse_pick(text: str, objectives: tuple[str, ...]) -> Pick:
