@@ -2,7 +2,7 @@
 
 The Python API (each loaded on first use, so that ``import auvtune`` stays cheap):
 
-- :func:`tune`, :func:`simulate`, :func:`verdict`, :func:`analyse`, :func:`load_vehicle`,
+- :func:`tune`, :func:`simulate`, :func:`verdict`, :func:`analyze`, :func:`load_vehicle`,
   :func:`controller` (:mod:`auvtune.api`);
 - :class:`RunSettings` and :func:`run_settings`, the settings of a run
   (:mod:`auvtune.settings`).
@@ -13,7 +13,8 @@ import importlib
 __version__ = "0.1.0"
 
 _LAZY = {"tune": "auvtune.api", "simulate": "auvtune.api", "verdict": "auvtune.api",
-         "analyse": "auvtune.api", "load_vehicle": "auvtune.api", "controller": "auvtune.api",
+         "analyze": "auvtune.api", "analyse": "auvtune.api", "load_vehicle": "auvtune.api",
+         "controller": "auvtune.api",
          "RunSettings": "auvtune.settings", "run_settings": "auvtune.settings"}
 __all__ = ["__version__", *_LAZY]
 

@@ -25,7 +25,7 @@ from auvtune.tuning.tune import tune as _tune
 if TYPE_CHECKING:
     from auvtune.analysis.verdict import Verdict
 
-__all__ = ["analyse", "controller", "load_vehicle", "simulate", "tune", "verdict"]
+__all__ = ["analyse", "analyze", "controller", "load_vehicle", "simulate", "tune", "verdict"]
 
 
 def load_vehicle(path: str | Path | None = None,
@@ -156,7 +156,7 @@ def simulate(loop: str | None = None, gains: list | None = None,
                  user_gains=[PIDGains(*g) for g in chosen.gains])
 
 
-def analyse(vehicle: Vehicle | str | Path | None = None, *, poles: Any = None,
+def analyze(vehicle: Vehicle | str | Path | None = None, *, poles: Any = None,
             inner: str | None = None) -> AnalysisReport:
     """Stability analysis of every subsystem and the coupled system (``auvtune analyze``).
 
@@ -178,13 +178,22 @@ def analyse(vehicle: Vehicle | str | Path | None = None, *, poles: Any = None,
     Examples
     --------
     >>> import auvtune
-    >>> report = auvtune.analyse()
+    >>> report = auvtune.analyze()
     >>> report.systems["caudal"].controllability_rank
     7
     """
     chosen = AnalysisSettings.checked(poles=poles, inner=inner)
     model = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
     return _analyze(model, chosen.poles, chosen.inner)
+
+
+def analyse(*args: Any, **kwargs: Any) -> AnalysisReport:
+    """Deprecated spelling of :func:`analyze` (the command's)."""
+    import warnings
+
+    warnings.warn("auvtune.analyse is deprecated: use auvtune.analyze", DeprecationWarning,
+                  stacklevel=2)
+    return analyze(*args, **kwargs)
 
 
 def verdict(result: RunResult, vehicle: Vehicle | str | Path | None = None) -> Verdict | None:

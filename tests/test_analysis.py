@@ -104,10 +104,13 @@ def test_head_current_raises_dynamic_pressure(vehicle):
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        ({"depth": -1.0}, "depth must be a number >= 0 m, got -1"),
-        ({"speed": -2.0}, "speed must be a number >= 0 m/s, got -2"),
-        ({"depth": float("nan")}, "depth must be a number >= 0 m, got nan"),
-        ({"material": "wood"}, "unknown material 'wood': expected one of aluminium, titanium"),
+        ({"depth": -1.0}, "--depth must be >= 0 m, got -1"),
+        ({"speed": -2.0}, "--speed must be >= 0 m/s, got -2"),
+        ({"depth": float("nan")}, "--depth must be >= 0 m, got nan"),
+        ({"material": "wood"}, "--material 'wood': expected one of aluminium, titanium"),
+        ({"material": "titanum"}, "--material 'titanum': expected one of aluminium, titanium; "
+                                  "did you mean 'titanium'?"),
+        ({"current": 30.0}, "--current must be in [-20, 20] m/s, got 30"),
     ],
 )
 def test_bad_stress_input(vehicle, kwargs, message):

@@ -35,3 +35,11 @@ def test_lazy_names_are_the_api():
     assert auvtune.RunSettings is auvtune.settings.schema.RunSettings
     with pytest.raises(AttributeError):
         auvtune.not_there  # noqa: B018
+
+
+def test_analyse_is_the_deprecated_spelling_of_analyze(monkeypatch):
+    import auvtune.api
+
+    monkeypatch.setattr(auvtune.api, "analyze", lambda *args, **kwargs: (args, kwargs))
+    with pytest.warns(DeprecationWarning, match="use auvtune.analyze"):
+        assert auvtune.analyse("v.toml", inner="lqr") == (("v.toml",), {"inner": "lqr"})

@@ -92,9 +92,9 @@ def test_stress_report(run_cli):
 @pytest.mark.parametrize(
     "args, code, message",
     [
-        (["stress", "--depth", "-5"], 2, "error: depth must be a number >= 0 m, got -5"),
+        (["stress", "--depth", "-5"], 2, "error: --depth must be >= 0 m, got -5"),
         (["stress", "--material", "wood"], 2,
-         "error: unknown material 'wood': expected one of aluminium, titanium"),
+         "error: --material 'wood': expected one of aluminium, titanium"),
         (["stress", "--depth", "abc"], 2, "error: Invalid value for '--depth'"),
         (["analyze", "--vehicle", "missing.toml"], 1, "error: vehicle file missing.toml: not found"),
         (["analyze", "--poles", "a,b"], 2,

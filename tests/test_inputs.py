@@ -423,9 +423,9 @@ PARSE_CASES = [
     (["velocity", "--effort-weight", "inf"], "--effort-weight must be >= 0, got inf"),
     (["velocity", "--filter", "nan"], "--filter must be > 0 rad/s, got nan"),
     (["stress", "--speed", "1e308"],
-     "speed must be at most 100 m/s (see README, Limits), got 1e+308"),
+     "--speed must be at most 100 m/s (see README, Limits), got 1e+308"),
     (["stress", "--depth", "1e308"],
-     "depth must be at most 11000 m (see README, Limits), got 1e+308"),
+     "--depth must be at most 11000 m (see README, Limits), got 1e+308"),
     (["analyze", "--poles", "nan,-1,-2,-3,-4,-5,-6"],
      "--poles 'nan,-1,-2,-3,-4,-5,-6': expected finite poles within 1e9 1/s"),
     (["analyze", "--poles", ""],  # used to run with the vehicle file's poles
@@ -753,7 +753,7 @@ ROUND_TWO_OPTION_CASES = [
     (["velocity", "--filter", "1000000.0000001"],
      "--filter must be at most 1e+06 rad/s, got 1000000.0000001"),
     (["stress", "--depth", "11000.0000001"],
-     "depth must be at most 11000 m (see README, Limits), got 11000.0000001"),
+     "--depth must be at most 11000 m (see README, Limits), got 11000.0000001"),
     # cross-field: nothing to tune (every cost 0), as roll and pitch already refused
     (["velocity", "--reference", "0"],
      "nothing to tune: give --current, --wave or a non-zero --reference"),

@@ -36,6 +36,10 @@ def _auvtune(*args: str) -> tuple[int, str, set[str]]:
     (["simulate", "veloctiy"], 2, "Did you mean 'velocity'?"),
     (["velocity", "--cost", "itea"], 2, "did you mean 'itae'?"),
     (["--help"], 0, "--version"),
+    (["velocity", "--set", "scenario.horizn=1"], 2, "did you mean 'scenario.horizon'?"),
+    (["roll", "--set", "scenario.tp=-1"], 2, "error: --set scenario.tp=-1: must be > 0 s"),
+    (["joint", "velocity,rol"], 2, "did you mean 'roll'?"),
+    (["stress", "--material", "titanum"], 2, "did you mean 'titanium'?"),
 ])
 def test_answered_without_numpy(args, code, message):
     got, output, imported = _auvtune(*args)

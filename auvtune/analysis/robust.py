@@ -29,7 +29,8 @@ from auvtune.limits import MAX_SAMPLES, check_count
 from auvtune.loop.sampled import constraint_metrics
 from auvtune.model import inner_feedback
 from auvtune.model.perturbation import PERTURBED, draw_factors, perturbed_vehicle
-from auvtune.runs.execute import is_complete, load_vehicle_for
+from auvtune.model.run_vehicle import load_vehicle_for
+from auvtune.runs.execute import is_complete
 from auvtune.settings.records import read_run_record
 from auvtune.sim.cost import combine_costs
 from auvtune.tuning.problem import make_evaluator, run_loop, run_model, run_scenarios

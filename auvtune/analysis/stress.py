@@ -47,10 +47,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from auvtune.errors import UsageError, exact
-from auvtune.limits import MAX_CURRENT_SPEED, MAX_DEPTH, MAX_SPEED_REFERENCE
 from auvtune.model.vehicle import Vehicle
-from auvtune.settings.fields import suggestion
 from auvtune.settings.options import StressSettings
 
 _DEFAULTS = StressSettings.model_fields  # the command's defaults, written once
@@ -205,6 +202,11 @@ def assess_stress(
 ) -> StressReport:
     """Assess hull and fins at a depth and speed.
 
+    Raises
+    ------
+    UsageError
+        For a value out of range (:class:`~auvtune.settings.options.StressSettings`).
+
     Parameters
     ----------
     vehicle : Vehicle
@@ -219,21 +221,10 @@ def assess_stress(
     material : str
         A key of :data:`MATERIALS`.
     """
-    speed = vehicle.environment.cruise_speed if speed is None else speed
-    if not math.isfinite(current) or abs(current) > MAX_CURRENT_SPEED:
-        raise UsageError(f"current must be a number from {-MAX_CURRENT_SPEED:g} to "
-                          f"{MAX_CURRENT_SPEED:g} m/s (positive from astern, negative a head "
-                          f"current), got {current!r}")
-    for label, value, unit, most in (("depth", depth, "m", MAX_DEPTH),
-                                     ("speed", speed, "m/s", MAX_SPEED_REFERENCE)):
-        if not math.isfinite(value) or value < 0:
-            raise UsageError(f"{label} must be a number >= 0 {unit}, got {exact(value)}")
-        if value > most:
-            raise UsageError(f"{label} must be at most {most:g} {unit} (see README, Limits), "
-                              f"got {exact(value)}")
-    if material not in MATERIALS:
-        raise UsageError(f"unknown material {material!r}: expected one of {', '.join(MATERIALS)}"
-                          f"{suggestion(material, MATERIALS)}")
+    given = {"depth": depth, "speed": speed, "current": current, "material": material}
+    checked = StressSettings.checked(**given)  # the command line's checks and messages
+    depth, current, material = checked.depth, checked.current, checked.material
+    speed = vehicle.environment.cruise_speed if checked.speed is None else checked.speed
     chosen = MATERIALS[material]
     rho, g = vehicle.environment.water_density, vehicle.environment.gravity
     flow = abs(speed - current)  # the water's speed past the vehicle

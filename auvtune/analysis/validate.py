@@ -29,8 +29,9 @@ from auvtune.files import read_gains
 from auvtune.loop.pid import PIDGains
 from auvtune.model.caudal import inner_feedback
 from auvtune.model.nonlinear import nonlinear_model
+from auvtune.model.run_vehicle import load_vehicle_for
 from auvtune.runs.config import merged, validated
-from auvtune.runs.execute import is_complete, load_vehicle_for
+from auvtune.runs.execute import is_complete
 from auvtune.settings.records import read_run_record
 from auvtune.sim.cost import integral_costs
 from auvtune.sim.metrics import recovery_time, step_metrics

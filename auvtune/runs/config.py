@@ -169,8 +169,8 @@ def plan_run(loop: str, *, given: dict[str, Any] | None = None,
         return PlannedRun(None, _resumable(resume), None)
     settings = resolve_run(loop, given=given, config=config, optimise=optimise, base=base,
                            sets=sets)
+    from auvtune.model.run_vehicle import load_vehicle_for
     from auvtune.model.scales import check_scales
-    from auvtune.runs.execute import load_vehicle_for
     from auvtune.runs.folders import default_run_folder
 
     estimate = settings.estimate(optimise)
@@ -317,8 +317,8 @@ def load_batch(path: str | Path) -> list[BatchRun]:
     ConfigError
         For any bad entry (naming the file and the key), or a batch with no runs.
     """
+    from auvtune.model.run_vehicle import load_vehicle_for
     from auvtune.model.scales import check_scales
-    from auvtune.runs.execute import load_vehicle_for
     from auvtune.runs.folders import first_collision
 
     path = Path(path)

@@ -27,7 +27,8 @@ from auvtune.errors import AuvtuneError, ConfigError, Interrupted, ResultsError
 from auvtune.files import read_bytes
 from auvtune.limits import admit
 from auvtune.loop.pid import PIDGains
-from auvtune.model.vehicle import Vehicle, default_vehicle_path, load_vehicle
+from auvtune.model.run_vehicle import load_vehicle_for
+from auvtune.model.vehicle import Vehicle, default_vehicle_path
 from auvtune.runs.folders import (
     cannot_write,
     claimed,
@@ -46,7 +47,7 @@ from auvtune.settings.records import read_checkpoint
 from auvtune.tuning.tune import RunResult, tune
 
 __all__ = ["CHECKPOINT", "changed_inputs", "complete_settings", "execute_run", "fill",
-           "find_checkpoint", "input_digest", "is_complete", "load_vehicle_for", "new_run",
+           "find_checkpoint", "input_digest", "is_complete", "new_run",
            "near_bound_notes", "replacing_after_resume", "resumed", "run_inputs"]
 
 CHECKPOINT = "checkpoint.json"
@@ -70,11 +71,6 @@ def run_inputs(run_dir: Path) -> list[tuple[str, Path | str | None]]:
     except (AuvtuneError, OSError):
         pass
     return read
-
-
-def load_vehicle_for(settings: RunSettings) -> Vehicle:
-    """The settings' vehicle file with their single-coefficient overrides applied."""
-    return load_vehicle(settings.vehicle).with_overrides(settings.vehicle_overrides)
 
 
 def complete_settings(settings: RunSettings) -> RunSettings:

@@ -29,7 +29,7 @@ from auvtune.loop.controller import (
     controller_state_space,
 )
 from auvtune.model.caudal import inner_feedback
-from auvtune.runs.execute import load_vehicle_for
+from auvtune.model.run_vehicle import load_vehicle_for
 from auvtune.runs.finished import FinishedRun, read_finished_run
 from auvtune.runs.folders import refuse_existing, run_folder, write_text
 from auvtune.tuning.problem import run_loop

@@ -15,6 +15,7 @@ from typing import Any
 
 from auvtune.errors import UsageError
 from auvtune.limits import admit
+from auvtune.model.run_vehicle import load_vehicle_for
 from auvtune.model.vehicle import default_vehicle_path
 from auvtune.runs.config import resolve_run
 from auvtune.runs.execute import (
@@ -22,7 +23,6 @@ from auvtune.runs.execute import (
     complete_settings,
     fill,
     input_digest,
-    load_vehicle_for,
     new_run,
     replacing_after_resume,
     resumed,

@@ -11,7 +11,7 @@ import types
 import typing
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, PlainValidator, ValidationError
+from pydantic import BaseModel, PlainValidator, ValidationError
 
 from auvtune import limits
 from auvtune.errors import UsageError
@@ -223,17 +223,20 @@ class RobustSettings(Section):
 
 
 class StressSettings(Section):
-    """Where ``auvtune stress`` assesses the vehicle (ranges checked by
-    :func:`auvtune.analysis.stress.assess_stress`)."""
+    """Where ``auvtune stress`` assesses the vehicle (:func:`auvtune.analysis.stress.
+    assess_stress` takes them through this section)."""
 
-    model_config = ConfigDict(allow_inf_nan=True)
-    depth: float = option(40.0, "Depth below the surface [m].", unit="m")
-    speed: float | None = option(None, "Vehicle speed [m/s] (default: cruise speed).",
-                                 unit="m/s")
-    material: str = option("aluminium", "aluminium or titanium (allowable stress ranges).")
-    current: float = option(0.0, "Current speed [m/s] along the heading, as the loops take it: "
-                                 "positive from astern, negative a head current (adds to "
-                                 "the flow).", unit="m/s")
+    depth: Number(0, limits.MAX_DEPTH, unit="m", why="see README, Limits") = option(
+        40.0, "Depth below the surface [m].", unit="m")
+    speed: Number(0, limits.MAX_SPEED_REFERENCE, unit="m/s",
+                  why="see README, Limits") | None = option(
+        None, "Vehicle speed [m/s] (default: cruise speed).", unit="m/s")
+    material: Literal["aluminium", "titanium"] = option(
+        "aluminium", "aluminium or titanium (allowable stress ranges).")
+    current: Number(-limits.MAX_CURRENT_SPEED, limits.MAX_CURRENT_SPEED, unit="m/s",
+                    interval=True) = option(
+        0.0, "Current speed [m/s] along the heading, as the loops take it: positive from "
+             "astern, negative a head current (adds to the flow).", unit="m/s")
 
 
 class ModelSettings(Section):

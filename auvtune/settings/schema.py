@@ -346,8 +346,9 @@ def run_settings(data: dict | None = None, /, **values) -> RunSettings:
 
     Raises
     ------
-    ConfigError
-        The first bad value in one line, named by its command-line flag.
+    UsageError
+        The first bad value in one line, named by its command-line flag (a
+        :class:`~auvtune.errors.ConfigError`).
 
     Examples
     --------
@@ -357,6 +358,6 @@ def run_settings(data: dict | None = None, /, **values) -> RunSettings:
     >>> run_settings(loop="roll", scenario={"horizon": -1.0})
     Traceback (most recent call last):
     ...
-    auvtune.errors.ConfigError: --horizon must be > 0 s, got -1
+    auvtune.errors.UsageError: --horizon must be > 0 s, got -1
     """
     return RunSettings.checked(data, **values)

@@ -21,12 +21,9 @@ cost, infeasible by violation.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from auvtune.errors import ConfigError, exact
 
 __all__ = ["TERM_CAP", "UNSTABLE", "Constraints", "violation"]
 
@@ -37,6 +34,10 @@ UNSTABLE = 1e4  # > 5 capped terms
 @dataclass(frozen=True)
 class Constraints:
     """Limits on the sampled loop; ``None`` leaves a quantity free.
+
+    The run's limits resolved to the loop's units (:func:`auvtune.tuning.problem.constraints_of`
+    builds them from :class:`~auvtune.settings.ConstraintSettings`, which validated every
+    value; they are not checked again here).
 
     Attributes
     ----------
@@ -65,19 +66,6 @@ class Constraints:
     max_recovery_s: float | None = None
     min_delay_margin_s: float | None = None
     max_noise_gain: float | None = None
-
-    def __post_init__(self) -> None:
-        checks = (("--max-ms", self.max_ms, 1.0, "> 1"), ("--max-mt", self.max_mt, 1.0, "> 1"),
-                  ("--min-gm", self.min_gm_db, 0.0, "> 0 dB"),
-                  ("--min-pm", self.min_pm_deg, 0.0, "> 0 deg"),
-                  ("--max-recovery", self.max_recovery_s, 0.0, "> 0 s"),
-                  ("--min-delay-margin", self.min_delay_margin_s, 0.0, "> 0 s"),
-                  ("--max-noise-rms", self.max_noise_gain, 0.0, "> 0"))
-        for flag, value, low, expected in checks:
-            if value is not None and not (math.isfinite(value) and value > low):
-                raise ConfigError(f"{flag} must be {expected}, got {exact(value)}")
-        if self.min_pm_deg is not None and self.min_pm_deg >= 180:
-            raise ConfigError(f"--min-pm must be below 180 deg, got {exact(self.min_pm_deg)}")
 
     @property
     def figures(self) -> tuple[str, ...]:
