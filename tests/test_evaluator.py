@@ -301,5 +301,5 @@ def test_envelope_keeps_each_pixel_columns_extremes():
 
 def test_threads_option_out_of_range_is_one_line_error(run_cli, tmp_path):
     code, _, err = run_cli("velocity", "--threads", "0", "--out", str(tmp_path / "run"))
-    assert code == 1 and "--threads must be between 1 and" in err
+    assert code == 2 and "--threads must be between 1 and" in err  # a usage error
     assert len(err.strip().splitlines()) == 1 and not (tmp_path / "run").exists()

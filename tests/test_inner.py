@@ -98,4 +98,4 @@ def test_cli_inner_option(run_cli, tmp_path):
     assert json.loads(out)["systems"]["caudal"]["pole_placement"]["method"] == "lqr"
     code, _, err = run_cli("simulate", "velocity", "--gains", "1,1,1", "--inner", "pid",
                            "--out", str(tmp_path / "x"))
-    assert code == 1 and "--inner 'pid'" in err and not (tmp_path / "x").exists()
+    assert code == 2 and "--inner 'pid'" in err and not (tmp_path / "x").exists()

@@ -261,9 +261,9 @@ def test_tuning_on_the_nonlinear_model_end_to_end(run_cli, tmp_path, monkeypatch
      "perturbs the linear model (use one of the two)"),
 ])
 def test_bad_plant_combinations_are_refused_in_one_line(run_cli, tmp_path, extra, message):
-    """A bad value of the settings: exit 1 (as every ConfigError), one line, nothing written."""
+    """A bad command-line value: exit 2 (a usage error), one line, nothing written."""
     code, out, err = run_cli("velocity", *extra, "--out", str(tmp_path / "run"))
-    assert code == 1 and len(err.strip().splitlines()) == 1 and err.startswith(message)
+    assert code == 2 and len(err.strip().splitlines()) == 1 and err.startswith(message)
     assert "Traceback" not in err and not (tmp_path / "run").exists()
 
 

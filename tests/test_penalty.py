@@ -71,5 +71,5 @@ def test_cli_diverged_gains_cost_more_than_chattering_bounded_ones(run_cli, tmp_
 def test_negative_effort_weight_is_refused(run_cli, tmp_path):
     code, _, err = run_cli("simulate", "pitch", "--effort-weight", "-1", "--gains", "1,1,1",
                            "--out", str(tmp_path / "never"))
-    assert code == 1 and err.strip() == "error: --effort-weight must be >= 0, got -1"
+    assert code == 2 and err.strip() == "error: --effort-weight must be >= 0, got -1"
     assert not (tmp_path / "never").exists()

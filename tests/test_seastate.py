@@ -105,7 +105,7 @@ def test_cli_sea_state_options(run_cli, tmp_path):
     assert code == 0, err
     code, _, err = run_cli("simulate", "pitch", "--wave", "--spectrum", "bretschneider",
                            "--gains", "1,0.1,1", "--out", str(tmp_path / "bad"))
-    assert code == 1 and "--spectrum 'bretschneider'" in err
+    assert code == 2 and "--spectrum 'bretschneider'" in err
     assert not (tmp_path / "bad").exists()
 
 
@@ -139,6 +139,6 @@ def test_omega0_is_checked_against_nyquist_only_where_it_is_used(run_cli, tmp_pa
         code, _, err = run_cli("simulate", "roll", "--wave", "--wave-form", form, "--dt", "6",
                                "--horizon", "600", "--gains", "1,0,1", "--no-plots",
                                "--out", str(tmp_path / form))
-        assert (code, err) == (1, "error: --omega0 0.7302 rad/s: must be below the Nyquist "
+        assert (code, err) == (2, "error: --omega0 0.7302 rad/s: must be below the Nyquist "
                                   "frequency pi/dt = 0.5236 rad/s\n")
         assert not (tmp_path / form).exists()

@@ -283,7 +283,7 @@ def test_cli_simulate_paper_gains(run_cli, tmp_path):
 def test_bad_tuning_options_write_nothing(run_cli, tmp_path, args, message):
     out = tmp_path / "never"
     code, stdout, err = run_cli(*args, "--out", str(out))
-    assert code == 1
+    assert code == 2  # a command-line value: a usage error
     assert err.startswith(message) and len(err.strip().splitlines()) == 1
     assert not out.exists()
 

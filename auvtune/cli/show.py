@@ -74,9 +74,14 @@ def progress_bar(description: str, console: Console | None = None,
 
 
 def set_threads(threads: int | None) -> None:
+    """The evaluator's threads; more than the cores numba may use is a usage error."""
+    from auvtune.errors import ConfigError
     from auvtune.sim.simulate import set_threads as set_evaluator_threads
 
-    set_evaluator_threads(threads)
+    try:
+        set_evaluator_threads(threads)
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def vehicle_from(path: Path | None):
