@@ -304,7 +304,7 @@ def test_joint_resume_refuses_other_options_and_other_checkpoints(run_cli, tmp_p
     folder = _killed_after(states[-1], tmp_path / "single")
     before = (folder / runner.CHECKPOINT).read_bytes()
     code, _, err = run_cli("joint", "velocity,roll", "--resume", str(folder), "--seed", "2")
-    assert (code, err) == (1, "error: --resume continues a run with its recorded options: "
+    assert (code, err) == (2, "error: --resume continues a run with its recorded options: "
                               "give no others\n")
     code, _, err = run_cli("joint", "velocity,roll", "--resume", str(folder))
     assert code == 1 and err.startswith(f"error: checkpoint {folder / runner.CHECKPOINT}: "

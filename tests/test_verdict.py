@@ -271,5 +271,5 @@ def test_a_batch_summary_has_each_runs_verdict(tmp_path):
 ])
 def test_bad_thresholds_are_one_line_errors_and_write_nothing(run_cli, tmp_path, args, message):
     code, _, err = run_cli("pitch", "--wave", *args, "--out", str(tmp_path / "run"))
-    assert (code, err) == (1, message)
+    assert (code, err) == (2, message)  # a command-line value: a usage error
     assert not (tmp_path / "run").exists()
