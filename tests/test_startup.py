@@ -31,11 +31,15 @@ def _auvtune(*args: str) -> tuple[int, str, set[str]]:
 
 
 @pytest.mark.parametrize("args, code, message", [
-    (["velocity", "--current", "4-0.1"], 1, "error: --current '4-0.1': LOW must be below HIGH"),
+    (["velocity", "--current", "4-0.1"], 2, "error: --current '4-0.1': LOW must be below HIGH"),
     (["--version"], 0, f"auvtune {__version__}"),
     (["simulate", "veloctiy"], 2, "Did you mean 'velocity'?"),
-    (["velocity", "--cost", "itea"], 1, "did you mean 'itae'?"),
+    (["velocity", "--cost", "itea"], 2, "did you mean 'itae'?"),
     (["--help"], 0, "--version"),
+    (["velocity", "--set", "scenario.horizn=1"], 2, "did you mean 'scenario.horizon'?"),
+    (["roll", "--set", "scenario.tp=-1"], 2, "error: --set scenario.tp=-1: must be > 0 s"),
+    (["joint", "velocity,rol"], 2, "did you mean 'roll'?"),
+    (["stress", "--material", "titanum"], 2, "did you mean 'titanium'?"),
 ])
 def test_answered_without_numpy(args, code, message):
     got, output, imported = _auvtune(*args)
@@ -59,7 +63,7 @@ def test_misspelt_choices_get_a_suggestion(run_cli):
     code, _, err = run_cli("simulate", "rol")
     assert code == 2 and "Did you mean 'roll'?" in err
     code, _, err = run_cli("velocity", "--combine", "maxx")
-    assert code == 1 and err.startswith("error: --combine 'maxx': expected one of mean, max; "
+    assert code == 2 and err.startswith("error: --combine 'maxx': expected one of mean, max; "
                                         "did you mean 'max'?")
     code, _, err = run_cli("velocity", "--cost", "zzz")  # nothing close: no suggestion
-    assert code == 1 and "did you mean" not in err
+    assert code == 2 and "did you mean" not in err

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from auvtune.errors import ConfigError, plain
+from auvtune.errors import UsageError, plain
 
 __all__ = ["check_threads", "console_for", "fmt", "plain", "progress_bar", "set_threads",
            "vehicle_from"]
@@ -42,7 +42,7 @@ def check_threads(threads: int | None) -> None:
     """Refuse ``--threads`` below 1 before numba is loaded (:func:`set_threads` checks the
     upper bound, the cores numba may use)."""
     if threads is not None and threads < 1:
-        raise ConfigError(f"--threads must be between 1 and the cores (or NUMBA_NUM_THREADS), "
+        raise UsageError(f"--threads must be between 1 and the cores (or NUMBA_NUM_THREADS), "
                           f"got {threads}")
 
 
@@ -77,9 +77,14 @@ def progress_bar(description: str, console: Console | None = None,
 
 
 def set_threads(threads: int | None) -> None:
+    """The evaluator's threads; more than the cores numba may use is a usage error."""
+    from auvtune.errors import ConfigError
     from auvtune.sim.simulate import set_threads as set_evaluator_threads
 
-    set_evaluator_threads(threads)
+    try:
+        set_evaluator_threads(threads)
+    except ConfigError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def vehicle_from(path: Path | None):
