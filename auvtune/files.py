@@ -301,7 +301,7 @@ class JointGAState(GAState):
 
 class JointStage(_Schema):
     """A finished stage of a joint run, as its checkpoint stores it
-    (:func:`auvtune.tuning.joint.tune_joint`)."""
+    (:func:`auvtune.tuning.joint_search.tune_joint`)."""
 
     best: list[Annotated[float, Field(ge=0.0, le=1.0)]] = Field(min_length=_GENES,
                                                                 max_length=2 * _GENES)

@@ -2,7 +2,7 @@
 
 From one run, on the joint plant (5 current levels 0.1-4 m/s and one wave record, 300 s at
 50 ms, saturation off so that python-control's linear closed loop applies): candidates per
-second of the batched two-PID kernel (:func:`auvtune.sim.joint.simulate_joint`) and of the
+second of the batched two-PID kernel (:func:`auvtune.sim.mimo_simulate.simulate_joint`) and of the
 batched constraint metrics (MIMO spectral radius and each loop's Ms with the other closed),
 against python-control building and simulating (``interconnect`` + ``forced_response``) or
 building and taking the eigenvalues of each candidate's closed loop in turn. Read the
@@ -19,7 +19,7 @@ import time
 import control as ct
 import numpy as np
 
-from auvtune.loop.joint import (
+from auvtune.loop.mimo import (
     build_joint_plant,
     discretise_joint,
     joint_on_grid,
@@ -29,7 +29,7 @@ from auvtune.loop.joint import (
 from auvtune.loop.pid import PIDGains, discrete_pid
 from auvtune.model.vehicle import load_vehicle
 from auvtune.sim.disturbances import WaveSpec
-from auvtune.sim.joint import joint_scenarios, simulate_joint
+from auvtune.sim.mimo_simulate import joint_scenarios, simulate_joint
 from auvtune.sim.scenarios import ScenarioSpec, build_scenarios, parse_current
 
 FILTER, DT = 20.0, 0.05

@@ -92,9 +92,9 @@ def test_the_joint_loop_is_flown_by_default_and_one_loop_is_the_single_loop_kern
     (an independent implementation: its own delay line in auvtune.loop.discrete, its own
     per-side clamping) on the same loop as flown, so latency and asymmetric limits reach
     the joint loop exactly; --idealised gives the paper's loop (no delay states)."""
-    from auvtune.runs.joint import joint_settings
+    from auvtune.runs.joint_run import joint_settings
     from auvtune.sim.simulate import simulate_batch
-    from auvtune.tuning.joint import as_the_joint_kernel_steps, joint_problem
+    from auvtune.tuning.joint_search import as_the_joint_kernel_steps, joint_problem
 
     options = {"current": "0.5-3", "current_levels": 2, "current_time": 10.0,
                "horizon": 20.0, "population": 4, "generations": 1}

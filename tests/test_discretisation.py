@@ -127,6 +127,6 @@ def test_kernel_steps_the_chosen_discretisation(vehicle, discretisation, g):
 def test_bad_discretisation_is_one_line_and_writes_nothing(run_cli, tmp_path, args, message):
     out = tmp_path / "run"
     code, _, err = run_cli("roll", *args, "--no-plots", "--out", str(out))
-    assert code == 1
+    assert code == 2  # a usage error
     assert err.strip() == message
     assert not out.exists()

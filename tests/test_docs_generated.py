@@ -32,7 +32,7 @@ def test_numbers_agree_within_their_last_printed_digit(old, new):
 
 @pytest.mark.parametrize(("old", "new"), [
     ("ITAE 46.5 s", "ITAE 46.7 s"),                       # two units
-    ("Kp 585, Ki 171: ITAE 27.74", "Kp 1.47e+03, Ki 2.02e+03: ITAE 5.761"),  # issue 18
+    ("Kp 585, Ki 171: ITAE 27.74", "Kp 1.47e+03, Ki 2.02e+03: ITAE 5.761"),  # the report of an old release
     ("12 match, 12 mismatch", "13 match, 11 mismatch"),  # counts are exact
     ("placement: stable", "placement: not stable"),      # words are exact
     ("| 1/1 |", "| 0/1 |"),

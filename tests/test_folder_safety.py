@@ -1,6 +1,6 @@
 """What auvtune creates, locks, stages or removes is never followed through a symbolic
 link; ``--force`` replaces only a folder of the kind the same command writes, never the
-working directory; what a killed command staged never breaks a later one (issue 23).
+working directory; what a killed command staged never breaks a later one.
 
 Every refusal is checked for its exit code, its exact one-line message and an unchanged
 tree (every file's bytes, the planted links' targets included).

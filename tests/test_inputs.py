@@ -1,5 +1,5 @@
 """Untrusted input is refused at once: one line on stderr, the documented exit code, and
-nothing written. One table per group of issue 7's "Medium" input checks: size limits,
+nothing written. One table per group of input checks: size limits,
 files, vehicle numerics, parsing, batch validation.
 
 Every case runs the CLI in-process inside ``tmp_path``, with ``--out`` inside it, and
@@ -102,7 +102,7 @@ def _need(steps: int, scenarios: int, traces: int, population: int = 40) -> floa
 def test_memory_admission_uses_the_memory_the_machine_has(refused, monkeypatch):
     import auvtune.limits
 
-    # issue 24: an 18.5 GB run (1e6 steps x 10 current levels x the GA, baseline, paper and
+    # an 18.5 GB run (1e6 steps x 10 current levels x the GA, baseline, paper and
     # open-loop traces) on a machine with 12 GB available is refused before it allocates
     need = _need(1_000_000, 10, 4)
     assert BYTES_PER_RESPONSE_ROW == 450 and 18.4e9 < need < 18.6e9
@@ -140,7 +140,7 @@ def test_memory_admission_admits_what_fits():
 def test_the_library_and_joint_runs_are_admitted_too(monkeypatch):
     import auvtune
     import auvtune.limits
-    from auvtune.runs.joint import joint_settings
+    from auvtune.runs.joint_run import joint_settings
 
     # the default run needs about 0.35 GB (the interpreter's libraries alone)
     monkeypatch.setattr(auvtune.limits, "available_memory", lambda: 1e8)
@@ -247,7 +247,7 @@ FILE_CASES = [
      ["velocity", "--resume", "{tmp}/run"],
      "checkpoint {tmp}/run/checkpoint.json: key 'ga.random_state.1.0': Input should be less "
      "than 4294967296"),
-    # issue 23: an all-zero state passed the check, and the resumed GA stalled
+    # an all-zero state passed the check, and the resumed GA stalled
     ("run/checkpoint.json", _checkpoint(random_state=[3, [0] * 624 + [624], None]),
      ["velocity", "--resume", "{tmp}/run"],
      "checkpoint {tmp}/run/checkpoint.json: key 'ga.random_state': the Mersenne Twister "
@@ -578,7 +578,7 @@ NEW_OPTION_CASES = [
     (["--wave-form", "fossen"], 2,
      "--wave-form 'fossen': expected one of sea-state, paper, eq46"),
     (["--gamma", "0"], 2, "--gamma must be >= 1, got 0"),
-    # issue 23: a peak enhancement of 1e-300 made every cost 0
+    # a peak enhancement of 1e-300 made every cost 0
     (["--gamma", "1e-300"], 2, "--gamma must be >= 1, got 1e-300"),
     (["--hs", "-1"], 2, "--hs must be > 0 m, got -1"),
     (["--tp", "nan"], 2, "--tp must be > 0 s, got nan"),
@@ -942,7 +942,7 @@ def test_sources_from_a_gains_table_are_printed_and_drawn_as_written(run_cli, tm
 
 
 def test_a_vehicle_name_with_an_escape_sequence_is_printed_escaped(run_cli, tmp_path):
-    # issue 24's acceptance: a vehicle name holding ESC [2J is printed escaped
+    # a vehicle name holding ESC [2J is printed escaped
     text = VEHICLE_TEXT.replace('name = "baauv"', 'name = "\\u001b[2Jevil [bold]x"')
     assert text != VEHICLE_TEXT
     _write(tmp_path / "v.toml", text)

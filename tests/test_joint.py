@@ -16,15 +16,15 @@ import numpy as np
 import pytest
 
 from auvtune.loop.discrete import discretise
-from auvtune.loop.joint import (
+from auvtune.loop.mimo import (
     build_joint_plant,
     joint_closed_loop_matrices,
     joint_on_grid,
     loop_at_a_time,
     relative_gain_array,
 )
-from auvtune.runs.joint import execute_joint, joint_settings
-from auvtune.sim.joint import simulate_joint
+from auvtune.runs.joint_run import execute_joint, joint_settings
+from auvtune.sim.mimo_simulate import simulate_joint
 from auvtune.sim.simulate import simulate_batch
 from auvtune.tuning.tune import tune
 

@@ -270,7 +270,7 @@ def test_bad_plant_combinations_are_refused_in_one_line(run_cli, tmp_path, extra
 def test_joint_tuning_refuses_the_nonlinear_plant():
     """Joint tuning has its own (linear, two-input) evaluator: a nonlinear plant is refused."""
     from auvtune.errors import ConfigError
-    from auvtune.tuning.joint import JointSettings
+    from auvtune.tuning.joint_search import JointSettings
 
     with pytest.raises(ConfigError, match="joint tuning runs on the linear loop"):
         JointSettings(velocity=RunSettings(loop="velocity", plant="nonlinear"),

@@ -1,4 +1,4 @@
-"""Long work reports its progress with correct totals (issue 18, item 4).
+"""Long work reports its progress with correct totals.
 
 The core takes an ``on_progress(done, total, info)`` callback (``on_generation``,
 ``on_start``, ``on_stage``, ``on_total`` where the GA or a batch already had one); the CLI

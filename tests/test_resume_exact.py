@@ -27,7 +27,7 @@ from auvtune.tuning.ga import GASettings, run_ga
 from auvtune.tuning.nsga import run_nsga
 
 RESULTS = ("gains.csv", "ga_log.csv", "response.csv")
-# the issue's acceptance run: its hall of fame holds two entries of equal fitness at
+# the run that once resumed differently: its hall of fame holds two entries of equal fitness at
 # generations 5 and 6 (two genes below 0.02 both give Ki = 0, the same gains)
 ACCEPTANCE = {"wave": True, "population": 16, "generations": 12, "horizon": 200.0,
               "seed": 3}
@@ -229,7 +229,7 @@ def quick_joint(monkeypatch):
     run's time; what is resumed is the GAs' state, which the refinement only reads)."""
     from dataclasses import replace
 
-    from auvtune.tuning.joint import JointSettings
+    from auvtune.tuning.joint_search import JointSettings
 
     real = JointSettings.ga
     monkeypatch.setattr(JointSettings, "ga",
@@ -237,7 +237,7 @@ def quick_joint(monkeypatch):
 
 
 def _recorded_joint(given: dict, folder: Path, monkeypatch) -> list[dict]:
-    from auvtune.runs.joint import execute_joint, joint_settings
+    from auvtune.runs.joint_run import execute_joint, joint_settings
 
     with _checkpoints_written(monkeypatch) as states:
         execute_joint(joint_settings("velocity,roll", given), folder, plots=False)
@@ -247,7 +247,7 @@ def _recorded_joint(given: dict, folder: Path, monkeypatch) -> list[dict]:
 @pytest.mark.slow  # 12 joint runs
 def test_a_joint_run_resumed_at_every_generation_of_every_stage_gives_the_same_bytes(
         tmp_path, monkeypatch, quick_joint):
-    from auvtune.runs.joint import execute_joint
+    from auvtune.runs.joint_run import execute_joint
 
     states = _recorded_joint(JOINT, tmp_path / "whole", monkeypatch)
     stages = [(state.get("ga") or {}).get("stage") for state in states]
@@ -281,14 +281,14 @@ def test_ctrl_c_in_a_joint_run_keeps_its_checkpoint_and_resume_finishes_it(
 
     args = ["joint", "velocity,roll", *(f"--{key.replace('_', '-')}={value}"
                                         for key, value in JOINT.items()), "--no-plots"]
-    monkeypatch.setattr("auvtune.tuning.joint.run_ga", interrupted_in_the_roll_stage)
+    monkeypatch.setattr("auvtune.tuning.joint_search.run_ga", interrupted_in_the_roll_stage)
     code, _, err = run_cli(*args, "--out", str(out))
     assert (code, err) == (130, "error: interrupted: the checkpoint is kept; continue with "
                                 f"'auvtune joint velocity,roll --resume {out}'\n")
     state = json.loads((out / runner.CHECKPOINT).read_text())["ga"]
     assert (state["stage"], state["ga"]["generation"], list(state["done"])) == (
         "roll", 0, ["velocity"])
-    monkeypatch.setattr("auvtune.tuning.joint.run_ga", real)
+    monkeypatch.setattr("auvtune.tuning.joint_search.run_ga", real)
     code, _, err = run_cli("joint", "velocity,roll", "--resume", str(out))
     assert code == 0, err
     code, _, err = run_cli(*args, "--out", str(tmp_path / "whole"))

@@ -82,7 +82,7 @@ def test_paper_roll_gains_sampled_loop_is_unstable(loops):
     gains = PAPER_GAINS[("roll", True)]
     eigenvalues = np.linalg.eigvals(_closed_loop_matrix(_c2d_plant(loop), gains))
     expected = np.abs(eigenvalues).max()
-    assert expected == pytest.approx(1.062, abs=5e-4)  # issue 9's figure
+    assert expected == pytest.approx(1.062, abs=5e-4)  # Eq. 62's roll loop at dt 0.05 s
     radius = spectral_radius(discretise(loop, DT), gains.as_array()[None, :], FILTER)
     assert radius[0] == pytest.approx(expected, rel=1e-9)
 
@@ -141,13 +141,13 @@ def test_constraint_metrics_shapes_and_stability(loops, baselines):
 
 def _margin_table(loops, baselines) -> list[tuple[str, PIDGains]]:
     """Four gain sets per loop: the baseline, the paper's, twice the baseline, and a
-    GA-like set at the corners of the default bounds where issue 9 found the GA's gains
+    GA-like set at the corners of the default bounds where the GA's gains used to lie
     (velocity: Ki high, Kd ~ 0; roll: Ki high; pitch: Kp and Kd high, Ki ~ 0)."""
     table = []
     corner = {"velocity": (0.5, 1.0, 0.0), "roll": (0.5, 1.0, 0.5), "pitch": (1.0, 0.0, 1.0)}
     for name, loop in loops.items():
         base, paper = baselines[name], loop.paper_gains(True)
-        # the default upper bounds before issue 9's log-scaled genes: 4x the larger gain
+        # the default upper bounds before the log-scaled genes: 4x the larger gain
         upper = 4.0 * np.maximum(np.maximum(base.as_array(), paper.as_array()), 1e-3)
         table += [(name, base), (name, paper), (name, PIDGains(*(2 * base.as_array()))),
                   (name, PIDGains(*(np.array(corner[name]) * upper + [0, 1e-3, 1e-3])))]

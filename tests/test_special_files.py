@@ -104,7 +104,7 @@ def _files(root: Path) -> list[tuple[str, int]]:
 
 def test_batch_resume_hashes_a_recorded_vehicle_through_the_guard(run_cli, tmp_path,
                                                                   monkeypatch):
-    # issue 24: batch --resume --force hashed a recorded run's vehicle with read_bytes():
+    # batch --resume --force hashed a recorded run's vehicle with read_bytes():
     # a named pipe there hung forever
     monkeypatch.chdir(tmp_path)
     fifo = tmp_path / "v.toml"

@@ -238,7 +238,7 @@ def run_verdict(result, vehicle: Vehicle) -> Verdict | None:
 
 
 def joint_verdict(tuning, report) -> Verdict | None:
-    """The verdict on a joint velocity-roll run (:mod:`auvtune.runs.joint`): for each loop
+    """The verdict on a joint velocity-roll run (:mod:`auvtune.runs.joint_run`): for each loop
     of each gain set, with both loops closed, the MIMO sampled loop's stability, the loop's
     Ms and Mt with the other loop closed, and its time in saturation; ``None`` under
     ``--checks none`` (the velocity settings' level).

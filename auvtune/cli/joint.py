@@ -1,4 +1,4 @@
-"""``auvtune joint velocity,roll``: the thin command over :mod:`auvtune.runs.joint`.
+"""``auvtune joint velocity,roll``: the thin command over :mod:`auvtune.runs.joint_run`.
 
 Its run options are the single loops' (generated from the settings schema by
 :mod:`auvtune.cli.options`) but those of one loop alone, and ``--combine``, which here
@@ -62,7 +62,7 @@ def joint(
     from auvtune.analysis.verdict import joint_verdict
     from auvtune.cli.verdict import print_verdict
     from auvtune.runs.folders import default_run_folder
-    from auvtune.runs.joint import execute_joint, joint_settings
+    from auvtune.runs.joint_run import execute_joint, joint_settings
 
     set_threads(threads)
     if resume is not None:

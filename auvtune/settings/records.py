@@ -85,7 +85,7 @@ class _JointSettings(BaseModel):
 
 
 class _JointCheckpoint(BaseModel):
-    # every key auvtune.runs.joint writes; the state only after the first generation
+    # every key auvtune.runs.joint_run writes; the state only after the first generation
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
     kind: Literal["joint"] = Field(description='"joint" (a joint velocity-roll run)')
     settings: _JointSettings

@@ -28,10 +28,11 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from auvtune.loop.joint import COMMANDS, DISTURBANCES, OUTPUTS, relative_gain_array
+from auvtune.loop.mimo import COMMANDS, DISTURBANCES, OUTPUTS, relative_gain_array
 from auvtune.loop.sampled import constraint_metrics, plant_on_grid
+from auvtune.loop.sampled_pid import run_pid
 from auvtune.sim.cost import combine_costs
-from auvtune.tuning.joint import JointTuning, combine_loops
+from auvtune.tuning.joint_search import JointTuning, combine_loops
 
 __all__ = ["JOINT_GAINS_COLUMNS", "COUPLING_COLUMNS", "RGA_COLUMNS", "JOINT_RESPONSE_COLUMNS",
            "JOINT_LOG_COLUMNS", "JointReport", "joint_report"]
@@ -109,7 +110,7 @@ def joint_report(tuning: JointTuning) -> JointReport:
         _, costs = single.evaluate(gains)
         alone.append((combine_costs(costs[base.cost], base.combine),
                       constraint_metrics(plant_on_grid(single.model), gains,
-                                         base.filter_bandwidth)["ms"]))
+                                         run_pid(base, single.model.dt))["ms"]))
     dt = float(scenarios.time[1] - scenarios.time[0])
     rows, coupling, crossovers = [], [], {}
     sequential_cost = float(joint_cost[sources.index("sequential")])

@@ -32,14 +32,14 @@ from auvtune.runs.record import _versions
 from auvtune.settings.base import JOINT_COMBINE, PAPER_CURRENT
 from auvtune.settings.options import JOINT_LEAVES_OUT, command_line_fields
 from auvtune.settings.records import read_joint_checkpoint
-from auvtune.tuning.joint import (
+from auvtune.tuning.joint_report import JointReport, joint_report
+from auvtune.tuning.joint_search import (
     JointSettings,
     JointTuning,
     as_the_joint_kernel_steps,
     parse_joint_loops,
     tune_joint,
 )
-from auvtune.tuning.joint_report import JointReport, joint_report
 
 __all__ = ["JOINT_CURRENT", "KIND", "joint_settings", "execute_joint"]
 

@@ -2,17 +2,17 @@
 
 The problem (:func:`joint_problem`):
 
-* plant: :func:`auvtune.loop.joint.build_joint_plant`, both loops closed, each command
+* plant: :func:`auvtune.loop.mimo.build_joint_plant`, both loops closed, each command
   saturated at its own limit as in the single loops;
 * scenarios: each loop's own, built exactly as its single-loop run builds them (current
   steps for velocity, wave records for roll, the same seed), every one simulated with both
-  loops closed (:mod:`auvtune.sim.joint`);
+  loops closed (:mod:`auvtune.sim.mimo_simulate`);
 * cost: each loop's integral cost (``--cost``) of its own error combined over its own
   scenarios (the loop's ``combine``), diverged runs penalised as in a single loop; the two
   loop costs are then added (``combine = "sum"``) or the larger taken (``"max"``);
 * constraints: the joint sampled closed loop stable (spectral radius < 1), and each loop's
   Ms (and Mt) with the other loop closed within the limits
-  (:func:`auvtune.loop.joint.loop_at_a_time`); ranked by the same feasibility rules as the
+  (:func:`auvtune.loop.mimo.loop_at_a_time`); ranked by the same feasibility rules as the
   single-loop GA (:mod:`auvtune.tuning.constraints`).
 
 Genes: the single loops' log genes (:mod:`auvtune.tuning.genes`) side by side, velocity's
@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from auvtune.errors import ConfigError
-from auvtune.loop.joint import (
+from auvtune.loop.mimo import (
     DiscreteJoint,
     JointOnGrid,
     JointPlant,
@@ -43,10 +43,11 @@ from auvtune.loop.joint import (
     joint_spectral_radius,
     loop_at_a_time,
 )
+from auvtune.loop.sampled_pid import run_pid
 from auvtune.model.vehicle import Vehicle
 from auvtune.settings import RunSettings
 from auvtune.sim.cost import combine_costs, penalised
-from auvtune.sim.joint import JointScenarios, joint_scenarios, simulate_joint
+from auvtune.sim.mimo_simulate import JointScenarios, joint_scenarios, simulate_joint
 from auvtune.tuning.constraints import Constraints, violation
 from auvtune.tuning.ga import GASettings, run_ga
 from auvtune.tuning.generations import Stages
@@ -241,16 +242,17 @@ def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
     base = settings.velocity
     gene_map = GeneMap(np.vstack([s.gene_map.bounds for s in singles]))
 
+    pid = run_pid(base, model.dt)  # both loops' derivative filters, discretised as the run's
+
     def evaluate(gains: np.ndarray, record: bool = False):
-        result = simulate_joint(model, gains, scenarios, filter_bandwidth=base.filter_bandwidth,
+        result = simulate_joint(model, gains, scenarios, filter_bandwidth=pid,
                                 saturate=base.saturate, record=record, bounds=bounds)
         return result, _loop_costs(settings, scenarios, result)
 
     def metrics(gains: np.ndarray) -> dict[str, np.ndarray]:
         gains = np.atleast_2d(gains)
-        peaks = loop_at_a_time(grid, gains, base.filter_bandwidth)
-        return {"spectral_radius": joint_spectral_radius(model, gains, base.filter_bandwidth),
-                **peaks}
+        peaks = loop_at_a_time(grid, gains, pid)
+        return {"spectral_radius": joint_spectral_radius(model, gains, pid), **peaks}
 
     def fitness(gains: np.ndarray) -> np.ndarray:
         gains = np.atleast_2d(gains)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from auvtune.loop.joint import DiscreteJoint
+from auvtune.loop.mimo import DiscreteJoint
 from auvtune.loop.sampled_pid import LAW_FIELDS, as_sampled_pid
 from auvtune.sim.simulate import Scenarios
 
