@@ -419,6 +419,9 @@ def main(argv: list[str] | None = None) -> int:
         if not args.check and only is None:
             for target, (run, name) in FIGURES.items():
                 shutil.copyfile(folder / run / name, args.root / target)
+            from auvtune.plots import discretisation_png  # the default dt and N
+
+            discretisation_png(args.root / "docs" / "discretisation.png", 0.05, 20.0)
     verb = "differ" if args.check else "changed"
     print(f"{changed} of {len(texts)} files {verb} (numbers beyond their last printed digit)"
           if changed else f"all {len(texts)} files agree with fresh runs")

@@ -88,3 +88,35 @@ def test_a_run_draws_its_loop_and_command(run_cli, tmp_path):
     assert code == 0, err
     for name in ("response.png", "loop.png", "convergence.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_discretisation_figure_draws_each_rule_against_the_continuous_term(tmp_path):
+    """docs/model.md's figure: one gain and one phase line per discretisation; the
+    step-invariant gain is N dt / (1 - exp(-N dt)) = 1.582 (3.98 dB) at low frequency."""
+    import math
+
+    import matplotlib.figure
+    import pytest
+
+    from auvtune.loop.sampled_pid import DISCRETISATIONS
+    from auvtune.plots import discretisation_png
+
+    drawn = []
+    original = matplotlib.figure.Figure.savefig
+
+    def keep(fig, *args, **kwargs):
+        drawn.append(fig)
+        return original(fig, *args, **kwargs)
+
+    matplotlib.figure.Figure.savefig = keep
+    try:
+        discretisation_png(tmp_path / "d.png", 0.05, 20.0)
+    finally:
+        matplotlib.figure.Figure.savefig = original
+    assert (tmp_path / "d.png").stat().st_size > 10_000
+    gain, phase = drawn[0].axes
+    labels = [line.get_label() for line in gain.get_lines()
+              if not line.get_label().startswith("_")]
+    assert labels == list(DISCRETISATIONS)
+    step = next(line for line in gain.get_lines() if line.get_label() == "step-invariant")
+    assert step.get_ydata()[0] == pytest.approx(20 * math.log10(1 / (1 - math.exp(-1))), abs=1e-4)

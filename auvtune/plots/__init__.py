@@ -7,10 +7,11 @@ Every figure gives a gain source the same colour (:func:`auvtune.plots.style.col
 """
 
 from auvtune.plots.loop import loop_png
-from auvtune.plots.model import bode_png, readings_png
+from auvtune.plots.model import bode_png, discretisation_png, readings_png
 from auvtune.plots.response import response_png
 from auvtune.plots.results import convergence_png, pareto_png, robustness_png, validation_png
 from auvtune.plots.style import envelope
 
-__all__ = ["bode_png", "convergence_png", "envelope", "loop_png", "pareto_png",
+__all__ = ["bode_png", "convergence_png", "discretisation_png", "envelope", "loop_png",
+           "pareto_png",
            "readings_png", "response_png", "robustness_png", "validation_png"]

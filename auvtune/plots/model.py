@@ -10,7 +10,7 @@ import numpy as np
 
 from auvtune.plots.style import figure, plain_text, save
 
-__all__ = ["bode_png", "readings_png"]
+__all__ = ["bode_png", "discretisation_png", "readings_png"]
 
 _UNITS = {
     "F_a": "N", "tau_a": "N·m", "F_a_cmd": "N", "tau_a_cmd": "N·m", "tau_X": "N",
@@ -81,5 +81,39 @@ def readings_png(readings: dict, path: Path) -> None:
             if row == 1:
                 ax.set_xlabel("time [s]", fontsize=8)
     axes[1, 0].legend(fontsize=6)
+    fig.tight_layout()
+    save(fig, path)
+
+
+@plain_text
+def discretisation_png(path: Path, dt: float, filter_bandwidth: float,
+                       omega: np.ndarray | None = None) -> None:
+    """The derivative term of each discretisation against the continuous one: the gain
+    ratio [dB] and phase difference [deg] of ``D(e^(j w dt)) / D_c(j w)``, ``D_c(s) =
+    s/(1 + s/N)``, over ``omega`` [rad/s] (default 0.01 rad/s to the Nyquist frequency)."""
+    from auvtune.loop.sampled_pid import DISCRETISATIONS, SampledPID
+
+    nyquist = np.pi / dt
+    omega = np.geomspace(1e-2, 0.95 * nyquist, 400) if omega is None else omega
+    continuous = 1j * omega / (1.0 + 1j * omega / filter_bandwidth)
+    fig, (gain, phase) = figure(2, 1, (7.5, 5.2), sharex=True)
+    for name in DISCRETISATIONS:
+        pid = SampledPID(filter_bandwidth, dt, name)
+        ratio = pid.derivative_factor(np.exp(1j * omega * dt)) / continuous
+        gain.semilogx(omega, 20 * np.log10(np.abs(ratio)), label=name)
+        phase.semilogx(omega, np.degrees(np.angle(ratio)), label=name)
+    from matplotlib.ticker import LogFormatter
+
+    phase.xaxis.set_major_formatter(LogFormatter(10))  # plain numbers: no mathtext here
+    for ax in (gain, phase):
+        ax.axvspan(0.15, 10.5, color="0.9", zorder=0)  # the tuned loops' crossovers
+        ax.axhline(0.0, color="0.3", lw=0.8)
+        ax.grid(True, which="both", alpha=0.3)
+    gain.set_ylabel("gain vs continuous [dB]")
+    phase.set_ylabel("phase vs continuous [deg]")
+    phase.set_xlabel("frequency [rad/s]")
+    gain.legend(fontsize=8, loc="lower left")
+    gain.set_title(f"derivative term K_d N s/(s + N), N = {filter_bandwidth:g} rad/s, "
+                   f"dt = {dt:g} s (shaded: the loops' crossovers)", fontsize=9)
     fig.tight_layout()
     save(fig, path)
