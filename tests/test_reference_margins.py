@@ -165,12 +165,14 @@ def test_sampled_margins_against_python_control(loops, name, gains, dt, latency)
 def test_the_table_has_loops_with_several_gain_crossovers(loops):
     """The delay margin and the phase margin come from different crossovers in a row of
     the table (the case a delay margin taken at the phase margin's crossover gets wrong)."""
-    opened = _open_loop(loops["resonant"], (0.5, 0.02, 0.05), 0.05, 0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        _, pm, _, _, wgc, _ = ct.stability_margins(opened, returnall=True)
-    pm, wgc = np.asarray(pm), np.asarray(wgc)
+    dt = 0.05
+    opened = _open_loop(loops["resonant"], (0.5, 0.02, 0.05), dt, 0)
+    # the crossings found on the hand-built L, not python-control's list: under another
+    # OpenBLAS kernel (Sandybridge) its polynomial roots add a spurious one where |L| = 24
+    wgc = np.array(_crossings(opened, lambda v: np.abs(v) - 1.0, math.pi / dt))
     assert wgc.size == 3
+    loop = np.asarray(opened(np.exp(1j * wgc * dt)), dtype=complex).ravel()
+    pm = np.degrees(np.angle(loop)) % 360 - 180
     assert np.argmin(np.abs(pm)) != np.argmin(np.radians(pm % 360) / wgc)
 
 
