@@ -39,12 +39,13 @@ from dataclasses import dataclass
 from typing import get_args
 
 import numpy as np
+from numba import njit
 
 from auvtune.errors import ConfigError
 from auvtune.settings.schema import Discretisation
 
 __all__ = ["DISCRETISATIONS", "LAW_FIELDS", "LAW_SIZE", "SampledPID", "as_sampled_pid",
-           "run_pid"]
+           "controller_at", "run_pid"]
 
 DISCRETISATIONS = get_args(Discretisation)
 
@@ -165,6 +166,14 @@ class SampledPID:
                   "on_measurement": derivative == "measurement", "saturate": saturate,
                   "backcalc": antiwindup == "backcalc", "tracking_gain": 1.0 / tracking_time}
         return np.array([float(values[name]) for name in LAW_FIELDS])
+
+
+@njit(cache=True)
+def controller_at(z, dt, decay, derivative_gain, kp, ki, kd):  # pragma: no cover - numba
+    """``C(z)`` of one gain set at one point ``z`` (the module docstring's formula; ``decay``
+    and ``derivative_gain`` are a :class:`SampledPID`'s ``a`` and ``g``), for compiled code
+    that evaluates the loop point by point; :meth:`SampledPID.response` is its array form."""
+    return kp + (ki * dt) / (z - 1.0) + (kd * derivative_gain) * ((z - 1.0) / (z - decay))
 
 
 def as_sampled_pid(controller, dt: float,

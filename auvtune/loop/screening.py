@@ -45,7 +45,7 @@ from auvtune.loop.frequency import (
     plant_response,
     spectral_radius,
 )
-from auvtune.loop.sampled_pid import as_sampled_pid
+from auvtune.loop.sampled_pid import as_sampled_pid, controller_at
 from auvtune.loop.stability import StabilityTest, stability_test
 
 __all__ = ["FIGURES", "PlantOnGrid", "constraint_metrics", "plant_on_grid"]
@@ -120,8 +120,7 @@ def _loop_at(t, b, c, x, w, dt, a, bandwidth, kp, ki, kd):  # pragma: no cover -
             acc += t[i, j] * x[j]
         x[i] = acc / (z - t[i, i])
         plant += c[i] * x[i]
-    control = kp + (ki * dt) / (z - 1.0) + (kd * bandwidth) * ((z - 1.0) / (z - a))
-    return control * plant
+    return controller_at(z, dt, a, bandwidth, kp, ki, kd) * plant
 
 
 @njit(cache=True)
