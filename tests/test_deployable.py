@@ -90,11 +90,12 @@ def test_the_joint_loop_is_flown_by_default_and_one_loop_is_the_single_loop_kern
     """Joint tuning as flown: the LQR inner loop, one sample of latency, the fin's thrust
     range [0, 127] N. With the other loop open the joint kernel is the single-loop kernel
     (an independent implementation: its own delay line in auvtune.loop.discrete, its own
-    per-side clamping) on the same loop as flown, so latency and asymmetric limits reach
-    the joint loop exactly; --idealised gives the paper's loop (no delay states)."""
+    per-side clamping) on the same loop as flown, so latency, asymmetric limits, sensor
+    noise and back-calculation reach the joint loop exactly; --idealised gives the paper's
+    loop (no delay states)."""
     from auvtune.runs.joint_run import joint_settings
     from auvtune.sim.simulate import simulate_batch
-    from auvtune.tuning.joint_search import as_the_joint_kernel_steps, joint_problem
+    from auvtune.tuning.joint_search import joint_problem
 
     options = {"current": "0.5-3", "current_levels": 2, "current_time": 10.0,
                "horizon": 20.0, "population": 4, "generations": 1}
@@ -107,8 +108,9 @@ def test_the_joint_loop_is_flown_by_default_and_one_loop_is_the_single_loop_kern
         assert single.model.latency == 1
         gains = np.zeros((2, 6))
         gains[:, 3 * i:3 * i + 3] = [[30.0, 5.0, 8.0], [400.0, 60.0, 40.0]]
-        settings = as_the_joint_kernel_steps((flown.settings.velocity,
-                                              flown.settings.roll)[i])
+        settings = (flown.settings.velocity, flown.settings.roll)[i]
+        # as the single run flies it: its sensor's noise record and back-calculation
+        assert single.scenarios.noise is not None and settings.antiwindup == "backcalc"
         result = flown.evaluate(gains)[0]  # a 3 m/s current from astern needs F < 0
         reference = simulate_batch(single.model, gains[:, 3 * i:3 * i + 3], single.scenarios,
                                    **settings.simulation_options())

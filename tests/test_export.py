@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -27,6 +28,7 @@ from auvtune.cli.main import main
 from auvtune.errors import ConfigError
 from auvtune.loop.ccode import c_files
 from auvtune.loop.controller import ControllerCoefficients, controller_state_space
+from auvtune.model.vehicle import default_vehicle_path
 from auvtune.runs.export import read_controller_file, run_coefficients
 from auvtune.runs.finished import read_finished_run
 from auvtune.units import strip
@@ -72,10 +74,17 @@ def runs(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def joint_run(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("export_joint") / "joint"
+    root = tmp_path_factory.mktemp("export_joint")
+    folder = root / "joint"
+    # ideal sensors (response.csv's outputs are then the measurements the controllers saw)
+    text = default_vehicle_path().read_text()
+    quiet = re.sub(r"^((?:speed|roll)_noise = \{ value = )[0-9.e-]+", r"\g<1>0.0", text,
+                   flags=re.MULTILINE)
+    assert all(f"{name}_noise = {{ value = 0.0," in quiet for name in ("speed", "roll"))
+    (root / "quiet.toml").write_text(quiet)
     assert _cli("joint", "velocity,roll", "--population", "4", "--generations", "1",
                 "--horizon", "20", "--current", "1", "--current-time", "10", "--no-plots",
-                "--out", str(folder)) == 0
+                "--vehicle", str(root / "quiet.toml"), "--out", str(folder)) == 0
     return folder
 
 

@@ -39,7 +39,7 @@ from auvtune.model.linalg import minimal_realisation
 from auvtune.model.vehicle import Vehicle
 
 __all__ = ["JOINT_LOOPS", "JointPlant", "DiscreteJoint", "build_joint_plant", "discretise_joint",
-           "joint_closed_loop_matrices", "joint_spectral_radius", "JointOnGrid",
+           "joint_closed_loop_matrices", "joint_noise_rms", "joint_spectral_radius", "JointOnGrid",
            "joint_on_grid", "loop_at_a_time", "relative_gain_array"]
 
 # a peak on the grid is refined by _ZOOM_ROUNDS rounds of _ZOOM_POINTS points between its
@@ -155,6 +155,41 @@ def joint_spectral_radius(model: DiscreteJoint, gains: np.ndarray,
     """Largest |eigenvalue| ``(P,)`` of each candidate's joint closed loop; < 1 is stable."""
     matrices = joint_closed_loop_matrices(model, gains, filter_bandwidth)
     return np.abs(np.linalg.eigvals(matrices)).max(-1)
+
+
+def joint_noise_rms(model: DiscreteJoint, gains: np.ndarray, filter_bandwidth,
+                    sigma: np.ndarray) -> np.ndarray:
+    """RMS of each command ``(P, 2)`` [N, N*m] from white sensor noise of std ``sigma``
+    ``[speed, roll]`` [m/s, rad] on both measurements, both loops closed (linear sampled
+    loop, the model's latency included); ``inf`` where the joint loop is not stable.
+
+    With the noise n added to the measurements, ``e_i = -c_i x - n_i`` in the closed loop of
+    :func:`joint_closed_loop_matrices` (matrix M), so ``s+ = M s + B_n n`` and
+    ``u = C_u s + D_u n``: for loop i, ``B_n``'s column i is ``-[(K_p + K_d g) b_i, dt,
+    1 - a]`` in its plant, integral and filter rows, ``C_u``'s row i ``[-(K_p + K_d g) c_i,
+    K_i, -K_d g]`` and ``D_u = -diag(K_p + K_d g)``. The stationary covariance is
+    ``D_u W D_u^T + C_u X C_u^T`` with ``X = M X M^T + B_n W B_n^T``, ``W = diag(sigma^2)``
+    (the discrete Lyapunov equation, scipy's solver, one gain set at a time).
+    """
+    pairs = _split(gains)
+    n = model.ad.shape[0]
+    pid = as_sampled_pid(filter_bandwidth, model.dt)
+    weight = np.diag(np.asarray(sigma, dtype=float) ** 2)
+    out = np.full((pairs.shape[0], 2), np.inf)
+    for p, matrix in enumerate(joint_closed_loop_matrices(model, gains, pid)):
+        if not np.abs(np.linalg.eigvals(matrix)).max() < 1.0:
+            continue
+        b_n, c_u = np.zeros((n + 4, 2)), np.zeros((2, n + 4))
+        direct = pairs[p, :, 0] + pid.kdn(pairs[p, :, 2])
+        for i in range(2):
+            b_n[:n, i] = -direct[i] * model.bu[:, i]
+            b_n[n + 2 * i, i], b_n[n + 2 * i + 1, i] = -model.dt, -(1.0 - pid.decay)
+            c_u[i, :n] = -direct[i] * model.c[i]
+            c_u[i, n + 2 * i], c_u[i, n + 2 * i + 1] = pairs[p, i, 1], -pid.kdn(pairs[p, i, 2])
+        covariance = scipy.linalg.solve_discrete_lyapunov(matrix, b_n @ weight @ b_n.T)
+        variance = direct**2 * np.diag(weight) + np.diag(c_u @ covariance @ c_u.T)
+        out[p] = np.sqrt(np.maximum(variance, 0.0))
+    return out
 
 
 @dataclass(frozen=True)

@@ -36,7 +36,6 @@ from auvtune.tuning.joint_report import JointReport, joint_report
 from auvtune.tuning.joint_search import (
     JointSettings,
     JointTuning,
-    as_the_joint_kernel_steps,
     parse_joint_loops,
     tune_joint,
 )
@@ -78,10 +77,7 @@ def joint_settings(loops: str, given: dict[str, Any] | None = None,
                                   if t.partition("=")[0].strip() != "scenario.current"))
     for single in (velocity, roll):  # each loop's share, before anything is allocated
         admit(single.estimate())
-    # recorded as the joint kernel steps them (no noise, clamping), so that run.json, the
-    # export and the verdict read the controller the run tuned
-    return JointSettings(velocity=as_the_joint_kernel_steps(complete_settings(velocity)),
-                         roll=as_the_joint_kernel_steps(complete_settings(roll)),
+    return JointSettings(velocity=complete_settings(velocity), roll=complete_settings(roll),
                          combine=combine)
 
 

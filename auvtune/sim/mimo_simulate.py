@@ -2,28 +2,32 @@
 
 Every candidate of a population runs on every scenario of both loops in one compiled,
 multi-threaded call (numba, one row per candidate-scenario pair, rows in parallel). Each
-PID step is the single-loop kernel's (:mod:`auvtune.sim.simulate`): error ``r - y``,
-parallel PID with the derivative filter, saturation at each command's own limit with
-clamping anti-windup, the error held at its bound once the loop diverged, and the integral
-costs accumulated by the rectangle rule. Sensor noise, setpoint weighting and the
-derivative on the measurement are single-loop options only.
+PID step is the single-loop kernel's (:mod:`auvtune.sim.kernel`), read from the same
+controller record (:data:`auvtune.loop.sampled_pid.LAW_FIELDS`): the controller sees the
+measurement ``y + n`` (each output's own sensor noise), parallel PID on ``r - y - n`` with
+the derivative filter, saturation at each command's own range with clamping or
+back-calculation anti-windup, the error held at its bound once the loop diverged, and the
+integral costs of the true error ``r - y`` accumulated by the rectangle rule. Setpoint
+weighting and the derivative on the measurement are single-loop options only.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numba import njit, prange
 
 from auvtune.loop.mimo import DiscreteJoint
 from auvtune.loop.sampled_pid import LAW_FIELDS, as_sampled_pid
+from auvtune.sim.scenarios import noise_record
 from auvtune.sim.simulate import Scenarios
 
 __all__ = ["JointScenarios", "JointBatchResult", "joint_scenarios", "simulate_joint"]
 
-_LAW_DT, _LAW_DECAY, _LAW_SATURATE = (LAW_FIELDS.index(name)
-                                      for name in ("dt", "decay", "saturate"))
+_LAW_DT, _LAW_DECAY, _LAW_SATURATE, _LAW_BACKCALC, _LAW_TRACKING_GAIN = (
+    LAW_FIELDS.index(name) for name in ("dt", "decay", "saturate", "backcalc",
+                                        "tracking_gain"))
 _COSTS = ("iae", "ise", "itae", "itse", "control_tv")
 
 
@@ -43,6 +47,11 @@ class JointScenarios:
     names : list of str
     error_bound : (2,) ndarray
         Each loop's divergence bound (its single-loop scenarios').
+    noise : (S, 2, T) ndarray or None
+        Sensor noise ``[speed, roll]`` [m/s, rad] added to each measured output (the
+        controllers' inputs only); ``None`` without noise.
+    noise_std : (2,) ndarray
+        The std of each output's noise [m/s, rad] (0 without).
     """
 
     time: np.ndarray
@@ -51,10 +60,19 @@ class JointScenarios:
     owner: np.ndarray
     names: list[str]
     error_bound: np.ndarray
+    noise: np.ndarray | None = None
+    noise_std: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
 
-def joint_scenarios(velocity: Scenarios, roll: Scenarios) -> JointScenarios:
-    """Stack the two loops' own scenarios (built as their single-loop runs build them)."""
+def joint_scenarios(velocity: Scenarios, roll: Scenarios,
+                    rng: np.random.Generator | None = None) -> JointScenarios:
+    """Stack the two loops' own scenarios (built as their single-loop runs build them).
+
+    Each loop's own scenarios keep its single run's sensor-noise record bit for bit; the
+    other output's noise on them (the roll sensor during the current steps, the speed
+    sensor in the waves) is drawn from ``rng`` with that sensor's std, velocity scenarios
+    first (:func:`auvtune.sim.scenarios.noise_record`). Every candidate meets the same
+    records."""
     if velocity.time.shape != roll.time.shape or not np.array_equal(velocity.time, roll.time):
         raise ValueError("joint_scenarios: both loops need the same time grid")
     counts = (velocity.reference.shape[0], roll.reference.shape[0])
@@ -64,9 +82,24 @@ def joint_scenarios(velocity: Scenarios, roll: Scenarios) -> JointScenarios:
     reference[:counts[0], 0], disturbance[:counts[0], 0] = velocity.reference, velocity.disturbance
     reference[counts[0]:, 1], disturbance[counts[0]:, 1] = roll.reference, roll.disturbance
     names = [f"velocity: {n}" for n in velocity.names] + [f"roll: {n}" for n in roll.names]
+    std = np.array([velocity.noise_std, roll.noise_std], dtype=float)
+    noise = None
+    if std.any():
+        if rng is None:
+            raise ValueError("joint_scenarios: noisy scenarios need rng for the other "
+                             "output's noise")
+        noise = np.zeros_like(reference)
+        for rows, own, other in ((slice(0, counts[0]), velocity, 1),
+                                 (slice(counts[0], None), roll, 0)):
+            if own.noise is not None:
+                noise[rows, 1 - other] = own.noise
+            drawn = noise_record(std[other], own.reference.shape[0], steps, rng)
+            if drawn is not None:
+                noise[rows, other] = drawn
     return JointScenarios(time=velocity.time, reference=reference, disturbance=disturbance,
                           owner=np.repeat([0, 1], counts), names=names,
-                          error_bound=np.array([velocity.error_bound, roll.error_bound]))
+                          error_bound=np.array([velocity.error_bound, roll.error_bound]),
+                          noise=noise, noise_std=std)
 
 
 @dataclass(frozen=True)
@@ -86,14 +119,17 @@ class JointBatchResult:
 
 @njit(cache=True, parallel=True)
 def _simulate_rows(ad, bu, bd, c, limits, gains, candidate, scenario, law, reference,
-                   disturbance, bounds, record, costs, diverged, dead_at, outputs,
-                   controls):  # pragma: no cover - numba
+                   disturbance, noise, noisy, bounds, record, costs, diverged, dead_at,
+                   outputs, controls):  # pragma: no cover - numba
     """Step each row (a candidate-scenario pair) through the horizon; see the module.
     ``gains`` (P, 6) are ``[kp, ki, K_d g]`` of each loop, ``law`` the controller's
-    coefficient record (:data:`auvtune.loop.sampled_pid.LAW_FIELDS`; its dt, decay and
-    saturation are read)."""
+    coefficient record (:data:`auvtune.loop.sampled_pid.LAW_FIELDS`; its dt, decay,
+    saturation, back-calculation and tracking gain are read); ``noise`` (S, 2, T) is read
+    when ``noisy``."""
     dt, decay = law[_LAW_DT], law[_LAW_DECAY]
     saturate = law[_LAW_SATURATE] != 0.0
+    backcalc = law[_LAW_BACKCALC] != 0.0
+    tracking_gain = law[_LAW_TRACKING_GAIN]
     n = ad.shape[0]
     steps = reference.shape[2]
     for row in prange(candidate.size):
@@ -121,15 +157,23 @@ def _simulate_rows(ad, bu, bd, c, limits, gains, candidate, scenario, law, refer
                     dead_at[row, loop] = k
                 dead[loop] = gone
                 e = bound if gone else e
-                v = kp * e + ki * integral[loop] + kdn * (e - filt[loop])
+                # the controller's error, on the measurement (the single-loop kernel's law)
+                y_m = y[loop] + noise[s, loop, k] if noisy else y[loop]
+                e_m = bound if gone else reference[s, loop, k] - y_m
+                # clamping keeps the error's integral I, back-calculation the term ki I
+                i_term = integral[loop] if backcalc else ki * integral[loop]
+                v = kp * e_m + i_term + kdn * (e_m - filt[loop])
+                lower, upper = limits[loop, 0], limits[loop, 1]
                 if saturate:
-                    v_sat = min(max(v, limits[loop, 0]), limits[loop, 1])
-                    if (v_sat == v) | (e * v < 0.0):
-                        integral[loop] = integral[loop] + e * dt
+                    v_sat = min(max(v, lower), upper)
+                    if backcalc:
+                        integral[loop] += dt * (ki * e_m + tracking_gain * (v_sat - v))
+                    elif not (((v > upper) & (e_m > 0.0)) | ((v < lower) & (e_m < 0.0))):
+                        integral[loop] += e_m * dt
                     v = v_sat
                 else:
-                    integral[loop] = integral[loop] + e * dt
-                filt[loop] = decay * filt[loop] + (1.0 - decay) * e
+                    integral[loop] += dt * ki * e_m if backcalc else e_m * dt
+                filt[loop] = decay * filt[loop] + (1.0 - decay) * e_m
                 ae = abs(e)
                 costs[row, loop, 0] += ae * dt
                 costs[row, loop, 1] += e * e * dt
@@ -160,7 +204,8 @@ def _simulate_rows(ad, bu, bd, c, limits, gains, candidate, scenario, law, refer
 
 def simulate_joint(model: DiscreteJoint, gains: np.ndarray, scenarios: JointScenarios, *,
                    filter_bandwidth: float, saturate: bool = True,
-                   record: bool = False, bounds: np.ndarray | None = None) -> JointBatchResult:
+                   record: bool = False, bounds: np.ndarray | None = None,
+                   antiwindup: str = "clamp", tracking_time: float = 1.0) -> JointBatchResult:
     """Simulate ``P`` joint gain sets ``[kp_v, ki_v, kd_v, kp_r, ki_r, kd_r]`` on every scenario.
 
     Parameters
@@ -172,14 +217,18 @@ def simulate_joint(model: DiscreteJoint, gains: np.ndarray, scenarios: JointScen
     filter_bandwidth : float or SampledPID
         Derivative filter N [rad/s] of both PIDs (step-invariant), or their discretisation.
     saturate : bool
-        Clip each command at its limit with clamping anti-windup; off gives the linear loop.
+        Clip each command at its limit with anti-windup; off gives the linear loop.
     record : bool
         Keep the output and command histories ``(P, S, 2, T)`` (NaN after divergence).
     bounds : (2, 2) ndarray, optional
         Each command's range ``[lower, upper]`` [N, N*m] (``lower <= 0 <= upper``, e.g. the
         fin's thrust range as flown); ``+-model.limits`` by default.
+    antiwindup, tracking_time : str, float
+        ``"clamp"`` or ``"backcalc"`` with its tracking time Tt [s], both loops alike (as
+        :func:`auvtune.sim.simulate.simulate_batch`).
 
-    Each row's result is the same whatever the thread count: rows share nothing.
+    The scenarios' sensor noise, if any, is on both measurements. Each row's result is the
+    same whatever the thread count: rows share nothing.
     """
     gains = np.atleast_2d(np.asarray(gains, dtype=float))
     if gains.ndim != 2 or gains.shape[1] != 6:
@@ -198,11 +247,14 @@ def simulate_joint(model: DiscreteJoint, gains: np.ndarray, scenarios: JointScen
     limits = np.asarray(model.limits, dtype=float)
     ranges = (np.column_stack([-limits, limits]) if bounds is None
               else np.ascontiguousarray(bounds, dtype=float))
+    noisy = scenarios.noise is not None
+    law = pid.law(saturate=saturate, antiwindup=antiwindup, tracking_time=tracking_time)
     _simulate_rows(model.ad, model.bu, model.bd, model.c, ranges,
-                   kernel_gains, candidate, scenario, pid.law(saturate=saturate),
+                   kernel_gains, candidate, scenario, law,
                    np.ascontiguousarray(scenarios.reference),
                    np.ascontiguousarray(scenarios.disturbance),
-                   np.asarray(scenarios.error_bound, dtype=float), record, costs, diverged,
+                   np.ascontiguousarray(scenarios.noise) if noisy else np.zeros((1, 2, 1)),
+                   noisy, np.asarray(scenarios.error_bound, dtype=float), record, costs, diverged,
                    dead_at, outputs, controls)
 
     def arrange(values: np.ndarray) -> np.ndarray:

@@ -12,7 +12,7 @@ from auvtune.settings import ScenarioSettings
 from auvtune.sim.disturbances import current_step, filter_fit, wave_realisation
 from auvtune.sim.simulate import ERROR_BOUND_FACTOR, Scenarios
 
-__all__ = ["build_scenarios", "reference_for", "wave_disturbance_gain",
+__all__ = ["build_scenarios", "noise_record", "reference_for", "wave_disturbance_gain",
            "DEFAULT_ATTITUDE_STEP"]
 
 DEFAULT_ATTITUDE_STEP = math.radians(5.0)
@@ -37,6 +37,13 @@ def wave_disturbance_gain(loop: LoopPlant, wave: ScenarioSettings) -> float:
     if wave.wave_form == "sea-state":
         return loop.sea_wave_gain(filter_fit(wave).omega0, wave.depth)
     return loop.wave_gain
+
+
+def noise_record(std: float, count: int, steps: int,
+                 rng: np.random.Generator) -> np.ndarray | None:
+    """White sensor noise of standard deviation ``std`` [m/s or rad], one row of ``steps``
+    samples per scenario ``(count, steps)``, drawn from ``rng``; ``None`` for ``std = 0``."""
+    return std * rng.standard_normal((count, steps)) if std > 0 else None
 
 
 def build_scenarios(
@@ -81,7 +88,7 @@ def build_scenarios(
     n = len(names)
     # drawn after the waves, so that adding noise leaves the wave records unchanged
     std = (spec.sensor_noise or 0.0) if noise_std is None else noise_std
-    noise = std * rng.standard_normal((n, steps)) if std > 0 else None
+    noise = noise_record(std, n, steps, rng)
     return Scenarios(
         time=time,
         reference=np.full((n, steps), reference),

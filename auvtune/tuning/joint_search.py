@@ -11,9 +11,12 @@ The problem (:func:`joint_problem`):
   scenarios (the loop's ``combine``), diverged runs penalised as in a single loop; the two
   loop costs are then added (``combine = "sum"``) or the larger taken (``"max"``);
 * constraints: the joint sampled closed loop stable (spectral radius < 1), and each loop's
-  Ms (and Mt) with the other loop closed within the limits
+  Ms (and Mt) with the other loop closed within that loop's limits, as its single run
+  bounds it (roll's Ms also by ``max_ms_roll`` as flown)
   (:func:`auvtune.loop.mimo.loop_at_a_time`); ranked by the same feasibility rules as the
   single-loop GA (:mod:`auvtune.tuning.constraints`).
+* the controllers as the single runs fly them: each loop's sensor noise (the single run's
+  own record on its scenarios), the run's anti-windup and discretised PID.
 
 Genes: the single loops' log genes (:mod:`auvtune.tuning.genes`) side by side, velocity's
 three then roll's, with each loop's own bounds. :func:`tune_joint` first tunes each loop
@@ -59,7 +62,9 @@ __all__ = ["LOOP_COMBINE", "JointSettings", "JointProblem", "JointTuning", "join
 
 LOOP_COMBINE = ("sum", "max")
 _SHARED = ("cost", "combine", "filter_bandwidth", "saturate", "seed", "inner", "constraints",
-           "vehicle", "vehicle_overrides", "ga")
+           "vehicle", "vehicle_overrides", "ga", "antiwindup", "tracking_time", "idealised")
+# the stream of the other output's sensor noise on each loop's scenarios ("joi")
+_NOISE_STREAM = 0x6A6F69
 
 
 def parse_joint_loops(text: str) -> tuple[str, str]:
@@ -134,7 +139,15 @@ class JointSettings:
 
     @property
     def constraints(self) -> Constraints:
+        """The constraints both loops share (whether any apply, Ms, Mt)."""
         return constraints_of(self.velocity.constraints)
+
+    @property
+    def loop_constraints(self) -> tuple[Constraints, Constraints]:
+        """Each loop's constraints as its single run sets them: roll's Ms also bounded by
+        ``max_ms_roll`` as flown (:func:`auvtune.tuning.problem.constraints_of`)."""
+        return tuple(constraints_of(s.constraints, flown_loop=None if s.idealised else s.loop)
+                     for s in (self.velocity, self.roll))
 
 
 @dataclass(frozen=True)
@@ -184,28 +197,24 @@ def combine_loops(loop_costs: np.ndarray, how: str) -> np.ndarray:
     return loop_costs.sum(axis=-1) if how == "sum" else loop_costs.max(axis=-1)
 
 
-def joint_violation(constraints: Constraints, radius: np.ndarray, ms: np.ndarray,
-                    mt: np.ndarray) -> np.ndarray:
-    """Total normalised violation ``(P,)``: each loop's Ms/Mt terms added, or
-    ``UNSTABLE * radius`` when the joint closed loop is not stable
-    (:func:`auvtune.tuning.constraints.violation`'s rules)."""
+def joint_violation(constraints: Constraints | tuple[Constraints, Constraints],
+                    radius: np.ndarray, ms: np.ndarray, mt: np.ndarray) -> np.ndarray:
+    """Total normalised violation ``(P,)``: each loop's Ms/Mt terms (under its own
+    constraints, or the same for both) added, or ``UNSTABLE * radius`` when the joint
+    closed loop is not stable (:func:`auvtune.tuning.constraints.violation`'s rules)."""
     free = np.full(radius.shape, np.inf)
-    per_loop = [violation(constraints, {"spectral_radius": radius, "stable": radius < 1.0,
-                                        "ms": ms[:, i], "mt": mt[:, i],
-                                        "gain_margin_db": free, "phase_margin_deg": free})
+    each = constraints if isinstance(constraints, tuple) else (constraints, constraints)
+    per_loop = [violation(each[i], {"spectral_radius": radius, "stable": radius < 1.0,
+                                    "ms": ms[:, i], "mt": mt[:, i],
+                                    "gain_margin_db": free, "phase_margin_deg": free})
                 for i in range(2)]
     return np.where(radius < 1.0, per_loop[0] + per_loop[1], per_loop[0])
 
 
-def as_the_joint_kernel_steps(settings: RunSettings) -> RunSettings:
-    """A loop's settings as the joint kernel steps them: as flown (the command's range, the
-    latency, the LQR inner loop) unless ``--idealised``, but without sensor noise and with
-    clamping anti-windup, which the joint kernel does not model."""
-    if settings.idealised:
-        return settings
-    return settings.model_copy(update={
-        "scenario": settings.scenario.model_copy(update={"sensor_noise": 0.0}),
-        "controller": settings.controller.model_copy(update={"antiwindup": "clamp"})})
+def noise_stream(seed: int) -> np.random.Generator:
+    """The generator of the other output's sensor noise on each loop's scenarios
+    (:func:`auvtune.sim.mimo_simulate.joint_scenarios`): the run's seed, its own stream."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), _NOISE_STREAM]))
 
 
 def with_latency(model: DiscreteJoint, samples: int) -> DiscreteJoint:
@@ -230,15 +239,15 @@ def with_latency(model: DiscreteJoint, samples: int) -> DiscreteJoint:
 
 def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
     """Build the joint plant, its ZOH model, both loops' scenarios, genes and evaluators."""
-    # each loop's own problem is built as the joint kernel steps the loop
-    singles = tuple(tuning_problem(vehicle, as_the_joint_kernel_steps(s))
-                    for s in (settings.velocity, settings.roll))
+    # each loop's own problem, exactly as its single run (the joint kernel steps it alike)
+    singles = tuple(tuning_problem(vehicle, s) for s in (settings.velocity, settings.roll))
     joint = build_joint_plant(vehicle, settings.velocity.inner_loop)
     model = with_latency(discretise_joint(joint, settings.velocity.scenario.dt),
                          settings.velocity.latency)
     bounds = np.array([s.model.bounds for s in singles], dtype=float)
     grid = joint_on_grid(model)
-    scenarios = joint_scenarios(singles[0].scenarios, singles[1].scenarios)
+    scenarios = joint_scenarios(singles[0].scenarios, singles[1].scenarios,
+                                noise_stream(settings.seed))
     base = settings.velocity
     gene_map = GeneMap(np.vstack([s.gene_map.bounds for s in singles]))
 
@@ -246,7 +255,8 @@ def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
 
     def evaluate(gains: np.ndarray, record: bool = False):
         result = simulate_joint(model, gains, scenarios, filter_bandwidth=pid,
-                                saturate=base.saturate, record=record, bounds=bounds)
+                                saturate=base.saturate, record=record, bounds=bounds,
+                                antiwindup=base.antiwindup, tracking_time=base.tracking_time)
         return result, _loop_costs(settings, scenarios, result)
 
     def metrics(gains: np.ndarray) -> dict[str, np.ndarray]:
@@ -260,8 +270,8 @@ def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
             return np.column_stack([np.zeros(len(gains)),
                                     combine_loops(evaluate(gains)[1], settings.combine)])
         found = metrics(gains)
-        excess = joint_violation(settings.constraints, found["spectral_radius"], found["ms"],
-                                 found["mt"])
+        excess = joint_violation(settings.loop_constraints, found["spectral_radius"],
+                                 found["ms"], found["mt"])
         cost = np.full(excess.size, np.inf)  # infeasible candidates are ranked by violation
         feasible = excess == 0.0
         if feasible.any():

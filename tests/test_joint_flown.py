@@ -1,0 +1,132 @@
+"""Joint tuning as flown: the single runs' sensor noise and anti-windup in the joint kernel,
+the noise-to-command RMS of both loops closed, roll's Ms bound in the joint stage, and the
+joint verdict's noise checks; ``--idealised`` keeps the paper's loop (no noise, clamping).
+
+Independent references: the single-loop kernel and the single-loop noise gain (Smith's
+doubling, :mod:`auvtune.loop.frequency`) with the other loop open; a long simulation of the
+linear joint loop driven by the noise alone for the cross-coupled noise RMS; the vehicle
+file's sensor specifications for the noise's standard deviations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from auvtune.loop.frequency import noise_gain
+from auvtune.loop.mimo import joint_noise_rms
+from auvtune.loop.sampled_pid import run_pid
+from auvtune.runs.joint_run import joint_settings
+from auvtune.sim.mimo_simulate import JointScenarios, simulate_joint
+from auvtune.sim.simulate import simulate_batch
+from auvtune.tuning.joint_search import joint_problem, joint_violation
+
+OPTIONS = {"current": "0.5-3", "current_levels": 2, "current_time": 10.0, "horizon": 20.0,
+           "population": 4, "generations": 1, "seed": 5}
+# a velocity pair that saturates the thrust (the 3 m/s current from astern needs F < 0), and
+# a stable roll pair (the waves saturate no stable roll pair's moment)
+GAINS = np.array([[400.0, 60.0, 40.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 40.0, 300.0, 20.0]])
+
+
+@pytest.fixture(scope="module")
+def flown(vehicle):
+    return joint_problem(vehicle, joint_settings("velocity,roll", OPTIONS))
+
+
+@pytest.fixture(scope="module")
+def idealised(vehicle):
+    return joint_problem(vehicle, joint_settings("velocity,roll",
+                                                 {**OPTIONS, "idealised": True}))
+
+
+def test_each_loops_scenarios_keep_its_single_runs_noise_record(vehicle, flown):
+    scenarios = flown.scenarios
+    sensors = (vehicle.sensors.speed_noise, vehicle.sensors.roll_noise)
+    np.testing.assert_array_equal(scenarios.noise_std, sensors)
+    for i, single in enumerate(flown.singles):
+        own = scenarios.owner == i
+        assert single.scenarios.noise_std == sensors[i] > 0
+        np.testing.assert_array_equal(scenarios.noise[own, i], single.scenarios.noise)
+        # the other sensor's noise on these scenarios: its own std, its own draw
+        other = scenarios.noise[own, 1 - i]
+        assert np.std(other) == pytest.approx(sensors[1 - i], rel=0.05)
+        assert not np.array_equal(other, scenarios.noise[~own, 1 - i][:other.shape[0]])
+
+
+def test_the_noise_is_seeded_and_off_when_idealised(vehicle, flown, idealised):
+    again = joint_problem(vehicle, joint_settings("velocity,roll", OPTIONS))
+    np.testing.assert_array_equal(again.scenarios.noise, flown.scenarios.noise)
+    assert idealised.scenarios.noise is None
+    assert not idealised.scenarios.noise_std.any()
+    assert (idealised.settings.velocity.antiwindup, flown.settings.velocity.antiwindup) == (
+        "clamp", "backcalc")
+
+
+def test_noise_and_back_calculation_reach_the_joint_loop_as_the_single_loop(flown):
+    """With the other loop open each joint loop is the single-loop kernel with the run's own
+    noise record and back-calculation; both change the costs (they are in use)."""
+    settings = flown.settings.velocity
+    result = flown.evaluate(GAINS)[0]
+    for i, single in enumerate(flown.singles):
+        own = flown.scenarios.owner == i
+        options = (flown.settings.velocity, flown.settings.roll)[i].simulation_options()
+        assert options["antiwindup"] == "backcalc"
+        reference = simulate_batch(single.model, GAINS[i:i + 1, 3 * i:3 * i + 3],
+                                   single.scenarios, record=True, **options)
+        at_limit = np.isclose(reference.controls, single.model.bounds[0]) | np.isclose(
+            reference.controls, single.model.bounds[1])
+        assert at_limit.any() or i == 1  # the velocity loop exercises the anti-windup
+        for name in ("itae", "iae", "control_tv"):
+            np.testing.assert_allclose(result.costs[name][i:i + 1, own, i],
+                                       reference.costs[name], rtol=1e-8)
+    quiet = simulate_joint(flown.model, GAINS, JointScenarios(**{
+        **flown.scenarios.__dict__, "noise": None}), filter_bandwidth=run_pid(
+        settings, flown.model.dt), bounds=np.array([s.model.bounds for s in flown.singles]),
+        antiwindup="backcalc", tracking_time=settings.tracking_time)
+    clamped = simulate_joint(flown.model, GAINS, flown.scenarios, filter_bandwidth=run_pid(
+        settings, flown.model.dt), bounds=np.array([s.model.bounds for s in flown.singles]))
+    for other in (quiet, clamped):
+        assert not np.allclose(other.costs["itae"], result.costs["itae"], rtol=1e-6)
+
+
+def test_noise_rms_with_one_loop_open_is_the_single_loops(flown):
+    pid = run_pid(flown.settings.velocity, flown.model.dt)
+    sigma = flown.scenarios.noise_std
+    rms = joint_noise_rms(flown.model, GAINS, pid, sigma)
+    for i, single in enumerate(flown.singles):
+        alone = sigma[i] * noise_gain(single.model, GAINS[i:i + 1, 3 * i:3 * i + 3], pid)
+        assert rms[i, i] == pytest.approx(float(alone[0]), rel=1e-8)
+        assert rms[i, 1 - i] == 0.0  # the open loop's command is zero
+
+
+def test_noise_rms_with_both_loops_closed_matches_a_long_simulation(flown):
+    """Both loops closed, the noise alone drives the linear loop: the commands' sample RMS
+    over 10 records of 20 000 samples (after the first 1 000) is the Lyapunov figure within
+    3 % (the estimate's relative spread is about 1/sqrt(2 x effective samples))."""
+    pid = run_pid(flown.settings.velocity, flown.model.dt)
+    gains = np.array([[60.0, 20.0, 5.0, 20.0, 40.0, 5.0]])
+    sigma = np.array([0.01, 0.002])
+    rms = joint_noise_rms(flown.model, gains, pid, sigma)[0]
+    count, steps = 10, 21000
+    rng = np.random.default_rng(1)
+    time = np.arange(steps) * flown.model.dt
+    scenarios = JointScenarios(
+        time=time, reference=np.zeros((count, 2, steps)),
+        disturbance=np.zeros((count, 2, steps)), owner=np.zeros(count, dtype=int),
+        names=[str(k) for k in range(count)], error_bound=np.array([1e3, 1e3]),
+        noise=sigma[None, :, None] * rng.standard_normal((count, 2, steps)), noise_std=sigma)
+    result = simulate_joint(flown.model, gains, scenarios, filter_bandwidth=pid,
+                            saturate=False, record=True)
+    sample = np.sqrt(np.mean(result.controls[0, :, :, 1000:] ** 2, axis=(0, 2)))
+    np.testing.assert_allclose(sample, rms, rtol=0.03)
+    assert np.all(rms > 0)
+
+
+def test_the_roll_loop_meets_max_ms_roll_in_the_joint_stage(flown, idealised):
+    velocity, roll = flown.settings.loop_constraints
+    assert (velocity.max_ms, roll.max_ms) == (2.0, 1.8)
+    assert [c.max_ms for c in idealised.settings.loop_constraints] == [2.0, 2.0]
+    radius, mt = np.array([0.9]), np.array([[1.2, 1.2]])
+    ms = np.array([[1.5, 1.9]])  # roll above 1.8, below 2
+    assert joint_violation(flown.settings.loop_constraints, radius, ms, mt)[0] > 0
+    assert joint_violation(idealised.settings.loop_constraints, radius, ms, mt)[0] == 0
