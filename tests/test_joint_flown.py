@@ -130,3 +130,56 @@ def test_the_roll_loop_meets_max_ms_roll_in_the_joint_stage(flown, idealised):
     ms = np.array([[1.5, 1.9]])  # roll above 1.8, below 2
     assert joint_violation(flown.settings.loop_constraints, radius, ms, mt)[0] > 0
     assert joint_violation(idealised.settings.loop_constraints, radius, ms, mt)[0] == 0
+
+
+def _verdict(problem):
+    """The joint verdict on two gain sets of ``problem`` (no GA: the report's own tables)."""
+    from auvtune.analysis.verdict import joint_verdict
+    from auvtune.tuning.joint_report import joint_report
+    from auvtune.tuning.joint_search import STAGES, JointTuning
+
+    gains = {"joint": np.array([60.0, 20.0, 5.0, 20.0, 40.0, 5.0]),
+             "sequential": np.array([60.0, 20.0, 5.0, 40.0, 300.0, 20.0])}
+    tuning = JointTuning(problem=problem, gains=gains, logs={s: [] for s in STAGES},
+                         evaluations={s: 0 for s in STAGES}, seconds={s: 0.0 for s in STAGES})
+    report = joint_report(tuning)
+    return report, joint_verdict(tuning, report)
+
+
+def test_the_joint_verdict_judges_the_noise_rms_and_roll_bound_as_the_single_verdict(flown):
+    from auvtune.settings.checks import CheckSettings
+
+    thresholds = CheckSettings()
+    report, verdict = _verdict(flown)
+    table = verdict.table.set_index(["source", "check"])
+    pid = run_pid(flown.settings.velocity, flown.model.dt)
+    for k, source in enumerate(("joint", "sequential")):
+        gains = np.array([[60.0, 20.0, 5.0, 20.0, 40.0, 5.0],
+                          [60.0, 20.0, 5.0, 40.0, 300.0, 20.0]])[k:k + 1]
+        rms = joint_noise_rms(flown.model, gains, pid, flown.scenarios.noise_std)[0]
+        for i, loop in enumerate(("velocity", "roll")):
+            low, high = flown.singles[i].model.bounds
+            row = table.loc[(f"{source} {loop}", "control RMS")]
+            assert (row["group"], row["fail"]) == ("noise", thresholds.noise)
+            assert row["value"] == pytest.approx(rms[i] / ((high - low) / 2), rel=1e-12)
+            assert row["status"] == ("FAIL" if row["value"] > thresholds.noise else "PASS")
+            assert table.loc[(f"{source} {loop}", "saturated"), "warn"] == \
+                thresholds.saturation
+            ms = table.loc[(f"{source} {loop}", "Ms")]
+            assert ms["warn"] == (1.8 if loop == "roll" else thresholds.ms)
+            assert (ms["status"] == "WARN") == (ms["value"] > ms["warn"])
+    # the 3 m/s current from astern needs reverse thrust: a physical limit, left out of the
+    # saturation share (which the thrust's lower end, 0 N, counts)
+    limits = verdict.table[verdict.table["status"] == "LIMIT"]["check"].tolist()
+    assert limits == [name for name in flown.scenarios.names if "3 m/s" in name]
+    # there the command sits at 0 N for most of the 10 s after the step (gains.csv counts
+    # every own scenario)
+    velocity = report.gains[report.gains["loop"] == "velocity"]
+    assert (velocity["saturation_time_s"] > 0.5 * (20.0 - 10.0)).all()
+
+
+def test_the_idealised_joint_verdict_has_no_noise_and_the_shared_ms_bound(idealised):
+    _, verdict = _verdict(idealised)
+    table = verdict.table.set_index(["source", "check"])
+    assert (table.xs("control RMS", level="check")["status"] == "SKIP").all()
+    assert (table.xs("Ms", level="check")["warn"] == 2.0).all()

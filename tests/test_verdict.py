@@ -242,7 +242,9 @@ def test_a_joint_run_judges_each_loop_with_both_closed(tmp_path):
     expected = report.gains.assign(key=report.gains["source"] + " " + report.gains["loop"])
     assert ms.to_dict() == pytest.approx(expected.set_index("key")["ms"].to_dict())
     statuses = table[table["check"] == "Ms"].set_index("source")["status"]
-    assert ((statuses == "WARN") == (ms > T.ms)).all()
+    # roll's bound as flown is max_ms_roll (1.8, the joint stage's constraint too)
+    bound = np.where(ms.index.str.endswith("roll"), 1.8, T.ms)
+    assert ((statuses == "WARN") == (ms > bound)).all()
     assert json.loads((tmp_path / "j" / "run.json").read_text())["verdict"]["overall"] == \
         tuning.verdict.summary["overall"]
 

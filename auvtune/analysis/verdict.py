@@ -237,40 +237,100 @@ def run_verdict(result, vehicle: Vehicle) -> Verdict | None:
     return Verdict(table=table, summary=summary)
 
 
+def _joint_saturation(problem, result, limited: set[str]) -> np.ndarray:
+    """``(P, 2)``: each loop's largest share of a holdable own scenario's horizon with its
+    command at either end of its range, both loops closed (noise and all); NaN without one."""
+    from auvtune.tuning.joint_report import at_limit
+
+    shares = np.full((result.controls.shape[0], 2), np.nan)
+    for i, single in enumerate(problem.singles):
+        own = [s for s, name in enumerate(problem.scenarios.names)
+               if problem.scenarios.owner[s] == i and name not in limited]
+        if own:
+            saturated = at_limit(result.controls[:, own, i], single.model.bounds)
+            shares[:, i] = saturated.mean(axis=-1).max(axis=-1)
+    return shares
+
+
 def joint_verdict(tuning, report) -> Verdict | None:
     """The verdict on a joint velocity-roll run (:mod:`auvtune.runs.joint_run`): for each loop
     of each gain set, with both loops closed, the MIMO sampled loop's stability, the loop's
-    Ms and Mt with the other loop closed, and its time in saturation; ``None`` under
+    Ms and Mt with the other loop closed (roll's Ms against ``max_ms_roll`` too as flown),
+    the command's RMS from both sensors' noise against the actuator's half range and the
+    time in saturation on the scenarios the actuator can hold (the kernel's noise included);
+    the physical limits of each loop's scenarios as for its single run. ``None`` under
     ``--checks none`` (the velocity settings' level).
 
-    The single-loop checks (margins, delay, noise, robustness, nonlinear replay) belong to
+    The other single-loop checks (margins, delay, robustness, nonlinear replay) belong to
     the single runs (``auvtune velocity``, ``auvtune roll``), whose settings the sequential
     stage repeats.
     """
-    settings = tuning.problem.settings.velocity
+    from types import SimpleNamespace
+
+    from auvtune.loop.mimo import joint_noise_rms
+    from auvtune.model.run_vehicle import load_vehicle_for
+
+    problem = tuning.problem
+    settings = problem.settings.velocity
     if settings.checks == "none":
         return None
     started = clock.perf_counter()
-    thresholds, horizon = settings.verdict, settings.scenario.horizon
-    rows: list[c.Check] = []
+    thresholds = settings.verdict
+    vehicle = load_vehicle_for(settings)
+    limits = []
+    for single, loop_settings in zip(problem.singles, (settings, problem.settings.roll),
+                                     strict=True):
+        found = physical_limits(SimpleNamespace(loop=single.loop, scenarios=single.scenarios,
+                                                settings=loop_settings),
+                                vehicle, thresholds.physical)
+        limits += [{**item, "scenario": f"{single.loop.name}: {item['scenario']}"}
+                   for item in found]
+    sources = list(tuning.gains)
+    matrix = np.array([tuning.gains[s] for s in sources])
+    sigma = np.asarray(problem.scenarios.noise_std, dtype=float)
+    rms = joint_noise_rms(problem.model, matrix, run_pid(settings, problem.model.dt), sigma)
+    shares = _joint_saturation(problem, problem.evaluate(matrix, record=True)[0],
+                               {item["scenario"] for item in limits})
+    # roll's Ms bound as flown (max_ms_roll, the joint stage's constraint) if the tighter
+    roll_bound = problem.settings.roll.constraints.max_ms_roll
+    ms_bounds = [thresholds.ms, thresholds.ms if settings.idealised or roll_bound is None
+                 else min(thresholds.ms, roll_bound)]
+    rows: list[c.Check] = [c.Check("all", "physical limit", item["scenario"], "LIMIT",
+                                   item["needed"], detail=item["detail"]) for item in limits]
     overall = {}
     for row in report.gains.to_dict("records"):
-        source = f"{row['source']} {row['loop']}"
+        k, i = sources.index(row["source"]), ("velocity", "roll").index(row["loop"])
+        source, loop = f"{row['source']} {row['loop']}", problem.singles[i].loop
         radius = float(row["spectral_radius"])
+        low, high = problem.singles[i].model.bounds
+        bound = (f"; the roll loop's bound as flown {ms_bounds[i]:g} (--max-ms-roll)"
+                 if ms_bounds[i] != thresholds.ms else "")
+        noise = c.noise_check(source, float(rms[k, i]), (high - low) / 2, float(sigma[i]) or
+                              float(sigma.max()), thresholds.noise, loop.units[loop.output],
+                              loop.units[loop.command])
+        if noise.status != "SKIP":
+            noise = c.Check(**{**noise.row(), "detail": (
+                f"{rms[k, i]:.3g} {loop.units[loop.command]} from both sensors' noise "
+                f"({sigma[0]:g} m/s, {sigma[1]:g} rad), both loops closed")})
         found = [
             c.Check(source, "both loops", "stable", "PASS" if radius < 1 else "FAIL", radius,
                    "spectral radius", fail=1.0, sense="below"),
-            c.Check(source, "both loops", "Ms", c.above(row["ms"], thresholds.ms),
-                    float(row["ms"]), warn=thresholds.ms,
-                    detail=f"{row['ms_alone']:.3g} with the other loop open"),
+            c.Check(source, "both loops", "Ms", c.above(row["ms"], ms_bounds[i]),
+                    float(row["ms"]), warn=ms_bounds[i],
+                    detail=f"{row['ms_alone']:.3g} with the other loop open{bound}"),
             c.Check(source, "both loops", "Mt", c.above(row["mt"], thresholds.mt),
                     float(row["mt"]), warn=thresholds.mt),
-            c.saturation_check(source, float(row["saturation_time_s"]) / horizon,
-                               "its own scenarios", thresholds.saturation)]
+            noise,
+            c.saturation_check(source, float(shares[k, i]), "" if math.isnan(shares[k, i])
+                               else "its own scenarios the actuator can hold",
+                               thresholds.saturation)]
         overall[source] = c.overall([check.status for check in found])
         rows += found
     table = pd.DataFrame([row.row() for row in rows], columns=c.CHECK_COLUMNS)
     return Verdict(table=table, summary={
-        "level": settings.checks, "overall": overall, "physical_limits": [],
+        "level": settings.checks, "overall": overall,
+        "physical_limits": [{"scenario": item["scenario"], "detail": item["detail"]}
+                            for item in limits],
         "thresholds": thresholds.model_dump(mode="json"),
+        "latency_samples": latency_samples(settings), "sensor_noise": sigma.tolist(),
         "elapsed_s": clock.perf_counter() - started})

@@ -35,7 +35,7 @@ from auvtune.sim.cost import combine_costs
 from auvtune.tuning.joint_search import JointTuning, combine_loops
 
 __all__ = ["JOINT_GAINS_COLUMNS", "COUPLING_COLUMNS", "RGA_COLUMNS", "JOINT_RESPONSE_COLUMNS",
-           "JOINT_LOG_COLUMNS", "JointReport", "joint_report"]
+           "JOINT_LOG_COLUMNS", "JointReport", "at_limit", "joint_report"]
 
 JOINT_GAINS_COLUMNS = [
     "loop", "source", "kp", "ki", "kd", "cost_name", "cost", "cost_alone", "degradation_pct",
@@ -65,6 +65,14 @@ class JointReport:
     response: pd.DataFrame
     ga_log: pd.DataFrame
     summary: dict
+
+
+def at_limit(controls: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
+    """Where the commands are at either end of their range ``bounds`` (to 1e-9 of its
+    larger end; NaN after divergence is not)."""
+    low, high = bounds
+    tolerance = 1e-9 * max(abs(low), abs(high))
+    return (controls >= high - tolerance) | (controls <= low + tolerance)
 
 
 def _crossover(loop_gain: np.ndarray, omega: np.ndarray) -> float:
@@ -135,7 +143,7 @@ def joint_report(tuning: JointTuning) -> JointReport:
                 "mimo_stable": bool(metrics["spectral_radius"][k] < 1.0),
                 "peak_control": _peak(controls),
                 "saturation_time_s": float(np.max(np.count_nonzero(
-                    np.abs(np.nan_to_num(controls)) >= loop.limit * (1 - 1e-9), axis=-1)) * dt),
+                    at_limit(controls, problem.singles[i].model.bounds), axis=-1)) * dt),
                 "diverged": bool(result.diverged[k].any()),
                 "feasible": bool(fitness[k, 0] == 0.0), "violation": float(fitness[k, 0]),
                 "seed": settings.seed})
