@@ -228,10 +228,10 @@ def test_clamping_jumps_where_back_calculation_does_not():
 
     start, direction = np.array([234.9, 194.4, 31.72]), np.array([0.6, -0.8, 0.3])
 
-    def costs(antiwindup, steps):
+    def costs(antiwindup, steps):  # on the linear drag, where the jump was measured
         settings = run_settings(loop="velocity", controller={"antiwindup": antiwindup},
                                 scenario={"current": 0.1, "horizon": 60.0,
-                                          "current_time": 30.0})
+                                          "current_time": 30.0}, surge_drag="linear")
         line = start[None, :] * (1.0 + np.asarray(steps)[:, None] * direction[None, :])
         return tuning_problem(load_vehicle(), settings).evaluate(line)[1]["itae"][:, 0]
 

@@ -10,7 +10,8 @@ peak when the reference is zero). Causes found in the nonlinear run are named: d
 saturation, thrust clipped at the fin's limits (e.g. a demand for reverse thrust), the fin's
 roll moment capped, large
 angles (beyond :data:`LARGE_ANGLE_DEG`), and the model difference of the loop (quadratic
-drag in surge; for roll and pitch the cause is not isolated further).
+drag in surge unless the linear loop simulates it too; for roll and pitch the cause is not
+isolated further).
 """
 
 from __future__ import annotations
@@ -90,10 +91,12 @@ def _metrics(time, output, control, reference, limit, current_time) -> dict[str,
     }
 
 
-def _disagreement(loop, linear, nonlinear, output_diff, scale, diverged, extra, model, dt):
+def _disagreement(loop, linear, nonlinear, output_diff, scale, diverged, extra, model, dt,
+                  drag_in_linear=False):
     """``"agree"``, or what differs by more than the thresholds and the causes found.
 
-    ``diverged`` is ``(linear, nonlinear)``.
+    ``diverged`` is ``(linear, nonlinear)``; ``drag_in_linear``: the linear loop simulated
+    the quadratic surge drag too (``--surge-drag quadratic``), so it is no cause.
     """
     if all(diverged):
         return "agree: both diverged"
@@ -125,7 +128,7 @@ def _disagreement(loop, linear, nonlinear, output_diff, scale, diverged, extra, 
         causes.append(f"large angles (roll {extra['max_roll_deg']:.3g} deg, pitch "
                       f"{extra['max_pitch_deg']:.3g} deg)")
     linear_part, quadratic = model.linear_damping[0, 0], model.quadratic_damping[0]
-    if loop == "velocity" and quadratic != 0.0:
+    if loop == "velocity" and quadratic != 0.0 and not drag_in_linear:
         speed = model.cruise_speed
         ratio = (linear_part + 2 * quadratic * speed) / (linear_part + quadratic * speed)
         causes.append(f"quadratic surge drag (its slope at cruise is {ratio:.3g} times the "
@@ -271,7 +274,8 @@ def compare_loops(settings, gain_sets: dict[str, PIDGains], *, vehicle=None,
                 "max_roll_deg": extra["max_roll_deg"], "max_pitch_deg": extra["max_pitch_deg"],
                 "nonlinear_diverged": diverged,
                 "disagreement": _disagreement(loop.name, lin, nl, output_diff, scale,
-                                              (linear_diverged, diverged), extra, model, dt),
+                                              (linear_diverged, diverged), extra, model, dt,
+                                              loop.surge_drag is not None),
                 "seed": settings.seed,
             })
             rows.append(row)

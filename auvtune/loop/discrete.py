@@ -10,6 +10,7 @@ import scipy.linalg
 import scipy.signal
 
 from auvtune.loop.plants import LoopPlant
+from auvtune.loop.surge_drag import SurgeDrag
 from auvtune.model.linalg import minimal_realisation
 
 __all__ = ["DiscreteLoop", "discretise"]
@@ -27,6 +28,9 @@ class DiscreteLoop:
     ``P(z) z^-n``, ``n`` poles at z = 0, still upper triangular. Every analysis of the
     sampled loop and the simulator then see the delay without a formula of their own.
     The command saturates in ``[lower, upper]`` (``limit = max(|lower|, |upper|)``).
+    ``surge_drag`` (the loop plant's) adds the quadratic surge drag's correction to the
+    disturbance input in simulation (:mod:`auvtune.loop.surge_drag`); the matrices, and so
+    every analysis of the sampled loop, are the linear model's.
     """
 
     ad: np.ndarray
@@ -39,6 +43,7 @@ class DiscreteLoop:
     lower: float | None = None
     upper: float | None = None
     latency: int = 0
+    surge_drag: SurgeDrag | None = None
 
     @property
     def bounds(self) -> tuple[float, float]:
@@ -85,4 +90,5 @@ def discretise(loop: LoopPlant, dt: float, latency: int = 0) -> DiscreteLoop:
         lower=loop.lower,
         upper=loop.upper,
         latency=int(latency),
+        surge_drag=loop.surge_drag,
     )

@@ -26,6 +26,7 @@ import numpy as np
 
 from auvtune.errors import ConfigError
 from auvtune.loop.pid import PIDGains, pid_transfer_function
+from auvtune.loop.surge_drag import SurgeDrag, surge_drag_of
 from auvtune.model import (
     PolePlacement,
     hull_surge_roll,
@@ -87,6 +88,10 @@ class LoopPlant:
         1 if the load comes from the acceleration's gradient along the hull (pitch), else 0.
     gravity : float
         [m/s^2], for the deep-water wave number.
+    surge_drag : SurgeDrag or None
+        The velocity loop's quadratic surge drag as a correction to the secant ``X_u``
+        (:mod:`auvtune.loop.surge_drag`), that the simulation adds; ``None``: the linear
+        drag alone (the plant's matrices are the same either way).
     """
 
     name: str
@@ -102,6 +107,7 @@ class LoopPlant:
     gravity: float = 9.81
     lower: float | None = None
     upper: float | None = None
+    surge_drag: SurgeDrag | None = None
 
     @property
     def u_min(self) -> float:
@@ -157,14 +163,16 @@ def flown_limits(vehicle: Vehicle, loop: str) -> tuple[float, float]:
 
 
 def build_loop(vehicle: Vehicle, loop: str, placement: PolePlacement | None = None,
-               inner: str | None = None, flown: bool = False) -> LoopPlant:
+               inner: str | None = None, flown: bool = False,
+               quadratic_drag: bool = False) -> LoopPlant:
     """Assemble the plant of one loop from the plant factory.
 
     ``flown`` gives the command the vehicle's own range (:func:`flown_limits`) instead of
     the paper's symmetric ``+-limit``. ``placement`` fixes the caudal fin's inner loop (for
     example the nominal vehicle's when the coefficients are perturbed); by default it is
     computed for ``vehicle`` under the reading ``inner`` (``placement``, ``lqr`` or
-    ``none``; the vehicle file's by default).
+    ``none``; the vehicle file's by default). ``quadratic_drag`` gives the velocity loop
+    the hull's quadratic surge drag in simulation (:attr:`LoopPlant.surge_drag`).
 
     Raises
     ------
@@ -226,6 +234,7 @@ def build_loop(vehicle: Vehicle, loop: str, placement: PolePlacement | None = No
         gravity=vehicle.environment.gravity,
         lower=lower,
         upper=upper,
+        surge_drag=surge_drag_of(vehicle) if quadratic_drag and loop == "velocity" else None,
     )
 
 

@@ -217,6 +217,10 @@ class RunSettings(Section):
         False, "The paper's idealised loop (today's results): symmetric actuator limits, no "
                "latency, no sensor noise unless --sensor-noise, placement inner loop unless "
                "--inner, clamping anti-windup.")
+    surge_drag: Literal["quadratic", "linear"] = option(
+        "quadratic", "Velocity loop's simulated surge drag: quadratic, X(u_r) as the vehicle "
+        "has it (the secant X_u is 5x it at a fifth of the cruise speed: a following current), "
+        "or linear (the paper's; always with --idealised); constraints stay on the linear loop.")
 
     @_model_validator(mode="after")
     def _whole_run(self, info: ValidationInfo) -> RunSettings:
@@ -337,6 +341,11 @@ class RunSettings(Section):
         if self.inner is not None:
             return self.inner
         return "placement" if self.idealised else "lqr"
+
+    @property
+    def quadratic_drag(self) -> bool:
+        """The velocity loop simulates the quadratic surge drag (never when idealised)."""
+        return self.surge_drag == "quadratic" and not self.idealised
 
     @property
     def flown_limits(self) -> bool:

@@ -26,13 +26,13 @@ LANES = 64
 # per-lane quantities of a block, each a LANES-long slice of one buffer, so that the
 # compiler sees constant, disjoint offsets into one array (no aliasing to check)
 (_Y, _INTEGRAL, _FILTER, _U, _IAE, _ISE, _ITAE, _ITSE, _TV, _SQUARES, _DEAD, _DEAD_AT,
- _OUTSIDE, _KP, _KI, _KDN, _R, _D, _NOISE, _FIELDS) = range(20)
+ _OUTSIDE, _KP, _KI, _KDN, _R, _D, _NOISE, _CURRENT, _FIELDS) = range(21)
 
 
 @njit(cache=True)
-def _step_block(ad, first_column, n, bu, bd, c, lower, upper, gains, scenario, law,
-                reference, disturbance, noise, noisy, bound, step_index, band, record, costs,
-                diverged, divergence_step, last_outside, outputs, controls,
+def _step_block(ad, first_column, n, bu, bd, c, lower, upper, drag, gains, scenario, law,
+                reference, disturbance, noise, noisy, current, bound, step_index, band,
+                record, costs, diverged, divergence_step, last_outside, outputs, controls,
                 first_row):  # pragma: no cover - numba
     """Step the LANES rows of one block (one plant) through the horizon; see
     :func:`_simulate_blocks`."""
@@ -42,6 +42,9 @@ def _step_block(ad, first_column, n, bu, bd, c, lower, upper, gains, scenario, l
     saturate = law[_LAW_SATURATE] != 0.0
     backcalc = law[_LAW_BACKCALC] != 0.0
     tracking_gain = law[_LAW_TRACKING_GAIN]
+    # the quadratic surge drag's correction as a current, drag_gain (|u_r| - U) u_r
+    drag_gain, cruise = drag[0], drag[1]
+    dragged = drag_gain != 0.0
     steps = reference.shape[1]
     n_max = ad.shape[0]
     lanes = LANES
@@ -68,13 +71,19 @@ def _step_block(ad, first_column, n, bu, bd, c, lower, upper, gains, scenario, l
             r_k = reference[s, k]
             d_k = disturbance[s, k]
             n_k = noise[s, k] if noisy else 0.0
+            c_k = current[s, k] if dragged else 0.0
             for lane in range(bounds[run], bounds[run + 1]):
                 buf[_R * lanes + lane] = r_k
                 buf[_D * lanes + lane] = d_k
                 buf[_NOISE * lanes + lane] = n_k
+                buf[_CURRENT * lanes + lane] = c_k
         for lane in range(lanes):
             y = buf[_Y * lanes + lane]
             r = buf[_R * lanes + lane]
+            if dragged:  # held over the sample, from the true speed at its start
+                u_r = y - buf[_CURRENT * lanes + lane]
+                buf[_D * lanes + lane] = buf[_D * lanes + lane] + \
+                    drag_gain * (abs(u_r) - cruise) * u_r
             was_dead = buf[_DEAD * lanes + lane] != 0.0
             e = r - y
             gone = was_dead | (not (abs(e) <= bound))  # also catches NaN and inf
@@ -175,14 +184,17 @@ def _simulate_blocks(plants, gains, scenario, law, signals, checks, record,
                      results):  # pragma: no cover - numba
     """Step every (plant, row) through the horizon, LANES rows per block, blocks in parallel.
 
-    ``plants`` is ``(ad, first_column, order, bu, bd, c, lower, upper)`` of the stacked
-    plants; ``gains`` (rows, 3) ``[kp, ki, K_d g]`` per kernel row and ``scenario`` its
-    scenario; ``law`` the controller's coefficient record
+    ``plants`` is ``(ad, first_column, order, bu, bd, c, lower, upper, drag)`` of the
+    stacked plants, ``drag[p] = (g, U)`` the quadratic surge drag's correction as a current
+    ``g (|u_r| - U) u_r`` added to the disturbance (``g = 0``: none;
+    :mod:`auvtune.loop.surge_drag`); ``gains`` (rows, 3) ``[kp, ki, K_d g]`` per kernel
+    row and ``scenario`` its scenario; ``law`` the controller's coefficient record
     (:data:`auvtune.loop.sampled_pid.LAW_FIELDS`: dt, the filter's decay, setpoint weight,
     derivative on the measurement, saturation, back-calculation, its tracking gain 1/Tt);
-    ``signals`` ``(reference, disturbance, noise, noisy)``; ``checks`` ``(bound,
-    step_index, band)``; ``results`` ``(costs, diverged, divergence_step, last_outside,
-    outputs, controls)``, written.
+    ``signals`` ``(reference, disturbance, noise, noisy, current)``, ``current`` the
+    scenarios' current [m/s] that the drag's water speed ``u_r = y - u_c`` needs;
+    ``checks`` ``(bound, step_index, band)``; ``results`` ``(costs, diverged,
+    divergence_step, last_outside, outputs, controls)``, written.
 
     Kernel row ``p * W + q`` is plant p's row q (``W = gains.shape[0]``, a multiple of
     LANES), the candidate-scenario pair the caller put there. A block is LANES consecutive
@@ -216,14 +228,14 @@ def _run_block(block, per_plant, plants, gains, scenario, law, signals, checks, 
     ``LANES`` from ``(block % per_plant) * LANES``. A batch of a single block calls this
     directly, ``_run_block(0, 1, ...)``, in the calling thread: a parallel region would only
     make it wait for idle threads, which on a busy machine can take longer than the block."""
-    ad, first_column, order, bu, bd, c, lower, upper = plants
-    reference, disturbance, noise, noisy = signals
+    ad, first_column, order, bu, bd, c, lower, upper, drag = plants
+    reference, disturbance, noise, noisy, current = signals
     bound, step_index, band = checks
     costs, diverged, divergence_step, last_outside, outputs, controls = results
     plant = block // per_plant
     q = (block % per_plant) * LANES
     _step_block(ad[plant], first_column[plant], order[plant], bu[plant], bd[plant],
-                c[plant], lower[plant], upper[plant], gains[q:q + LANES],
-                scenario[q:q + LANES], law, reference, disturbance, noise, noisy, bound,
-                step_index, band, record, costs, diverged, divergence_step, last_outside,
-                outputs, controls, block * LANES)
+                c[plant], lower[plant], upper[plant], drag[plant], gains[q:q + LANES],
+                scenario[q:q + LANES], law, reference, disturbance, noise, noisy, current,
+                bound, step_index, band, record, costs, diverged, divergence_step,
+                last_outside, outputs, controls, block * LANES)

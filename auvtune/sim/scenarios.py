@@ -74,8 +74,10 @@ def build_scenarios(
                           "--wave-intensity or --omega0")
     if currents and waves:  # every current level meets every wave record
         pairs = [(f"{c_name}, {w_name}", c + w) for c_name, c in currents for w_name, w in waves]
+        flows = [c for _, c in currents for _ in waves]
     else:
         pairs = currents or waves or [("step", np.zeros(steps))]
+        flows = [c for _, c in currents]
     names = [name for name, _ in pairs]
     disturbances = [signal for _, signal in pairs]
     n = len(names)
@@ -91,4 +93,5 @@ def build_scenarios(
         noise=noise,
         step_index=int(np.searchsorted(time, spec.current_time)) if spec.currents else -1,
         noise_std=float(std) if std > 0 else 0.0,
+        current=np.vstack(flows) if flows else None,
     )

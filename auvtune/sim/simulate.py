@@ -27,7 +27,8 @@ from auvtune.loop.sampled_pid import as_sampled_pid
 from auvtune.sim.kernel import LANES, _run_block, _simulate_blocks
 from auvtune.sim.metrics import RECOVERY_BAND
 
-__all__ = ["Scenarios", "BatchResult", "set_threads", "simulate_batch", "threads_per_worker"]
+__all__ = ["Scenarios", "BatchResult", "held_command_response", "set_threads",
+           "simulate_batch", "threads_per_worker"]
 
 _COST_ORDER = ("iae", "ise", "itae", "itse", "control_tv", "control_rms")
 
@@ -55,6 +56,10 @@ class Scenarios:
         -1 when the scenarios have no step.
     noise_std : float
         The std [m/s or rad] that ``noise`` was drawn with (0 without noise).
+    current : (S, T) ndarray or None
+        The ocean current [m/s] alone (the velocity loop's disturbance may add waves as an
+        equivalent current), for the quadratic surge drag's water speed ``u - u_c``; ``None``:
+        no current.
     """
 
     time: np.ndarray
@@ -65,6 +70,7 @@ class Scenarios:
     noise: np.ndarray | None = None
     step_index: int = -1
     noise_std: float = 0.0
+    current: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -122,7 +128,8 @@ def threads_per_worker(workers: int) -> int:
 
 
 def _stack(models: Sequence[DiscreteLoop]) -> tuple[np.ndarray, ...]:
-    """The plants' matrices zero-padded to the largest order, one leading index per plant."""
+    """The plants' matrices zero-padded to the largest order, one leading index per plant,
+    and each plant's surge-drag coefficients ``(g, U)`` (zeros: none)."""
     if len({m.dt for m in models}) != 1:
         raise ModelError("simulate_batch: all plants need the same sample time dt")
     count, n_max = len(models), max(m.ad.shape[0] for m in models)
@@ -136,7 +143,9 @@ def _stack(models: Sequence[DiscreteLoop]) -> tuple[np.ndarray, ...]:
         first[p, :n] = m.first_column
     order = np.array([m.ad.shape[0] for m in models], dtype=np.int64)
     lower, upper = np.array([m.bounds for m in models], dtype=float).T.copy()
-    return ad, first, order, vectors[0], vectors[1], vectors[2], lower, upper
+    drag = np.array([m.surge_drag.kernel_coefficients() if m.surge_drag is not None
+                     else (0.0, 0.0) for m in models], dtype=float)
+    return ad, first, order, vectors[0], vectors[1], vectors[2], lower, upper, drag
 
 
 def simulate_batch(
@@ -216,13 +225,16 @@ def simulate_batch(
     noisy = scenarios.noise is not None
     noise = np.ascontiguousarray(scenarios.noise) if noisy else np.zeros((1, 1))
     last_outside = np.full(rows, -1, dtype=np.int64)
+    plants = _stack(models)
+    current = (np.ascontiguousarray(scenarios.current) if scenarios.current is not None
+               else np.zeros(scenarios.reference.shape if plants[-1].any() else (1, 1)))
     kernel = _simulate_blocks if rows > LANES else partial(_run_block, 0, 1)  # one block
     pid = as_sampled_pid(filter_bandwidth, dt, discretisation)
     law = pid.law(setpoint_weight=float(setpoint_weight), derivative=derivative,
                   saturate=saturate, antiwindup=antiwindup, tracking_time=tracking_time)
-    kernel(_stack(models), pid.kernel_gains(gains[candidate]), scenario, law,
+    kernel(plants, pid.kernel_gains(gains[candidate]), scenario, law,
            (np.ascontiguousarray(scenarios.reference),
-            np.ascontiguousarray(scenarios.disturbance), noise, noisy),
+            np.ascontiguousarray(scenarios.disturbance), noise, noisy, current),
            (float(scenarios.error_bound), int(scenarios.step_index), RECOVERY_BAND), record,
            (costs, diverged, divergence_step, last_outside, outputs, controls))
     costs[:, 5] = np.sqrt(costs[:, 5] / steps)
@@ -242,3 +254,26 @@ def simulate_batch(
         outputs=arrange(outputs) if record else None,
         controls=arrange(controls) if record else None,
     )
+
+
+def held_command_response(model: DiscreteLoop, command: float,
+                          scenarios: Scenarios) -> np.ndarray:
+    """Outputs ``(S, T)`` of the plant under a constant ``command`` (no controller), every
+    scenario at once, with the plant's surge drag as the evaluator steps it.
+
+    The loop from rest, ``x+ = Ad x + bu u + bd (d + dX / -X_u)``, ``y = c x``, the
+    correction ``dX`` of :mod:`auvtune.loop.surge_drag` (none without ``model.surge_drag``)
+    from the output and the scenario's current at each sample's start, as the kernel.
+    """
+    disturbance = scenarios.disturbance
+    current = (scenarios.current if scenarios.current is not None
+               else np.zeros_like(disturbance))
+    state = np.zeros((disturbance.shape[0], model.ad.shape[0]))
+    outputs = np.empty(disturbance.shape)
+    for k in range(disturbance.shape[1]):
+        outputs[:, k] = y = state @ model.c
+        d = disturbance[:, k]
+        if model.surge_drag is not None:
+            d = d + model.surge_drag.force(y - current[:, k]) / -model.surge_drag.X_u
+        state = state @ model.ad.T + command * model.bu + d[:, None] * model.bd
+    return outputs

@@ -199,13 +199,14 @@ def joint_violation(constraints: Constraints, radius: np.ndarray, ms: np.ndarray
 
 def as_the_joint_kernel_steps(settings: RunSettings) -> RunSettings:
     """A loop's settings as the joint kernel steps them: as flown (the command's range, the
-    latency, the LQR inner loop) unless ``--idealised``, but without sensor noise and with
-    clamping anti-windup, which the joint kernel does not model."""
+    latency, the LQR inner loop) unless ``--idealised``, but without sensor noise, with
+    clamping anti-windup and the linear surge drag, which the joint kernel does not model."""
     if settings.idealised:
         return settings
     return settings.model_copy(update={
         "scenario": settings.scenario.model_copy(update={"sensor_noise": 0.0}),
-        "controller": settings.controller.model_copy(update={"antiwindup": "clamp"})})
+        "controller": settings.controller.model_copy(update={"antiwindup": "clamp"}),
+        "surge_drag": "linear"})
 
 
 def with_latency(model: DiscreteJoint, samples: int) -> DiscreteJoint:

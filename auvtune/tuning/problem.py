@@ -246,9 +246,9 @@ class TuningProblem:
 
 def run_loop(vehicle: Vehicle, settings: RunSettings, placement=None) -> LoopPlant:
     """The run's loop plant: its inner loop (``placement``, else the settings'), and the
-    command's range as flown unless ``--idealised``."""
+    command's range and the surge drag as flown unless ``--idealised``."""
     return build_loop(vehicle, settings.loop, placement, inner=settings.inner_loop,
-                      flown=settings.flown_limits)
+                      flown=settings.flown_limits, quadratic_drag=settings.quadratic_drag)
 
 
 def run_model(loop: LoopPlant, settings: RunSettings) -> DiscreteLoop:

@@ -99,9 +99,11 @@ def robust_plants(nominal: Vehicle, loop: str, inner: str | None, robust: Robust
     factors = draw_factors(robust.samples, robust.spread, seed)
     placement = inner_feedback(nominal, inner) if loop in _CAUDAL_LOOPS else None
     vehicles = [perturbed_vehicle(nominal, row) for row in factors]
-    # the nominal loop's actuator range (as flown, or the paper's) and latency on every one
-    flown = nominal_model.lower is not None
-    models = [nominal_model] + [discretise(build_loop(v, loop, placement, flown=flown),
+    # the nominal loop's actuator range (as flown, or the paper's), latency and surge drag
+    # (each vehicle's own coefficients) on every one
+    flown, quadratic = nominal_model.lower is not None, nominal_model.surge_drag is not None
+    models = [nominal_model] + [discretise(build_loop(v, loop, placement, flown=flown,
+                                                      quadratic_drag=quadratic),
                                            nominal_model.dt, nominal_model.latency)
                                 for v in vehicles]
     return RobustPlants(seed=seed, factors=factors, vehicles=vehicles, models=models,

@@ -23,7 +23,7 @@ from auvtune.model.vehicle import Vehicle
 from auvtune.settings import RunSettings
 from auvtune.sim.cost import COSTS, combine_costs
 from auvtune.sim.metrics import recovery_time, step_metrics, worst_metrics
-from auvtune.sim.simulate import Scenarios
+from auvtune.sim.simulate import Scenarios, held_command_response
 from auvtune.tuning.ga import GAResult, GASettings, run_ga
 from auvtune.tuning.genes import GeneMap
 from auvtune.tuning.pareto import FrontOutcome, tune_front
@@ -286,6 +286,9 @@ def _open_loop(loop: LoopPlant, model: DiscreteLoop, scenarios: Scenarios):
     """Command held at the value that gives the reference in steady state (clipped)."""
     dc = float(ct.dcgain(loop.plant[0, 0]))
     command = float(np.clip(scenarios.reference[0, 0] / dc, -loop.limit, loop.limit))
+    if model.surge_drag is not None:  # the drag as the evaluator steps it
+        return (held_command_response(model, command, scenarios),
+                np.full(scenarios.reference.shape, command))
     # every scenario at once: one block of the block-diagonal system per scenario
     blocks = np.eye(len(scenarios.disturbance))
     system = (np.kron(blocks, model.ad), np.kron(blocks, np.column_stack([model.bu, model.bd])),
