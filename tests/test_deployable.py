@@ -166,14 +166,13 @@ def test_nonlinear_tuning_beats_linear_tuning_on_the_nonlinear_model(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="at 2.05 m/s from astern the linear surge drag (the "
-                   "secant at cruise) is 5 times the quadratic drag at 0.52 m/s of water "
-                   "speed: the linear loop settles after the overshoot where the fin cannot "
-                   "brake, the nonlinear one coasts, and the noise on a 1 N thrust is clipped "
-                   "at 0 N (docs/model.md)")
 def test_default_velocity_gains_within_twice_their_linear_itae_where_holdable(tmp_path):
     """The acceptance: at every current level the fin can hold, the GA's nonlinear ITAE
-    within 2 times its linear ITAE (measured: 0.98, 1.12 and 11.6 at 0.1, 1.07, 2.05 m/s)."""
+    within 2 times its linear ITAE. Measured at 0.1, 1.07, 2.05 m/s: 1.00, 1.00, 1.00 with
+    the quadratic surge drag in the evaluator (the default); 0.98, 1.12, 12.0 with the linear
+    secant (4.3 at 2.05 m/s without noise), five times the quadratic drag at the 0.52 m/s of
+    water speed a 2.05 m/s current from astern leaves (docs/model.md, "Surge drag as
+    flown")."""
     folder, ga = _validated(tmp_path, ["velocity", "--current", "0.1-4"])
     holdable = _holdable(folder)
     ratio = ga.loc[holdable, "nonlinear_itae"] / ga.loc[holdable, "linear_itae"]

@@ -216,7 +216,7 @@ class RunSettings(Section):
     idealised: bool = option(
         False, "The paper's idealised loop (today's results): symmetric actuator limits, no "
                "latency, no sensor noise unless --sensor-noise, placement inner loop unless "
-               "--inner, clamping anti-windup.")
+               "--inner, clamping anti-windup, linear surge drag.")
     surge_drag: Literal["quadratic", "linear"] = option(
         "quadratic", "Velocity loop's simulated surge drag: quadratic, X(u_r) as the vehicle "
         "has it (the secant X_u is 5x it at a fifth of the cruise speed: a following current), "
