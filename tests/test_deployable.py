@@ -154,15 +154,21 @@ def test_default_attitude_gains_agree_with_the_nonlinear_model(tmp_path, args):
 @pytest.mark.slow
 def test_nonlinear_tuning_beats_linear_tuning_on_the_nonlinear_model(tmp_path):
     """``--plant nonlinear``: over the current levels the fin can hold, the GA's mean
-    nonlinear ITAE is lower than that of the gains tuned on the linear loop (measured
-    189 against 299)."""
+    nonlinear ITAE is lower than that of the gains tuned on the linear loop with the
+    paper's linear surge drag (``--surge-drag linear``; measured 196.3 against 311.6). The
+    default linear loop simulates the vehicle's quadratic drag and agrees with the
+    nonlinear model within 0.1 % in surge, so its gains do as well as those tuned on the
+    nonlinear model, within the GA's spread (measured 195.7 against 196.3; 5 % allowed)."""
     linear_run, linear = _validated(tmp_path, ["velocity", "--current", "0.1-4"])
+    _, secant = _validated(tmp_path / "secant", ["velocity", "--current", "0.1-4",
+                                                 "--surge-drag", "linear"])
     _, nonlinear = _validated(tmp_path / "nl", ["velocity", "--current", "0.1-4",
                                                "--plant", "nonlinear"])
     holdable = _holdable(linear_run)
     assert len(holdable) == 3  # 3.02 and 4 m/s from astern need reverse thrust
-    assert (nonlinear.loc[holdable, "nonlinear_itae"].mean()
-            < linear.loc[holdable, "nonlinear_itae"].mean())
+    tuned_nonlinear = nonlinear.loc[holdable, "nonlinear_itae"].mean()
+    assert tuned_nonlinear < secant.loc[holdable, "nonlinear_itae"].mean()
+    assert linear.loc[holdable, "nonlinear_itae"].mean() <= 1.05 * tuned_nonlinear
 
 
 @pytest.mark.slow
