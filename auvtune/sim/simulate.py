@@ -226,8 +226,9 @@ def simulate_batch(
     noise = np.ascontiguousarray(scenarios.noise) if noisy else np.zeros((1, 1))
     last_outside = np.full(rows, -1, dtype=np.int64)
     plants = _stack(models)
+    dragged = bool(plants[-1][:, 0].any())  # a plant with the quadratic surge drag
     current = (np.ascontiguousarray(scenarios.current) if scenarios.current is not None
-               else np.zeros(scenarios.reference.shape if plants[-1].any() else (1, 1)))
+               else np.zeros(scenarios.reference.shape if dragged else (1, 1)))
     kernel = _simulate_blocks if rows > LANES else partial(_run_block, 0, 1)  # one block
     pid = as_sampled_pid(filter_bandwidth, dt, discretisation)
     law = pid.law(setpoint_weight=float(setpoint_weight), derivative=derivative,
