@@ -112,3 +112,23 @@ def test_the_scenarios_carry_the_current_without_the_waves(vehicle):
     np.testing.assert_array_equal(scenarios.current,
                                   np.broadcast_to(step, scenarios.current.shape))
     assert not np.array_equal(scenarios.disturbance, scenarios.current)
+
+
+def test_robust_tunings_perturbed_vehicles_have_their_own_surge_drag(vehicle):
+    """Robust tuning's perturbed plants simulate the drag as the nominal one does, each
+    with its own secant X_u (perturbed) and the file's X_u|u|; none under --idealised."""
+    from auvtune.settings import RobustTuningSettings
+    from auvtune.tuning.problem import run_loop, run_model
+    from auvtune.tuning.robust import robust_plants
+
+    for idealised in (False, True):
+        settings = RunSettings(loop="velocity", idealised=idealised)
+        nominal = run_model(run_loop(vehicle, settings), settings)
+        plants = robust_plants(vehicle, "velocity", settings.inner_loop,
+                               RobustTuningSettings(samples=3), 0, nominal)
+        drags = [model.surge_drag for model in plants.models]
+        if idealised:
+            assert drags == [None] * 4
+            continue
+        assert [d.X_u for d in drags[1:]] == [v.hull.X_u for v in plants.vehicles]
+        assert {d.X_u_abs_u for d in drags} == {vehicle.hull.X_u_abs_u}
