@@ -156,26 +156,31 @@ def test_default_attitude_gains_agree_with_the_nonlinear_model(tmp_path, args):
 @pytest.mark.slow
 def test_nonlinear_tuning_beats_linear_tuning_on_the_nonlinear_model(tmp_path):
     """``--plant nonlinear``: over the current levels the fin can hold, the GA's mean
-    nonlinear ITAE is lower than that of the gains tuned on the linear loop (measured
-    189 against 299)."""
+    nonlinear ITAE is lower than that of the gains tuned on the linear loop with the
+    paper's linear surge drag (``--surge-drag linear``; measured 196.3 against 311.6). The
+    default linear loop simulates the vehicle's quadratic drag and agrees with the
+    nonlinear model within 0.1 % in surge, so its gains do as well as those tuned on the
+    nonlinear model, within the GA's spread (measured 195.7 against 196.3; 5 % allowed)."""
     linear_run, linear = _validated(tmp_path, ["velocity", "--current", "0.1-4"])
+    _, secant = _validated(tmp_path / "secant", ["velocity", "--current", "0.1-4",
+                                                 "--surge-drag", "linear"])
     _, nonlinear = _validated(tmp_path / "nl", ["velocity", "--current", "0.1-4",
                                                "--plant", "nonlinear"])
     holdable = _holdable(linear_run)
     assert len(holdable) == 3  # 3.02 and 4 m/s from astern need reverse thrust
-    assert (nonlinear.loc[holdable, "nonlinear_itae"].mean()
-            < linear.loc[holdable, "nonlinear_itae"].mean())
+    tuned_nonlinear = nonlinear.loc[holdable, "nonlinear_itae"].mean()
+    assert tuned_nonlinear < secant.loc[holdable, "nonlinear_itae"].mean()
+    assert linear.loc[holdable, "nonlinear_itae"].mean() <= 1.05 * tuned_nonlinear
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="at 2.05 m/s from astern the linear surge drag (the "
-                   "secant at cruise) is 5 times the quadratic drag at 0.52 m/s of water "
-                   "speed: the linear loop settles after the overshoot where the fin cannot "
-                   "brake, the nonlinear one coasts, and the noise on a 1 N thrust is clipped "
-                   "at 0 N (docs/model.md)")
 def test_default_velocity_gains_within_twice_their_linear_itae_where_holdable(tmp_path):
     """The acceptance: at every current level the fin can hold, the GA's nonlinear ITAE
-    within 2 times its linear ITAE (measured: 0.98, 1.12 and 11.6 at 0.1, 1.07, 2.05 m/s)."""
+    within 2 times its linear ITAE. Measured at 0.1, 1.07, 2.05 m/s: 1.00, 1.00, 1.00 with
+    the quadratic surge drag in the evaluator (the default); 0.98, 1.12, 12.0 with the linear
+    secant (4.3 at 2.05 m/s without noise), five times the quadratic drag at the 0.52 m/s of
+    water speed a 2.05 m/s current from astern leaves (docs/model.md, "Surge drag as
+    flown")."""
     folder, ga = _validated(tmp_path, ["velocity", "--current", "0.1-4"])
     holdable = _holdable(folder)
     ratio = ga.loc[holdable, "nonlinear_itae"] / ga.loc[holdable, "linear_itae"]
