@@ -26,7 +26,14 @@ def main() -> None:
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         sys.exit(130)
-    cli_main()
+    try:
+        cli_main()
+    finally:
+        # At exit the interpreter collects again while it tears the modules down, each pass
+        # scanning every object (about 0.9 s of CPU after a default run, more than drawing a
+        # figure) to free memory the operating system reclaims anyway: frozen objects are
+        # skipped. Finalizers still run (reference counting, atexit).
+        gc.freeze()
 
 
 if __name__ == "__main__":
