@@ -34,6 +34,25 @@ def test_plots_keep_the_users_backend_and_figures(tmp_path):
 # --------------------------------------------------------------------------- readable figures
 
 
+def _saved_figures(draw, *args, **kwargs) -> list:
+    """The figures that ``draw(*args, **kwargs)`` saves."""
+    import matplotlib.figure
+
+    drawn = []
+    original = matplotlib.figure.Figure.savefig
+
+    def keep(fig, *a, **k):
+        drawn.append(fig)
+        return original(fig, *a, **k)
+
+    matplotlib.figure.Figure.savefig = keep
+    try:
+        draw(*args, **kwargs)
+    finally:
+        matplotlib.figure.Figure.savefig = original
+    return drawn
+
+
 def test_each_source_has_one_colour_in_every_figure():
     from auvtune.plots.style import colour
 
@@ -95,24 +114,12 @@ def test_discretisation_figure_draws_each_rule_against_the_continuous_term(tmp_p
     step-invariant gain is N dt / (1 - exp(-N dt)) = 1.582 (3.98 dB) at low frequency."""
     import math
 
-    import matplotlib.figure
     import pytest
 
     from auvtune.loop.sampled_pid import DISCRETISATIONS
     from auvtune.plots import discretisation_png
 
-    drawn = []
-    original = matplotlib.figure.Figure.savefig
-
-    def keep(fig, *args, **kwargs):
-        drawn.append(fig)
-        return original(fig, *args, **kwargs)
-
-    matplotlib.figure.Figure.savefig = keep
-    try:
-        discretisation_png(tmp_path / "d.png", 0.05, 20.0)
-    finally:
-        matplotlib.figure.Figure.savefig = original
+    drawn = _saved_figures(discretisation_png, tmp_path / "d.png", 0.05, 20.0)
     assert (tmp_path / "d.png").stat().st_size > 10_000
     gain, phase = drawn[0].axes
     labels = [line.get_label() for line in gain.get_lines()
@@ -120,3 +127,36 @@ def test_discretisation_figure_draws_each_rule_against_the_continuous_term(tmp_p
     assert labels == list(DISCRETISATIONS)
     step = next(line for line in gain.get_lines() if line.get_label() == "step-invariant")
     assert step.get_ydata()[0] == pytest.approx(20 * math.log10(1 / (1 - math.exp(-1))), abs=1e-4)
+
+
+def test_log_axes_are_labelled_in_plain_numbers():
+    """No figure parses mathtext, so matplotlib's default log labels would print as
+    ``$\\mathdefault{10^{-2}}$``: decades are labelled 0.01, 0.1, 1, 10."""
+    from auvtune.plots.style import decades, figure
+
+    fig, ax = figure(1, 1, (4, 3))
+    ax.semilogx([0.01, 10.0], [0.0, 1.0])
+    decades(ax.xaxis)
+    fig.canvas.draw()
+    shown = [t.get_text() for t in ax.get_xticklabels() if t.get_text()]
+    assert {"0.01", "0.1", "1", "10"} <= set(shown)
+    assert not any("$" in text for text in shown)
+
+
+def test_time_is_labelled_once_per_column_when_every_panel_spans_the_same_time(tmp_path):
+    time = np.arange(0.0, 40.0, 0.05)
+    frames = []
+    for current in (0.5, 1.0):
+        for source in ("ga", "baseline"):
+            frames.append(pd.DataFrame({
+                "time_s": time, "scenario": f"current {current}", "source": source,
+                "reference": 1.0, "output": 1 - np.exp(-time) + current * (time >= 20),
+                "control": np.exp(-time), "disturbance": current * (time >= 20)}))
+    drawn = _saved_figures(response_png, pd.concat(frames), tmp_path / "r.png", "t", "u [m/s]",
+                           command_label="F [N]", limits=(-2.0, 2.0))
+    axes = np.array(drawn[0].axes).reshape(4, 3)  # 2 scenarios x (output, command), 3 columns
+    for column in axes.T:
+        visible = [ax for ax in column if ax.get_visible()]
+        labelled = [ax for ax in visible if any(t.get_text() for t in ax.get_xticklabels())]
+        assert labelled == [visible[-1]]
+        assert [ax.get_xlabel() for ax in visible] == [""] * (len(visible) - 1) + ["time [s]"]

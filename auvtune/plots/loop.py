@@ -11,7 +11,7 @@ from auvtune.loop.discrete import DiscreteLoop
 from auvtune.loop.frequency import frequency_grid, loop_frequency_response
 from auvtune.loop.pid import PIDGains
 from auvtune.loop.sampled import SampledMargins
-from auvtune.plots.style import colour, draw_order, figure, plain_text, save
+from auvtune.plots.style import colour, decades, draw_order, figure, plain_text, save
 
 __all__ = ["loop_png"]
 
@@ -98,11 +98,9 @@ def loop_png(model: DiscreteLoop, gain_sets: dict[str, PIDGains],
     phase.set_xlabel(f"frequency [rad/s] (up to the Nyquist frequency pi/dt = "
                      f"{np.pi / model.dt:.3g} rad/s)")
     phase.set_ylim(-360, 0)
-    from matplotlib.ticker import LogLocator, NullLocator
-
-    for ax in (magnitude, phase):  # decades only: minor log ticks cost more than the plot
-        ax.xaxis.set_major_locator(LogLocator(10, numticks=8))
-        ax.xaxis.set_minor_locator(NullLocator())
+    for ax in (magnitude, phase):
+        decades(ax.xaxis)
+    magnitude.tick_params(labelbottom=False)  # the phase plot below has the same frequencies
     for ax in (nyquist, magnitude, phase):
         ax.grid(True, alpha=0.3)
         ax.tick_params(labelsize=7)

@@ -8,7 +8,7 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
-from auvtune.plots.style import figure, plain_text, save
+from auvtune.plots.style import decades, figure, plain_text, save
 
 __all__ = ["bode_png", "discretisation_png", "readings_png"]
 
@@ -47,6 +47,7 @@ def bode_png(
         if col == 0:
             axes[1, col].set_ylabel("phase [deg]", fontsize=8)
         for ax in axes[:, col]:
+            decades(ax.xaxis)
             ax.grid(True, which="both", alpha=0.3)
             ax.tick_params(labelsize=7)
     fig.suptitle(title)

@@ -98,6 +98,21 @@ def _panel(ax, time, traces: dict, *, reference=None, limits=None, bins=None) ->
     return clipped
 
 
+def _time_labels(axes) -> None:
+    """Time tick labels and the "time [s]" label once per column, under its last panel, when
+    every panel of the column spans the same time (the grid lines then align); otherwise
+    under each scenario's last panel. Tick labels are most of a figure's text to draw."""
+    for column in axes.T:
+        shown = [ax for ax in column if ax.get_visible()]
+        if not shown:
+            continue
+        spans = {ax.get_xlim() for ax in shown}
+        for ax in shown[:-1]:
+            if len(spans) == 1 or ax.get_xlim() == shown[shown.index(ax) + 1].get_xlim():
+                ax.tick_params(labelbottom=False)
+        shown[-1].set_xlabel("time [s]", fontsize=8)
+
+
 @plain_text
 def response_png(response: pd.DataFrame, path: Path, title: str, output_label: str, *,
                  command_label: str | None = None,
@@ -173,8 +188,7 @@ def response_png(response: pd.DataFrame, path: Path, title: str, output_label: s
             else:
                 top[col].set_title(f"{zoom_s:g} s after the step at {steps[col - 1]:g} s",
                                    fontsize=8, y=1.0)
-    for col in range(1 + zooms):
-        axes[-1, col].set_xlabel("time [s]", fontsize=8)
+    _time_labels(axes)
     from matplotlib.lines import Line2D
 
     labels = draw_order(source_names)

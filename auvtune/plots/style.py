@@ -6,10 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["DPI", "REFERENCE", "colour", "draw_order", "envelope", "figure", "groups",
-           "pixel_columns", "plain_text", "save"]
+__all__ = ["DPI", "REFERENCE", "colour", "decades", "draw_order", "envelope", "figure",
+           "groups", "pixel_columns", "plain_text", "save"]
 
 DPI = 110
+# zlib's level for the PNG files: 3 writes a large figure in about half the CPU time of the
+# default 6, for files about 6 % larger (the same pixels)
+PNG_COMPRESSION = 3
 
 # One colour per source in every figure (responses, validation, robustness, loops, Pareto):
 # the tuned gains in strong colours, the comparisons muted, the reference black.
@@ -48,6 +51,17 @@ def figure(rows: int, cols: int, figsize: tuple[float, float], **subplots):
 
     fig = Figure(figsize=figsize)
     return fig, fig.subplots(rows, cols, **subplots)
+
+
+def decades(axis) -> None:
+    """A logarithmic ``axis`` ticked at the decades only, labelled in plain numbers (0.01,
+    0.1, 1): matplotlib's default labels are mathtext, which no figure parses, and its minor
+    ticks cost more to draw than the plot."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
+
+    axis.set_major_locator(LogLocator(10, numticks=8))
+    axis.set_minor_locator(NullLocator())
+    axis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
 
 
 def plain_text(draw):
@@ -100,7 +114,7 @@ def save(fig, path) -> None:
     for text in fig.findobj(Text):
         text.set_parse_math(False)
         text.set_text(plain(text.get_text(), lines=True))
-    fig.savefig(path, dpi=DPI)
+    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESSION})
 
 
 def envelope(time: np.ndarray, values: np.ndarray, bins: int) -> tuple[np.ndarray, np.ndarray]:
