@@ -10,9 +10,10 @@ site-packages are, and with ``PYTHONDONTWRITEBYTECODE`` set a source tree would 
 compile every module again at every run.
 
 The floor imports every required dependency of ``pyproject.toml`` (numpy, scipy,
-python-control, deap, typer, rich, pandas, matplotlib, pydantic, numba: the default run
-uses each of them), each at its top level, and matplotlib as ``matplotlib.pyplot``
-because the default run draws plots (python-control imports pyplot itself anyway). It
+python-control, deap, typer, rich, pandas, matplotlib, pydantic, numba, pyyaml: the default
+run uses each of them; numba imports yaml), each at its top level, and matplotlib as
+``matplotlib.pyplot`` because the default run draws plots (python-control imports pyplot
+itself anyway). It
 imports nothing more: submodules that some of these packages load only on first use
 (``deap.tools``, ``rich.console``, ``pydantic``'s model machinery, typer's option
 adapters) and numba's start-up at the first call of a compiled function count against
@@ -48,12 +49,15 @@ sys.path.insert(0, str(ROOT))
 
 from auvtune.__main__ import FULL_COLLECTION_EVERY  # noqa: E402
 
+# distributions whose module has another name (numba imports yaml for its configuration)
+_IMPORT_NAMES = {"pyyaml": "yaml"}
+
 
 def floor_modules() -> list[str]:
     """The modules the floor imports: each required dependency's top-level package."""
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     names = [re.split(r"[\s<>=!~\[;]", spec, maxsplit=1)[0] for spec in project["dependencies"]]
-    modules = [name.lower().replace("-", "_") for name in names]
+    modules = [_IMPORT_NAMES.get(name.lower(), name.lower().replace("-", "_")) for name in names]
     return [f"{m}.pyplot" if m == "matplotlib" else m for m in modules]
 
 
