@@ -281,6 +281,26 @@ def test_fast_csv_writer_gives_the_bytes_of_pandas():
     assert csv_text(frame.iloc[:0]) == frame.iloc[:0].to_csv(index=False)
 
 
+def test_a_file_written_in_pieces_is_whole_or_absent(tmp_path):
+    import pandas as pd
+    import pytest
+
+    from auvtune.runs.folders import CSV_CHUNK_ROWS, csv_chunks, write_text
+
+    frame = pd.DataFrame({"time_s": np.arange(3 * CSV_CHUNK_ROWS) * 0.05, "source": "ga"})
+    done = tmp_path / "response.csv"
+    write_text(done, csv_chunks(frame))
+    assert done.read_text() == frame.to_csv(index=False)
+
+    def failing():
+        yield "time_s,source\n"
+        raise RuntimeError("the writer failed after its first piece")
+
+    with pytest.raises(RuntimeError):
+        write_text(tmp_path / "half.csv", failing())
+    assert [p.name for p in tmp_path.iterdir()] == ["response.csv"]  # no half file, no temp
+
+
 def test_envelope_keeps_each_pixel_columns_extremes():
     from auvtune.plots import envelope
 

@@ -17,7 +17,7 @@ import shutil
 import tempfile
 import time
 import unicodedata
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -67,13 +67,13 @@ def default_batch_folder(batch_file: Path) -> Path:
     return Path("results") / f"batch-{Path(batch_file).stem}"
 
 
-def write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and an atomic rename."""
+def write_text(path: Path, text: str | Iterable[str]) -> None:
+    """Write ``text`` (or its pieces) to ``path`` via a temporary file and an atomic rename."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
-            handle.write(text)
+            handle.writelines([text] if isinstance(text, str) else text)
             handle.flush()
             os.fsync(handle.fileno())
         os.chmod(tmp, 0o644)  # mkstemp creates 0600; results are meant to be shared
@@ -365,17 +365,17 @@ def _quote(text: str) -> str:
 
 
 def csv_text(frame: pd.DataFrame) -> str:
-    """``frame.to_csv(index=False)``, the same bytes, several times faster on long tables.
+    """``frame.to_csv(index=False)``, the same bytes, several times faster on long tables."""
+    return "".join(csv_chunks(frame))
 
-    For float, integer and string columns (floats as ``repr``, NaN as an empty field,
-    strings quoted as the csv module's minimal quoting does), which is what response
-    tables hold; each distinct value of a chunk of :data:`CSV_CHUNK_ROWS` rows is formatted
-    once. Chunks keep the strings of every value of a long table from being held at once
-    (the peak memory of a whole run was this writer's).
-    """
-    header = ",".join(_quote(str(name)) for name in frame.columns)
-    return "".join([header + "\n", *(_csv_rows(frame.iloc[start:start + CSV_CHUNK_ROWS])
-                                     for start in range(0, len(frame), CSV_CHUNK_ROWS))])
+
+def csv_chunks(frame: pd.DataFrame) -> Iterator[str]:
+    """:func:`csv_text` in pieces, the header then :data:`CSV_CHUNK_ROWS` rows at a time: float
+    (``repr``, each distinct value once; NaN empty), integer and string columns (quoted as the
+    csv module's minimal quoting does). Given to :func:`write_text`, one piece is held."""
+    yield ",".join(_quote(str(name)) for name in frame.columns) + "\n"
+    for start in range(0, len(frame), CSV_CHUNK_ROWS):
+        yield _csv_rows(frame.iloc[start:start + CSV_CHUNK_ROWS])
 
 
 def _csv_rows(frame: pd.DataFrame) -> str:

@@ -10,7 +10,7 @@ from importlib import metadata
 from pathlib import Path
 
 from auvtune.files import read_json
-from auvtune.runs.folders import csv_text, write_csv, write_json, write_text
+from auvtune.runs.folders import csv_chunks, write_csv, write_json, write_text
 from auvtune.tuning.columns import file_columns, log_columns
 from auvtune.tuning.tune import RunResult
 
@@ -44,7 +44,7 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
     folder.mkdir(parents=True, exist_ok=True)
     names = file_columns(result.loop, settings.cost)  # every quantity with its unit
     write_csv(folder / "gains.csv", result.gains.rename(columns=names))
-    write_text(folder / "response.csv", csv_text(result.response.rename(columns=names)))
+    write_text(folder / "response.csv", csv_chunks(result.response.rename(columns=names)))
     write_csv(folder / "ga_log.csv", result.ga_log.rename(
         columns=log_columns(result.loop, settings.cost) if not settings.objectives else {}))
     if result.pareto is not None:
