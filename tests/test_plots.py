@@ -143,20 +143,25 @@ def test_log_axes_are_labelled_in_plain_numbers():
     assert not any("$" in text for text in shown)
 
 
-def test_time_is_labelled_once_per_column_when_every_panel_spans_the_same_time(tmp_path):
+def test_time_is_labelled_once_per_column_and_a_zoom_shared_by_scenarios_drawn_once(tmp_path):
     time = np.arange(0.0, 40.0, 0.05)
     frames = []
     for current in (0.5, 1.0):
         for source in ("ga", "baseline"):
+            noise = 0.01 * np.random.default_rng(len(frames)).standard_normal(time.size)
             frames.append(pd.DataFrame({
                 "time_s": time, "scenario": f"current {current}", "source": source,
-                "reference": 1.0, "output": 1 - np.exp(-time) + current * (time >= 20),
-                "control": np.exp(-time), "disturbance": current * (time >= 20)}))
+                "reference": 1.0, "output": 1 - np.exp(-time) + current * (time >= 20) + noise,
+                "control": np.exp(-time) + noise, "disturbance": current * (time >= 20)}))
     drawn = _saved_figures(response_png, pd.concat(frames), tmp_path / "r.png", "t", "u [m/s]",
                            command_label="F [N]", limits=(-2.0, 2.0))
-    axes = np.array(drawn[0].axes).reshape(4, 3)  # 2 scenarios x (output, command), 3 columns
-    for column in axes.T:
-        visible = [ax for ax in column if ax.get_visible()]
-        labelled = [ax for ax in visible if any(t.get_text() for t in ax.get_xticklabels())]
-        assert labelled == [visible[-1]]
-        assert [ax.get_xlabel() for ax in visible] == [""] * (len(visible) - 1) + ["time [s]"]
+    columns = {}  # 2 scenarios x (output, command) rows; the whole time, the start, 20 s
+    for ax in drawn[0].axes:
+        columns.setdefault(ax.get_subplotspec().colspan.start, []).append(ax)
+    # the start's zoom once: both scenarios hold the same reference and no current until 20 s
+    # (their sensor noise differs); the step at 20 s is each scenario's own
+    assert {col: len(panels) for col, panels in columns.items()} == {0: 4, 1: 2, 2: 4}
+    for panels in columns.values():
+        labelled = [ax for ax in panels if any(t.get_text() for t in ax.get_xticklabels())]
+        assert labelled == [panels[-1]]
+        assert [ax.get_xlabel() for ax in panels] == [""] * (len(panels) - 1) + ["time [s]"]

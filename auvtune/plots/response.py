@@ -162,9 +162,12 @@ def response_png(response: pd.DataFrame, path: Path, title: str, output_label: s
                 mask = (t >= start - 0.05 * zoom_s) & (t <= start + zoom_s)
                 bins = None
                 # a zoom the scenario above already shows (the reference step before a
-                # later current step) is drawn once: fewer axes, less to read and to draw
-                key = (start, *(data[c][r][mask].tobytes() for r in lines.values()
-                                for c in ("output", "control") if c in data))
+                # later current step) is drawn once: fewer axes, less to read and to draw.
+                # The same gains under the same reference and disturbance until the zoom's
+                # end respond alike; only the sensor noise's realisation differs.
+                until = t <= start + zoom_s
+                key = (start, *(data[c][first][until].tobytes() for c in
+                                ("reference", "disturbance") if c in data))
                 hide, shown[col] = shown.get(col) == key, key
             if hide:
                 top[col].set_visible(False)
@@ -189,6 +192,9 @@ def response_png(response: pd.DataFrame, path: Path, title: str, output_label: s
                 top[col].set_title(f"{zoom_s:g} s after the step at {steps[col - 1]:g} s",
                                    fontsize=8, y=1.0)
     _time_labels(axes)
+    for ax in axes.flat:  # a hidden panel would still cost its ticks
+        if not ax.get_visible():
+            fig.delaxes(ax)
     from matplotlib.lines import Line2D
 
     labels = draw_order(source_names)
