@@ -98,6 +98,21 @@ def _panel(ax, time, traces: dict, *, reference=None, limits=None, bins=None) ->
     return clipped
 
 
+def _time_labels(axes) -> None:
+    """Time tick labels and the "time [s]" label once per column, under its last panel, when
+    every panel of the column spans the same time (the grid lines then align); otherwise
+    under each scenario's last panel. Tick labels are most of a figure's text to draw."""
+    for column in axes.T:
+        shown = [ax for ax in column if ax.get_visible()]
+        if not shown:
+            continue
+        spans = {ax.get_xlim() for ax in shown}
+        for ax in shown[:-1]:
+            if len(spans) == 1 or ax.get_xlim() == shown[shown.index(ax) + 1].get_xlim():
+                ax.tick_params(labelbottom=False)
+        shown[-1].set_xlabel("time [s]", fontsize=8)
+
+
 @plain_text
 def response_png(response: pd.DataFrame, path: Path, title: str, output_label: str, *,
                  command_label: str | None = None,
@@ -147,9 +162,12 @@ def response_png(response: pd.DataFrame, path: Path, title: str, output_label: s
                 mask = (t >= start - 0.05 * zoom_s) & (t <= start + zoom_s)
                 bins = None
                 # a zoom the scenario above already shows (the reference step before a
-                # later current step) is drawn once: fewer axes, less to read and to draw
-                key = (start, *(data[c][r][mask].tobytes() for r in lines.values()
-                                for c in ("output", "control") if c in data))
+                # later current step) is drawn once: fewer axes, less to read and to draw.
+                # The same gains under the same reference and disturbance until the zoom's
+                # end respond alike; only the sensor noise's realisation differs.
+                until = t <= start + zoom_s
+                key = (start, *(data[c][first][until].tobytes() for c in
+                                ("reference", "disturbance") if c in data))
                 hide, shown[col] = shown.get(col) == key, key
             if hide:
                 top[col].set_visible(False)
@@ -173,8 +191,10 @@ def response_png(response: pd.DataFrame, path: Path, title: str, output_label: s
             else:
                 top[col].set_title(f"{zoom_s:g} s after the step at {steps[col - 1]:g} s",
                                    fontsize=8, y=1.0)
-    for col in range(1 + zooms):
-        axes[-1, col].set_xlabel("time [s]", fontsize=8)
+    _time_labels(axes)
+    for ax in axes.flat:  # a hidden panel would still cost its ticks
+        if not ax.get_visible():
+            fig.delaxes(ax)
     from matplotlib.lines import Line2D
 
     labels = draw_order(source_names)
