@@ -321,3 +321,24 @@ def test_note_reports_user_gains_at_either_bound(run_cli, tmp_path):
     assert "user ki = 0 is within 1 % of its lower bound 0" in stdout
     near = json.loads((out / "run.json").read_text(encoding="utf-8"))["near_bounds"]
     assert [(n["gain"], n["bound"]) for n in near] == [("kp", "upper"), ("ki", "lower")]
+
+
+def test_flown_constraints_hold_the_verdicts_mt_and_pm_warn_levels():
+    """As flown the GA also holds the verdict's WARN levels on Mt and PM (Ms <= 2 alone
+    allows Mt 3 and PM 29 deg: Astrom & Murray 2008, Sec. 9.3); the tighter of a set
+    constraint and the WARN level holds; not when idealised, nor with verdict_margins off."""
+    from auvtune.settings import ConstraintSettings
+    from auvtune.settings.checks import CheckSettings
+    from auvtune.tuning.problem import constraints_of
+
+    verdict = CheckSettings(mt=1.9, pm=35.0)
+    flown = constraints_of(ConstraintSettings(), flown_loop="velocity", verdict=verdict)
+    assert (flown.max_mt, flown.min_pm_deg) == (1.9, 35.0)
+    tighter = constraints_of(ConstraintSettings(max_mt=1.5, min_pm=20.0),
+                             flown_loop="pitch", verdict=verdict)
+    assert (tighter.max_mt, tighter.min_pm_deg) == (1.5, 35.0)
+    idealised = constraints_of(ConstraintSettings(), flown_loop=None, verdict=verdict)
+    assert (idealised.max_mt, idealised.min_pm_deg) == (None, None)
+    off = constraints_of(ConstraintSettings(verdict_margins=False), flown_loop="roll",
+                         verdict=verdict)
+    assert (off.max_mt, off.min_pm_deg) == (None, None)

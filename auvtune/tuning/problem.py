@@ -19,6 +19,7 @@ from auvtune.loop.sampled_pid import run_pid
 from auvtune.loop.screening import FIGURES
 from auvtune.model.vehicle import Vehicle
 from auvtune.settings import ConstraintSettings, RunSettings
+from auvtune.settings.checks import CheckSettings
 from auvtune.sim.cost import COSTS, combine_costs, effort_term, penalised
 from auvtune.sim.nonlinear import nonlinear_evaluation
 from auvtune.sim.scenarios import build_scenarios
@@ -86,14 +87,16 @@ def make_evaluator(model: DiscreteLoop | list[DiscreteLoop], scenarios: Scenario
 
 
 def constraints_of(limits: ConstraintSettings, model: DiscreteLoop | None = None,
-                   noise_std: float = 0.0, flown_loop: str | None = None) -> Constraints:
+                   noise_std: float = 0.0, flown_loop: str | None = None,
+                   verdict: CheckSettings | None = None) -> Constraints:
     """The constraints of :mod:`auvtune.tuning.constraints` that the settings set.
 
     The deployability limits need the sampled loop ``model``: the delay margin at least
     ``min_delay_margin`` times its latency (none without latency), the command's RMS from
     sensor noise of std ``noise_std`` at most ``max_noise_rms`` of its range (none without
     noise). ``flown_loop`` names the loop tuned as flown (``None`` when idealised): the roll
-    loop's Ms is then also bounded by ``max_ms_roll``.
+    loop's Ms is then also bounded by ``max_ms_roll``, and with ``verdict_margins`` and the
+    verdict's thresholds ``verdict``, Mt and PM by the verdict's WARN levels.
     """
     delay = noise = None
     max_ms = limits.max_ms
@@ -104,8 +107,12 @@ def constraints_of(limits: ConstraintSettings, model: DiscreteLoop | None = None
     if model is not None and limits.max_noise_rms is not None and noise_std > 0:
         low, high = model.bounds
         noise = limits.max_noise_rms * (high - low) / noise_std
-    return Constraints(enabled=limits.enabled, max_ms=max_ms, max_mt=limits.max_mt,
-                       min_gm_db=limits.min_gm, min_pm_deg=limits.min_pm,
+    max_mt, min_pm = limits.max_mt, limits.min_pm
+    if flown_loop is not None and limits.verdict_margins and verdict is not None:
+        max_mt = verdict.mt if max_mt is None else min(max_mt, verdict.mt)
+        min_pm = verdict.pm if min_pm is None else max(min_pm, verdict.pm)
+    return Constraints(enabled=limits.enabled, max_ms=max_ms, max_mt=max_mt,
+                       min_gm_db=limits.min_gm, min_pm_deg=min_pm,
                        max_recovery_s=limits.max_recovery, min_delay_margin_s=delay,
                        max_noise_gain=noise)
 
@@ -280,7 +287,7 @@ def tuning_problem(vehicle: Vehicle, settings: RunSettings) -> TuningProblem:
     bounds = (np.array(settings.bounds, dtype=float) if settings.bounds is not None
               else default_bounds(baseline, paper))
     constraints = constraints_of(settings.constraints, model, scenarios.noise_std,
-                                 None if settings.idealised else loop.name)
+                                 None if settings.idealised else loop.name, settings.verdict)
     return TuningProblem(loop=loop, model=model, scenarios=scenarios, evaluate=evaluate,
                          fitness=make_fitness(model, settings, evaluate, constraints),
                          baseline=baseline, paper=paper, gene_map=GeneMap(bounds),
