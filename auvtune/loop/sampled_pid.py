@@ -39,12 +39,13 @@ from dataclasses import dataclass
 from typing import get_args
 
 import numpy as np
+from numba import njit
 
 from auvtune.errors import ConfigError
 from auvtune.settings.schema import Discretisation
 
 __all__ = ["DISCRETISATIONS", "LAW_FIELDS", "LAW_SIZE", "SampledPID", "as_sampled_pid",
-           "run_pid"]
+           "read_law", "run_pid"]
 
 DISCRETISATIONS = get_args(Discretisation)
 
@@ -53,6 +54,18 @@ DISCRETISATIONS = get_args(Discretisation)
 LAW_FIELDS = ("dt", "decay", "setpoint_weight", "on_measurement", "saturate", "backcalc",
               "tracking_gain")
 LAW_SIZE = len(LAW_FIELDS)
+_SLOTS = tuple(LAW_FIELDS.index(name) for name in (
+    "dt", "decay", "setpoint_weight", "on_measurement", "saturate", "backcalc",
+    "tracking_gain"))
+
+
+@njit(cache=True)
+def read_law(law):  # pragma: no cover - compiled by numba
+    """The record packed by :meth:`SampledPID.law`, in a compiled kernel: ``(dt, decay,
+    setpoint_weight, on_measurement, saturate, backcalc, tracking_gain)``, flags as bools."""
+    dt, decay, weight, measurement, saturate, backcalc, tracking = _SLOTS
+    return (law[dt], law[decay], law[weight], law[measurement] != 0.0, law[saturate] != 0.0,
+            law[backcalc] != 0.0, law[tracking])
 
 
 @dataclass(frozen=True)

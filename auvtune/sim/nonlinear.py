@@ -260,11 +260,13 @@ def simulate_nonlinear_batch(
     arrays = model.arrays()
     pid = as_sampled_pid(filter_bandwidth, dt, discretisation)
     kp, ki, kdn = np.ascontiguousarray(pid.kernel_gains(gains[candidate]).T)  # Kd g
+    law = pid.law(setpoint_weight=float(setpoint_weight), derivative=derivative,
+                  saturate=bool(saturate), antiwindup=antiwindup,
+                  tracking_time=float(tracking_time or 1.0))
     arguments = (
         x0, held, command, output, wave_index, float(bias), float(operating),
-        kp, ki, kdn, scenario, pid.decay, dt, substeps, low, high, bool(saturate),
-        backcalc, float(tracking_time or 1.0), int(latency), float(setpoint_weight),
-        derivative == "measurement", noise, noisy, np.ascontiguousarray(linear.reference),
+        kp, ki, kdn, scenario, law, substeps, low, high, int(latency), noise, noisy,
+        np.ascontiguousarray(linear.reference),
         np.ascontiguousarray(scenarios.current), np.ascontiguousarray(scenarios.wave),
         linear.error_bound, linear.step_index, RECOVERY_BAND,
         arrays[:4] + arrays[5:],  # all but the Munk entries, which rhs_lanes writes out

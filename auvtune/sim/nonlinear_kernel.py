@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from auvtune.loop.sampled_pid import read_law
 from auvtune.model.motion_lanes import (
     BUFFER_ROWS,
     CURRENT,
@@ -28,12 +29,13 @@ NL_LANES = LANES
 
 @njit(cache=True)
 def _step_block(x0, held, command_index, output_index, wave_index, bias, operating, kp, ki,
-                kdn, scenario, decay, dt, substeps, u_min, u_max, saturate, backcalc,
-                tracking_time, latency, setpoint_weight, on_measurement, noise, noisy,
+                kdn, scenario, law, substeps, u_min, u_max, latency, noise, noisy,
                 reference, current, wave, bound, step_index, band, model, costs, diverged,
                 divergence_step, last_outside, record, histories,
                 first_row):  # pragma: no cover - compiled by numba
     """Step the NL_LANES rows of one block through the horizon; see :func:`_nonlinear_blocks`."""
+    (dt, decay, setpoint_weight, on_measurement, saturate, backcalc,
+     tracking_gain) = read_law(law)
     (minv, m_rb, m_a, munk, d_lin, d_quad, r_g, r_b, weight, buoyancy, fin_a, fin_b, fin_c,
      limits, added, lift, strips) = model
     lanes = NL_LANES
@@ -91,7 +93,7 @@ def _step_block(x0, held, command_index, output_index, wave_index, bias, operati
                         + kdn[lane] * (e_d - filt[lane]))
             u = min(max(v, u_min), u_max) if saturate else v
             if backcalc:  # back-calculation (Astrom & Hagglund 2006), tracking time Tt
-                integral[lane] += dt * (ki[lane] * e_m + (u - v) / tracking_time)
+                integral[lane] += dt * (ki[lane] * e_m + tracking_gain * (u - v))
             elif not (saturate and ((v > u_max and e_m > 0.0) or (v < u_min and e_m < 0.0))):
                 integral[lane] += e_m * dt  # clamping: not while pushing further out
             filt[lane] = decay * filt[lane] + (1.0 - decay) * e_d
@@ -156,8 +158,7 @@ def _step_block(x0, held, command_index, output_index, wave_index, bias, operati
 
 @njit(cache=True)
 def _run_block(block, x0, held, command_index, output_index, wave_index, bias, operating, kp,
-               ki, kdn, scenario, decay, dt, substeps, u_min, u_max, saturate, backcalc,
-               tracking_time, latency, setpoint_weight, on_measurement, noise, noisy,
+               ki, kdn, scenario, law, substeps, u_min, u_max, latency, noise, noisy,
                reference, current, wave, bound, step_index, band, model, costs, diverged,
                divergence_step, last_outside, record,
                histories):  # pragma: no cover - compiled by numba
@@ -167,23 +168,25 @@ def _run_block(block, x0, held, command_index, output_index, wave_index, bias, o
     q = block * NL_LANES
     _step_block(x0, held, command_index, output_index, wave_index, bias, operating,
                 kp[q:q + NL_LANES], ki[q:q + NL_LANES], kdn[q:q + NL_LANES],
-                scenario[q:q + NL_LANES], decay, dt, substeps, u_min, u_max, saturate,
-                backcalc, tracking_time, latency, setpoint_weight, on_measurement, noise,
+                scenario[q:q + NL_LANES], law, substeps, u_min, u_max, latency, noise,
                 noisy, reference, current, wave, bound, step_index, band, model, costs,
                 diverged, divergence_step, last_outside, record, histories, q)
 
 
 @njit(cache=True, parallel=True)
 def _nonlinear_blocks(x0, held, command_index, output_index, wave_index, bias, operating, kp,
-                      ki, kdn, scenario, decay, dt, substeps, u_min, u_max, saturate,
-                      backcalc, tracking_time, latency, setpoint_weight, on_measurement,
-                      noise, noisy, reference, current, wave, bound, step_index, band, model,
-                      costs, diverged, divergence_step, last_outside, record,
+                      ki, kdn, scenario, law, substeps, u_min, u_max, latency, noise, noisy,
+                      reference, current, wave, bound, step_index, band, model, costs,
+                      diverged, divergence_step, last_outside, record,
                       histories):  # pragma: no cover - compiled by numba
     """Step every row through the horizon, NL_LANES rows per block, blocks in parallel.
 
     Row ``q`` is the candidate-scenario pair the caller put there: scenario ``scenario[q]``,
-    gains ``kp[q], ki[q], kdn[q]``. Every row does the operations of a one-row loop in the
+    gains ``kp[q], ki[q], kdn[q]``; ``law`` the controller's coefficient record, packed by
+    :meth:`auvtune.loop.sampled_pid.SampledPID.law` as for the linear and joint kernels
+    (:data:`auvtune.loop.sampled_pid.LAW_FIELDS`: dt, the filter's decay, setpoint weight,
+    derivative on the measurement, saturation, back-calculation, its tracking gain 1/Tt).
+    Every row does the operations of a one-row loop in the
     same order (no sum across rows), so its result does not depend on its block, its thread
     or the number of threads. The controller is the shared sampled PID on deviations from
     ``operating``: y_m = y + noise, v = bias + kp (b r - y_m) + I + kdn (e_d - f), the
@@ -197,7 +200,6 @@ def _nonlinear_blocks(x0, held, command_index, output_index, wave_index, bias, o
     """
     for block in prange(kp.size // NL_LANES):
         _run_block(block, x0, held, command_index, output_index, wave_index, bias, operating,
-                   kp, ki, kdn, scenario, decay, dt, substeps, u_min, u_max, saturate,
-                   backcalc, tracking_time, latency, setpoint_weight, on_measurement, noise,
+                   kp, ki, kdn, scenario, law, substeps, u_min, u_max, latency, noise,
                    noisy, reference, current, wave, bound, step_index, band, model, costs,
                    diverged, divergence_step, last_outside, record, histories)
