@@ -2,8 +2,10 @@
 replay it replaced and against the batched linear evaluator, in the same run.
 
 Velocity loop, 5 current levels 0.1-4 m/s, 300 s at 50 ms, with saturation; random gain
-sets. A row-step is one sample of one (gain set, scenario) row (the nonlinear loop does
-``substeps`` RK4 steps of the 6-DOF model per sample). Prints the row-steps per second of
+sets. A row-step is one sample of one (gain set, scenario) row (the nonlinear loops do
+``substeps`` RK4 steps of the 6-DOF model per sample: the batched loop its own,
+:data:`auvtune.sim.nonlinear.STEP_BOUND`, the replay the count it always took,
+:data:`auvtune.sim.nonlinear_reference.REPLAY_STEP_BOUND`). Prints the row-steps per second of
 the three, and ``speedup_vs_replay`` (batched nonlinear / replay, :mod:`auvtune.sim.
 nonlinear_reference`, the loop ``auvtune validate`` ran before) and ``ratio_vs_linear``
 (batched nonlinear / batched linear). Timings are the best of ``--repeat`` runs; on a
@@ -26,7 +28,7 @@ from auvtune.model.nonlinear import nonlinear_model
 from auvtune.model.vehicle import load_vehicle
 from auvtune.settings import RunSettings, ScenarioSettings
 from auvtune.sim.nonlinear import nonlinear_scenarios, simulate_nonlinear_batch, substeps_for
-from auvtune.sim.nonlinear_reference import replay_rows
+from auvtune.sim.nonlinear_reference import REPLAY_STEP_BOUND, replay_rows
 from auvtune.sim.simulate import set_threads, simulate_batch
 
 FILTER = 20.0
@@ -81,10 +83,11 @@ def main() -> None:
     for name, (run, count) in runs.items():
         seconds = best_of(run, gains[:count], args.repeat)
         rates[name] = count * scenario_count * samples / seconds
-    print(f"velocity loop, {scenario_count} scenarios x {samples} samples, "
-          f"{substeps_for(model, settings.scenario.dt)} RK4 steps per sample on the "
-          f"nonlinear model, {threads} thread(s); replay {args.replay_candidates}, batched "
-          f"{args.candidates} gain sets")
+    dt = settings.scenario.dt
+    print(f"velocity loop, {scenario_count} scenarios x {samples} samples, RK4 steps per "
+          f"sample on the nonlinear model: batched {substeps_for(model, dt)}, replay "
+          f"{substeps_for(model, dt, REPLAY_STEP_BOUND)}; {threads} thread(s); replay "
+          f"{args.replay_candidates}, batched {args.candidates} gain sets")
     for name, rate in rates.items():
         print(f"{name:10s} {rate:12.4g} row-steps/s")
     print(f"speedup_vs_replay {rates['nonlinear'] / rates['replay']:.1f}")

@@ -26,7 +26,12 @@ from auvtune.model.nonlinear import derivatives, nonlinear_model, trim
 from auvtune.runs import execute as runner
 from auvtune.settings import RunSettings, ScenarioSettings
 from auvtune.sim.cost import integral_costs
-from auvtune.sim.nonlinear import nonlinear_scenarios, simulate_nonlinear_batch
+from auvtune.sim.nonlinear import (
+    controller_options,
+    nonlinear_scenarios,
+    simulate_nonlinear_batch,
+    substeps_for,
+)
 from auvtune.sim.nonlinear_reference import replay_rows
 from auvtune.sim.simulate import set_threads
 
@@ -116,9 +121,10 @@ def test_batched_rows_equal_the_per_row_replay(vehicle, velocity, case):
         gains = np.array([[225.6, 282.5, 12.41], [19.9, 12.2, 3.4], [11.8, 4.0, 23.8]])
     options = {"filter_bandwidth": 20.0, "limit": loop.limit,
                "setpoint_weight": settings.setpoint_weight, "derivative": settings.derivative}
-    reference = replay_rows(model, loop.name, gains, scenarios, **options)
     batch = simulate_nonlinear_batch(model, loop.name, gains, scenarios, record=True,
                                      **options)
+    steps = substeps_for(model, float(scenarios.linear.time[1]))  # the batch's, by default
+    reference = replay_rows(model, loop.name, gains, scenarios, substeps=steps, **options)
     for name, field in HISTORIES:
         holder = batch.result if field in ("outputs", "controls") else batch
         got = getattr(holder, field)
@@ -136,6 +142,39 @@ def test_batched_rows_equal_the_per_row_replay(vehicle, velocity, case):
             error = scenarios.linear.reference[s] - reference["outputs"][i, s]
             itae = integral_costs(error, time)["itae"]
             np.testing.assert_allclose(batch.result.costs["itae"][i, s], itae, rtol=1e-12)
+
+
+@pytest.mark.parametrize("case, itae_tolerance, output_tolerance",
+                         [("velocity", 2e-4, 5e-5), ("roll", 2e-6, 2e-6)])
+def test_the_integration_step_against_a_fine_step(vehicle, velocity, case, itae_tolerance,
+                                                  output_tolerance):
+    """The default RK4 step (``STEP_BOUND``, 3 steps per 50 ms sample) against 60 steps per
+    sample, a converged integration of the same loop (60 and 120 steps agree to 1e-7 on
+    the ITAE), on tuned gains with the controller as flown (latency, back-calculation,
+    Tustin's filter): velocity with currents of 0.5 and 3.5 m/s, ITAE within 2e-4 relative
+    (measured 4.9e-5; the fin's thrust clip at 0 N, which RK4 steps across, sets most of
+    it), outputs within 5e-5 of their excursion (1.1e-5); roll with waves, 2e-6 on both
+    (3.2e-7, 5.1e-7). One step per sample misses every bound (3.2e-4, 8.1e-5; 1.7e-5,
+    4.3e-5)."""
+    if case == "velocity":
+        model, loop, settings, scenarios = velocity
+        gains = np.array([[1478.0, 1993.0, 96.2], [233.5, 194.2, 48.89],
+                          [863.9, 402.6, 157.8]])
+    else:
+        model, loop, settings, scenarios = _setup(vehicle, "roll", {"horizon": 40.0,
+                                                                    "wave": True})
+        gains = np.array([[15.97, 135.0, 8.703], [30.0, 200.0, 12.0]])
+    options = controller_options(settings, loop)
+
+    def run(substeps):
+        return simulate_nonlinear_batch(model, loop.name, gains, scenarios, record=True,
+                                        substeps=substeps, **options).result
+
+    default, fine = run(None), run(60)
+    assert not fine.diverged.any()
+    np.testing.assert_allclose(default.costs["itae"], fine.costs["itae"], rtol=itae_tolerance)
+    excursion = np.max(np.abs(fine.outputs - fine.outputs[..., :1]), axis=-1, keepdims=True)
+    assert np.all(np.abs(default.outputs - fine.outputs) <= output_tolerance * excursion)
 
 
 def test_rows_do_not_depend_on_the_batch_or_the_threads(velocity):

@@ -9,7 +9,8 @@ term, saturation with clamping or back-calculation anti-windup, a command latenc
 same sensor-noise record on the measured output, the command held over each sample, the
 caudal fin closed by the run's inner loop, and the same scenarios (reference, current
 steps, seeded waves). Between samples the plant is integrated by fixed-step RK4 with
-``substeps`` steps per sample, chosen so that ``h |lambda| <= 0.5`` for the fastest fin pole.
+``substeps`` steps per sample, chosen so that ``h |lambda| <=`` :data:`STEP_BOUND` for the
+fastest fin pole.
 Rows (candidate-scenario pairs) run in blocks of :data:`NL_LANES` in one compiled kernel
 (:mod:`auvtune.sim.nonlinear_kernel`), blocks in parallel over the cores; a row's result is
 the same bits whatever the other rows and the thread count.
@@ -48,7 +49,14 @@ from auvtune.sim.simulate import _COST_ORDER, BatchResult, Scenarios, _recovery_
 
 __all__ = ["LOOP_SIGNALS", "NL_LANES", "NonlinearBatch", "NonlinearScenarios",
            "controller_options", "nonlinear_evaluation", "nonlinear_scenarios",
-           "simulate_nonlinear_batch", "substeps_for"]
+           "STEP_BOUND", "simulate_nonlinear_batch", "substeps_for"]
+
+# The RK4 step's bound on h |lambda| of the fin's fastest pole: 3 steps per 50 ms sample
+# (the fin's poles reach 40 rad/s). Against a 60-step reference the ITAE is then within
+# 2e-4 relative on tuned velocity gains (7e-5 with the 0.5 of the replay, 5 steps), the
+# velocity error being set mostly by the thrust clip that RK4 steps across; roll 2e-6,
+# pitch 1e-6 (docs/nonlinear-plant.md, "Integration step").
+STEP_BOUND = 0.7
 
 # loop -> (index of the commanded input, index of the output state, wave force component)
 LOOP_SIGNALS = {
@@ -137,10 +145,10 @@ def nonlinear_scenarios(loop: LoopPlant, settings: RunSettings, cruise_speed: fl
                               current_time=spec.current_time if spec.currents else None)
 
 
-def substeps_for(model: NonlinearModel, dt: float) -> int:
-    """RK4 steps per sample so that ``h |lambda| <= 0.5`` for the fin's fastest pole."""
+def substeps_for(model: NonlinearModel, dt: float, bound: float = STEP_BOUND) -> int:
+    """RK4 steps per sample so that ``h |lambda| <= bound`` for the fin's fastest pole."""
     fastest = float(np.max(np.abs(np.linalg.eigvals(model.fin_a))))
-    return max(1, math.ceil(dt * fastest / 0.5))
+    return max(1, math.ceil(dt * fastest / bound))
 
 
 def controller_options(settings: RunSettings, loop: LoopPlant) -> dict:

@@ -18,7 +18,11 @@ from auvtune.model.motion import rhs
 from auvtune.model.nonlinear import INPUTS, STATES, NonlinearModel, trim
 from auvtune.sim.nonlinear import LOOP_SIGNALS, NonlinearScenarios, substeps_for
 
-__all__ = ["replay_rows"]
+__all__ = ["REPLAY_STEP_BOUND", "replay_rows"]
+
+# h |lambda| of the RK4 step as validate replayed runs before the batched kernel (5 steps per
+# 50 ms sample; the batched loop's own is auvtune.sim.nonlinear.STEP_BOUND)
+REPLAY_STEP_BOUND = 0.5
 
 
 @njit(cache=True)
@@ -121,12 +125,13 @@ def _closed_loop(x0, held, command_index, output_index, wave_index, bias, operat
 def replay_rows(model: NonlinearModel, loop: str, gains: np.ndarray,
                 scenarios: NonlinearScenarios, *, filter_bandwidth: float, limit: float,
                 saturate: bool = True, setpoint_weight: float = 1.0,
-                derivative: str = "error",
-                discretisation: str = "step-invariant") -> dict[str, np.ndarray]:
+                derivative: str = "error", discretisation: str = "step-invariant",
+                substeps: int | None = None) -> dict[str, np.ndarray]:
     """Histories ``(P, S, T)`` (``outputs``, ``controls``, ``thrust``, ``moment``, ``roll``,
     ``pitch``, NaN from divergence on) and ``diverged`` ``(P, S)`` of the loops started as
     :func:`auvtune.sim.nonlinear.simulate_nonlinear_batch` starts them (rest or trim, no
-    bias), one row after another."""
+    bias), one row after another, with ``substeps`` RK4 steps per sample (by default the
+    replay's own, ``h |lambda| <=`` :data:`REPLAY_STEP_BOUND` for the fin's fastest pole)."""
     command, output, wave_index = LOOP_SIGNALS[loop]
     x0, held = ((np.zeros(len(STATES)), np.zeros(len(INPUTS))) if loop == "velocity"
                 else trim(model))
@@ -144,7 +149,8 @@ def replay_rows(model: NonlinearModel, loop: str, gains: np.ndarray,
         x0, held, command, output, wave_index, 0.0, 0.0,
         np.repeat(gains[:, 0], n_scen), np.repeat(gains[:, 1], n_scen),
         np.repeat(pid.kdn(gains[:, 2]), n_scen), pid.decay,
-        dt, substeps_for(model, dt), float(limit), saturate, float(setpoint_weight),
+        dt, substeps_for(model, dt, REPLAY_STEP_BOUND) if substeps is None else int(substeps),
+        float(limit), saturate, float(setpoint_weight),
         derivative == "measurement", noise, noisy, np.ascontiguousarray(linear.reference),
         np.ascontiguousarray(scenarios.current), np.ascontiguousarray(scenarios.wave), n_scen,
         linear.error_bound, *model.arrays(), *histories, diverged)
