@@ -8,8 +8,8 @@ sets. A row-step is one sample of one (gain set, scenario) row (the nonlinear lo
 :data:`auvtune.sim.nonlinear_reference.REPLAY_STEP_BOUND`). Prints the row-steps per second of
 the three, and ``speedup_vs_replay`` (batched nonlinear / replay, :mod:`auvtune.sim.
 nonlinear_reference`, the loop ``auvtune validate`` ran before) and ``ratio_vs_linear``
-(batched nonlinear / batched linear). Timings are the best of ``--repeat`` runs; on a
-shared machine read the ratios, which are measured side by side.
+(batched nonlinear / batched linear). Timings are the best of ``--repeat`` rounds that
+interleave the three; on a shared machine read the ratios, which are measured side by side.
 
 Run: PYTHONPATH=. python bench/bench_nonlinear.py [--candidates 64] [--threads N]
 """
@@ -34,15 +34,19 @@ from auvtune.sim.simulate import set_threads, simulate_batch
 FILTER = 20.0
 
 
-def best_of(run, gains, repeat: int) -> float:
-    """Least wall time [s] of ``repeat`` calls, after one call that compiles or loads."""
-    run(gains[:1])
-    times = []
+def best_of(runs: dict, gains: np.ndarray, repeat: int) -> dict[str, float]:
+    """Least wall time [s] of each of ``runs`` (name -> (run, gain sets)) over ``repeat``
+    rounds, after one call each that compiles or loads. The rounds interleave the runs, so
+    that a change of the machine's load during the bench falls on all of them alike."""
+    for run, _ in runs.values():
+        run(gains[:1])
+    best = dict.fromkeys(runs, float("inf"))
     for _ in range(repeat):
-        start = time.perf_counter()
-        run(gains)
-        times.append(time.perf_counter() - start)
-    return min(times)
+        for name, (run, count) in runs.items():
+            start = time.perf_counter()
+            run(gains[:count])
+            best[name] = min(best[name], time.perf_counter() - start)
+    return best
 
 
 def main() -> None:
@@ -52,7 +56,7 @@ def main() -> None:
     parser.add_argument("--replay-candidates", type=int, default=4,
                         help="gain sets of the (slow) replay")
     parser.add_argument("--threads", type=int, default=None)
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
     threads = set_threads(args.threads)
     vehicle = load_vehicle()
@@ -79,10 +83,9 @@ def main() -> None:
                                             filter_bandwidth=FILTER), args.candidates),
     }
     samples, scenario_count = scenarios.linear.time.size, len(scenarios.linear.names)
-    rates = {}
-    for name, (run, count) in runs.items():
-        seconds = best_of(run, gains[:count], args.repeat)
-        rates[name] = count * scenario_count * samples / seconds
+    seconds = best_of(runs, gains, args.repeat)
+    rates = {name: count * scenario_count * samples / seconds[name]
+             for name, (_, count) in runs.items()}
     dt = settings.scenario.dt
     print(f"velocity loop, {scenario_count} scenarios x {samples} samples, RK4 steps per "
           f"sample on the nonlinear model: batched {substeps_for(model, dt)}, replay "
