@@ -2,12 +2,14 @@
 replay it replaced and against the batched linear evaluator, in the same run.
 
 Velocity loop, 5 current levels 0.1-4 m/s, 300 s at 50 ms, with saturation; random gain
-sets. A row-step is one sample of one (gain set, scenario) row (the nonlinear loop does
-``substeps`` RK4 steps of the 6-DOF model per sample). Prints the row-steps per second of
+sets. A row-step is one sample of one (gain set, scenario) row (the nonlinear loops do
+``substeps`` RK4 steps of the 6-DOF model per sample: the batched loop its own,
+:data:`auvtune.sim.nonlinear.STEP_BOUND`, the replay the count it always took,
+:data:`auvtune.sim.nonlinear_reference.REPLAY_STEP_BOUND`). Prints the row-steps per second of
 the three, and ``speedup_vs_replay`` (batched nonlinear / replay, :mod:`auvtune.sim.
 nonlinear_reference`, the loop ``auvtune validate`` ran before) and ``ratio_vs_linear``
-(batched nonlinear / batched linear). Timings are the best of ``--repeat`` runs; on a
-shared machine read the ratios, which are measured side by side.
+(batched nonlinear / batched linear). Timings are the best of ``--repeat`` rounds that
+interleave the three; on a shared machine read the ratios, which are measured side by side.
 
 Run: PYTHONPATH=. python bench/bench_nonlinear.py [--candidates 64] [--threads N]
 """
@@ -26,21 +28,25 @@ from auvtune.model.nonlinear import nonlinear_model
 from auvtune.model.vehicle import load_vehicle
 from auvtune.settings import RunSettings, ScenarioSettings
 from auvtune.sim.nonlinear import nonlinear_scenarios, simulate_nonlinear_batch, substeps_for
-from auvtune.sim.nonlinear_reference import replay_rows
+from auvtune.sim.nonlinear_reference import REPLAY_STEP_BOUND, replay_rows
 from auvtune.sim.simulate import set_threads, simulate_batch
 
 FILTER = 20.0
 
 
-def best_of(run, gains, repeat: int) -> float:
-    """Least wall time [s] of ``repeat`` calls, after one call that compiles or loads."""
-    run(gains[:1])
-    times = []
+def best_of(runs: dict, gains: np.ndarray, repeat: int) -> dict[str, float]:
+    """Least wall time [s] of each of ``runs`` (name -> (run, gain sets)) over ``repeat``
+    rounds, after one call each that compiles or loads. The rounds interleave the runs, so
+    that a change of the machine's load during the bench falls on all of them alike."""
+    for run, _ in runs.values():
+        run(gains[:1])
+    best = dict.fromkeys(runs, float("inf"))
     for _ in range(repeat):
-        start = time.perf_counter()
-        run(gains)
-        times.append(time.perf_counter() - start)
-    return min(times)
+        for name, (run, count) in runs.items():
+            start = time.perf_counter()
+            run(gains[:count])
+            best[name] = min(best[name], time.perf_counter() - start)
+    return best
 
 
 def main() -> None:
@@ -50,7 +56,7 @@ def main() -> None:
     parser.add_argument("--replay-candidates", type=int, default=4,
                         help="gain sets of the (slow) replay")
     parser.add_argument("--threads", type=int, default=None)
-    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
     threads = set_threads(args.threads)
     vehicle = load_vehicle()
@@ -77,14 +83,14 @@ def main() -> None:
                                             filter_bandwidth=FILTER), args.candidates),
     }
     samples, scenario_count = scenarios.linear.time.size, len(scenarios.linear.names)
-    rates = {}
-    for name, (run, count) in runs.items():
-        seconds = best_of(run, gains[:count], args.repeat)
-        rates[name] = count * scenario_count * samples / seconds
-    print(f"velocity loop, {scenario_count} scenarios x {samples} samples, "
-          f"{substeps_for(model, settings.scenario.dt)} RK4 steps per sample on the "
-          f"nonlinear model, {threads} thread(s); replay {args.replay_candidates}, batched "
-          f"{args.candidates} gain sets")
+    seconds = best_of(runs, gains, args.repeat)
+    rates = {name: count * scenario_count * samples / seconds[name]
+             for name, (_, count) in runs.items()}
+    dt = settings.scenario.dt
+    print(f"velocity loop, {scenario_count} scenarios x {samples} samples, RK4 steps per "
+          f"sample on the nonlinear model: batched {substeps_for(model, dt)}, replay "
+          f"{substeps_for(model, dt, REPLAY_STEP_BOUND)}; {threads} thread(s); replay "
+          f"{args.replay_candidates}, batched {args.candidates} gain sets")
     for name, rate in rates.items():
         print(f"{name:10s} {rate:12.4g} row-steps/s")
     print(f"speedup_vs_replay {rates['nonlinear'] / rates['replay']:.1f}")
