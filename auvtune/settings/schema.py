@@ -148,12 +148,8 @@ class ConstraintSettings(Section):
         0.05, "Constraint: RMS of the command from the sensor noise alone (linear sampled "
               "loop) at most this fraction of the actuator range u_max - u_min, so noise "
               "does not wear the actuator or eat its authority (off without noise).")
-    verdict_margins: bool = option(
-        True, "As flown (not with --idealised) the GA also holds the verdict's WARN thresholds "
-              "Mt <= --check-mt and PM >= --check-pm (stricter than Ms <= 2 alone, which "
-              "allows Mt 3 and PM 29 deg), so a run does not return gains its own verdict "
-              "warns about on a margin a constraint can hold; off: Ms (and what is set here) "
-              "only.")
+    verdict_margins: bool = option(True, "As flown (not --idealised), also Mt <= --check-mt, "
+                                         "PM >= --check-pm (Ms <= 2 allows Mt 3, PM 29 deg).")
 
 
 class RobustTuningSettings(Section):

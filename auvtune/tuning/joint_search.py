@@ -114,12 +114,12 @@ class JointSettings:
         if c.min_gm is not None or c.min_pm is not None or c.max_recovery is not None:
             raise ConfigError("joint tuning constrains each loop's Ms and Mt (with the other "
                               "loop closed) and MIMO stability only")
-        if self.velocity.quadratic_drag:
-            raise ConfigError("joint tuning simulates the linear surge drag: the joint kernel "
-                              "does not model the quadratic one (surge_drag = \"linear\")")
         if "nonlinear" in (self.velocity.plant, self.roll.plant):
             raise ConfigError("joint tuning runs on the linear loop: plant = \"nonlinear\" "
                               "is for velocity, roll and pitch runs")
+        if self.velocity.quadratic_drag:
+            raise ConfigError("joint tuning simulates the linear surge drag: the joint kernel "
+                              "does not model the quadratic one (surge_drag = \"linear\")")
         for settings in (self.velocity, self.roll):
             if (settings.effort_weight, settings.scenario.sensor_noise or 0.0) != (0.0, 0.0) or \
                     (settings.derivative, settings.setpoint_weight) != ("error", 1.0):
