@@ -252,6 +252,18 @@ def _joint_saturation(problem, result, limited: set[str]) -> np.ndarray:
     return shares
 
 
+def _loop_margin_checks(source: str, row: dict, margins: dict, thresholds,
+                        latency_s: float) -> list[c.Check]:
+    """GM, PM and delay margin of one loop broken at its command with the other loop closed,
+    judged as the single loop's (:func:`auvtune.analysis.checks.sampled_checks`: the same
+    names and thresholds, all FAIL when the joint loop is unstable)."""
+    figures = {"spectral_radius": row["spectral_radius"], "ms": row["ms"], "mt": row["mt"],
+               **margins}
+    return [c.Check(**{**check.row(), "group": "both loops"})
+            for check in c.sampled_checks(source, figures, thresholds, latency_s)
+            if check.check in ("GM", "PM", "delay margin")]
+
+
 def joint_verdict(tuning, report) -> Verdict | None:
     """The verdict on a joint velocity-roll run (:mod:`auvtune.runs.joint_run`): for each loop
     of each gain set, with both loops closed, the MIMO sampled loop's stability, the loop's
@@ -259,15 +271,17 @@ def joint_verdict(tuning, report) -> Verdict | None:
     the command's RMS from both sensors' noise against the actuator's half range and the
     time in saturation on the scenarios the actuator can hold (the kernel's noise included);
     the physical limits of each loop's scenarios as for its single run. ``None`` under
-    ``--checks none`` (the velocity settings' level).
+    ``--checks none`` (the velocity settings' level). Each loop's GM, PM and delay margin
+    (against the latency) are its loop-at-a-time margins, broken at its command with the
+    other loop closed (:func:`auvtune.loop.mimo_margins.loop_margins`).
 
-    The other single-loop checks (margins, delay, robustness, nonlinear replay) belong to
-    the single runs (``auvtune velocity``, ``auvtune roll``), whose settings the sequential
-    stage repeats.
+    The other single-loop checks (robustness, nonlinear replay) belong to the single runs
+    (``auvtune velocity``, ``auvtune roll``), whose settings the sequential stage repeats.
     """
     from types import SimpleNamespace
 
     from auvtune.loop.mimo import joint_noise_rms
+    from auvtune.loop.mimo_margins import MARGINS, loop_margins
     from auvtune.model.run_vehicle import load_vehicle_for
 
     problem = tuning.problem
@@ -288,7 +302,10 @@ def joint_verdict(tuning, report) -> Verdict | None:
     sources = list(tuning.gains)
     matrix = np.array([tuning.gains[s] for s in sources])
     sigma = np.asarray(problem.scenarios.noise_std, dtype=float)
-    rms = joint_noise_rms(problem.model, matrix, run_pid(settings, problem.model.dt), sigma)
+    pid = run_pid(settings, problem.model.dt)
+    rms = joint_noise_rms(problem.model, matrix, pid, sigma)
+    margins = loop_margins(problem.model, matrix, pid)  # each loop broken, the other closed
+    latency_s = max(latency_samples(settings), 1) * problem.model.dt
     shares = _joint_saturation(problem, problem.evaluate(matrix, record=True)[0],
                                {item["scenario"] for item in limits})
     # roll's Ms bound as flown (max_ms_roll, the joint stage's constraint) if the tighter
@@ -320,6 +337,8 @@ def joint_verdict(tuning, report) -> Verdict | None:
                     detail=f"{row['ms_alone']:.3g} with the other loop open{bound}"),
             c.Check(source, "both loops", "Mt", c.above(row["mt"], thresholds.mt),
                     float(row["mt"]), warn=thresholds.mt),
+            *_loop_margin_checks(source, row, {name: float(margins[name][k, i])
+                                               for name in MARGINS}, thresholds, latency_s),
             noise,
             c.saturation_check(source, float(shares[k, i]), "" if math.isnan(shares[k, i])
                                else "its own scenarios the actuator can hold",

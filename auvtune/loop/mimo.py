@@ -40,7 +40,7 @@ from auvtune.model.vehicle import Vehicle
 
 __all__ = ["JOINT_LOOPS", "JointPlant", "DiscreteJoint", "build_joint_plant", "discretise_joint",
            "joint_closed_loop_matrices", "joint_noise_rms", "joint_spectral_radius", "JointOnGrid",
-           "joint_on_grid", "loop_at_a_time", "relative_gain_array"]
+           "joint_on_grid", "loop_at_a_time", "relative_gain_array", "seen_plant"]
 
 # a peak on the grid is refined by _ZOOM_ROUNDS rounds of _ZOOM_POINTS points between its
 # neighbours (the single-loop screening refines by golden section instead)
@@ -232,16 +232,21 @@ def _plant_response(model: DiscreteJoint, omega: np.ndarray) -> np.ndarray:
     return response
 
 
+def seen_plant(g: np.ndarray, other_controller: np.ndarray, loop: int) -> np.ndarray:
+    """Loop ``loop``'s plant with the other loop closed, ``g_ii - g_ij c_j g_ji / (1 + c_j
+    g_jj)``, from the plant response ``g`` (..., W, 2, 2) and ``c_j`` (..., W)."""
+    i, j = loop, 1 - loop
+    c_j = other_controller
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return g[..., i, i] - g[..., i, j] * c_j * g[..., j, i] / (1.0 + c_j * g[..., j, j])
+
+
 def _loop_gains(g: np.ndarray, controllers: list[np.ndarray]) -> np.ndarray:
     """``[L_1, L_2]`` stacked on axis 1, from the plant response ``g`` (P or 1, W, 2, 2) and
     both controllers' (P, W)."""
-    loops = []
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for i, j in ((0, 1), (1, 0)):
-            c_j = controllers[j]
-            seen = g[..., i, i] - g[..., i, j] * c_j * g[..., j, i] / (1.0 + c_j * g[..., j, j])
-            loops.append(controllers[i] * seen)
-    return np.stack(loops, axis=1)
+    with np.errstate(invalid="ignore"):
+        return np.stack([controllers[i] * seen_plant(g, controllers[1 - i], i)
+                         for i in range(2)], axis=1)
 
 
 def _zoom(model, pairs, filter_bandwidth, omega, values, kind):
