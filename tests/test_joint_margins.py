@@ -19,7 +19,7 @@ import pytest
 from test_joint_flown import _verdict
 from test_reference_margins import _crossings
 
-from auvtune.loop.mimo import joint_spectral_radius
+from auvtune.loop.mimo import joint_noise_rms, joint_spectral_radius
 from auvtune.loop.mimo_margins import MARGINS, broken_loop, loop_delay_margins, loop_margins
 from auvtune.loop.pid import PIDGains
 from auvtune.loop.sampled import sampled_margins
@@ -145,3 +145,46 @@ def test_the_joint_verdict_judges_the_margins_as_the_single_verdict(problem):
     # margin, 0.0098 s, is a fraction of the one-sample latency
     if not problem.settings.velocity.idealised:
         assert table.loc[("sequential roll", "delay margin"), "status"] == "FAIL"
+
+
+def _excess(value, limit, upper):
+    """One constraint's normalised term (auvtune.tuning.constraints, written out)."""
+    return max(0.0, value / limit - 1.0 if upper else (limit - value) / limit)
+
+
+def test_the_joint_ga_constrains_the_delay_margin_and_the_noise_rms_as_flown(problem):
+    """The violation of two stable candidates, term by term: each loop's Ms, and as flown
+    its loop-at-a-time delay margin against ``min_delay_margin`` latencies and its command's
+    RMS from both sensors' noise against ``max_noise_rms`` of its range; neither under
+    ``--idealised``."""
+    settings = problem.settings.velocity
+    limits, dt = settings.constraints, problem.model.dt
+    # a roll pair whose delay margin (0.0098 s) is a fraction of the latency; a velocity
+    # pair whose thrust RMS from the speed sensor's noise (8.1 N) exceeds 5 % of 127 N
+    gains = np.array([[60.0, 20.0, 5.0, 40.0, 300.0, 20.0],
+                      [216.0, 177.0, 150.0, 12.6, 123.0, 8.0]])
+    pid = run_pid(settings, dt)
+    found = problem.metrics(gains)
+    assert (found["spectral_radius"] < 1).all()
+    delay = loop_margins(problem.model, gains, pid)["delay_margin_s"]
+    sigma = problem.scenarios.noise_std
+    rms = joint_noise_rms(problem.model, gains, pid, sigma)
+    flown = not settings.idealised
+    ms_bounds = (limits.max_ms, min(limits.max_ms, limits.max_ms_roll) if flown else
+                 limits.max_ms)
+    expected = np.zeros(2)
+    for k in range(2):
+        for i, single in enumerate(problem.singles):
+            expected[k] += _excess(found["ms"][k, i], ms_bounds[i], True)
+            if flown:
+                low, high = single.model.bounds
+                expected[k] += _excess(delay[k, i], limits.min_delay_margin * dt, False)
+                expected[k] += _excess(rms[k, i], limits.max_noise_rms * (high - low), True)
+    np.testing.assert_allclose(problem.fitness(gains)[:, 0], expected, rtol=1e-8)
+    if flown:  # both deployability terms are active
+        assert delay[0, 1] < limits.min_delay_margin * dt
+        assert rms[1, 0] > limits.max_noise_rms * 127.0
+        assert [c.min_delay_margin_s for c in (s.constraints for s in problem.singles)] == [
+            limits.min_delay_margin * dt] * 2
+    else:
+        assert sigma.max() == 0.0 and problem.settings.velocity.latency == 0

@@ -13,8 +13,11 @@ The problem (:func:`joint_problem`):
 * constraints: the joint sampled closed loop stable (spectral radius < 1), and each loop's
   Ms (and Mt) with the other loop closed within that loop's limits, as its single run
   bounds it (roll's Ms also by ``max_ms_roll`` as flown)
-  (:func:`auvtune.loop.mimo.loop_at_a_time`); ranked by the same feasibility rules as the
-  single-loop GA (:mod:`auvtune.tuning.constraints`).
+  (:func:`auvtune.loop.mimo.loop_at_a_time`), and as flown its delay margin broken at its
+  command with the other loop closed (:func:`auvtune.loop.mimo_margins.loop_delay_margins`)
+  and its command's RMS from both sensors' noise (:func:`auvtune.loop.mimo.joint_noise_rms`)
+  within its single run's ``min_delay_margin`` and ``max_noise_rms``; ranked by the same
+  feasibility rules as the single-loop GA (:mod:`auvtune.tuning.constraints`).
 * the controllers as the single runs fly them: each loop's sensor noise (the single run's
   own record on its scenarios), the run's anti-windup and discretised PID.
 
@@ -42,10 +45,12 @@ from auvtune.loop.mimo import (
     JointPlant,
     build_joint_plant,
     discretise_joint,
+    joint_noise_rms,
     joint_on_grid,
     joint_spectral_radius,
     loop_at_a_time,
 )
+from auvtune.loop.mimo_margins import loop_delay_margins
 from auvtune.loop.sampled_pid import run_pid
 from auvtune.model.vehicle import Vehicle
 from auvtune.settings import RunSettings
@@ -198,15 +203,25 @@ def combine_loops(loop_costs: np.ndarray, how: str) -> np.ndarray:
 
 
 def joint_violation(constraints: Constraints | tuple[Constraints, Constraints],
-                    radius: np.ndarray, ms: np.ndarray, mt: np.ndarray) -> np.ndarray:
+                    radius: np.ndarray, ms: np.ndarray, mt: np.ndarray,
+                    delay_margin: np.ndarray | None = None,
+                    noise_gain: np.ndarray | None = None) -> np.ndarray:
     """Total normalised violation ``(P,)``: each loop's Ms/Mt terms (under its own
-    constraints, or the same for both) added, or ``UNSTABLE * radius`` when the joint
-    closed loop is not stable (:func:`auvtune.tuning.constraints.violation`'s rules)."""
+    constraints, or the same for both) added, with its delay-margin term (``delay_margin``
+    (P, 2) [s], loop-at-a-time) and noise term (``noise_gain`` (P, 2): the command's RMS from
+    both sensors' noise per unit of the loop's own sensor's std) where its constraints
+    limit them (NaN, fully violated, when not given), or ``UNSTABLE * radius`` when the
+    joint closed loop is not stable (:func:`auvtune.tuning.constraints.violation`'s rules)."""
     free = np.full(radius.shape, np.inf)
+    missing = np.full(ms.shape, np.nan)
+    delay_margin = missing if delay_margin is None else delay_margin
+    noise_gain = missing if noise_gain is None else noise_gain
     each = constraints if isinstance(constraints, tuple) else (constraints, constraints)
     per_loop = [violation(each[i], {"spectral_radius": radius, "stable": radius < 1.0,
                                     "ms": ms[:, i], "mt": mt[:, i],
-                                    "gain_margin_db": free, "phase_margin_deg": free})
+                                    "gain_margin_db": free, "phase_margin_deg": free,
+                                    "delay_margin_s": delay_margin[:, i],
+                                    "noise_gain": noise_gain[:, i]})
                 for i in range(2)]
     return np.where(radius < 1.0, per_loop[0] + per_loop[1], per_loop[0])
 
@@ -264,14 +279,34 @@ def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
         peaks = loop_at_a_time(grid, gains, pid)
         return {"spectral_radius": joint_spectral_radius(model, gains, pid), **peaks}
 
+    # each loop's constraints as its single run's, the delay margin and the noise RMS
+    # included as flown (none under --idealised: no latency, no noise)
+    constraints = tuple(single.constraints for single in singles)
+    sigma = np.asarray(scenarios.noise_std, dtype=float)
+
+    def deployability(gains: np.ndarray, stable: np.ndarray) -> dict[str, np.ndarray]:
+        """The loop-at-a-time delay margins and the noise gains of the stable candidates,
+        where the constraints limit them (NaN elsewhere)."""
+        found = {}
+        if any(c.enabled and c.min_delay_margin_s is not None for c in constraints):
+            found["delay_margin"] = loop_delay_margins(grid, gains, pid, rows=stable)
+        if any(c.needs_noise for c in constraints):
+            noise = np.full((len(gains), 2), np.nan)
+            if stable.any():
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    noise[stable] = joint_noise_rms(model, gains[stable], pid, sigma) / sigma
+            found["noise_gain"] = noise
+        return found
+
     def fitness(gains: np.ndarray) -> np.ndarray:
         gains = np.atleast_2d(gains)
         if not settings.constraints.enabled:
             return np.column_stack([np.zeros(len(gains)),
                                     combine_loops(evaluate(gains)[1], settings.combine)])
         found = metrics(gains)
-        excess = joint_violation(settings.loop_constraints, found["spectral_radius"],
-                                 found["ms"], found["mt"])
+        stable = found["spectral_radius"] < 1.0
+        excess = joint_violation(constraints, found["spectral_radius"], found["ms"],
+                                 found["mt"], **deployability(gains, stable))
         cost = np.full(excess.size, np.inf)  # infeasible candidates are ranked by violation
         feasible = excess == 0.0
         if feasible.any():
