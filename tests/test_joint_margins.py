@@ -188,3 +188,56 @@ def test_the_joint_ga_constrains_the_delay_margin_and_the_noise_rms_as_flown(pro
             limits.min_delay_margin * dt] * 2
     else:
         assert sigma.max() == 0.0 and problem.settings.velocity.latency == 0
+
+
+def test_joint_robustness_with_the_other_loop_open_is_the_single_verdicts(vehicle, problem):
+    """On the single verdict's perturbed vehicles (its count, spread and seed), each loop
+    closed alone: joint stability and the loop's Ms are those of the single loop's own
+    perturbed plants (auvtune.analysis.robust.perturbed_models, the single verdict's)."""
+    from auvtune.analysis.robust import perturbed_models
+    from auvtune.analysis.verdict import _joint_robustness, verdict_seed
+    from auvtune.loop.screening import constraint_metrics
+    from auvtune.model import inner_feedback
+    from auvtune.model.perturbation import draw_factors
+
+    thresholds = problem.settings.velocity.verdict
+    seed = verdict_seed(problem.settings.seed)
+    # each loop's pair of the default joint run, the other loop open (Ms 1.2 to 2.5: peaks
+    # both refinements resolve to 1e-6)
+    gains = np.array([[216.0, 177.0, 41.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 12.6, 123.0, 8.0]])
+    stable, ms, _ = _joint_robustness(problem, vehicle, gains, thresholds.samples,
+                                      thresholds.spread, seed)
+    assert stable.shape == (thresholds.samples, 2) == (10, 2)
+    factors = draw_factors(thresholds.samples, thresholds.spread, seed)
+    loops = (problem.settings.velocity, problem.settings.roll)
+    for i, (single, settings) in enumerate(zip(problem.singles, loops, strict=True)):
+        placement = inner_feedback(vehicle, settings.inner_loop)
+        models = perturbed_models(vehicle, settings, placement, factors, single.loop)[1:]
+        pid = run_pid(settings, problem.model.dt)
+        alone = [constraint_metrics(m, gains[i:i + 1, 3 * i:3 * i + 3], pid) for m in models]
+        np.testing.assert_array_equal(stable[:, i], [a["stable"][0] for a in alone])
+        np.testing.assert_allclose(ms[:, i, i], [a["ms"][0] for a in alone], rtol=1e-6)
+    assert not np.allclose(ms[:, 0, 0], ms[0, 0, 0])  # the vehicles differ
+
+
+def test_the_joint_verdict_judges_robustness_as_the_single_verdict(problem):
+    from auvtune.analysis.verdict import verdict_seed
+    from auvtune.settings.checks import CheckSettings
+
+    thresholds = CheckSettings()
+    _, verdict = _verdict(problem)
+    table = verdict.table.set_index(["source", "check"])
+    robust = verdict.summary["robust"]
+    assert (robust["samples"], robust["spread"]) == (thresholds.samples, thresholds.spread)
+    assert robust["seed"] == verdict_seed(problem.settings.seed)
+    for source in ("joint", "sequential"):
+        fractions = [table.loc[(f"{source} {loop}", "stable fraction")] for loop in
+                     ("velocity", "roll")]
+        assert fractions[0]["value"] == fractions[1]["value"]  # one joint loop
+        assert (fractions[0]["fail"], fractions[0]["detail"][:20]) == (
+            thresholds.stable, "10 vehicles at ±10 %")
+        for loop in ("velocity", "roll"):
+            worst = table.loc[(f"{source} {loop}", "worst Ms")]
+            assert (worst["group"], worst["warn"]) == ("robustness", thresholds.robust_ms)
+            assert worst["status"] == ("WARN" if worst["value"] > thresholds.robust_ms
+                                       else "PASS")

@@ -36,8 +36,8 @@ from auvtune.settings.records import read_run_record
 from auvtune.sim.cost import combine_costs
 from auvtune.tuning.problem import make_evaluator, run_loop, run_model, run_scenarios
 
-__all__ = ["PERTURBED", "RobustnessReport", "assess_robustness", "perturbed_models",
-           "write_robustness"]
+__all__ = ["PERTURBED", "RobustnessReport", "assess_robustness", "perturbed_joint_models",
+           "perturbed_models", "write_robustness"]
 
 @dataclass(frozen=True)
 class RobustnessReport:
@@ -195,6 +195,16 @@ def perturbed_models(nominal, settings, placement, factors: np.ndarray,
             loop = run_loop(perturbed_vehicle(nominal, row), settings, placement)
         models.append(run_model(loop, settings))  # the run's latency and actuator range
     return models
+
+
+def perturbed_joint_models(nominal, settings, placement, factors: np.ndarray) -> list:
+    """The joint velocity-roll ZOH models (:class:`auvtune.loop.mimo.DiscreteJoint`, the run's
+    latency included) of one perturbed vehicle per row of ``factors``, the caudal fin
+    keeping the nominal ``placement``, as :func:`perturbed_models` builds a single loop's."""
+    from auvtune.tuning.joint_search import joint_model
+
+    return [joint_model(perturbed_vehicle(nominal, row), settings, placement)[1]
+            for row in factors]
 
 
 def _tuned_on(source: str, tuning: dict | None) -> str | None:

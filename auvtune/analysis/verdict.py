@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from auvtune.analysis import checks as c
-from auvtune.analysis.robust import perturbed_models
+from auvtune.analysis.robust import perturbed_joint_models, perturbed_models
 from auvtune.loop.frequency import noise_gain
 from auvtune.loop.sampled import constraint_metrics
 from auvtune.loop.sampled_pid import run_pid
@@ -252,6 +252,26 @@ def _joint_saturation(problem, result, limited: set[str]) -> np.ndarray:
     return shares
 
 
+def _joint_robustness(problem, vehicle: Vehicle, matrix: np.ndarray, samples: int,
+                      spread: float, seed: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Joint stability ``(K, P)`` and each loop's Ms with the other closed ``(K, P, 2)`` of
+    every gain set on ``samples`` perturbed vehicles (:func:`_robustness`'s vehicles and
+    scheme), and on how many the joint plant itself (fin, inner loop, hull) is unstable."""
+    from auvtune.loop.mimo import joint_on_grid, joint_spectral_radius, loop_at_a_time
+
+    settings = problem.settings.velocity
+    placement = inner_feedback(vehicle, settings.inner_loop)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        models = perturbed_joint_models(vehicle, settings, placement,
+                                        draw_factors(samples, spread, seed))
+        pid = run_pid(settings, problem.model.dt)
+        stable = np.array([joint_spectral_radius(m, matrix, pid) < 1.0 for m in models])
+        ms = np.array([loop_at_a_time(joint_on_grid(m), matrix, pid)["ms"] for m in models])
+    open_loop = sum(bool(np.max(np.abs(np.linalg.eigvals(m.ad))) >= 1) for m in models)
+    return stable, ms, open_loop
+
+
 def _loop_margin_checks(source: str, row: dict, margins: dict, thresholds,
                         latency_s: float) -> list[c.Check]:
     """GM, PM and delay margin of one loop broken at its command with the other loop closed,
@@ -273,10 +293,12 @@ def joint_verdict(tuning, report) -> Verdict | None:
     the physical limits of each loop's scenarios as for its single run. ``None`` under
     ``--checks none`` (the velocity settings' level). Each loop's GM, PM and delay margin
     (against the latency) are its loop-at-a-time margins, broken at its command with the
-    other loop closed (:func:`auvtune.loop.mimo_margins.loop_margins`).
+    other loop closed (:func:`auvtune.loop.mimo_margins.loop_margins`); the stable fraction
+    and each loop's worst Ms over the single verdict's perturbed vehicles (the same count,
+    spread and seed), both loops closed.
 
-    The other single-loop checks (robustness, nonlinear replay) belong to the single runs
-    (``auvtune velocity``, ``auvtune roll``), whose settings the sequential stage repeats.
+    The nonlinear replay belongs to the single runs (``auvtune velocity``, ``auvtune
+    roll``), whose settings the sequential stage repeats.
     """
     from types import SimpleNamespace
 
@@ -306,6 +328,10 @@ def joint_verdict(tuning, report) -> Verdict | None:
     rms = joint_noise_rms(problem.model, matrix, pid, sigma)
     margins = loop_margins(problem.model, matrix, pid)  # each loop broken, the other closed
     latency_s = max(latency_samples(settings), 1) * problem.model.dt
+    samples = thresholds.samples if settings.checks == "fast" else thresholds.samples_full
+    seed = verdict_seed(settings.seed)
+    stable, robust_ms, unstable_plants = _joint_robustness(problem, vehicle, matrix, samples,
+                                                           thresholds.spread, seed)
     shares = _joint_saturation(problem, problem.evaluate(matrix, record=True)[0],
                                {item["scenario"] for item in limits})
     # roll's Ms bound as flown (max_ms_roll, the joint stage's constraint) if the tighter
@@ -342,7 +368,11 @@ def joint_verdict(tuning, report) -> Verdict | None:
             noise,
             c.saturation_check(source, float(shares[k, i]), "" if math.isnan(shares[k, i])
                                else "its own scenarios the actuator can hold",
-                               thresholds.saturation)]
+                               thresholds.saturation),
+            c.stable_fraction_check(source, float(stable[:, k].mean()), samples,
+                                    thresholds.spread, thresholds.stable, unstable_plants),
+            c.robust_ms_check(source, float(robust_ms[stable[:, k], k, i].max())
+                              if stable[:, k].any() else None, thresholds.robust_ms)]
         overall[source] = c.overall([check.status for check in found])
         rows += found
     table = pd.DataFrame([row.row() for row in rows], columns=c.CHECK_COLUMNS)
@@ -352,4 +382,6 @@ def joint_verdict(tuning, report) -> Verdict | None:
                             for item in limits],
         "thresholds": thresholds.model_dump(mode="json"),
         "latency_samples": latency_samples(settings), "sensor_noise": sigma.tolist(),
+        "robust": {"samples": samples, "spread": thresholds.spread, "seed": seed,
+                   "unstable_plants": unstable_plants},
         "elapsed_s": clock.perf_counter() - started})

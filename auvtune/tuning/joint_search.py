@@ -62,7 +62,8 @@ from auvtune.tuning.generations import Stages
 from auvtune.tuning.genes import GeneMap
 from auvtune.tuning.problem import GENE_BOUNDS, TuningProblem, constraints_of, tuning_problem
 
-__all__ = ["LOOP_COMBINE", "JointSettings", "JointProblem", "JointTuning", "joint_problem",
+__all__ = ["LOOP_COMBINE", "JointSettings", "JointProblem", "JointTuning", "joint_model",
+           "joint_problem",
            "parse_joint_loops", "tune_joint"]
 
 LOOP_COMBINE = ("sum", "max")
@@ -252,13 +253,19 @@ def with_latency(model: DiscreteJoint, samples: int) -> DiscreteJoint:
     return replace(model, ad=ad, bu=bu, bd=np.ascontiguousarray(bd), c=np.ascontiguousarray(c))
 
 
+def joint_model(vehicle: Vehicle, settings: RunSettings, placement=None
+                ) -> tuple[JointPlant, DiscreteJoint]:
+    """The joint plant of ``vehicle`` (the fin's gain ``placement``, or the run's inner
+    loop) and its ZOH model at the run's dt, the run's latency included."""
+    joint = build_joint_plant(vehicle, settings.inner_loop, placement=placement)
+    return joint, with_latency(discretise_joint(joint, settings.scenario.dt), settings.latency)
+
+
 def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
     """Build the joint plant, its ZOH model, both loops' scenarios, genes and evaluators."""
     # each loop's own problem, exactly as its single run (the joint kernel steps it alike)
     singles = tuple(tuning_problem(vehicle, s) for s in (settings.velocity, settings.roll))
-    joint = build_joint_plant(vehicle, settings.velocity.inner_loop)
-    model = with_latency(discretise_joint(joint, settings.velocity.scenario.dt),
-                         settings.velocity.latency)
+    joint, model = joint_model(vehicle, settings.velocity)
     bounds = np.array([s.model.bounds for s in singles], dtype=float)
     grid = joint_on_grid(model)
     scenarios = joint_scenarios(singles[0].scenarios, singles[1].scenarios,
@@ -291,11 +298,10 @@ def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
         if any(c.enabled and c.min_delay_margin_s is not None for c in constraints):
             found["delay_margin"] = loop_delay_margins(grid, gains, pid, rows=stable)
         if any(c.needs_noise for c in constraints):
-            noise = np.full((len(gains), 2), np.nan)
-            if stable.any():
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    noise[stable] = joint_noise_rms(model, gains[stable], pid, sigma) / sigma
-            found["noise_gain"] = noise
+            found["noise_gain"] = np.full((len(gains), 2), np.nan)
+            with np.errstate(divide="ignore", invalid="ignore"):  # a loop without noise
+                found["noise_gain"][stable] = joint_noise_rms(model, gains[stable], pid,
+                                                              sigma) / sigma
         return found
 
     def fitness(gains: np.ndarray) -> np.ndarray:
