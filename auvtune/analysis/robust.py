@@ -197,13 +197,15 @@ def perturbed_models(nominal, settings, placement, factors: np.ndarray,
     return models
 
 
-def perturbed_joint_models(nominal, settings, placement, factors: np.ndarray) -> list:
+def perturbed_joint_models(nominal, settings, placement, factors: np.ndarray,
+                           loops) -> list:
     """The joint velocity-roll ZOH models (:class:`auvtune.loop.mimo.DiscreteJoint`, the run's
     latency included) of one perturbed vehicle per row of ``factors``, the caudal fin
-    keeping the nominal ``placement``, as :func:`perturbed_models` builds a single loop's."""
+    keeping the nominal ``placement`` and the nominal's actuators (``loops``, the nominal
+    joint plant's), as :func:`perturbed_models` builds a single loop's."""
     from auvtune.tuning.joint_search import joint_model
 
-    return [joint_model(perturbed_vehicle(nominal, row), settings, placement)[1]
+    return [joint_model(perturbed_vehicle(nominal, row), settings, placement, loops)[1]
             for row in factors]
 
 

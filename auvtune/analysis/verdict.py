@@ -264,7 +264,8 @@ def _joint_robustness(problem, vehicle: Vehicle, matrix: np.ndarray, samples: in
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         models = perturbed_joint_models(vehicle, settings, placement,
-                                        draw_factors(samples, spread, seed))
+                                        draw_factors(samples, spread, seed),
+                                        problem.joint.loops)
         pid = run_pid(settings, problem.model.dt)
         stable = np.array([joint_spectral_radius(m, matrix, pid) < 1.0 for m in models])
         ms = np.array([loop_at_a_time(joint_on_grid(m), matrix, pid)["ms"] for m in models])

@@ -46,6 +46,7 @@ __all__ = ["JOINT_LOOPS", "JointPlant", "DiscreteJoint", "build_joint_plant", "d
 # neighbours (the single-loop screening refines by golden section instead)
 _ZOOM_POINTS = 17
 _ZOOM_ROUNDS = 3
+_DOUBLINGS = 64  # Smith's doubling steps of joint_noise_rms, at most
 
 JOINT_LOOPS = ("velocity", "roll")
 COMMANDS = ("F_a_cmd", "tau_a_cmd")
@@ -77,14 +78,18 @@ class JointPlant:
 
 
 def build_joint_plant(vehicle: Vehicle, inner: str | None = None,
-                      placement: PolePlacement | None = None) -> JointPlant:
-    """Assemble the caudal fin (closed by its inner loop) and the hull with both commands."""
+                      placement: PolePlacement | None = None,
+                      loops: tuple[LoopPlant, LoopPlant] | None = None) -> JointPlant:
+    """Assemble the caudal fin (closed by its inner loop) and the hull with both commands;
+    ``loops``: the single loops to keep (their limits and units) instead of building them
+    (a perturbed vehicle keeps the nominal's actuators)."""
     placement = inner_feedback(vehicle, inner) if placement is None else placement
     parts = [stabilised_caudal_fin(vehicle, placement), hull_surge_roll(vehicle)]
     inputs = [*COMMANDS, *DISTURBANCES]
     plant = ct.interconnect(parts, inplist=inputs, inputs=inputs, outlist=list(OUTPUTS),
                             outputs=list(OUTPUTS), name="joint_plant", check_unused=False)
-    loops = tuple(build_loop(vehicle, name, placement=placement) for name in JOINT_LOOPS)
+    if loops is None:
+        loops = tuple(build_loop(vehicle, name, placement=placement) for name in JOINT_LOOPS)
     return JointPlant(plant=ct.ss(plant), loops=loops)
 
 
@@ -169,26 +174,35 @@ def joint_noise_rms(model: DiscreteJoint, gains: np.ndarray, filter_bandwidth,
     1 - a]`` in its plant, integral and filter rows, ``C_u``'s row i ``[-(K_p + K_d g) c_i,
     K_i, -K_d g]`` and ``D_u = -diag(K_p + K_d g)``. The stationary covariance is
     ``D_u W D_u^T + C_u X C_u^T`` with ``X = M X M^T + B_n W B_n^T``, ``W = diag(sigma^2)``
-    (the discrete Lyapunov equation, scipy's solver, one gain set at a time).
+    (the discrete Lyapunov equation), solved for all gain sets at once by Smith's doubling
+    as :meth:`auvtune.loop.frequency.SampledLoop.noise_gain` solves it for one loop.
     """
     pairs = _split(gains)
     n = model.ad.shape[0]
     pid = as_sampled_pid(filter_bandwidth, model.dt)
-    weight = np.diag(np.asarray(sigma, dtype=float) ** 2)
+    weight = np.asarray(sigma, dtype=float) ** 2  # diag(W)
     out = np.full((pairs.shape[0], 2), np.inf)
-    for p, matrix in enumerate(joint_closed_loop_matrices(model, gains, pid)):
-        if not np.abs(np.linalg.eigvals(matrix)).max() < 1.0:
-            continue
-        b_n, c_u = np.zeros((n + 4, 2)), np.zeros((2, n + 4))
-        direct = pairs[p, :, 0] + pid.kdn(pairs[p, :, 2])
-        for i in range(2):
-            b_n[:n, i] = -direct[i] * model.bu[:, i]
-            b_n[n + 2 * i, i], b_n[n + 2 * i + 1, i] = -model.dt, -(1.0 - pid.decay)
-            c_u[i, :n] = -direct[i] * model.c[i]
-            c_u[i, n + 2 * i], c_u[i, n + 2 * i + 1] = pairs[p, i, 1], -pid.kdn(pairs[p, i, 2])
-        covariance = scipy.linalg.solve_discrete_lyapunov(matrix, b_n @ weight @ b_n.T)
-        variance = direct**2 * np.diag(weight) + np.diag(c_u @ covariance @ c_u.T)
-        out[p] = np.sqrt(np.maximum(variance, 0.0))
+    a = joint_closed_loop_matrices(model, gains, pid)
+    stable = np.abs(np.linalg.eigvals(a)).max(axis=-1) < 1.0
+    if not stable.any():
+        return out
+    a, pairs = a[stable], pairs[stable]
+    count = a.shape[0]
+    direct = pairs[:, :, 0] + pid.kdn(pairs[:, :, 2])  # (count, 2)
+    b_n, c_u = np.zeros((count, n + 4, 2)), np.zeros((count, 2, n + 4))
+    for i in range(2):
+        b_n[:, :n, i] = -direct[:, i, None] * model.bu[None, :, i]
+        b_n[:, n + 2 * i, i], b_n[:, n + 2 * i + 1, i] = -model.dt, -(1.0 - pid.decay)
+        c_u[:, i, :n] = -direct[:, i, None] * model.c[i][None]
+        c_u[:, i, n + 2 * i], c_u[:, i, n + 2 * i + 1] = pairs[:, i, 1], -pid.kdn(pairs[:, i, 2])
+    x = (b_n * weight) @ np.swapaxes(b_n, 1, 2)
+    for _ in range(_DOUBLINGS):  # sum of M^k B_n W B_n^T M^kT, 2**k terms after k steps
+        x = x + a @ x @ np.swapaxes(a, 1, 2)
+        a = a @ a
+        if not np.abs(a).max() > 1e-30:  # the remaining terms are below rounding
+            break
+    variance = direct**2 * weight + np.einsum("pij,pjk,pik->pi", c_u, x, c_u)
+    out[stable] = np.sqrt(np.maximum(variance, 0.0))
     return out
 
 

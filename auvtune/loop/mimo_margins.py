@@ -1,7 +1,7 @@
 """Loop-at-a-time margins of the joint velocity-roll loop: each loop broken at its plant
 input with the other loop closed (Skogestad & Postlethwaite, *Multivariable Feedback
-Control*, 2nd ed., Sec. 9.4 on decentralised control: the margins of one loop with the
-others in place).
+Control*, 2nd ed., on decentralised control: the margins of one loop with the others in
+place).
 
 Breaking loop i at its command, with loop j closed by its sampled PID ``c_j``, leaves the
 scalar plant ``g_ii - g_ij c_j g_ji / (1 + c_j g_jj)`` of :mod:`auvtune.loop.mimo` as a
@@ -117,8 +117,8 @@ def loop_delay_margins(grid: JointOnGrid, gains: np.ndarray, filter_bandwidth,
 
     The broken loop's response on the grid is the joint plant's, prepared once per run
     (``grid``), with the other loop closed (:func:`auvtune.loop.mimo.seen_plant`); each
-    candidate's plant is put in triangular form only for the screening's refinement of its
-    crossings.
+    candidate's plant is put in complex triangular form (one Schur decomposition) only for
+    the screening's refinement of its crossings.
     """
     gains = np.atleast_2d(np.asarray(gains, dtype=float))
     out = np.full((gains.shape[0], 2), np.nan)
@@ -131,12 +131,16 @@ def loop_delay_margins(grid: JointOnGrid, gains: np.ndarray, filter_bandwidth,
         other = controller_response(pairs[:, 1 - i], filter_bandwidth, model.dt, omega)
         seen = seen_plant(grid.response[None], other, i)  # (P, W)
         matrices = _broken_matrices(model, gains[chosen], filter_bandwidth, i)
+        bu = np.concatenate([model.bu[:, i], np.zeros(2)])
+        c = np.concatenate([model.c[i], np.zeros(2)])
+        dense = np.zeros(bu.size, dtype=np.int64)  # no zeros to skip: not in Schur form
         for k, p in enumerate(chosen):
-            plant = _in_schur_form(model, matrices[k], i, None, 0)
-            t, unitary = scipy.linalg.schur(plant.ad, output="complex")
+            # the screening reads the plant's closed loop and the triangular form given here
+            plant = DiscreteLoop(ad=matrices[k], bu=bu, bd=np.zeros(bu.size), c=c,
+                                 dt=model.dt, limit=float(model.limits[i]), first_column=dense)
+            t, unitary = scipy.linalg.schur(matrices[k], output="complex")
             prepared = PlantOnGrid(model=plant, omega=omega, schur=(
-                np.ascontiguousarray(t), unitary.conj().T @ plant.bu, plant.c @ unitary),
-                response=seen[k])
+                t, unitary.conj().T @ bu, c @ unitary), response=seen[k])
             found = constraint_metrics(prepared, pairs[k:k + 1, i], filter_bandwidth,
                                        figures=("delay_margin_s",))
             out[p, i] = found["delay_margin_s"][0]

@@ -118,8 +118,8 @@ class JointSettings:
                 raise ConfigError(f"joint settings: {name} must be the same for both loops")
         c = self.velocity.constraints
         if c.min_gm is not None or c.min_pm is not None or c.max_recovery is not None:
-            raise ConfigError("joint tuning constrains each loop's Ms and Mt (with the other "
-                              "loop closed) and MIMO stability only")
+            raise ConfigError("joint tuning constrains MIMO stability and each loop's Ms, Mt, "
+                              "delay margin and noise RMS (the other loop closed) only")
         if "nonlinear" in (self.velocity.plant, self.roll.plant):
             raise ConfigError("joint tuning runs on the linear loop: plant = \"nonlinear\" "
                               "is for velocity, roll and pitch runs")
@@ -253,11 +253,11 @@ def with_latency(model: DiscreteJoint, samples: int) -> DiscreteJoint:
     return replace(model, ad=ad, bu=bu, bd=np.ascontiguousarray(bd), c=np.ascontiguousarray(c))
 
 
-def joint_model(vehicle: Vehicle, settings: RunSettings, placement=None
+def joint_model(vehicle: Vehicle, settings: RunSettings, placement=None, loops=None
                 ) -> tuple[JointPlant, DiscreteJoint]:
-    """The joint plant of ``vehicle`` (the fin's gain ``placement``, or the run's inner
-    loop) and its ZOH model at the run's dt, the run's latency included."""
-    joint = build_joint_plant(vehicle, settings.inner_loop, placement=placement)
+    """The joint plant of ``vehicle`` (:func:`~auvtune.loop.mimo.build_joint_plant`'s options)
+    and its ZOH model at the run's dt, the run's latency included."""
+    joint = build_joint_plant(vehicle, settings.inner_loop, placement=placement, loops=loops)
     return joint, with_latency(discretise_joint(joint, settings.scenario.dt), settings.latency)
 
 
