@@ -19,15 +19,14 @@ The problem (:func:`joint_problem`):
   within its single run's ``min_delay_margin`` and ``max_noise_rms``; ranked by the same
   feasibility rules as the single-loop GA (:mod:`auvtune.tuning.constraints`).
 * the controllers as the single runs fly them: each loop's sensor noise (the single run's
-  own record on its scenarios), the run's anti-windup and discretised PID.
+  own record on its scenarios), the run's anti-windup and discretised PID; the plant with
+  the paper's linear surge drag (the joint kernel does not step the quadratic one).
 
 Genes: the single loops' log genes (:mod:`auvtune.tuning.genes`) side by side, velocity's
 three then roll's, with each loop's own bounds. :func:`tune_joint` first tunes each loop
-alone (exactly as ``auvtune velocity`` and ``auvtune roll`` with the same options and
-seed), then runs the joint GA with the same population, generations and seed, seeded with
-the sequential pair: its genes are those two runs' best genes, so the joint GA's initial
-population holds the sequential gains bit for bit and its hall of fame (elitism) can only
-return a result at least as good under the feasibility rules.
+alone (as ``auvtune velocity`` and ``auvtune roll`` with the same options and seed), then
+the joint GA with the same population, generations and seed, seeded with the sequential
+pair bit for bit, so that its hall of fame can only return a result at least as good.
 """
 
 from __future__ import annotations
