@@ -10,14 +10,12 @@ The problem (:func:`joint_problem`):
 * cost: each loop's integral cost (``--cost``) of its own error combined over its own
   scenarios (the loop's ``combine``), diverged runs penalised as in a single loop; the two
   loop costs are then added (``combine = "sum"``) or the larger taken (``"max"``);
-* constraints: the joint sampled closed loop stable (spectral radius < 1), and each loop's
-  Ms (and Mt) with the other loop closed within that loop's limits, as its single run
-  bounds it (roll's Ms also by ``max_ms_roll`` as flown)
-  (:func:`auvtune.loop.mimo.loop_at_a_time`), and as flown its delay margin broken at its
-  command with the other loop closed (:func:`auvtune.loop.mimo_margins.loop_delay_margins`)
-  and its command's RMS from both sensors' noise (:func:`auvtune.loop.mimo.joint_noise_rms`)
-  within its single run's ``min_delay_margin`` and ``max_noise_rms``; ranked by the same
-  feasibility rules as the single-loop GA (:mod:`auvtune.tuning.constraints`).
+* constraints: the joint sampled loop stable (spectral radius < 1); each loop with the other
+  closed within its single run's limits on Ms, Mt (roll's Ms also ``max_ms_roll`` as flown;
+  :func:`auvtune.loop.mimo.loop_at_a_time`), and as flown its delay margin broken at its
+  command (:func:`auvtune.loop.mimo_margins.loop_delay_margins`) and its command's RMS from
+  both sensors' noise (:func:`auvtune.loop.mimo.joint_noise_rms`); ranked by the single-loop
+  GA's feasibility rules (:mod:`auvtune.tuning.constraints`).
 * the controllers as the single runs fly them: each loop's sensor noise (the single run's
   own record on its scenarios), the run's anti-windup and discretised PID; the plant with
   the paper's linear surge drag (the joint kernel does not step the quadratic one).
