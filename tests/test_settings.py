@@ -114,6 +114,31 @@ def test_a_record_from_before_the_flown_loop_reads_as_the_paper_loop(tmp_path):
     assert not read_run_record(path)[1].idealised
 
 
+def test_a_record_from_before_the_surge_drag_replays_its_linear_drag(tmp_path):
+    """run.json of a flown velocity run written before ``surge_drag`` and
+    ``constraints.verdict_margins`` existed was tuned on the linear drag with Ms alone:
+    validate, robust and simulate --from must replay it so; a record with the keys keeps
+    them."""
+    import json
+
+    from auvtune.settings import run_settings
+    from auvtune.settings.records import read_run_record
+
+    data = {"settings": run_settings(loop="velocity").dump()}
+    del data["settings"]["surge_drag"]
+    del data["settings"]["constraints"]["verdict_margins"]
+    path = tmp_path / "run.json"
+    path.write_text(json.dumps(data), encoding="utf-8")
+    _, settings = read_run_record(path)
+    assert not settings.idealised and settings.surge_drag == "linear"
+    assert not settings.quadratic_drag and not settings.constraints.verdict_margins
+    data["settings"]["surge_drag"] = "quadratic"
+    data["settings"]["constraints"]["verdict_margins"] = True
+    path.write_text(json.dumps(data), encoding="utf-8")
+    _, settings = read_run_record(path)
+    assert settings.quadratic_drag and settings.constraints.verdict_margins
+
+
 # --------------------------------------------------------------------------- --set KEY=VALUE
 
 

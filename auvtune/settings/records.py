@@ -148,6 +148,9 @@ def _read(path: str | Path, schema: type[BaseModel], what: str,
         # recorded before the derivative filter's discretisation was a choice: step-invariant
         data = {**data, "settings": {**settings, "controller": {
             **controller, "discretisation": "step-invariant"}}}
+    settings = data.get("settings") if isinstance(data, dict) else None
+    if isinstance(settings, dict):
+        data = {**data, "settings": _before_surge_drag(settings)}
     try:
         return data, schema.model_validate(data)
     except ValidationError as exc:
@@ -193,3 +196,18 @@ def read_run_record(path: str | Path) -> tuple[dict[str, Any], RunSettings]:
                           "pitch)")
     data, record = _read(path, _RunRecord, "run record", data)
     return data, record.settings
+
+
+def _before_surge_drag(settings: dict) -> dict:
+    """A loop's recorded settings (or a joint run's, each loop's) written before the quadratic
+    surge drag and the verdict's margin levels were defaults: the linear drag, Ms alone."""
+    if "loop" not in settings:
+        return {key: _before_surge_drag(value) if isinstance(value, dict) and "loop" in value
+                else value for key, value in settings.items()}
+    if "surge_drag" not in settings:
+        settings = {**settings, "surge_drag": "linear"}
+    constraints = settings.get("constraints")
+    if isinstance(constraints, dict) and "verdict_margins" not in constraints:
+        settings = {**settings, "constraints": {**constraints, "verdict_margins": False}}
+    return settings
+
