@@ -32,7 +32,8 @@ def main() -> None:
         # At exit the interpreter collects again while it tears the modules down, each pass
         # scanning every object (about 0.9 s of CPU after a default run, more than drawing a
         # figure) to free memory the operating system reclaims anyway: frozen objects are
-        # skipped. Finalizers still run (reference counting, atexit).
+        # skipped. atexit handlers and reference-counted finalizers still run; cyclic garbage
+        # alive at the freeze is left to the operating system (results are written by then).
         gc.freeze()
 
 
