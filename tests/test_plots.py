@@ -165,3 +165,23 @@ def test_time_is_labelled_once_per_column_and_a_zoom_shared_by_scenarios_drawn_o
         labelled = [ax for ax in panels if any(t.get_text() for t in ax.get_xticklabels())]
         assert labelled == [panels[-1]]
         assert [ax.get_xlabel() for ax in panels] == [""] * (len(panels) - 1) + ["time [s]"]
+
+
+def test_a_zoom_is_merged_only_where_every_disturbance_agrees(tmp_path):
+    """Two wave realisations with the same reference and the same ``disturbance`` column but
+    a different other disturbance (a joint frame's ``K_wave``) respond differently from the
+    start: each keeps its own start zoom."""
+    time = np.arange(0.0, 40.0, 0.05)
+    frames = []
+    for phase in (0.0, 1.0):
+        wave = np.sin(time + phase)
+        frames.append(pd.DataFrame({
+            "time_s": time, "scenario": f"waves {phase}", "source": "ga", "reference": 1.0,
+            "output": 1 - np.exp(-time) + 0.1 * wave, "control": np.exp(-time),
+            "disturbance": 0.0, "K_wave": wave}))
+    drawn = _saved_figures(response_png, pd.concat(frames), tmp_path / "r.png", "t", "u [m/s]",
+                           command_label="F [N]", limits=(-2.0, 2.0))
+    columns = {}
+    for ax in drawn[0].axes:
+        columns.setdefault(ax.get_subplotspec().colspan.start, []).append(ax)
+    assert len(columns[1]) == 4  # both scenarios' start zoom, output and command

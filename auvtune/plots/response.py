@@ -133,6 +133,10 @@ def response_png(response: pd.DataFrame, path: Path, title: str, output_label: s
     with_command = "control" in response
     data = {name: response[name].to_numpy() for name in
             ("reference", "output", "control", "disturbance") if name in response}
+    # what a scenario gives its loop: the reference and every disturbance column (a joint
+    # frame also carries the other loop's, and its outputs, which tell its scenarios apart)
+    given = {name: response[name].to_numpy() for name in response.columns
+             if name not in ("time_s", "source", "scenario", "output", "control")}
     sources, source_names = pd.factorize(response["source"].to_numpy())
     panels = groups(response["scenario"].to_numpy())
     events = []
@@ -163,11 +167,10 @@ def response_png(response: pd.DataFrame, path: Path, title: str, output_label: s
                 bins = None
                 # a zoom the scenario above already shows (the reference step before a
                 # later current step) is drawn once: fewer axes, less to read and to draw.
-                # The same gains under the same reference and disturbance until the zoom's
+                # The same gains under the same reference and disturbances until the zoom's
                 # end respond alike; only the sensor noise's realisation differs.
                 until = t <= start + zoom_s
-                key = (start, *(data[c][first][until].tobytes() for c in
-                                ("reference", "disturbance") if c in data))
+                key = (start, *(values[first][until].tobytes() for values in given.values()))
                 hide, shown[col] = shown.get(col) == key, key
             if hide:
                 top[col].set_visible(False)
