@@ -91,8 +91,8 @@ def test_the_joint_loop_is_flown_by_default_and_one_loop_is_the_single_loop_kern
     range [0, 127] N. With the other loop open the joint kernel is the single-loop kernel
     (an independent implementation: its own delay line in auvtune.loop.discrete, its own
     per-side clamping) on the same loop as flown, so latency, asymmetric limits, sensor
-    noise and back-calculation reach the joint loop exactly; --idealised gives the paper's
-    loop (no delay states)."""
+    noise, back-calculation and the hull's quadratic surge drag reach the joint loop
+    exactly; --idealised gives the paper's loop (no delay states, the linear drag)."""
     from auvtune.runs.joint_run import joint_settings
     from auvtune.sim.simulate import simulate_batch
     from auvtune.tuning.joint_search import joint_problem
@@ -104,6 +104,8 @@ def test_the_joint_loop_is_flown_by_default_and_one_loop_is_the_single_loop_kern
                                                   {**options, "idealised": True}))
     assert flown.singles[0].model.bounds == pytest.approx((0.0, 127.0), abs=0.5)
     assert flown.model.ad.shape[0] > paper.model.ad.shape[0]  # the inner loop, the delay
+    assert flown.singles[0].model.surge_drag is not None  # the quadratic drag, as flown
+    assert paper.singles[0].model.surge_drag is None
     for i, single in enumerate(flown.singles):
         assert single.model.latency == 1
         gains = np.zeros((2, 6))

@@ -64,8 +64,11 @@ def test_the_noise_is_seeded_and_off_when_idealised(vehicle, flown, idealised):
 
 def test_noise_and_back_calculation_reach_the_joint_loop_as_the_single_loop(flown):
     """With the other loop open each joint loop is the single-loop kernel with the run's own
-    noise record and back-calculation; both change the costs (they are in use)."""
+    noise record, back-calculation and (velocity) the hull's quadratic surge drag; each
+    changes the costs (they are in use)."""
     settings = flown.settings.velocity
+    drag = flown.singles[0].model.surge_drag
+    assert drag is not None and flown.singles[1].model.surge_drag is None
     result = flown.evaluate(GAINS)[0]
     for i, single in enumerate(flown.singles):
         own = flown.scenarios.owner == i
@@ -79,14 +82,18 @@ def test_noise_and_back_calculation_reach_the_joint_loop_as_the_single_loop(flow
         for name in ("itae", "iae", "control_tv"):
             np.testing.assert_allclose(result.costs[name][i:i + 1, own, i],
                                        reference.costs[name], rtol=1e-8)
+    common = {"filter_bandwidth": run_pid(settings, flown.model.dt),
+              "bounds": np.array([s.model.bounds for s in flown.singles])}
+    flown_pid = {"antiwindup": "backcalc", "tracking_time": settings.tracking_time}
     quiet = simulate_joint(flown.model, GAINS, JointScenarios(**{
-        **flown.scenarios.__dict__, "noise": None}), filter_bandwidth=run_pid(
-        settings, flown.model.dt), bounds=np.array([s.model.bounds for s in flown.singles]),
-        antiwindup="backcalc", tracking_time=settings.tracking_time)
-    clamped = simulate_joint(flown.model, GAINS, flown.scenarios, filter_bandwidth=run_pid(
-        settings, flown.model.dt), bounds=np.array([s.model.bounds for s in flown.singles]))
-    for other in (quiet, clamped):
+        **flown.scenarios.__dict__, "noise": None}), **common, **flown_pid, surge_drag=drag)
+    clamped = simulate_joint(flown.model, GAINS, flown.scenarios, **common, surge_drag=drag)
+    secant = simulate_joint(flown.model, GAINS, flown.scenarios, **common, **flown_pid)
+    for other in (quiet, clamped, secant):
         assert not np.allclose(other.costs["itae"], result.costs["itae"], rtol=1e-6)
+    # the linear drag on the velocity scenarios only: the roll loop's costs are the same
+    np.testing.assert_array_equal(secant.costs["itae"][1, flown.scenarios.owner == 1, 1],
+                                  result.costs["itae"][1, flown.scenarios.owner == 1, 1])
 
 
 def test_noise_rms_with_one_loop_open_is_the_single_loops(flown):

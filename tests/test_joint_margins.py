@@ -153,10 +153,10 @@ def _excess(value, limit, upper):
 
 
 def test_the_joint_ga_constrains_the_delay_margin_and_the_noise_rms_as_flown(problem):
-    """The violation of two stable candidates, term by term: each loop's Ms, and as flown
-    its loop-at-a-time delay margin against ``min_delay_margin`` latencies and its command's
-    RMS from both sensors' noise against ``max_noise_rms`` of its range; neither under
-    ``--idealised``."""
+    """The violation of two stable candidates, term by term: each loop's Ms (and Mt where its
+    constraints bound it), and as flown its loop-at-a-time delay margin against
+    ``min_delay_margin`` latencies and its command's RMS from both sensors' noise against
+    ``max_noise_rms`` of its range; neither under ``--idealised``."""
     settings = problem.settings.velocity
     limits, dt = settings.constraints, problem.model.dt
     # a roll pair whose delay margin (0.0098 s) is a fraction of the latency; a velocity
@@ -176,6 +176,8 @@ def test_the_joint_ga_constrains_the_delay_margin_and_the_noise_rms_as_flown(pro
     for k in range(2):
         for i, single in enumerate(problem.singles):
             expected[k] += _excess(found["ms"][k, i], ms_bounds[i], True)
+            if single.constraints.max_mt is not None:  # the verdict's Mt level, as flown
+                expected[k] += _excess(found["mt"][k, i], single.constraints.max_mt, True)
             if flown:
                 low, high = single.model.bounds
                 expected[k] += _excess(delay[k, i], limits.min_delay_margin * dt, False)

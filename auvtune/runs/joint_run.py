@@ -69,9 +69,8 @@ def joint_settings(loops: str, given: dict[str, Any] | None = None,
         if name in given or key in set_keys:
             shown = f"--{name.replace('_', '-')}" if name in given else f"--set {key}"
             raise UsageError(f"{shown} applies to single-loop runs, not to joint tuning")
-    # the joint kernel steps the paper's linear surge drag (JointSettings checks it)
-    velocity = resolve_run("velocity", given={"current": JOINT_CURRENT, "surge_drag": "linear",
-                                              **given, "wave": False}, sets=sets)
+    velocity = resolve_run("velocity", given={"current": JOINT_CURRENT, **given, "wave": False},
+                           sets=sets)
     roll = resolve_run("roll", given={**{k: v for k, v in given.items() if k != "current"},
                                       "wave": True},
                        sets=tuple(t for t in sets

@@ -7,8 +7,12 @@ controller record (:data:`auvtune.loop.sampled_pid.LAW_FIELDS`): the controller 
 measurement ``y + n`` (each output's own sensor noise), parallel PID on ``r - y - n`` with
 the derivative filter, saturation at each command's own range with clamping or
 back-calculation anti-windup, the error held at its bound once the loop diverged, and the
-integral costs of the true error ``r - y`` accumulated by the rectangle rule. Setpoint
-weighting and the derivative on the measurement are single-loop options only.
+integral costs of the true error ``r - y`` accumulated by the rectangle rule. The velocity
+scenarios' surge row carries the hull's quadratic surge drag as the single velocity loop
+steps it (:mod:`auvtune.loop.surge_drag`: the correction as an equivalent current, from the
+true speed and the current at each sample's start); the roll scenarios, whose speed is a
+deviation from trim, keep the linear drag as the single roll loop does. Setpoint weighting
+and the derivative on the measurement are single-loop options only.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from numba import njit, prange
 
 from auvtune.loop.mimo import DiscreteJoint
 from auvtune.loop.sampled_pid import LAW_FIELDS, as_sampled_pid
+from auvtune.loop.surge_drag import SurgeDrag
 from auvtune.sim.scenarios import noise_record
 from auvtune.sim.simulate import Scenarios
 
@@ -52,6 +57,10 @@ class JointScenarios:
         controllers' inputs only); ``None`` without noise.
     noise_std : (2,) ndarray
         The std of each output's noise [m/s, rad] (0 without).
+    current : (S, T) ndarray or None
+        The ocean current [m/s] alone on each scenario (the velocity loop's
+        :attr:`~auvtune.sim.simulate.Scenarios.current`, zero on the roll scenarios), for
+        the quadratic surge drag's water speed ``u - u_c``; ``None``: no current.
     """
 
     time: np.ndarray
@@ -62,6 +71,7 @@ class JointScenarios:
     error_bound: np.ndarray
     noise: np.ndarray | None = None
     noise_std: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    current: np.ndarray | None = None
 
 
 def joint_scenarios(velocity: Scenarios, roll: Scenarios,
@@ -82,6 +92,10 @@ def joint_scenarios(velocity: Scenarios, roll: Scenarios,
     reference[:counts[0], 0], disturbance[:counts[0], 0] = velocity.reference, velocity.disturbance
     reference[counts[0]:, 1], disturbance[counts[0]:, 1] = roll.reference, roll.disturbance
     names = [f"velocity: {n}" for n in velocity.names] + [f"roll: {n}" for n in roll.names]
+    current = None
+    if velocity.current is not None:
+        current = np.zeros((sum(counts), steps))
+        current[:counts[0]] = velocity.current
     std = np.array([velocity.noise_std, roll.noise_std], dtype=float)
     noise = None
     if std.any():
@@ -99,7 +113,7 @@ def joint_scenarios(velocity: Scenarios, roll: Scenarios,
     return JointScenarios(time=velocity.time, reference=reference, disturbance=disturbance,
                           owner=np.repeat([0, 1], counts), names=names,
                           error_bound=np.array([velocity.error_bound, roll.error_bound]),
-                          noise=noise, noise_std=std)
+                          noise=noise, noise_std=std, current=current)
 
 
 @dataclass(frozen=True)
@@ -119,13 +133,15 @@ class JointBatchResult:
 
 @njit(cache=True, parallel=True)
 def _simulate_rows(ad, bu, bd, c, limits, gains, candidate, scenario, law, reference,
-                   disturbance, noise, noisy, bounds, record, costs, diverged, dead_at,
-                   outputs, controls):  # pragma: no cover - numba
+                   disturbance, noise, noisy, drag_gain, cruise, current, bounds, record,
+                   costs, diverged, dead_at, outputs, controls):  # pragma: no cover - numba
     """Step each row (a candidate-scenario pair) through the horizon; see the module.
     ``gains`` (P, 6) are ``[kp, ki, K_d g]`` of each loop, ``law`` the controller's
     coefficient record (:data:`auvtune.loop.sampled_pid.LAW_FIELDS`; its dt, decay,
     saturation, back-calculation and tracking gain are read); ``noise`` (S, 2, T) is read
-    when ``noisy``."""
+    when ``noisy``; ``drag_gain`` (S,) is each scenario's surge-drag gain g [s/m] (0: the
+    linear drag) with the cruise speed ``cruise`` U [m/s] and ``current`` (S, T) [m/s]
+    read where it is not 0."""
     dt, decay = law[_LAW_DT], law[_LAW_DECAY]
     saturate = law[_LAW_SATURATE] != 0.0
     backcalc = law[_LAW_BACKCALC] != 0.0
@@ -134,6 +150,7 @@ def _simulate_rows(ad, bu, bd, c, limits, gains, candidate, scenario, law, refer
     steps = reference.shape[2]
     for row in prange(candidate.size):
         p, s = candidate[row], scenario[row]
+        g = drag_gain[s]
         x = np.zeros(n)
         x_next = np.zeros(n)
         y = np.zeros(2)
@@ -186,8 +203,12 @@ def _simulate_rows(ad, bu, bd, c, limits, gains, candidate, scenario, law, refer
                 if record:
                     outputs[row, loop, k] = np.nan if gone else y[loop]
                     controls[row, loop, k] = np.nan if gone else v
+            d_0 = disturbance[s, 0, k]
+            if g != 0.0:  # held over the sample, from the true speed at its start
+                u_r = y[0] - current[s, k]
+                d_0 = d_0 + g * (abs(u_r) - cruise) * u_r
             for i in range(n):
-                acc = bu[i, 0] * u[0] + bu[i, 1] * u[1] + bd[i, 0] * disturbance[s, 0, k] + \
+                acc = bu[i, 0] * u[0] + bu[i, 1] * u[1] + bd[i, 0] * d_0 + \
                     bd[i, 1] * disturbance[s, 1, k]
                 for j in range(n):
                     acc += ad[i, j] * x[j]
@@ -205,7 +226,8 @@ def _simulate_rows(ad, bu, bd, c, limits, gains, candidate, scenario, law, refer
 def simulate_joint(model: DiscreteJoint, gains: np.ndarray, scenarios: JointScenarios, *,
                    filter_bandwidth: float, saturate: bool = True,
                    record: bool = False, bounds: np.ndarray | None = None,
-                   antiwindup: str = "clamp", tracking_time: float = 1.0) -> JointBatchResult:
+                   antiwindup: str = "clamp", tracking_time: float = 1.0,
+                   surge_drag: SurgeDrag | None = None) -> JointBatchResult:
     """Simulate ``P`` joint gain sets ``[kp_v, ki_v, kd_v, kp_r, ki_r, kd_r]`` on every scenario.
 
     Parameters
@@ -226,6 +248,10 @@ def simulate_joint(model: DiscreteJoint, gains: np.ndarray, scenarios: JointScen
     antiwindup, tracking_time : str, float
         ``"clamp"`` or ``"backcalc"`` with its tracking time Tt [s], both loops alike (as
         :func:`auvtune.sim.simulate.simulate_batch`).
+    surge_drag : SurgeDrag, optional
+        The hull's quadratic surge drag on the velocity scenarios (the single velocity
+        loop's :attr:`~auvtune.loop.discrete.DiscreteLoop.surge_drag`); ``None``: the
+        linear drag ``X_u u_r`` everywhere.
 
     The scenarios' sensor noise, if any, is on both measurements. Each row's result is the
     same whatever the thread count: rows share nothing.
@@ -249,12 +275,18 @@ def simulate_joint(model: DiscreteJoint, gains: np.ndarray, scenarios: JointScen
               else np.ascontiguousarray(bounds, dtype=float))
     noisy = scenarios.noise is not None
     law = pid.law(saturate=saturate, antiwindup=antiwindup, tracking_time=tracking_time)
+    drag_gain, cruise = (0.0, 0.0) if surge_drag is None else surge_drag.kernel_coefficients()
+    drag_gains = np.where(scenarios.owner == 0, drag_gain, 0.0)  # the velocity scenarios'
+    current = (np.zeros((1, 1)) if surge_drag is None
+               else np.ascontiguousarray(scenarios.current) if scenarios.current is not None
+               else np.zeros((n_scen, steps)))
     _simulate_rows(model.ad, model.bu, model.bd, model.c, ranges,
                    kernel_gains, candidate, scenario, law,
                    np.ascontiguousarray(scenarios.reference),
                    np.ascontiguousarray(scenarios.disturbance),
                    np.ascontiguousarray(scenarios.noise) if noisy else np.zeros((1, 2, 1)),
-                   noisy, np.asarray(scenarios.error_bound, dtype=float), record, costs, diverged,
+                   noisy, drag_gains, float(cruise), current,
+                   np.asarray(scenarios.error_bound, dtype=float), record, costs, diverged,
                    dead_at, outputs, controls)
 
     def arrange(values: np.ndarray) -> np.ndarray:

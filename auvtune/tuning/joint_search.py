@@ -16,9 +16,8 @@ The problem (:func:`joint_problem`):
   command (:func:`auvtune.loop.mimo_margins.loop_delay_margins`) and its command's RMS from
   both sensors' noise (:func:`auvtune.loop.mimo.joint_noise_rms`); ranked by the single-loop
   GA's feasibility rules (:mod:`auvtune.tuning.constraints`).
-* the controllers as the single runs fly them: each loop's sensor noise (the single run's
-  own record on its scenarios), the run's anti-windup and discretised PID; the plant with
-  the paper's linear surge drag (the joint kernel does not step the quadratic one).
+* the loops as the single runs fly them: each loop's sensor noise (the single run's own
+  record on its scenarios), the run's anti-windup, discretised PID and surge drag.
 
 Genes: the single loops' log genes (:mod:`auvtune.tuning.genes`) side by side, velocity's
 three then roll's, with each loop's own bounds. :func:`tune_joint` first tunes each loop
@@ -120,9 +119,6 @@ class JointSettings:
         if "nonlinear" in (self.velocity.plant, self.roll.plant):
             raise ConfigError("joint tuning runs on the linear loop: plant = \"nonlinear\" "
                               "is for velocity, roll and pitch runs")
-        if self.velocity.quadratic_drag:
-            raise ConfigError("joint tuning simulates the linear surge drag: the joint kernel "
-                              "does not model the quadratic one (surge_drag = \"linear\")")
         for settings in (self.velocity, self.roll):
             if (settings.effort_weight, settings.scenario.sensor_noise or 0.0) != (0.0, 0.0) or \
                     (settings.derivative, settings.setpoint_weight) != ("error", 1.0):
@@ -278,7 +274,8 @@ def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
     def evaluate(gains: np.ndarray, record: bool = False):
         result = simulate_joint(model, gains, scenarios, filter_bandwidth=pid,
                                 saturate=base.saturate, record=record, bounds=bounds,
-                                antiwindup=base.antiwindup, tracking_time=base.tracking_time)
+                                antiwindup=base.antiwindup, tracking_time=base.tracking_time,
+                                surge_drag=singles[0].model.surge_drag)  # the single run's
         return result, _loop_costs(settings, scenarios, result)
 
     def metrics(gains: np.ndarray) -> dict[str, np.ndarray]:
