@@ -153,8 +153,8 @@ def _excess(value, limit, upper):
 
 
 def test_the_joint_ga_constrains_the_delay_margin_and_the_noise_rms_as_flown(problem):
-    """The violation of two stable candidates, term by term: each loop's Ms (and Mt where its
-    constraints bound it), and as flown its loop-at-a-time delay margin against
+    """The violation of two stable candidates, term by term: each loop's Ms (not the verdict's
+    Mt level, which single runs hold as flown), and as flown its loop-at-a-time delay margin against
     ``min_delay_margin`` latencies and its command's RMS from both sensors' noise against
     ``max_noise_rms`` of its range; neither under ``--idealised``."""
     settings = problem.settings.velocity
@@ -176,8 +176,8 @@ def test_the_joint_ga_constrains_the_delay_margin_and_the_noise_rms_as_flown(pro
     for k in range(2):
         for i, single in enumerate(problem.singles):
             expected[k] += _excess(found["ms"][k, i], ms_bounds[i], True)
-            if single.constraints.max_mt is not None:  # the verdict's Mt level, as flown
-                expected[k] += _excess(found["mt"][k, i], single.constraints.max_mt, True)
+            # the single runs' constraints without the verdict's Mt/PM levels (none set here)
+            assert limits.max_mt is None and settings.constraints.verdict_margins
             if flown:
                 low, high = single.model.bounds
                 expected[k] += _excess(delay[k, i], limits.min_delay_margin * dt, False)

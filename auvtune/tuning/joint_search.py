@@ -284,8 +284,11 @@ def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
         return {"spectral_radius": joint_spectral_radius(model, gains, pid), **peaks}
 
     # each loop's constraints as its single run's, the delay margin and the noise RMS
-    # included as flown (none under --idealised: no latency, no noise)
-    constraints = tuple(single.constraints for single in singles)
+    # included as flown (none under --idealised), without the verdict's Mt/PM levels
+    # (verdict_margins): the joint screening has no loop-at-a-time PM; the verdict judges both
+    constraints = tuple(constraints_of(s.constraints, p.model, p.scenarios.noise_std,
+                                       None if s.idealised else s.loop)
+                        for s, p in zip((settings.velocity, settings.roll), singles, strict=True))
     sigma = np.asarray(scenarios.noise_std, dtype=float)
 
     def deployability(gains: np.ndarray, stable: np.ndarray) -> dict[str, np.ndarray]:
