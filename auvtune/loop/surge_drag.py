@@ -20,10 +20,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from auvtune.model.vehicle import Vehicle
 
-__all__ = ["SurgeDrag", "surge_drag_of"]
+__all__ = ["SurgeDrag", "drag_current", "surge_drag_of"]
 
 
 @dataclass(frozen=True)
@@ -68,3 +69,11 @@ def surge_drag_of(vehicle: Vehicle) -> SurgeDrag | None:
         return None
     return SurgeDrag(X_u=h.X_u, X_u_abs_u=h.X_u_abs_u,
                      cruise_speed=vehicle.environment.cruise_speed)
+
+
+@njit(cache=True)
+def drag_current(water_speed, current_gain, cruise_speed):  # pragma: no cover - numba
+    """The correction as the equivalent current [m/s], ``g (|u_r| - U) u_r``
+    (:attr:`SurgeDrag.current_gain` ``g``, :attr:`SurgeDrag.cruise_speed` ``U``), for the
+    compiled kernels (:mod:`auvtune.sim.kernel`, :mod:`auvtune.sim.mimo_simulate`)."""
+    return current_gain * (abs(water_speed) - cruise_speed) * water_speed

@@ -10,6 +10,7 @@ import numpy as np
 from numba import njit, prange
 
 from auvtune.loop.sampled_pid import LAW_FIELDS
+from auvtune.loop.surge_drag import drag_current
 
 __all__ = ["LANES"]
 
@@ -83,7 +84,7 @@ def _step_block(ad, first_column, n, bu, bd, c, lower, upper, drag, gains, scena
             if dragged:  # held over the sample, from the true speed at its start
                 u_r = y - buf[_CURRENT * lanes + lane]
                 buf[_D * lanes + lane] = buf[_D * lanes + lane] + \
-                    drag_gain * (abs(u_r) - cruise) * u_r
+                    drag_current(u_r, drag_gain, cruise)
             was_dead = buf[_DEAD * lanes + lane] != 0.0
             e = r - y
             gone = was_dead | (not (abs(e) <= bound))  # also catches NaN and inf

@@ -24,7 +24,7 @@ from numba import njit, prange
 
 from auvtune.loop.mimo import DiscreteJoint
 from auvtune.loop.sampled_pid import LAW_FIELDS, as_sampled_pid
-from auvtune.loop.surge_drag import SurgeDrag
+from auvtune.loop.surge_drag import SurgeDrag, drag_current
 from auvtune.sim.scenarios import noise_record
 from auvtune.sim.simulate import Scenarios
 
@@ -206,7 +206,7 @@ def _simulate_rows(ad, bu, bd, c, limits, gains, candidate, scenario, law, refer
             d_0 = disturbance[s, 0, k]
             if g != 0.0:  # held over the sample, from the true speed at its start
                 u_r = y[0] - current[s, k]
-                d_0 = d_0 + g * (abs(u_r) - cruise) * u_r
+                d_0 = d_0 + drag_current(u_r, g, cruise)
             for i in range(n):
                 acc = bu[i, 0] * u[0] + bu[i, 1] * u[1] + bd[i, 0] * d_0 + \
                     bd[i, 1] * disturbance[s, 1, k]
