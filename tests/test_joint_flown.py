@@ -130,13 +130,13 @@ def test_noise_rms_with_both_loops_closed_matches_a_long_simulation(flown):
 
 
 def test_the_roll_loop_meets_max_ms_roll_in_the_joint_stage(flown, idealised):
-    velocity, roll = flown.settings.loop_constraints
+    velocity, roll = flown.constraints
     assert (velocity.max_ms, roll.max_ms) == (2.0, 1.8)
-    assert [c.max_ms for c in idealised.settings.loop_constraints] == [2.0, 2.0]
+    assert [c.max_ms for c in idealised.constraints] == [2.0, 2.0]
     radius, mt = np.array([0.9]), np.array([[1.2, 1.2]])
     ms = np.array([[1.5, 1.9]])  # roll above 1.8, below 2
-    assert joint_violation(flown.settings.loop_constraints, radius, ms, mt)[0] > 0
-    assert joint_violation(idealised.settings.loop_constraints, radius, ms, mt)[0] == 0
+    assert joint_violation(flown.constraints, radius, ms, mt)[0] > 0
+    assert joint_violation(idealised.constraints, radius, ms, mt)[0] == 0
 
 
 def _verdict(problem):

@@ -144,13 +144,6 @@ class JointSettings:
         """The constraints both loops share (whether any apply, Ms, Mt)."""
         return constraints_of(self.velocity.constraints)
 
-    @property
-    def loop_constraints(self) -> tuple[Constraints, Constraints]:
-        """Each loop's constraints as its single run sets them: roll's Ms also bounded by
-        ``max_ms_roll`` as flown (:func:`auvtune.tuning.problem.constraints_of`)."""
-        return tuple(constraints_of(s.constraints, flown_loop=None if s.idealised else s.loop)
-                     for s in (self.velocity, self.roll))
-
 
 @dataclass(frozen=True)
 class JointProblem:
@@ -160,7 +153,7 @@ class JointProblem:
     ``fitness(gains) -> (P, 2)`` rows ``[violation, cost]``; ``metrics(gains)`` the MIMO
     spectral radius and each loop's peaks with the other closed. ``singles`` are the two
     loops' own problems (the other loop open), for the sequential tuning and the figures
-    with one loop alone.
+    with one loop alone; ``constraints`` each loop's, as the joint GA holds them.
     """
 
     settings: JointSettings
@@ -173,6 +166,7 @@ class JointProblem:
     evaluate: Callable
     fitness: Callable[[np.ndarray], np.ndarray]
     metrics: Callable[[np.ndarray], dict[str, np.ndarray]]
+    constraints: tuple[Constraints, Constraints]
 
     def gene_fitness(self, genes: np.ndarray) -> np.ndarray:
         return self.fitness(self.gene_map.gains(genes))
@@ -321,7 +315,8 @@ def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
 
     return JointProblem(settings=settings, joint=joint, model=model, grid=grid,
                         scenarios=scenarios, singles=singles, gene_map=gene_map,
-                        evaluate=evaluate, fitness=fitness, metrics=metrics)
+                        evaluate=evaluate, fitness=fitness, metrics=metrics,
+                        constraints=constraints)
 
 
 @dataclass
