@@ -141,7 +141,7 @@ def test_the_roll_loop_meets_max_ms_roll_in_the_joint_stage(flown, idealised):
 
 def _verdict(problem):
     """The joint verdict on two gain sets of ``problem`` (no GA: the report's own tables)."""
-    from auvtune.analysis.verdict import joint_verdict
+    from auvtune.analysis.joint_verdict import joint_verdict
     from auvtune.tuning.joint_report import joint_report
     from auvtune.tuning.joint_search import STAGES, JointTuning
 

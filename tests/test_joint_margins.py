@@ -196,8 +196,9 @@ def test_joint_robustness_with_the_other_loop_open_is_the_single_verdicts(vehicl
     """On the single verdict's perturbed vehicles (its count, spread and seed), each loop
     closed alone: joint stability and the loop's Ms are those of the single loop's own
     perturbed plants (auvtune.analysis.robust.perturbed_models, the single verdict's)."""
+    from auvtune.analysis.joint_verdict import _joint_robustness
     from auvtune.analysis.robust import perturbed_models
-    from auvtune.analysis.verdict import _joint_robustness, verdict_seed
+    from auvtune.analysis.verdict import verdict_seed
     from auvtune.loop.screening import constraint_metrics
     from auvtune.model import inner_feedback
     from auvtune.model.perturbation import draw_factors

@@ -230,7 +230,7 @@ def test_the_cli_prints_the_panel_within_100_columns(run_cli, tmp_path):
 
 
 def test_a_joint_run_judges_each_loop_with_both_closed(tmp_path):
-    from auvtune.analysis.verdict import joint_verdict
+    from auvtune.analysis.joint_verdict import joint_verdict
     from auvtune.runs.joint_run import execute_joint, joint_settings
 
     options = {"current": "0.5-2", "current_levels": 2, "current_time": 15.0,

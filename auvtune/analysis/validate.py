@@ -40,7 +40,7 @@ from auvtune.sim.nonlinear import controller_options
 from auvtune.tuning.problem import make_evaluator, run_loop, run_model
 
 __all__ = ["ITAE_THRESHOLD", "OUTPUT_THRESHOLD", "LARGE_ANGLE_DEG", "VALIDATE_COLUMNS",
-           "Validation", "compare_loops", "validate_run", "write_validation"]
+           "Validation", "compare_loops", "replay_row", "validate_run", "write_validation"]
 
 ITAE_THRESHOLD = 0.10
 OUTPUT_THRESHOLD = 0.05
@@ -200,6 +200,57 @@ def write_validation(result: Validation, folder: Path, *, force: bool = False,
                        f"output [{result.output_unit}]")
 
 
+def replay_row(loop, source: str, scenario: str, gains: PIDGains, time: np.ndarray,
+               reference: float, linear: tuple, nonlinear: tuple, fin: tuple, model,
+               current_time: float | None, seed: int) -> dict:
+    """One row of the comparison (:data:`VALIDATE_COLUMNS`): a gain set on a scenario.
+
+    ``loop`` is the :class:`~auvtune.loop.plants.LoopPlant`; ``linear`` and ``nonlinear``
+    are ``(output, command, diverged)`` of each run, ``fin`` the nonlinear run's
+    ``(thrust demand [N], roll-moment demand [N*m], roll [rad], pitch [rad])`` histories
+    (NaN from divergence on), ``model`` the nonlinear model.
+    """
+    (y_lin, u_lin, linear_diverged), (y_nl, u_nl, diverged) = linear, nonlinear
+    demand, moment_demand, roll, pitch = fin
+    dt = float(time[1] - time[0])
+    lin = _metrics(time, y_lin, u_lin, reference, loop.limit, current_time)
+    nl = _metrics(time, y_nl, u_nl, reference, loop.limit, current_time)
+    low, high = model.fin_limits[:2]
+    finite = np.isfinite(demand)
+    moment = np.abs(moment_demand[finite])
+    extra = {
+        "min_thrust_demand": float(np.min(demand[finite])) if finite.any() else math.nan,
+        "clipped_low_s": float(np.count_nonzero(demand[finite] < low) * dt),
+        "clipped_high_s": float(np.count_nonzero(demand[finite] > high) * dt),
+        "moment_capped_s": float(np.count_nonzero(moment > model.fin_limits[3]) * dt),
+        "max_roll_deg": float(np.degrees(np.nanmax(np.abs(roll)))),
+        "max_pitch_deg": float(np.degrees(np.nanmax(np.abs(pitch)))),
+    }
+    scale = abs(reference) if reference != 0.0 else float(np.nanmax(np.abs(y_lin)))
+    scale = scale if scale > 0 else 1.0
+    output_diff = (float(np.max(np.abs(y_nl - y_lin)))
+                   if not (diverged or linear_diverged) else math.nan)
+    row = {"loop": loop.name, "source": source, "scenario": scenario, "kp": gains.kp,
+           "ki": gains.ki, "kd": gains.kd}
+    for metric in _METRICS:
+        row[f"linear_{metric}"] = lin[metric]
+        row[f"nonlinear_{metric}"] = nl[metric]
+        row[f"diff_{metric}"] = nl[metric] - lin[metric]
+    row.update({
+        "max_output_diff": output_diff,
+        "thrust_clipped_s": extra["clipped_low_s"] + extra["clipped_high_s"],
+        "roll_moment_capped_s": extra["moment_capped_s"],
+        "min_thrust_demand": extra["min_thrust_demand"],
+        "max_roll_deg": extra["max_roll_deg"], "max_pitch_deg": extra["max_pitch_deg"],
+        "nonlinear_diverged": diverged,
+        "disagreement": _disagreement(loop.name, lin, nl, output_diff, scale,
+                                      (linear_diverged, diverged), extra, model, dt,
+                                      loop.surge_drag is not None),
+        "seed": seed,
+    })
+    return row
+
+
 def compare_loops(settings, gain_sets: dict[str, PIDGains], *, vehicle=None,
                   started: float | None = None, on_progress=None) -> Validation:
     """:func:`validate_run` on settings and gain sets in memory (``vehicle``: the settings'
@@ -219,7 +270,6 @@ def compare_loops(settings, gain_sets: dict[str, PIDGains], *, vehicle=None,
                                     settings.noise_std(vehicle.sensors.of_loop(loop.name)))
     linear = scenarios.linear
     matrix = np.array([gain_sets[s].as_array() for s in sources])
-    dt = settings.scenario.dt
     linear_run, _ = make_evaluator(run_model(loop, settings), linear, settings)(
         matrix, record=True)
     replays = []
@@ -236,53 +286,22 @@ def compare_loops(settings, gain_sets: dict[str, PIDGains], *, vehicle=None,
     rows, frames = [], []
     low, high = model.fin_limits[:2]
     for i, source in enumerate(sources):
-        gains = gain_sets[source]
         for s, name in enumerate(linear.names):
-            reference = float(linear.reference[s, 0])
-            y_lin, u_lin = linear_run.outputs[i, s], linear_run.controls[i, s]
-            y_nl, u_nl = nonlinear.outputs[i, s], nonlinear.controls[i, s]
-            lin = _metrics(time, y_lin, u_lin, reference, loop.limit, scenarios.current_time)
-            nl = _metrics(time, y_nl, u_nl, reference, loop.limit, scenarios.current_time)
-            diverged = bool(nonlinear.diverged[i, s])
-            linear_diverged = bool(linear_run.diverged[i, s])
             demand = nonlinear.thrust_demand[i, s]
-            finite = np.isfinite(demand)
-            moment = np.abs(nonlinear.roll_moment_demand[i, s][finite])
-            extra = {
-                "min_thrust_demand": float(np.min(demand[finite])) if finite.any() else math.nan,
-                "clipped_low_s": float(np.count_nonzero(demand[finite] < low) * dt),
-                "clipped_high_s": float(np.count_nonzero(demand[finite] > high) * dt),
-                "moment_capped_s": float(np.count_nonzero(moment > model.fin_limits[3]) * dt),
-                "max_roll_deg": float(np.degrees(np.nanmax(np.abs(nonlinear.roll[i, s])))),
-                "max_pitch_deg": float(np.degrees(np.nanmax(np.abs(nonlinear.pitch[i, s])))),
-            }
-            scale = abs(reference) if reference != 0.0 else float(np.nanmax(np.abs(y_lin)))
-            scale = scale if scale > 0 else 1.0
-            output_diff = (float(np.max(np.abs(y_nl - y_lin)))
-                           if not (diverged or linear_diverged) else math.nan)
-            row = {"loop": loop.name, "source": source, "scenario": name, "kp": gains.kp,
-                   "ki": gains.ki, "kd": gains.kd}
-            for metric in _METRICS:
-                row[f"linear_{metric}"] = lin[metric]
-                row[f"nonlinear_{metric}"] = nl[metric]
-                row[f"diff_{metric}"] = nl[metric] - lin[metric]
-            row.update({
-                "max_output_diff": output_diff,
-                "thrust_clipped_s": extra["clipped_low_s"] + extra["clipped_high_s"],
-                "roll_moment_capped_s": extra["moment_capped_s"],
-                "min_thrust_demand": extra["min_thrust_demand"],
-                "max_roll_deg": extra["max_roll_deg"], "max_pitch_deg": extra["max_pitch_deg"],
-                "nonlinear_diverged": diverged,
-                "disagreement": _disagreement(loop.name, lin, nl, output_diff, scale,
-                                              (linear_diverged, diverged), extra, model, dt,
-                                              loop.surge_drag is not None),
-                "seed": settings.seed,
-            })
-            rows.append(row)
+            rows.append(replay_row(
+                loop, source, name, gain_sets[source], time, float(linear.reference[s, 0]),
+                (linear_run.outputs[i, s], linear_run.controls[i, s],
+                 bool(linear_run.diverged[i, s])),
+                (nonlinear.outputs[i, s], nonlinear.controls[i, s],
+                 bool(nonlinear.diverged[i, s])),
+                (demand, nonlinear.roll_moment_demand[i, s], nonlinear.roll[i, s],
+                 nonlinear.pitch[i, s]), model, scenarios.current_time, settings.seed))
             frames.append(pd.DataFrame({
                 "time_s": time, "source": source, "scenario": name,
-                "reference": linear.reference[s], "output": y_nl, "control": u_nl,
-                "output_linear": y_lin, "control_linear": u_lin,
+                "reference": linear.reference[s], "output": nonlinear.outputs[i, s],
+                "control": nonlinear.controls[i, s],
+                "output_linear": linear_run.outputs[i, s],
+                "control_linear": linear_run.controls[i, s],
                 "thrust": np.clip(demand, low, high), "phi": nonlinear.roll[i, s],
                 "theta": nonlinear.pitch[i, s]}))
     return Validation(table=pd.DataFrame(rows, columns=VALIDATE_COLUMNS),

@@ -59,7 +59,7 @@ def joint(
     assignments(set_)
     if resume is not None and (given or set_ or out is not None or combine is not None):
         raise UsageError("--resume continues a run with its recorded options: give no others")
-    from auvtune.analysis.verdict import joint_verdict
+    from auvtune.analysis.joint_verdict import joint_verdict
     from auvtune.cli.verdict import print_verdict
     from auvtune.runs.folders import default_run_folder
     from auvtune.runs.joint_run import execute_joint, joint_settings

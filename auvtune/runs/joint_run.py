@@ -133,7 +133,7 @@ def execute_joint(settings: JointSettings | None, folder: Path, *, force: bool =
     ``force`` starts the run again if its vehicle file or settings changed.
 
     ``verdict(tuning, report)``: the verdict on the gains (an object with ``table`` and
-    ``summary``, :func:`auvtune.analysis.verdict.joint_verdict`, or None), written as
+    ``summary``, :func:`auvtune.analysis.joint_verdict.joint_verdict`, or None), written as
     checks.csv and run.json's ``verdict``, kept as ``tuning.verdict``.
 
     Raises

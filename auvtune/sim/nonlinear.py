@@ -45,10 +45,10 @@ from auvtune.sim.disturbances import current_step, wave_realisation
 from auvtune.sim.metrics import RECOVERY_BAND
 from auvtune.sim.nonlinear_kernel import NL_LANES, _nonlinear_blocks, _run_block
 from auvtune.sim.scenarios import build_scenarios, wave_disturbance_gain
-from auvtune.sim.simulate import _COST_ORDER, BatchResult, Scenarios, _recovery_time
+from auvtune.sim.simulate import _COST_ORDER, BatchResult, Scenarios
 
-__all__ = ["LOOP_SIGNALS", "NL_LANES", "NonlinearBatch", "NonlinearScenarios",
-           "controller_options", "nonlinear_evaluation", "nonlinear_scenarios",
+__all__ = ["LOOP_SIGNALS", "NL_LANES", "KernelRows", "NonlinearBatch", "NonlinearScenarios",
+           "controller_options", "nonlinear_evaluation", "nonlinear_scenarios", "run_rows",
            "STEP_BOUND", "simulate_nonlinear_batch", "substeps_for"]
 
 # The RK4 step's bound on h |lambda| of the fin's fastest pole: 3 steps per 50 ms sample
@@ -244,13 +244,63 @@ def simulate_nonlinear_batch(
     if initial is None:
         initial = ((np.zeros(len(STATES)), np.zeros(len(INPUTS))) if loop == "velocity"
                    else trim(model))
-    x0, held = (np.array(v, dtype=float) for v in initial)
     linear = scenarios.linear
-    dt = float(linear.time[1] - linear.time[0])
-    substeps = substeps_for(model, dt) if substeps is None else int(substeps)
+    n_scen = linear.reference.shape[0]
+    x0, held = (np.tile(np.asarray(v, dtype=float), (n_scen, 1)) for v in initial)
     gains = np.atleast_2d(np.asarray(gains, dtype=float))
-    n_cand, n_scen = gains.shape[0], linear.reference.shape[0]
-    steps = linear.time.size
+    rows = run_rows(
+        model, gains[:, None, :], x0=x0, held=held, commands=[command], outputs=[output],
+        wave_index=np.full(n_scen, wave_index), bias=np.full((n_scen, 1), float(bias)),
+        operating=np.full((n_scen, 1), float(operating)), ranges=[(low, high)],
+        reference=linear.reference[:, None, :],
+        noise=None if linear.noise is None else linear.noise[:, None, :],
+        current=scenarios.current, wave=scenarios.wave, error_bound=[linear.error_bound],
+        step_index=np.full(n_scen, linear.step_index), record=record,
+        dt=float(linear.time[1] - linear.time[0]),
+        filter_bandwidth=filter_bandwidth, substeps=substeps, saturate=saturate,
+        setpoint_weight=setpoint_weight, derivative=derivative, antiwindup=antiwindup,
+        tracking_time=tracking_time, latency=latency, discretisation=discretisation)
+    traces = [h[:, :, 0] if h is not None and h.ndim == 4 else h for h in rows.histories]
+    result = BatchResult(
+        costs={name: values[:, :, 0] for name, values in rows.costs.items()},
+        diverged=rows.diverged[:, :, 0], divergence_time=rows.divergence_time,
+        recovery_time=rows.recovery_time[:, :, 0], outputs=traces[0], controls=traces[1])
+    return NonlinearBatch(result=result, thrust_demand=traces[2],
+                          roll_moment_demand=traces[3], roll=traces[4], pitch=traces[5])
+
+
+@dataclass(frozen=True)
+class KernelRows:
+    """What :func:`run_rows` returns, arranged ``(P, S, ...)``: ``costs`` of each loop
+    ``(P, S, C)`` (:data:`auvtune.sim.simulate._COST_ORDER`, ``control_rms`` the command's
+    RMS), ``diverged`` ``(P, S, C)`` (the loops whose error left its bound), the row's
+    ``divergence_time`` [s] ``(P, S)`` (the horizon if it did not), each loop's
+    ``recovery_time`` [s] ``(P, S, C)``, and with ``record`` the ``histories``: outputs and
+    commands ``(P, S, C, T)``, the fin's thrust and roll-moment demands, roll and pitch
+    ``(P, S, T)`` (NaN from divergence on); ``None`` each without."""
+
+    costs: dict[str, np.ndarray]
+    diverged: np.ndarray
+    divergence_time: np.ndarray
+    recovery_time: np.ndarray
+    histories: tuple
+
+
+def run_rows(model: NonlinearModel, gains: np.ndarray, *, dt: float, x0, held, commands,
+             outputs,
+             wave_index, bias, operating, ranges, reference, noise, current, wave,
+             error_bound, step_index, record: bool, filter_bandwidth, substeps: int | None,
+             saturate: bool, setpoint_weight: float, derivative: str, antiwindup: str,
+             tracking_time: float | None, latency: int, discretisation: str) -> KernelRows:
+    """Every gain set of ``gains`` ``(P, C, 3)`` (``[kp, ki, kd]`` of each of the ``C``
+    loops closed together) on every scenario, through the compiled kernel
+    (:func:`auvtune.sim.nonlinear_kernel._nonlinear_blocks`, whose docstring says what
+    each per-scenario and per-loop array is); ``reference`` ``(S, C, T)`` absolute,
+    ``noise`` ``(S, C, T)`` or ``None``, ``ranges`` each command's ``(low, high)``; the
+    controller's keywords as :func:`simulate_nonlinear_batch`'s."""
+    substeps = substeps_for(model, dt) if substeps is None else int(substeps)
+    n_cand, loops = gains.shape[:2]
+    n_scen, steps = reference.shape[0], reference.shape[2]
     # rows q = s * P + i, padded to whole blocks with copies of row 0 (dropped), as
     # simulate_batch lays them out
     used = n_scen * n_cand
@@ -258,48 +308,58 @@ def simulate_nonlinear_batch(
     q = np.arange(width)
     q[used:] = 0
     scenario, candidate = np.divmod(q, n_cand)
-    costs = np.zeros((width, len(_COST_ORDER)))
-    diverged = np.zeros(width, dtype=np.bool_)
+    costs = np.zeros((width, loops, len(_COST_ORDER)))
+    diverged = np.zeros((width, loops), dtype=np.bool_)
     divergence_step = np.full(width, steps, dtype=np.int64)
-    last_outside = np.full(width, -1, dtype=np.int64)
-    histories = np.zeros((6, width, steps) if record else (6, 1, 1))
-    noisy = linear.noise is not None
-    noise = np.ascontiguousarray(linear.noise) if noisy else np.zeros((1, 1))
-    arrays = model.arrays()
+    last_outside = np.full((width, loops), -1, dtype=np.int64)
+    traced = 2 * loops + 4
+    histories = np.zeros((traced, width, steps) if record else (traced, 1, 1))
+    noisy = noise is not None
     pid = as_sampled_pid(filter_bandwidth, dt, discretisation)
-    kp, ki, kdn = np.ascontiguousarray(pid.kernel_gains(gains[candidate]).T)  # Kd g
+    kp, ki, kdn = np.ascontiguousarray(np.moveaxis(pid.kernel_gains(gains[candidate]), -1, 0)
+                                       .transpose(0, 2, 1))  # (3, C, width), Kd g
     law = pid.law(setpoint_weight=float(setpoint_weight), derivative=derivative,
                   saturate=bool(saturate), antiwindup=antiwindup,
                   tracking_time=float(tracking_time or 1.0))
+    ranges = np.asarray(ranges, dtype=float)
+    arrays = model.arrays()
+    contiguous = np.ascontiguousarray
     arguments = (
-        x0, held, command, output, wave_index, float(bias), float(operating),
-        kp, ki, kdn, scenario, law, substeps, low, high, int(latency), noise, noisy,
-        np.ascontiguousarray(linear.reference),
-        np.ascontiguousarray(scenarios.current), np.ascontiguousarray(scenarios.wave),
-        linear.error_bound, linear.step_index, RECOVERY_BAND,
+        contiguous(x0, dtype=float), contiguous(held, dtype=float),
+        np.asarray(commands, dtype=np.int64), np.asarray(outputs, dtype=np.int64),
+        contiguous(wave_index, dtype=np.int64), contiguous(bias, dtype=float),
+        contiguous(operating, dtype=float), kp, ki, kdn, scenario, law, substeps,
+        contiguous(ranges[:, 0]), contiguous(ranges[:, 1]), int(latency),
+        contiguous(noise) if noisy else np.zeros((1, 1, 1)), noisy, contiguous(reference),
+        contiguous(current), contiguous(wave), np.asarray(error_bound, dtype=float),
+        contiguous(step_index, dtype=np.int64), RECOVERY_BAND,
         arrays[:4] + arrays[5:],  # all but the Munk entries, which rhs_lanes writes out
         costs, diverged, divergence_step, last_outside, record, histories)
     if width > NL_LANES:
         _nonlinear_blocks(*arguments)
     else:  # one block: in the calling thread
         _run_block(0, *arguments)
-    costs[:, 5] = np.sqrt(costs[:, 5] / steps)
-    recovery = _recovery_time(last_outside, diverged, linear.step_index, steps, dt)
+    costs[:, :, 5] = np.sqrt(costs[:, :, 5] / steps)
+    # each loop's recovery from its last sample outside the band (as _recovery_time)
+    start = np.asarray(step_index)[scenario][:, None]
+    recovery = np.where(last_outside < 0, 0.0, (last_outside + 1 - start) * dt)
+    recovery = np.where(diverged.any(axis=1, keepdims=True) | (last_outside == steps - 1),
+                        np.inf, recovery)
+    recovery = np.where(start < 0, np.nan, recovery)
 
     def arrange(values: np.ndarray) -> np.ndarray:
         """Kernel rows (width, ...) -> (P, S, ...)."""
         values = values[:used].reshape(n_scen, n_cand, *values.shape[1:])
         return np.ascontiguousarray(np.moveaxis(values, 1, 0))
 
-    traces = [arrange(h) for h in histories] if record else [None] * 6
-    result = BatchResult(
-        costs={name: arrange(costs[:, i]) for i, name in enumerate(_COST_ORDER)},
-        diverged=arrange(diverged), divergence_time=arrange(divergence_step * dt),
-        recovery_time=arrange(recovery), outputs=traces[0], controls=traces[1])
-    return NonlinearBatch(result=result, thrust_demand=traces[2],
-                          roll_moment_demand=traces[3], roll=traces[4], pitch=traces[5])
-
-
+    traces = (None,) * 6
+    if record:
+        per_loop = [arrange(np.moveaxis(histories[i * loops:(i + 1) * loops], 0, 1))
+                    for i in range(2)]  # (P, S, C, T)
+        traces = (*per_loop, *(arrange(h) for h in histories[2 * loops:]))
+    return KernelRows(costs={name: arrange(costs[:, :, i]) for i, name in enumerate(_COST_ORDER)},
+                      diverged=arrange(diverged), divergence_time=arrange(divergence_step * dt),
+                      recovery_time=arrange(recovery), histories=traces)
 def nonlinear_evaluation(vehicle: Vehicle, loop: LoopPlant,
                          settings: RunSettings) -> tuple[Callable, Scenarios]:
     """What ``--plant nonlinear`` evaluates candidates with: ``simulate(gains, record=False)
