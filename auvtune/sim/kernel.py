@@ -9,16 +9,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from auvtune.loop.sampled_pid import LAW_FIELDS
+from auvtune.loop.sampled_pid import read_law
 from auvtune.loop.surge_drag import drag_current
 
 __all__ = ["LANES"]
-
-# the slots of the controller's coefficient record (auvtune.loop.sampled_pid.LAW_FIELDS)
-(_LAW_DT, _LAW_DECAY, _LAW_SETPOINT_WEIGHT, _LAW_ON_MEASUREMENT, _LAW_SATURATE, _LAW_BACKCALC,
- _LAW_TRACKING_GAIN) = (LAW_FIELDS.index(name) for name in (
-    "dt", "decay", "setpoint_weight", "on_measurement", "saturate", "backcalc",
-    "tracking_gain"))
 
 # Rows stepped together by one thread. Each of the kernel's per-row loops runs over the
 # LANES rows of a block, with a constant trip count long enough that the compiler vectorises
@@ -37,12 +31,8 @@ def _step_block(ad, first_column, n, bu, bd, c, lower, upper, drag, gains, scena
                 first_row):  # pragma: no cover - numba
     """Step the LANES rows of one block (one plant) through the horizon; see
     :func:`_simulate_blocks`."""
-    dt, decay = law[_LAW_DT], law[_LAW_DECAY]
-    setpoint_weight = law[_LAW_SETPOINT_WEIGHT]
-    on_measurement = law[_LAW_ON_MEASUREMENT] != 0.0
-    saturate = law[_LAW_SATURATE] != 0.0
-    backcalc = law[_LAW_BACKCALC] != 0.0
-    tracking_gain = law[_LAW_TRACKING_GAIN]
+    (dt, decay, setpoint_weight, on_measurement, saturate, backcalc,
+     tracking_gain) = read_law(law)  # the record of auvtune.loop.sampled_pid.LAW_FIELDS
     # the quadratic surge drag's correction as a current, drag_gain (|u_r| - U) u_r
     drag_gain, cruise = drag[0], drag[1]
     dragged = drag_gain != 0.0

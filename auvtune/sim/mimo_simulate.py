@@ -23,16 +23,13 @@ import numpy as np
 from numba import njit, prange
 
 from auvtune.loop.mimo import DiscreteJoint
-from auvtune.loop.sampled_pid import LAW_FIELDS, as_sampled_pid
+from auvtune.loop.sampled_pid import as_sampled_pid, read_law
 from auvtune.loop.surge_drag import SurgeDrag, drag_current
 from auvtune.sim.scenarios import noise_record
 from auvtune.sim.simulate import Scenarios
 
 __all__ = ["JointScenarios", "JointBatchResult", "joint_scenarios", "simulate_joint"]
 
-_LAW_DT, _LAW_DECAY, _LAW_SATURATE, _LAW_BACKCALC, _LAW_TRACKING_GAIN = (
-    LAW_FIELDS.index(name) for name in ("dt", "decay", "saturate", "backcalc",
-                                        "tracking_gain"))
 _COSTS = ("iae", "ise", "itae", "itse", "control_tv")
 
 
@@ -142,10 +139,7 @@ def _simulate_rows(ad, bu, bd, c, limits, gains, candidate, scenario, law, refer
     when ``noisy``; ``drag_gain`` (S,) is each scenario's surge-drag gain g [s/m] (0: the
     linear drag) with the cruise speed ``cruise`` U [m/s] and ``current`` (S, T) [m/s]
     read where it is not 0."""
-    dt, decay = law[_LAW_DT], law[_LAW_DECAY]
-    saturate = law[_LAW_SATURATE] != 0.0
-    backcalc = law[_LAW_BACKCALC] != 0.0
-    tracking_gain = law[_LAW_TRACKING_GAIN]
+    dt, decay, _, _, saturate, backcalc, tracking_gain = read_law(law)
     n = ad.shape[0]
     steps = reference.shape[2]
     for row in prange(candidate.size):
