@@ -237,12 +237,12 @@ def test_cli_writes_the_same_run(run_cli, joint_run, tmp_path):
         assert (tmp_path / "cli" / name).read_bytes() == (folder / name).read_bytes(), name
 
 
-@pytest.mark.parametrize("command", ["robust", "validate"])
-def test_robust_and_validate_refuse_a_joint_run_by_name(run_cli, joint_run, tmp_path, command):
+def test_robust_refuses_a_joint_run_by_name(run_cli, joint_run, tmp_path):
+    """(``validate`` replays a joint run with both loops closed: tests/test_joint_nonlinear.py.)"""
     folder, _, _ = joint_run
     out = tmp_path / "out"
-    code, _, err = run_cli(command, str(folder), "--out", str(out))
+    code, _, err = run_cli("robust", str(folder), "--out", str(out))
     assert (code, err) == (1, f"error: run record {folder}/run.json: a joint run (auvtune "
-                              "joint): robust and validate accept single-loop runs only "
+                              "joint): robust accepts single-loop runs only "
                               "(auvtune velocity, roll, pitch)\n")
     assert not out.exists()

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 from scipy.integrate import solve_ivp
 
@@ -211,3 +212,45 @@ def test_the_full_joint_verdict_judges_each_loop_on_the_nonlinear_model(vehicle)
             assert row["value"].iloc[0] == pytest.approx(expected, rel=1e-9)
             assert row["status"].iloc[0] == ("FAIL" if expected > 2 else "WARN"
                                              if expected > 1.1 else "PASS")
+
+
+def test_validate_replays_a_joint_run_with_both_loops_closed(vehicle, tmp_path, run_cli):
+    """``auvtune validate`` on a joint run's folder: one row per gain set, loop and scenario
+    of that loop, the nonlinear ITAE that of the joint nonlinear kernel (to 1e-9: both
+    integrate the same histories), a figure per loop, the same bytes twice; scenario
+    overrides refused with exit 2 and nothing written."""
+    run = tmp_path / "joint"
+    code, _, err = run_cli("joint", "velocity,roll", "--population", "4", "--generations", "1",
+                           "--horizon", "20", "--current", "0.5-3", "--current-levels", "2",
+                           "--current-time", "10", "--seed", "5", "--no-plots", "--out",
+                           str(run))
+    assert code == 0, err
+    code, out, err = run_cli("validate", str(run), "--out", str(tmp_path / "v1"))
+    assert code == 0, err
+    assert "velocity and roll loops closed together" in out
+    assert sorted(p.name for p in (tmp_path / "v1").iterdir() if not p.name.startswith(".")) \
+        == ["response_nonlinear.csv", "validate.csv", "validate_roll.png",
+            "validate_velocity.png"]
+    assert run_cli("validate", str(run), "--out", str(tmp_path / "v2"))[0] == 0
+    assert (tmp_path / "v1" / "validate.csv").read_bytes() == \
+        (tmp_path / "v2" / "validate.csv").read_bytes()
+    table = pd.read_csv(tmp_path / "v1" / "validate.csv")
+    gains = pd.read_csv(run / "gains.csv")
+    sources = list(dict.fromkeys(gains["source"]))
+    assert len(table) == len(sources) * 3  # two current steps for velocity, one wave record
+    problem = joint_problem(vehicle, joint_settings("velocity,roll", OPTIONS))
+    _, model, loops, scenarios = _nonlinear_setup(vehicle, problem)
+    matrix = np.array([gains[gains["source"] == s].sort_values("loop", ascending=False)
+                       [["kp", "ki", "kd"]].to_numpy().ravel() for s in sources])
+    itae = simulate_nonlinear_joint(model, matrix, scenarios, loops,
+                                    problem.settings.velocity).costs["itae"]
+    for k, source in enumerate(sources):
+        for s, name in enumerate(problem.scenarios.names):
+            i = int(problem.scenarios.owner[s])
+            row = table[(table["source"] == source) & (table["scenario"] == name)]
+            assert row["loop"].tolist() == [("velocity", "roll")[i]]
+            assert row["nonlinear_itae"].iloc[0] == pytest.approx(itae[k, s, i], rel=1e-9)
+    code, _, err = run_cli("validate", str(run), "--current", "2", "--out",
+                           str(tmp_path / "v3"))
+    assert code == 2 and "apply to single-loop runs" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "v3").exists()

@@ -133,7 +133,8 @@ def joint_verdict(tuning, report) -> Verdict | None:
     if settings.checks == "full":  # both loops closed on the nonlinear model
         from auvtune.analysis.validate_joint import compare_joint
 
-        table = compare_joint(problem, vehicle, dict(zip(sources, matrix, strict=True)), linear)
+        table, _ = compare_joint(problem, vehicle, dict(zip(sources, matrix, strict=True)),
+                                 linear)
         table = table[~table["scenario"].isin(limited)]
         replay = worst_replays(table.assign(source=table["source"] + " " + table["loop"]))
     # roll's Ms bound as flown (max_ms_roll, the joint stage's constraint) if the tighter

@@ -26,7 +26,7 @@ import pandas as pd
 
 from auvtune.analysis.replay import NonlinearResult, nonlinear_scenarios, simulate_nonlinear
 from auvtune.errors import ResultsError
-from auvtune.files import read_gains
+from auvtune.files import read_gains, read_json
 from auvtune.loop.pid import PIDGains
 from auvtune.model.caudal import inner_feedback
 from auvtune.model.nonlinear import nonlinear_model
@@ -59,13 +59,15 @@ RESPONSE_COLUMNS = ["time_s", "source", "scenario", "reference", "output", "cont
 
 @dataclass
 class Validation:
-    """What ``auvtune validate`` writes: the comparison table and the response histories."""
+    """What ``auvtune validate`` writes: the comparison table and the response histories
+    (``loop`` is ``joint`` for a joint run, whose ``output_units`` give each loop's)."""
 
     table: pd.DataFrame
     response: pd.DataFrame
     loop: str
     output_unit: str
     elapsed_s: float
+    output_units: dict[str, str] | None = None  # a joint run's, per loop
 
 
 def _recovery_time(time, output, reference, start) -> float:
@@ -149,7 +151,8 @@ def validate_run(run_dir: Path, overrides: dict | None = None,
     Parameters
     ----------
     run_dir : Path
-        A folder written by a tuning command or ``simulate``.
+        A folder written by a tuning command or ``simulate``, or by ``auvtune joint``
+        (:func:`auvtune.analysis.validate_joint.validate_joint_run`: both loops closed).
     overrides : dict, optional
         Settings replacing the run's, as nested data (``{"scenario": {"current": "2"}}``;
         the keys of :class:`auvtune.settings.RunSettings`).
@@ -176,6 +179,11 @@ def validate_run(run_dir: Path, overrides: dict | None = None,
     run_dir = Path(run_dir)
     if not is_complete(run_dir):
         raise ResultsError(f"{run_dir} holds no finished run (run.json is missing)")
+    record = read_json(run_dir / "run.json", "run record")
+    if isinstance(record, dict) and record.get("kind") == "joint":
+        from auvtune.analysis.validate_joint import validate_joint_run
+
+        return validate_joint_run(run_dir, overrides, on_progress)
     _, recorded = read_run_record(run_dir / "run.json")
     settings = validated(merged(recorded.dump(), overrides or {}))
     table = read_gains(run_dir / "gains.csv", settings.loop)
@@ -187,17 +195,25 @@ def validate_run(run_dir: Path, overrides: dict | None = None,
 
 def write_validation(result: Validation, folder: Path, *, force: bool = False,
                      inputs=()) -> None:
-    """validate.csv, response_nonlinear.csv and validate.png into a new folder, staged and
-    moved into place whole (:func:`auvtune.runs.folders.run_folder`)."""
+    """validate.csv, response_nonlinear.csv and validate.png (a joint run's
+    validate_velocity.png and validate_roll.png) into a new folder, staged and moved into
+    place whole (:func:`auvtune.runs.folders.run_folder`)."""
     from auvtune.plots import validation_png
     from auvtune.runs.folders import run_folder, write_csv
 
     with run_folder(folder, force=force, kind="validate", inputs=inputs) as staging:
         write_csv(staging / "validate.csv", result.table)
         write_csv(staging / "response_nonlinear.csv", result.response)
-        validation_png(result.response, staging / "validate.png",
-                       f"{result.loop} loop: nonlinear (solid) and linear (dashed)",
-                       f"output [{result.output_unit}]")
+        if result.output_units is None:
+            validation_png(result.response, staging / "validate.png",
+                           f"{result.loop} loop: nonlinear (solid) and linear (dashed)",
+                           f"output [{result.output_unit}]")
+            return
+        for loop, unit in result.output_units.items():  # a joint run: a figure per loop
+            validation_png(result.response[result.response["loop"] == loop],
+                           staging / f"validate_{loop}.png",
+                           f"{loop} loop, both loops closed: nonlinear (solid) and linear "
+                           "(dashed)", f"output [{unit}]")
 
 
 def replay_row(loop, source: str, scenario: str, gains: PIDGains, time: np.ndarray,

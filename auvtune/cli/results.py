@@ -201,7 +201,8 @@ def validate(
 
     Same sampled PID, saturation, inner loop and scenarios as the linear evaluation; writes
     validate.csv (linear and nonlinear metrics, their differences and where they disagree),
-    response_nonlinear.csv and validate.png."""
+    response_nonlinear.csv and validate.png. A joint run's gain sets are replayed with both
+    loops closed, on its own scenarios (validate_velocity.png, validate_roll.png)."""
     replaced = o.chosen(ValidateSettings, current=current, wave=wave, reference=reference)
     from auvtune.analysis.validate import (
         ITAE_THRESHOLD,
@@ -220,14 +221,17 @@ def validate(
                               on_progress=on_progress)
     write_validation(result, folder, force=force, inputs=inputs)
     console = console_for()
-    table = Table(title=f"{result.loop} loop: linear vs nonlinear 6-DOF "
+    joint = result.loop == "joint"
+    what = "velocity and roll loops closed together" if joint else f"{result.loop} loop"
+    table = Table(title=f"{what}: linear vs nonlinear 6-DOF "
                         f"(disagree: ITAE beyond {ITAE_THRESHOLD:.0%} or outputs beyond "
                         f"{OUTPUT_THRESHOLD:.0%} of scale)")
     for column in ("source", "scenario", "ITAE linear", "ITAE nonlinear", "overshoot lin/nl [%]",
                    "verdict"):
         table.add_column(column)
     for row in result.table.to_dict("records"):
-        table.add_row(row["source"], row["scenario"], fmt(row["linear_itae"]),
+        table.add_row(f"{row['source']} {row['loop']}" if joint else row["source"],
+                      row["scenario"], fmt(row["linear_itae"]),
                       fmt(row["nonlinear_itae"]),
                       f"{fmt(row['linear_overshoot_pct'], 3)} / "
                       f"{fmt(row['nonlinear_overshoot_pct'], 3)}",

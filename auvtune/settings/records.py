@@ -186,14 +186,13 @@ def read_run_record(path: str | Path) -> tuple[dict[str, Any], RunSettings]:
     ------
     ConfigError
         For an unreadable record, one of an earlier release, one that does not match what a
-        run writes, or the record of a joint run (two loops' settings; ``robust`` and
-        ``validate``, which read this, assess one loop).
+        run writes, or the record of a joint run (two loops' settings; ``robust``, which
+        reads this, assesses one loop; ``validate`` reads a joint run another way).
     """
     data = read_json(path, "run record")
     if isinstance(data, dict) and data.get("kind") == "joint":
-        raise ConfigError(f"run record {path}: a joint run (auvtune joint): robust and "
-                          "validate accept single-loop runs only (auvtune velocity, roll, "
-                          "pitch)")
+        raise ConfigError(f"run record {path}: a joint run (auvtune joint): robust accepts "
+                          "single-loop runs only (auvtune velocity, roll, pitch)")
     data, record = _read(path, _RunRecord, "run record", data)
     return data, record.settings
 
