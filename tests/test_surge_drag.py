@@ -89,7 +89,7 @@ def test_a_coasting_vehicle_follows_the_quadratic_drag(vehicle):
 
 def test_the_default_run_simulates_the_quadratic_drag_and_idealised_the_linear(vehicle):
     """The as-flown default, the paper's linear drag with --idealised whatever the field
-    says (the golden runs, all idealised, keep their numbers), and ``linear`` on request."""
+    says (the idealised golden runs keep their numbers), and ``linear`` on request."""
     from auvtune.tuning.problem import run_loop
 
     assert RunSettings(loop="velocity").quadratic_drag
