@@ -90,14 +90,19 @@ def joint_run(tmp_path_factory):
 
 def _harness(folder: Path, loop: str) -> Path:
     """Compile the exported files of ``folder`` with a harness that reads lines ``r y`` and
-    prints each step's command with 17 significant digits."""
+    prints each step's command with 17 significant digits; its first argument, if any, is
+    the integral term's initial value (a controller already holding a trim)."""
     (folder / "harness.c").write_text(f"""#include <stdio.h>
+#include <stdlib.h>
 #include "auvtune_{loop}_pid.h"
-int main(void)
+int main(int argc, char **argv)
 {{
     auvtune_{loop}_pid_state state;
     double r, y;
     auvtune_{loop}_pid_init(&state);
+    if (argc > 1) {{
+        state.z = strtod(argv[1], NULL);
+    }}
     while (scanf("%lf %lf", &r, &y) == 2) {{
         printf("%.17g\\n", auvtune_{loop}_pid_step(&state, r, y));
     }}
@@ -111,10 +116,13 @@ int main(void)
     return exe
 
 
-def _step(exe: Path, reference: np.ndarray, measurement: np.ndarray) -> np.ndarray:
+def _step(exe: Path, reference: np.ndarray, measurement: np.ndarray,
+          integral: float | None = None) -> np.ndarray:
     text = "\n".join(f"{r!r} {y!r}" for r, y in zip(reference.tolist(), measurement.tolist(),
                                                      strict=True))
-    out = subprocess.run([str(exe)], input=text, capture_output=True, text=True, check=True)
+    start = [] if integral is None else [repr(float(integral))]
+    out = subprocess.run([str(exe), *start], input=text, capture_output=True, text=True,
+                         check=True)
     return np.array(out.stdout.split(), dtype=float)
 
 
@@ -178,18 +186,38 @@ def test_the_cases_cover_saturation_and_no_saturation(runs):
 
 @needs_cc
 def test_exported_c_reproduces_a_joint_runs_commands(joint_run, tmp_path):
+    """Both loops' commands on every scenario. The wave scenarios hold the speed and the
+    thrust as deviations from cruise: there the exported velocity controller, its integral
+    holding the cruise thrust and fed the absolute speeds, gives the trim plus the run's
+    command, clipped at the fin's own range [0, 127] N."""
+    from auvtune.loop.mimo import cruise_command
+    from auvtune.model.run_vehicle import load_vehicle_for
+    from auvtune.runs.finished import read_finished_run
+    from auvtune.tuning.joint_search import joint_model
+
     out = _export(joint_run, tmp_path / "c")
     assert sorted(p.name for p in out.iterdir() if p.suffix in (".c", ".h")) == [
         "auvtune_roll_pid.c", "auvtune_roll_pid.h", "auvtune_velocity_pid.c",
         "auvtune_velocity_pid.h"]
+    settings = read_finished_run(joint_run).settings["velocity"]
+    vehicle = load_vehicle_for(settings)
+    speed = vehicle.environment.cruise_speed
+    trim = cruise_command(joint_model(vehicle, settings)[1], speed)
     response = pd.read_csv(joint_run / "response.csv")
+    below_trim = 0
     for loop, output, command in (("velocity", "u", "F_a_cmd"), ("roll", "phi", "tau_a_cmd")):
         exe = _harness(out, loop)
         traces = [t for t in _traces(response, f"reference_{output}", output, command)
                   if t[0] == "joint"]
         assert traces
-        for _, _, r, y, u in traces:
-            assert _relative_error(_step(exe, r, y), u) <= 1e-12, loop
+        for _, scenario, r, y, u in traces:
+            if loop == "velocity" and scenario.startswith("roll:"):
+                below_trim += int(np.count_nonzero(u < 0))
+                got = _step(exe, r + speed, y + speed, integral=trim)
+                assert _relative_error(got, u + trim) <= 1e-12, scenario
+            else:
+                assert _relative_error(_step(exe, r, y), u) <= 1e-12, (loop, scenario)
+    assert below_trim > 0  # the waves do ask for less than the cruise thrust
 
 
 def _spec_controller(c: ControllerCoefficients, reference, measurement) -> np.ndarray:

@@ -38,7 +38,8 @@ from auvtune.model import PolePlacement, hull_surge_roll, inner_feedback, stabil
 from auvtune.model.linalg import minimal_realisation
 from auvtune.model.vehicle import Vehicle
 
-__all__ = ["JOINT_LOOPS", "JointPlant", "DiscreteJoint", "build_joint_plant", "discretise_joint",
+__all__ = ["JOINT_LOOPS", "JointPlant", "DiscreteJoint", "build_joint_plant", "cruise_command",
+           "discretise_joint",
            "joint_closed_loop_matrices", "joint_noise_rms", "joint_spectral_radius", "JointOnGrid",
            "joint_on_grid", "loop_at_a_time", "relative_gain_array", "seen_plant"]
 
@@ -116,6 +117,14 @@ def discretise_joint(joint: JointPlant, dt: float) -> DiscreteJoint:
     return DiscreteJoint(ad=np.ascontiguousarray(a_d), bu=np.ascontiguousarray(b_d[:, :2]),
                          bd=np.ascontiguousarray(b_d[:, 2:]), c=np.ascontiguousarray(c),
                          dt=dt, limits=joint.limits)
+
+
+def cruise_command(model: DiscreteJoint, speed: float) -> float:
+    """The thrust command [N] that holds ``speed`` [m/s] in steady state with no roll,
+    from the joint plant's steady gain (its linear surge drag: the secant at cruise)."""
+    n = model.ad.shape[0]
+    steady = model.c @ np.linalg.solve(np.eye(n) - model.ad, model.bu)
+    return float(np.linalg.solve(steady, [speed, 0.0])[0])
 
 
 def _split(gains: np.ndarray) -> np.ndarray:

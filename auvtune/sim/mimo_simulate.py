@@ -133,7 +133,8 @@ def _simulate_rows(ad, bu, bd, c, limits, gains, candidate, scenario, law, refer
                    disturbance, noise, noisy, drag_gain, cruise, current, bounds, record,
                    costs, diverged, dead_at, outputs, controls):  # pragma: no cover - numba
     """Step each row (a candidate-scenario pair) through the horizon; see the module.
-    ``gains`` (P, 6) are ``[kp, ki, K_d g]`` of each loop, ``law`` the controller's
+    ``gains`` (P, 6) are ``[kp, ki, K_d g]`` of each loop, ``limits`` (S, 2, 2) each
+    command's range on each scenario, ``law`` the controller's
     coefficient record (:data:`auvtune.loop.sampled_pid.LAW_FIELDS`; its dt, decay,
     saturation, back-calculation and tracking gain are read); ``noise`` (S, 2, T) is read
     when ``noisy``; ``drag_gain`` (S,) is each scenario's surge-drag gain g [s/m] (0: the
@@ -174,7 +175,7 @@ def _simulate_rows(ad, bu, bd, c, limits, gains, candidate, scenario, law, refer
                 # clamping keeps the error's integral I, back-calculation the term ki I
                 i_term = integral[loop] if backcalc else ki * integral[loop]
                 v = kp * e_m + i_term + kdn * (e_m - filt[loop])
-                lower, upper = limits[loop, 0], limits[loop, 1]
+                lower, upper = limits[s, loop, 0], limits[s, loop, 1]
                 if saturate:
                     v_sat = min(max(v, lower), upper)
                     if backcalc:
@@ -236,9 +237,11 @@ def simulate_joint(model: DiscreteJoint, gains: np.ndarray, scenarios: JointScen
         Clip each command at its limit with anti-windup; off gives the linear loop.
     record : bool
         Keep the output and command histories ``(P, S, 2, T)`` (NaN after divergence).
-    bounds : (2, 2) ndarray, optional
+    bounds : (2, 2) or (S, 2, 2) ndarray, optional
         Each command's range ``[lower, upper]`` [N, N*m] (``lower <= 0 <= upper``, e.g. the
-        fin's thrust range as flown); ``+-model.limits`` by default.
+        fin's thrust range as flown), for every scenario or per scenario (a command that is
+        a deviation from trim on some scenarios has its range shifted there);
+        ``+-model.limits`` by default.
     antiwindup, tracking_time : str, float
         ``"clamp"`` or ``"backcalc"`` with its tracking time Tt [s], both loops alike (as
         :func:`auvtune.sim.simulate.simulate_batch`).
@@ -266,7 +269,8 @@ def simulate_joint(model: DiscreteJoint, gains: np.ndarray, scenarios: JointScen
     outputs, controls = np.zeros(shape), np.zeros(shape)
     limits = np.asarray(model.limits, dtype=float)
     ranges = (np.column_stack([-limits, limits]) if bounds is None
-              else np.ascontiguousarray(bounds, dtype=float))
+              else np.asarray(bounds, dtype=float))
+    ranges = np.ascontiguousarray(np.broadcast_to(ranges, (n_scen, 2, 2)))
     noisy = scenarios.noise is not None
     law = pid.law(saturate=saturate, antiwindup=antiwindup, tracking_time=tracking_time)
     drag_gain, cruise = (0.0, 0.0) if surge_drag is None else surge_drag.kernel_coefficients()

@@ -3,7 +3,7 @@
 The problem (:func:`joint_problem`):
 
 * plant: :func:`auvtune.loop.mimo.build_joint_plant`, both loops closed, each command
-  saturated at its own limit as in the single loops;
+  saturated at its single loop's range (about the cruise trim on the wave scenarios);
 * scenarios: each loop's own, built exactly as its single-loop run builds them (current
   steps for velocity, wave records for roll, the same seed), every one simulated with both
   loops closed (:mod:`auvtune.sim.mimo_simulate`);
@@ -40,6 +40,7 @@ from auvtune.loop.mimo import (
     JointOnGrid,
     JointPlant,
     build_joint_plant,
+    cruise_command,
     discretise_joint,
     joint_noise_rms,
     joint_on_grid,
@@ -256,10 +257,14 @@ def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
     # each loop's own problem, exactly as its single run (the joint kernel steps it alike)
     singles = tuple(tuning_problem(vehicle, s) for s in (settings.velocity, settings.roll))
     joint, model = joint_model(vehicle, settings.velocity)
-    bounds = np.array([s.model.bounds for s in singles], dtype=float)
     grid = joint_on_grid(model)
     scenarios = joint_scenarios(singles[0].scenarios, singles[1].scenarios,
                                 noise_stream(settings.seed))
+    bounds = np.repeat(np.array([s.model.bounds for s in singles], dtype=float)[None],
+                       len(scenarios.names), axis=0)  # (S, 2, 2)
+    if singles[0].loop.lower is not None:  # as flown: a range of the thrust itself, which
+        # the wave scenarios hold as a deviation from cruise (as they hold the speed)
+        bounds[scenarios.owner == 1, 0] -= cruise_command(model, vehicle.environment.cruise_speed)
     base = settings.velocity
     gene_map = GeneMap(np.vstack([s.gene_map.bounds for s in singles]))
 
