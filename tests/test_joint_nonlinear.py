@@ -1,7 +1,8 @@
 """The velocity and roll loops closed together on the nonlinear 6-DOF model (the joint
 verdict's replay under ``--checks full``).
 
-Independent references: a plain per-sample loop written out here, both PIDs from their
+Independent references: a plain per-sample loop written out here, each scenario's start
+(rest, or the cruise trim of :func:`auvtune.model.nonlinear.trim`), both PIDs from their
 definitions (forward-rectangle integral, the derivative filter ``N s / (s + N)`` by Tustin's
 rule or step-invariant, whichever the run uses, the command
 range and anti-windup, one sample of latency), the plant integrated between samples by
@@ -13,6 +14,7 @@ when the other loop's gains are zero.
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -21,7 +23,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from auvtune.model import inner_feedback
-from auvtune.model.nonlinear import derivatives, nonlinear_model
+from auvtune.model.nonlinear import derivatives, nonlinear_model, trim
 from auvtune.runs.joint_run import joint_settings
 from auvtune.sim.nonlinear import (
     controller_options,
@@ -78,9 +80,12 @@ def _reference(model, scenarios, loops, settings, gains, s):
         limit = controller_options(settings, loop)["limit"]
         ranges.append((-limit, limit) if np.ndim(limit) == 0 else tuple(limit))
     commands, outputs = (0, 1), (0, 9)  # F_a_cmd, tau_a_cmd; u, phi
-    x = scenarios.state[s].copy()
-    inputs = scenarios.inputs[s].copy()
-    bias, operating = scenarios.bias[s], scenarios.operating[s]
+    if joint.owner[s] == 0:  # a current step: from rest, both PIDs at zero
+        x, inputs = np.zeros(19), np.zeros(6)
+    else:  # the waves: at the cruise trim, each PID holding its trim command and output
+        x, inputs = trim(model)
+    bias = [inputs[commands[j]] for j in range(2)]
+    operating = [x[outputs[j]] for j in range(2)]
     pending = [[min(max(bias[j], ranges[j][0]), ranges[j][1]) for j in range(2)]
                for _ in range(latency + 1)]
     integral, filt, itae = [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]
@@ -254,3 +259,46 @@ def test_validate_replays_a_joint_run_with_both_loops_closed(vehicle, tmp_path, 
                            str(tmp_path / "v3"))
     assert code == 2 and "apply to single-loop runs" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "v3").exists()
+    # a bad value in the record: one line naming the file and the key, exit 1
+    record = json.loads((run / "run.json").read_text())
+    record["settings"]["roll"]["scenario"]["dt"] = "x"
+    (run / "run.json").write_text(json.dumps(record))
+    code, _, err = run_cli("validate", str(run), "--out", str(tmp_path / "v4"))
+    assert (code, err) == (1, f"error: run record {run / 'run.json'}: key "
+                              "'settings.roll.scenario.dt': Input should be a valid number\n")
+    assert not (tmp_path / "v4").exists()
+
+
+def test_a_row_diverges_when_either_loop_leaves_its_bound(vehicle, setup):
+    """Roll's divergence bound lowered to 0.02 rad, which the roll the velocity steps cause
+    exceeds (above 5 deg): on those rows only the roll loop is flagged, the histories are
+    NaN from the step it left on, every error is held at its bound from then (the velocity
+    ITAE grows by t * bound * dt per sample), and validate's table says that the roll loop
+    left its bound on the velocity loop's rows."""
+    import dataclasses
+
+    from auvtune.analysis.validate_joint import compare_joint
+
+    problem, model, loops, scenarios = setup
+    joint = problem.scenarios
+    bounds = np.array([joint.error_bound[0], 0.02])
+    tight = dataclasses.replace(scenarios, joint=dataclasses.replace(joint, error_bound=bounds))
+    rows = simulate_nonlinear_joint(model, BOTH, tight, loops, problem.settings.velocity,
+                                    record=True)
+    dt = float(joint.time[1] - joint.time[0])
+    velocity_rows = np.flatnonzero(joint.owner == 0)
+    for s in velocity_rows:
+        assert rows.diverged[0, s].tolist() == [False, True]
+        k = int(round(rows.divergence_time[0, s] / dt))
+        assert 0 < k < joint.time.size
+        outputs = rows.histories[0][0, s]
+        assert np.isfinite(outputs[:, :k]).all() and np.isnan(outputs[:, k:]).all()
+        held = float(np.sum(joint.time[k:] * bounds[0] * dt))  # the velocity error at its bound
+        assert rows.costs["itae"][0, s, 0] > held
+    table, _ = compare_joint(dataclasses.replace(problem, scenarios=tight.joint), vehicle,
+                             {"joint": BOTH})
+    for s in velocity_rows:
+        row = table[table["scenario"] == joint.names[s]].iloc[0]
+        assert row["loop"] == "velocity" and row["nonlinear_diverged"]
+        assert row["disagreement"].endswith("the roll loop's error left its bound, both loops "
+                                            "closed")

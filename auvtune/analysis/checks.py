@@ -181,7 +181,8 @@ def nonlinear_check(source: str, ratio: float, diverged: bool, scenario: str, mo
                      1 + ITAE_THRESHOLD, most, detail="no scenario the actuator can hold")
     if diverged:
         return Check(source, "nonlinear", "ITAE ratio", "FAIL", math.inf, "x linear",
-                     1 + ITAE_THRESHOLD, most, detail=f"diverged on {scenario}")
+                     1 + ITAE_THRESHOLD, most, detail=f"diverged on {scenario}"
+                     + (f"; {cause}" if cause else ""))
     return _max(source, "nonlinear", "ITAE ratio", ratio, "x linear", warn=1 + ITAE_THRESHOLD,
                 fail=most, detail=f"worst: {scenario}" + (f"; {cause}" if cause else ""))
 

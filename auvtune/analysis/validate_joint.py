@@ -61,14 +61,19 @@ def compare_joint(problem, vehicle: Vehicle, gains: dict[str, np.ndarray], linea
         for s, name in enumerate(joint.names):
             i = int(joint.owner[s])
             output = outputs[k, s, i] - scenarios.operating[s, i]
-            rows.append(replay_row(
+            row = replay_row(
                 loops[i], source, name, PIDGains(*matrix[k, 3 * i:3 * i + 3]), joint.time,
                 float(joint.reference[s, i, 0]),
                 (linear.outputs[k, s, i], linear.controls[k, s, i],
                  bool(linear.diverged[k, s, i])),
                 (output, controls[k, s, i], bool(diverged[k, s])),
                 (demand[k, s], moment[k, s], roll[k, s], pitch[k, s]), model,
-                current_time if scenarios.step_index[s] >= 0 else None, settings.seed))
+                current_time if scenarios.step_index[s] >= 0 else None, settings.seed)
+            left = [loop.name for j, loop in enumerate(loops) if replay.diverged[k, s, j]]
+            if left and row["disagreement"].startswith("disagree: the nonlinear run"):
+                row["disagreement"] += (f" — the {' and '.join(left)} loop's error left its "
+                                        "bound, both loops closed")
+            rows.append(row)
             if histories:
                 frames.append(pd.DataFrame({
                     "loop": loops[i].name, "time_s": joint.time, "source": source,

@@ -163,7 +163,9 @@ def worst_replays(table: pd.DataFrame) -> dict[str, dict]:
         nl = part["nonlinear_recovery_time_s"].to_numpy()
         gap = np.where(np.isnan(nl) & ~np.isnan(lin), np.inf, nl - lin)
         r = int(np.nanargmax(gap)) if np.isfinite(lin).any() else 0
-        cause = str(row["disagreement"]).partition(" — ")[2]
+        # the cause named for the first divergence, else for the worst ratio
+        cause = str((diverged.iloc[0] if len(diverged) else row)["disagreement"]).partition(
+            " — ")[2]
         found[str(source)] = {
             "ratio": float(ratio.iloc[worst]), "scenario": str(row["scenario"]),
             "diverged": (str(diverged.iloc[0]["scenario"]) if len(diverged) else ""),

@@ -23,7 +23,7 @@ from auvtune.loop.pid import PIDGains
 from auvtune.model.vehicle import default_vehicle_path
 from auvtune.runs.execute import is_complete
 from auvtune.settings import RunSettings
-from auvtune.settings.records import read_run_record
+from auvtune.settings.records import read_joint_run_record, read_run_record
 
 __all__ = ["FinishedRun", "read_finished_run", "rerun_settings"]
 
@@ -124,7 +124,8 @@ def read_finished_run(run_dir: str | Path) -> FinishedRun:
                 isinstance(recorded.get(k), dict) for k in ("velocity", "roll")):
             raise ConfigError(f"run record {folder / 'run.json'}: key 'settings': expected "
                               "the velocity and roll loops' settings")
-        settings = {loop: RunSettings.checked(recorded[loop]) for loop in ("velocity", "roll")}
+        data, velocity, roll = read_joint_run_record(folder / "run.json", data)
+        settings = {"velocity": velocity, "roll": roll}
         table = _joint_gains(folder / "gains.csv")
     else:
         kind = "single"

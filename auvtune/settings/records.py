@@ -13,7 +13,8 @@ from auvtune.files import GAState, JointGAState, JointStage, read_json
 from auvtune.settings.fields import settings_error
 from auvtune.settings.schema import RunSettings
 
-__all__ = ["read_checkpoint", "read_joint_checkpoint", "read_run_record"]
+__all__ = ["read_checkpoint", "read_joint_checkpoint", "read_joint_run_record",
+           "read_run_record"]
 
 
 _SHA256 = Annotated[str, Field(pattern="^[0-9a-f]{64}$")]
@@ -124,6 +125,17 @@ class _RunRecord(BaseModel):
     settings: RunSettings
 
 
+class _JointRunSettings(BaseModel):
+    model_config = ConfigDict(extra="allow", strict=True, allow_inf_nan=False)
+    velocity: RunSettings
+    roll: RunSettings
+
+
+class _JointRunRecord(BaseModel):
+    model_config = ConfigDict(extra="allow", strict=True, allow_inf_nan=False)
+    settings: _JointRunSettings
+
+
 def _shown(value: Any, limit: int = 40) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[:limit - 3] + "..."
@@ -195,6 +207,22 @@ def read_run_record(path: str | Path) -> tuple[dict[str, Any], RunSettings]:
                           "single-loop runs only (auvtune velocity, roll, pitch)")
     data, record = _read(path, _RunRecord, "run record", data)
     return data, record.settings
+
+
+def read_joint_run_record(path: str | Path, data: Any = None
+                          ) -> tuple[dict[str, Any], RunSettings, RunSettings]:
+    """A finished joint run's ``run.json`` (``data``, if already read) and both loops'
+    validated settings.
+
+    Raises
+    ------
+    ConfigError
+        For an unreadable record, or one whose ``settings.velocity`` or ``settings.roll``
+        does not match what a run writes (the message names the key).
+    """
+    data, record = _read(path, _JointRunRecord, "run record",
+                         read_json(path, "run record") if data is None else data)
+    return data, record.settings.velocity, record.settings.roll
 
 
 def _before_surge_drag(settings: dict) -> dict:

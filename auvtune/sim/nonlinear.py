@@ -45,7 +45,7 @@ from auvtune.sim.disturbances import current_step, wave_realisation
 from auvtune.sim.metrics import RECOVERY_BAND
 from auvtune.sim.nonlinear_kernel import NL_LANES, _nonlinear_blocks, _run_block
 from auvtune.sim.scenarios import build_scenarios, wave_disturbance_gain
-from auvtune.sim.simulate import _COST_ORDER, BatchResult, Scenarios
+from auvtune.sim.simulate import _COST_ORDER, BatchResult, Scenarios, _recovery_time
 
 __all__ = ["LOOP_SIGNALS", "NL_LANES", "KernelRows", "NonlinearBatch", "NonlinearScenarios",
            "controller_options", "nonlinear_evaluation", "nonlinear_scenarios", "run_rows",
@@ -275,7 +275,10 @@ class KernelRows:
     ``(P, S, C)`` (:data:`auvtune.sim.simulate._COST_ORDER`, ``control_rms`` the command's
     RMS), ``diverged`` ``(P, S, C)`` (the loops whose error left its bound), the row's
     ``divergence_time`` [s] ``(P, S)`` (the horizon if it did not), each loop's
-    ``recovery_time`` [s] ``(P, S, C)``, and with ``record`` the ``histories``: outputs and
+    ``recovery_time`` [s] ``(P, S, C)`` (NaN without a current step; ``inf`` for a loop
+    whose reference is 0 there, as roll's on the velocity scenarios, which never enters a
+    band of 2 % of 0: each loop's own scenarios are the ones to read), and with ``record``
+    the ``histories``: outputs and
     commands ``(P, S, C, T)``, the fin's thrust and roll-moment demands, roll and pitch
     ``(P, S, T)`` (NaN from divergence on); ``None`` each without."""
 
@@ -293,11 +296,13 @@ def run_rows(model: NonlinearModel, gains: np.ndarray, *, dt: float, x0, held, c
              saturate: bool, setpoint_weight: float, derivative: str, antiwindup: str,
              tracking_time: float | None, latency: int, discretisation: str) -> KernelRows:
     """Every gain set of ``gains`` ``(P, C, 3)`` (``[kp, ki, kd]`` of each of the ``C``
-    loops closed together) on every scenario, through the compiled kernel
-    (:func:`auvtune.sim.nonlinear_kernel._nonlinear_blocks`, whose docstring says what
-    each per-scenario and per-loop array is); ``reference`` ``(S, C, T)`` absolute,
-    ``noise`` ``(S, C, T)`` or ``None``, ``ranges`` each command's ``(low, high)``; the
-    controller's keywords as :func:`simulate_nonlinear_batch`'s."""
+    loops closed together, in N or N*m per m/s or rad) on every scenario, through the
+    compiled kernel (:func:`auvtune.sim.nonlinear_kernel._nonlinear_blocks`, whose docstring
+    says what each per-scenario and per-loop array is): ``dt`` the sample time [s],
+    ``reference`` ``(S, C, T)`` each loop's absolute reference [m/s or rad], ``noise``
+    ``(S, C, T)`` its sensor noise [m/s or rad] or ``None``, ``ranges`` each command's
+    ``(low, high)`` [N or N*m], ``current`` ``(S, T)`` [m/s], ``wave`` ``(S, T)`` [N or
+    N*m]; the controller's keywords as :func:`simulate_nonlinear_batch`'s."""
     substeps = substeps_for(model, dt) if substeps is None else int(substeps)
     n_cand, loops = gains.shape[:2]
     n_scen, steps = reference.shape[0], reference.shape[2]
@@ -340,12 +345,8 @@ def run_rows(model: NonlinearModel, gains: np.ndarray, *, dt: float, x0, held, c
     else:  # one block: in the calling thread
         _run_block(0, *arguments)
     costs[:, :, 5] = np.sqrt(costs[:, :, 5] / steps)
-    # each loop's recovery from its last sample outside the band (as _recovery_time)
-    start = np.asarray(step_index)[scenario][:, None]
-    recovery = np.where(last_outside < 0, 0.0, (last_outside + 1 - start) * dt)
-    recovery = np.where(diverged.any(axis=1, keepdims=True) | (last_outside == steps - 1),
-                        np.inf, recovery)
-    recovery = np.where(start < 0, np.nan, recovery)
+    recovery = _recovery_time(last_outside, diverged.any(axis=1, keepdims=True),
+                              np.asarray(step_index)[scenario][:, None], steps, dt)
 
     def arrange(values: np.ndarray) -> np.ndarray:
         """Kernel rows (width, ...) -> (P, S, ...)."""
@@ -360,6 +361,8 @@ def run_rows(model: NonlinearModel, gains: np.ndarray, *, dt: float, x0, held, c
     return KernelRows(costs={name: arrange(costs[:, :, i]) for i, name in enumerate(_COST_ORDER)},
                       diverged=arrange(diverged), divergence_time=arrange(divergence_step * dt),
                       recovery_time=arrange(recovery), histories=traces)
+
+
 def nonlinear_evaluation(vehicle: Vehicle, loop: LoopPlant,
                          settings: RunSettings) -> tuple[Callable, Scenarios]:
     """What ``--plant nonlinear`` evaluates candidates with: ``simulate(gains, record=False)

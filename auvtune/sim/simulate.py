@@ -93,11 +93,12 @@ class BatchResult:
 
 
 def _recovery_time(last_outside, diverged, step_index, steps, dt) -> np.ndarray:
-    """Recovery time [s] from the kernel's last sample outside the 2 % band."""
-    if step_index < 0:
-        return np.full(last_outside.shape, np.nan)
+    """Recovery time [s] from the kernel's last sample outside the 2 % band after the step at
+    ``step_index`` (one for all rows, or one per row; NaN where it is -1: no step)."""
+    step_index = np.asarray(step_index)
     recovery = np.where(last_outside < 0, 0.0, (last_outside + 1 - step_index) * dt)
-    return np.where(diverged | (last_outside == steps - 1), np.inf, recovery)
+    recovery = np.where(diverged | (last_outside == steps - 1), np.inf, recovery)
+    return np.where(step_index < 0, np.nan, recovery)
 
 
 def set_threads(threads: int | None) -> int:
