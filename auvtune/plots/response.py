@@ -10,11 +10,12 @@ import pandas as pd
 
 from auvtune.plots.style import (
     REFERENCE,
+    blank_figure,
     colour,
     draw_order,
     envelope,
-    figure,
     groups,
+    in_view_ticks,
     pixel_columns,
     plain_text,
     save,
@@ -88,22 +89,20 @@ def _panel(ax, time, traces: dict, *, reference=None, limits=None, bins=None) ->
                                       f"{np.nanmax(traces[n]):.3g})" for n in clipped),
                 transform=ax.transAxes, fontsize=7, va="top", color=colour(clipped[0]),
                 bbox={"facecolor": "white", "alpha": 0.8, "lw": 0, "pad": 1})
-    from matplotlib.ticker import MaxNLocator
-
-    ax.yaxis.set_major_locator(MaxNLocator(4))
-    if bins is None:  # a zoom: a narrow panel
-        ax.xaxis.set_major_locator(MaxNLocator(3))
+    ax.yaxis.set_major_locator(in_view_ticks(4))
+    ax.xaxis.set_major_locator(in_view_ticks(3 if bins is None else "auto"))  # None: a zoom
     ax.grid(True, alpha=0.3)
     ax.tick_params(labelsize=7)
     return clipped
 
 
 def _time_labels(axes) -> None:
-    """Time tick labels and the "time [s]" label once per column, under its last panel, when
-    every panel of the column spans the same time (the grid lines then align); otherwise
-    under each scenario's last panel. Tick labels are most of a figure's text to draw."""
+    """Time tick labels and the "time [s]" label once per column of ``axes`` (rows x columns,
+    None where no panel is drawn), under its last panel, when every panel of the column spans
+    the same time (the grid lines then align); otherwise under each scenario's last panel.
+    Tick labels are most of a figure's text to draw."""
     for column in axes.T:
-        shown = [ax for ax in column if ax.get_visible()]
+        shown = [ax for ax in column if ax is not None]
         if not shown:
             continue
         spans = {ax.get_xlim() for ax in shown}
@@ -148,20 +147,21 @@ def response_png(response: pd.DataFrame, path: Path, title: str, output_label: s
     zooms = max(len(e) for e in events)
     per = 2 if with_command else 1
     height = sum((2.2, 1.3)[:per]) * len(panels) + 1.2
-    fig, axes = figure(per * len(panels), 1 + zooms, (9 + 2.6 * zooms, height), squeeze=False,
-                       gridspec_kw={"width_ratios": [3.4] + [1] * zooms,
-                                    "height_ratios": [2.2, 1.3][:per] * len(panels)})
+    fig = blank_figure((9 + 2.6 * zooms, height))
+    grid = fig.add_gridspec(per * len(panels), 1 + zooms, width_ratios=[3.4] + [1] * zooms,
+                            height_ratios=[2.2, 1.3][:per] * len(panels))
+    # only the panels drawn get axes: an axes costs its ticks even hidden
+    axes = np.full((per * len(panels), 1 + zooms), None, dtype=object)
     notes, shown = set(), {}
     for index, ((scenario, rows), steps) in enumerate(zip(panels, events, strict=True)):
         lines = {source_names[code]: rows[picks] for code, picks in groups(sources[rows])}
         first = next(iter(lines.values()))
         t = time[first]
-        top, bottom = axes[per * index], axes[per * index + 1] if with_command else None
-        for col in range(1 + zooms):
-            hide = col > len(steps)
+        row = per * index
+        for col in range(1 + min(zooms, len(steps))):
             if col == 0:
-                mask, bins = slice(None), pixel_columns(fig, top[0])
-            elif not hide:
+                mask, bins = slice(None), pixel_columns(fig, grid[row, 0])
+            else:
                 start = steps[col - 1]
                 mask = (t >= start - 0.05 * zoom_s) & (t <= start + zoom_s)
                 bins = None
@@ -171,33 +171,31 @@ def response_png(response: pd.DataFrame, path: Path, title: str, output_label: s
                 # end respond alike; only the sensor noise's realisation differs.
                 until = t <= start + zoom_s
                 key = (start, *(values[first][until].tobytes() for values in given.values()))
-                hide, shown[col] = shown.get(col) == key, key
-            if hide:
-                top[col].set_visible(False)
-                if bottom is not None:
-                    bottom[col].set_visible(False)
-                continue
+                if shown.get(col) == key:
+                    continue
+                shown[col] = key
+            top = axes[row, col] = fig.add_subplot(grid[row, col])
+            bottom = None
+            if with_command:
+                bottom = axes[row + 1, col] = fig.add_subplot(grid[row + 1, col])
             outputs = {name: data["output"][r][mask] for name, r in lines.items()}
-            notes.update(_panel(top[col], t[mask], outputs,
+            notes.update(_panel(top, t[mask], outputs,
                                 reference=data["reference"][first][mask], bins=bins))
             if bottom is not None:
                 commands = {name: data["control"][r][mask] for name, r in lines.items()
                             if name != "open_loop"}
                 if commands:
-                    notes.update(_panel(bottom[col], t[mask], commands, limits=limits,
+                    notes.update(_panel(bottom, t[mask], commands, limits=limits,
                                         bins=bins))
             if col == 0:
-                top[0].set_title(scenario, fontsize=9, loc="left", y=1.0)
-                top[0].set_ylabel(output_label, fontsize=8)
+                top.set_title(scenario, fontsize=9, loc="left", y=1.0)
+                top.set_ylabel(output_label, fontsize=8)
                 if bottom is not None:
-                    bottom[0].set_ylabel(command_label or "command", fontsize=8)
+                    bottom.set_ylabel(command_label or "command", fontsize=8)
             else:
-                top[col].set_title(f"{zoom_s:g} s after the step at {steps[col - 1]:g} s",
-                                   fontsize=8, y=1.0)
+                top.set_title(f"{zoom_s:g} s after the step at {steps[col - 1]:g} s",
+                              fontsize=8, y=1.0)
     _time_labels(axes)
-    for ax in axes.flat:  # a hidden panel would still cost its ticks
-        if not ax.get_visible():
-            fig.delaxes(ax)
     from matplotlib.lines import Line2D
 
     labels = draw_order(source_names)

@@ -3,11 +3,13 @@ of long traces to the figure's pixel columns."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pandas as pd
 
-__all__ = ["DPI", "REFERENCE", "colour", "decades", "draw_order", "envelope", "figure",
-           "groups", "pixel_columns", "plain_text", "save"]
+__all__ = ["DPI", "REFERENCE", "blank_figure", "colour", "decades", "draw_order", "envelope",
+           "figure", "groups", "in_view_ticks", "pixel_columns", "plain_text", "save"]
 
 DPI = 110
 # zlib's level for the PNG files: 3 writes a large figure in about half the CPU time of the
@@ -45,11 +47,16 @@ def draw_order(sources) -> list:
     return sorted(sources, key=lambda s: _DEPTH.get(str(s), 5))
 
 
-def figure(rows: int, cols: int, figsize: tuple[float, float], **subplots):
-    """A new figure (not registered with pyplot) and its ``(rows, cols)`` axes."""
+def blank_figure(figsize: tuple[float, float]):
+    """A new figure without axes, not registered with pyplot."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=figsize)
+    return Figure(figsize=figsize)
+
+
+def figure(rows: int, cols: int, figsize: tuple[float, float], **subplots):
+    """A new figure (not registered with pyplot) and its ``(rows, cols)`` axes."""
+    fig = blank_figure(figsize)
     return fig, fig.subplots(rows, cols, **subplots)
 
 
@@ -64,11 +71,32 @@ def decades(axis) -> None:
     axis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
 
 
+def in_view_ticks(nbins="auto"):
+    """A tick locator like matplotlib's ``MaxNLocator(nbins)`` (``"auto"``: its default
+    ``AutoLocator``) that returns only the ticks inside the axis' view. Matplotlib creates a
+    tick (two lines, a grid line, two labels: about a millisecond of CPU) for every location
+    its locator returns, one step beyond each end included, and draws only those in view."""
+    # AutoLocator's steps, MaxNLocator's own default otherwise
+    return _in_view_locator()(nbins, steps=[1, 2, 2.5, 5, 10] if nbins == "auto" else None)
+
+
+@functools.cache
+def _in_view_locator():
+    from matplotlib.ticker import MaxNLocator
+
+    class InView(MaxNLocator):
+        def __call__(self):
+            low, high = sorted(self.axis.get_view_interval())
+            slack = 1e-10 * (high - low)  # as matplotlib's own test of which ticks to draw
+            return [loc for loc in super().__call__() if low - slack <= loc <= high + slack]
+
+    return InView
+
+
 def plain_text(draw):
     """Decorate a figure function so that no text it creates is read as mathtext (text from
     files: a gains.csv source, a vehicle name; ``$\\undefined$`` is a label, not a parse
     error). No figure of auvtune's uses mathtext."""
-    import functools
 
     @functools.wraps(draw)
     def drawn(*args, **kwargs):
@@ -144,9 +172,11 @@ def envelope(time: np.ndarray, values: np.ndarray, bins: int) -> tuple[np.ndarra
     return time[picks], values[picks]
 
 
-def pixel_columns(fig, ax) -> int:
-    """The width of ``ax`` in pixels at :data:`DPI`."""
-    return max(1, int(ax.get_position().width * fig.get_figwidth() * DPI))
+def pixel_columns(fig, place) -> int:
+    """The width in pixels at :data:`DPI` of an axes or of a grid cell (``SubplotSpec``) of
+    ``fig``."""
+    box = place.get_position(fig) if hasattr(place, "get_gridspec") else place.get_position()
+    return max(1, int(box.width * fig.get_figwidth() * DPI))
 
 
 def groups(labels: np.ndarray) -> list[tuple[object, np.ndarray]]:
