@@ -11,7 +11,15 @@ from auvtune.loop.discrete import DiscreteLoop
 from auvtune.loop.frequency import frequency_grid, loop_frequency_response
 from auvtune.loop.pid import PIDGains
 from auvtune.loop.sampled import SampledMargins
-from auvtune.plots.style import colour, decades, draw_order, figure, plain_text, save
+from auvtune.plots.style import (
+    blank_figure,
+    colour,
+    decades,
+    draw_order,
+    in_view_ticks,
+    plain_text,
+    save,
+)
 
 __all__ = ["loop_png"]
 
@@ -52,8 +60,7 @@ def loop_png(model: DiscreteLoop, gain_sets: dict[str, PIDGains],
     omega = frequency_grid(model.dt, points_per_decade=120, decades=5)
     gains = np.array([gain_sets[s].as_array() for s in sources])
     response = loop_frequency_response(model, gains, filter_bandwidth, omega)
-    fig = figure(1, 1, (13, 5.2))[0]
-    fig.clear()
+    fig = blank_figure((13, 5.2))
     grid = fig.add_gridspec(2, 2, width_ratios=[1, 1.35])
     nyquist = fig.add_subplot(grid[:, 0])
     magnitude = fig.add_subplot(grid[0, 1])
@@ -81,6 +88,7 @@ def loop_png(model: DiscreteLoop, gain_sets: dict[str, PIDGains],
             magnitude.plot([m.phase_crossover_rad_s] * 2, [0, -m.gain_margin_db], color=shade,
                            lw=2.5, solid_capstyle="butt")
             phase.plot([m.phase_crossover_rad_s], [-180], "o", color=shade, ms=5)
+    nyquist.xaxis.set_major_locator(in_view_ticks())
     nyquist.set_xlim(-3.0, 1.0)
     nyquist.set_ylim(-2.0, 2.0)
     nyquist.set_aspect("equal")
@@ -102,6 +110,7 @@ def loop_png(model: DiscreteLoop, gain_sets: dict[str, PIDGains],
         decades(ax.xaxis)
     magnitude.tick_params(labelbottom=False)  # the phase plot below has the same frequencies
     for ax in (nyquist, magnitude, phase):
+        ax.yaxis.set_major_locator(in_view_ticks())
         ax.grid(True, alpha=0.3)
         ax.tick_params(labelsize=7)
     fig.suptitle(title, fontsize=10)

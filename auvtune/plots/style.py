@@ -66,7 +66,7 @@ def decades(axis) -> None:
     ticks cost more to draw than the plot."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
 
-    axis.set_major_locator(LogLocator(10, numticks=8))
+    axis.set_major_locator(_in_view(LogLocator)(10, numticks=8))
     axis.set_minor_locator(NullLocator())
     axis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
 
@@ -76,15 +76,17 @@ def in_view_ticks(nbins="auto"):
     ``AutoLocator``) that returns only the ticks inside the axis' view. Matplotlib creates a
     tick (two lines, a grid line, two labels: about a millisecond of CPU) for every location
     its locator returns, one step beyond each end included, and draws only those in view."""
+    from matplotlib.ticker import MaxNLocator
+
     # AutoLocator's steps, MaxNLocator's own default otherwise
-    return _in_view_locator()(nbins, steps=[1, 2, 2.5, 5, 10] if nbins == "auto" else None)
+    return _in_view(MaxNLocator)(nbins, steps=[1, 2, 2.5, 5, 10] if nbins == "auto" else None)
 
 
 @functools.cache
-def _in_view_locator():
-    from matplotlib.ticker import MaxNLocator
+def _in_view(locator: type) -> type:
+    """A subclass of the tick locator class ``locator`` whose ticks are those in view."""
 
-    class InView(MaxNLocator):
+    class InView(locator):
         def __call__(self):
             low, high = sorted(self.axis.get_view_interval())
             slack = 1e-10 * (high - low)  # as matplotlib's own test of which ticks to draw
