@@ -116,10 +116,11 @@ def step_output(system: ct.StateSpace, time: np.ndarray) -> np.ndarray:
     unit = np.ones(1)
     u0, u1 = bd0 @ unit, bd1 @ unit
     x = np.zeros((steps, n))  # x[k] is the state at time[k]
-    for k in range(1, steps):
-        np.matmul(ad, x[k - 1], out=x[k])
-        x[k] += u0
-        x[k] += u1
+    rows = list(x)  # views made once: indexing x three times a sample cost as much as the sums
+    for previous, row in zip(rows[:-1], rows[1:], strict=True):
+        np.matmul(ad, previous, out=row)
+        row += u0
+        row += u1
     # the output as python-control forms it: from states stored one per row
     return (c @ np.ascontiguousarray(x.T) + d @ np.ones((1, steps))).ravel()
 
