@@ -94,13 +94,13 @@ def loop_png(model: DiscreteLoop, gain_sets: dict[str, PIDGains],
     nyquist.set_aspect("equal")
     nyquist.set_xlabel("Re L")
     nyquist.set_ylabel("Im L")
-    nyquist.set_title("Nyquist near -1 (dashed: radius 1/Ms around -1)", fontsize=9)
+    nyquist.set_title("Nyquist near -1 (dashed: radius 1/Ms around -1)", fontsize=9, y=1.0)
     nyquist.legend(fontsize=7, loc="lower left")
     magnitude.axhline(0, color="k", lw=0.8)
     magnitude.set_ylabel("|L| [dB]")
     magnitude.set_ylim(-40, 60)
     magnitude.set_title("Bode (bars: gain margin at the phase crossover, phase margin at "
-                        "the gain crossover)", fontsize=9)
+                        "the gain crossover)", fontsize=9, y=1.0)
     phase.axhline(-180, color="k", lw=0.8)
     phase.set_ylabel("phase of L [deg]")
     phase.set_xlabel(f"frequency [rad/s] (up to the Nyquist frequency pi/dt = "
