@@ -6,6 +6,7 @@ import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+import pytest
 
 from auvtune.plots import convergence_png, response_png
 
@@ -185,3 +186,38 @@ def test_a_zoom_is_merged_only_where_every_disturbance_agrees(tmp_path):
     for ax in drawn[0].axes:
         columns.setdefault(ax.get_subplotspec().colspan.start, []).append(ax)
     assert len(columns[1]) == 4  # both scenarios' start zoom, output and command
+
+
+def test_the_figures_show_the_loop_as_flown(run_cli, tmp_path, monkeypatch):
+    """loop.png's Ms and margins are gains.csv's (the sampled loop with the run's latency,
+    one sample as flown), and response.png's command limits are the fin's thrust range as
+    flown, [0, 127] N (it cannot reverse), not the paper's symmetric +-127 N."""
+    import auvtune.plots
+
+    seen = {}
+    draw_loop, draw_response = auvtune.plots.loop_png, auvtune.plots.response_png
+
+    def loop_png(model, gain_sets, margins, *args, **kwargs):
+        seen["margins"] = margins
+        draw_loop(model, gain_sets, margins, *args, **kwargs)
+
+    def response_png(*args, **kwargs):
+        seen["limits"] = kwargs["limits"]
+        draw_response(*args, **kwargs)
+
+    monkeypatch.setattr(auvtune.plots, "loop_png", loop_png)
+    monkeypatch.setattr(auvtune.plots, "response_png", response_png)
+    out = tmp_path / "run"
+    code, _, err = run_cli("velocity", "--current", "0.5-3", "--current-levels", "2",
+                           "--current-time", "10", "--population", "8", "--generations", "1",
+                           "--horizon", "20", "--out", str(out))
+    assert code == 0, err
+    assert seen["limits"] == (0.0, 127.0)
+    gains = pd.read_csv(out / "gains.csv")
+    assert len(seen["margins"]) == len(gains)
+    for row in gains.to_dict("records"):
+        margins = seen["margins"][row["source"]]
+        for field, column in (("ms", "ms"), ("gain_margin_db", "gain_margin_db"),
+                              ("phase_margin_deg", "phase_margin_deg"),
+                              ("delay_margin_s", "delay_margin_s")):
+            assert getattr(margins, field) == pytest.approx(row[column], rel=1e-9), field

@@ -55,14 +55,14 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
     if verdict is not None:
         write_csv(folder / "checks.csv", verdict.table)
     if plots:
-        from auvtune.loop.discrete import discretise
         from auvtune.loop.sampled import sampled_margins
         from auvtune.loop.sampled_pid import run_pid
         from auvtune.plots import convergence_png, loop_png, pareto_png, response_png
+        from auvtune.tuning.problem import run_model
 
         loop = result.loop
         unit = loop.units[loop.output]
-        model = discretise(loop, settings.scenario.dt)
+        model = run_model(loop, settings)  # with the latency, as gains.csv's margins
         pid = run_pid(settings, model.dt)
         margins = {source: sampled_margins(model, gains, pid)
                    for source, gains in result.gain_sets.items()}
@@ -71,7 +71,7 @@ def write_run(result: RunResult, folder: Path, *, command_line: list[str], vehic
                          f"{loop.name} loop: {loop.output} response",
                          f"{loop.output} [{unit}]",
                          command_label=f"{loop.command} [{loop.units[loop.command]}]",
-                         limits=(-loop.limit, loop.limit) if settings.saturate else None)
+                         limits=(loop.u_min, loop.u_max) if settings.saturate else None)
             loop_png(model, result.gain_sets, margins, pid,
                      folder / "loop.png", f"{loop.name} loop: the sampled loop gain L of "
                      f"each gain set (dt {settings.scenario.dt:g} s)")
