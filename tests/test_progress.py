@@ -166,3 +166,56 @@ def test_progress_bar_prints_names_as_written():
         report(1, 2, "[/]x")
     text = console.file.getvalue()
     assert "[/]x" in text and "replays [bold]" in text
+
+
+def test_the_work_after_the_ga_is_named_in_order(run_cli, tmp_path, monkeypatch):
+    """After its last generation a run checks its gains (the verdict: seconds with
+    ``--checks full``) and writes its folder; the bar names both, after the last generation
+    and before the folder is complete."""
+    events, real = [], runner.execute_run
+    folder = tmp_path / "run"
+
+    def execute_run(*args, on_generation=None, on_phase=None, **kwargs):
+        def generation(entry):
+            events.append(entry["generation"])
+            on_generation(entry)
+
+        def phase(name):
+            events.append((name, runner.is_complete(folder)))
+            on_phase(name)
+        return real(*args, on_generation=generation, on_phase=phase, **kwargs)
+
+    monkeypatch.setattr(runner, "execute_run", execute_run)
+    code, out, err = run_cli("pitch", *TINY, "--out", str(folder))
+    assert code == 0, err
+    assert events == [0, 1, 2, 3, ("checking the gains", False),
+                      ("writing the results", False)]
+    assert runner.is_complete(folder)
+    # without a verdict there is nothing to check
+    events.clear()
+    monkeypatch.setattr(runner, "execute_run", real)
+    from auvtune.runs.finished import read_finished_run
+
+    settings = read_finished_run(folder).settings["pitch"]
+    names = []
+    runner.execute_run(settings, tmp_path / "again", plots=False, on_phase=names.append)
+    assert names == ["writing the results"]
+
+
+def test_the_joint_bar_names_the_verdict(run_cli, tmp_path, monkeypatch):
+    from auvtune.runs import joint_run
+
+    phases, real = [], joint_run.execute_joint
+
+    def execute_joint(*args, on_phase=None, **kwargs):
+        def hook(name):
+            phases.append(name)
+            on_phase(name)
+        return real(*args, on_phase=hook, **kwargs)
+
+    monkeypatch.setattr(joint_run, "execute_joint", execute_joint)
+    code, out, err = run_cli("joint", "velocity,roll", "--population", "8", "--generations",
+                             "1", "--horizon", "20", "--current-time", "10", "--no-plots",
+                             "--out", str(tmp_path / "joint"))
+    assert code == 0, err
+    assert phases == ["checking the gains", "writing the results"]

@@ -90,10 +90,13 @@ def joint(
             report_progress(done(entry["generation"] + 1), total,
                             f"tuning {stage[0]}: best {entry['best']:.4g}")
 
+        def on_phase(name: str) -> None:  # the verdict (--checks full: 20 s) and the files
+            report_progress(done(per_stage or 0), total, name)
+
         tuning, report = execute_joint(
             settings, folder, force=force, resume=resume is not None, plots=not no_plots,
             command_line=["auvtune", *sys.argv[1:]], verdict=joint_verdict,
-            on_stage=on_stage, on_generation=on_generation)
+            on_stage=on_stage, on_generation=on_generation, on_phase=on_phase)
     table = Table(title="Joint velocity-roll tuning (both loops closed)")
     for column in ("loop", "source", "kp", "ki", "kd", "cost", "alone", "change %", "Ms",
                    "rho"):

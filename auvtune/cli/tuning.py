@@ -82,13 +82,16 @@ def tune_command(
                             info=f"{front}best {entry['best']:.4g}  mean {entry['mean']:.3g}  "
                                  f"{rate:.0f} eval/s")
 
+        def on_phase(name: str) -> None:  # the verdict and the files: seconds after the GA
+            progress.update(task, info=name)
+
         # Ctrl-C surfaces as auvtune.errors.Interrupted, saying what was kept
         result = execute_run(plan.settings, plan.folder, force=force,
                              resume=resume is not None, optimise=optimise,
                              command_line=["auvtune", *sys.argv[1:]], plots=not no_plots,
                              on_generation=on_generation, loop=loop,
                              inputs=[("config file", config)], verdict=run_verdict,
-                             on_start=on_start)
+                             on_start=on_start, on_phase=on_phase)
     _print_gains(result, console, wide)
     print_verdict(result.verdict, console)
     if result.pareto is not None:

@@ -138,6 +138,7 @@ def execute_run(
     inputs: Inputs = (),
     verdict: Callable[[RunResult, Vehicle], Any] | None = None,
     on_start: Callable[[RunSettings, int], None] | None = None,
+    on_phase: Callable[[str], None] | None = None,
 ) -> RunResult:
     """Run (or resume) one tuning run into ``folder``.
 
@@ -171,6 +172,9 @@ def execute_run(
         checkpoint) and the number of GA generations already done (0 unless resumed), so
         that progress can show the right total; ``on_generation`` then reports each of the
         ``settings.ga.generations + 1`` generations (0 to G) still to run.
+    on_phase : callable, optional
+        Called with what the run does once its gains are found (``"checking the gains"``,
+        ``"writing the results"``), so that progress says why it has not ended.
 
     Raises
     ------
@@ -188,7 +192,7 @@ def execute_run(
         with resumed(folder) as path:
             return _resume(path, folder, force=force, optimise=optimise, loop=loop, plots=plots,
                            command_line=command_line, on_generation=on_generation,
-                           verdict=verdict, on_start=on_start)
+                           verdict=verdict, on_start=on_start, on_phase=on_phase)
     settings = complete_settings(settings)
     read = [("vehicle file", settings.vehicle), *inputs]
     inputs = _prepare(settings)  # the vehicle, before anything is created
@@ -196,7 +200,7 @@ def execute_run(
         return _fill(settings, inputs, staging, folder, state=None, optimise=optimise,
                      created=created, plots=plots, command_line=command_line,
                      on_generation=on_generation, created_run=True, verdict=verdict,
-                     on_start=on_start)
+                     on_start=on_start, on_phase=on_phase)
 
 
 @contextmanager
@@ -253,7 +257,7 @@ def replacing_after_resume(path: Path, folder: Path, vehicle, kind: str) -> Path
 
 def _resume(path: Path, folder: Path, *, force: bool, optimise: bool, loop: str | None,
             plots: bool, command_line: list[str], on_generation, verdict=None,
-            on_start=None) -> RunResult:
+            on_start=None, on_phase=None) -> RunResult:
     saved, settings = read_checkpoint(path)
     state = saved.get("ga")
     recorded = settings.loop
@@ -271,7 +275,7 @@ def _resume(path: Path, folder: Path, *, force: bool, optimise: bool, loop: str 
     return _fill(settings, inputs, staging, folder, state=state or None, optimise=True,
                  created=False, plots=plots and saved["plots"],
                  command_line=command_line, on_generation=on_generation, created_run=False,
-                 verdict=verdict, on_start=on_start)
+                 verdict=verdict, on_start=on_start, on_phase=on_phase)
 
 
 def changed_inputs(folder: Path, recorded: dict, digest: dict, settings: RunSettings, *,
@@ -303,7 +307,7 @@ def _prepare(settings: RunSettings) -> tuple:
 
 def _fill(settings: RunSettings, inputs: tuple, staging: Path, folder: Path, *, state,
           optimise: bool, created: bool, plots: bool, command_line, on_generation,
-          created_run: bool, verdict=None, on_start=None) -> RunResult:
+          created_run: bool, verdict=None, on_start=None, on_phase=None) -> RunResult:
     """Tune into ``staging`` (with ``folder``'s lock held), then move it into place.
 
     ``created`` says that the staging folder is new, ``created_run`` that the run is (not
@@ -320,7 +324,11 @@ def _fill(settings: RunSettings, inputs: tuple, staging: Path, folder: Path, *, 
         result = tune(vehicle, settings, user_gains=user_gains, optimise=optimise,
                       on_generation=on_generation, checkpoint=checkpoint if optimise else None,
                       resume=state)
+        phase = on_phase or (lambda name: None)
+        if verdict is not None:
+            phase("checking the gains")
         result.verdict = verdict(result, vehicle) if verdict is not None else None
+        phase("writing the results")
         vehicle_path = str(settings.vehicle or default_vehicle_path())
         write_run(result, staging, command_line=list(command_line), vehicle_path=vehicle_path,
                   plots=plots)

@@ -125,8 +125,8 @@ def _write(folder: Path, tuning: JointTuning, report: JointReport, *,
 
 def execute_joint(settings: JointSettings | None, folder: Path, *, force: bool = False,
                   resume: bool = False, plots: bool = True, command_line: list[str] = (),
-                  on_stage=None, on_generation=None,
-                  verdict=None) -> tuple[JointTuning, JointReport]:
+                  on_stage=None, on_generation=None, verdict=None,
+                  on_phase=None) -> tuple[JointTuning, JointReport]:
     """Tune (or resume) a joint run and write its folder atomically.
 
     ``settings`` ``None`` with ``resume`` takes them from the checkpoint; with ``resume``,
@@ -134,7 +134,9 @@ def execute_joint(settings: JointSettings | None, folder: Path, *, force: bool =
 
     ``verdict(tuning, report)``: the verdict on the gains (an object with ``table`` and
     ``summary``, :func:`auvtune.analysis.joint_verdict.joint_verdict`, or None), written as
-    checks.csv and run.json's ``verdict``, kept as ``tuning.verdict``.
+    checks.csv and run.json's ``verdict``, kept as ``tuning.verdict``. ``on_phase(name)``:
+    what the run does once its gains are found (``"checking the gains"``, ``"writing the
+    results"``), for progress.
 
     Raises
     ------
@@ -158,17 +160,17 @@ def execute_joint(settings: JointSettings | None, folder: Path, *, force: bool =
             return _fill(settings, staging, folder, state=state, created=False,
                          created_run=False, plots=plots and data["plots"],
                          command_line=command_line, on_stage=on_stage,
-                         on_generation=on_generation, verdict=verdict)
+                         on_generation=on_generation, verdict=verdict, on_phase=on_phase)
     vehicle = [("vehicle file", settings.velocity.vehicle)]
     with new_run(folder, force=force, inputs=vehicle, kind=KIND) as (staging, created):
         return _fill(settings, staging, folder, state=None, created=created, created_run=True,
                      plots=plots, command_line=command_line, on_stage=on_stage,
-                     on_generation=on_generation, verdict=verdict)
+                     on_generation=on_generation, verdict=verdict, on_phase=on_phase)
 
 
 def _fill(settings: JointSettings, staging: Path, folder: Path, *, state, created: bool,
-          created_run: bool, plots: bool, command_line, on_stage, on_generation, verdict=None
-          ) -> tuple[JointTuning, JointReport]:
+          created_run: bool, plots: bool, command_line, on_stage, on_generation, verdict=None,
+          on_phase=None) -> tuple[JointTuning, JointReport]:
     vehicle = load_vehicle_for(settings.velocity)
     saved = {"kind": KIND, "plots": plots,
              "settings": {"velocity": settings.velocity.dump(), "roll": settings.roll.dump(),
@@ -180,7 +182,11 @@ def _fill(settings: JointSettings, staging: Path, folder: Path, *, state, create
         tuning = tune_joint(vehicle, settings, on_stage=on_stage, on_generation=on_generation,
                             checkpoint=checkpoint, resume=state)
         report = joint_report(tuning)
+        phase = on_phase or (lambda name: None)
+        if verdict is not None:
+            phase("checking the gains")
         tuning.verdict = checks = verdict(tuning, report) if verdict is not None else None
+        phase("writing the results")
         _write(staging, tuning, report, command_line=list(command_line), plots=plots,
                checks=checks)
         return tuning, report
