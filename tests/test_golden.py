@@ -78,7 +78,9 @@ Values that change without such a reason are a regression.
 
 Idealised goldens last regenerated (as SHA-256 hashes then) when the GA gained its local
 refinement after the last generation (:mod:`auvtune.tuning.refine`); the flown ones were
-first written with the verdict's Mt/PM constraints and the quadratic surge drag.
+first written with the verdict's Mt/PM constraints and the quadratic surge drag, and
+regenerated when ``saturation_time_s`` began to count the fin's lower limit (0 N thrust)
+as well as its upper one (velocity's gains.csv: that column alone changed).
 """
 
 from __future__ import annotations

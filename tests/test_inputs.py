@@ -230,8 +230,8 @@ FILE_CASES = [
     ("run/checkpoint.json", DEEP_JSON, ["velocity", "--resume", "{tmp}/run"],
      "checkpoint {tmp}/run/checkpoint.json: nested too deeply"),
     ("run/checkpoint.json", "[1, 2]", ["velocity", "--resume", "{tmp}/run"],
-     "checkpoint {tmp}/run/checkpoint.json: Input should be a valid dictionary or instance of "
-     "_Checkpoint"),
+     "checkpoint {tmp}/run/checkpoint.json: got [1, 2], expected a JSON object with the run's "
+     "'settings'"),
     ("run/checkpoint.json", "{\"options\": ", ["velocity", "--resume", "{tmp}/run"],
      "checkpoint {tmp}/run/checkpoint.json: not valid JSON (Expecting value: line 1 column 13 "
      "(char 12))"),

@@ -190,3 +190,63 @@ def test_the_idealised_joint_verdict_has_no_noise_and_the_shared_ms_bound(ideali
     table = verdict.table.set_index(["source", "check"])
     assert (table.xs("control RMS", level="check")["status"] == "SKIP").all()
     assert (table.xs("Ms", level="check")["warn"] == 2.0).all()
+
+
+def test_the_cruise_trim_is_the_papers_drag_through_the_fins_gain(vehicle, flown):
+    """The thrust command that holds the cruise speed: the paper's CFD bare-hull drag at
+    U = 2.57 m/s, 26.14 N (Sec. 2), as a command through the inner loop's steady gain
+    thrust_gain / max_force (100 N per 127 N, Table 2 and Sec. 3.2): 33.198 N, to the 4
+    digits the paper gives (the vehicle file's X_u is that drag's secant, -10.171 kg/s)."""
+    from auvtune.loop.mimo import cruise_command
+
+    fin = vehicle.caudal_fin
+    trim = cruise_command(flown.model, vehicle.environment.cruise_speed)
+    assert trim == pytest.approx(26.14 * fin.max_force / fin.thrust_gain, rel=2e-4)
+    assert trim == pytest.approx(-vehicle.hull.X_u * 2.57 * fin.max_force / fin.thrust_gain,
+                                 rel=1e-9)
+
+
+def test_each_scenarios_command_range_is_the_fins_as_flown(vehicle, flown, idealised):
+    """The velocity command's range is the fin's [0, 127] N on the current steps (they
+    start at rest and hold the thrust itself) and that range less the cruise trim on the
+    wave scenarios (they hold the deviation from cruise); roll's is +-its moment range on
+    every scenario. Under --idealised both are the paper's symmetric +-limit."""
+    from auvtune.loop.mimo import cruise_command
+
+    trim = cruise_command(flown.model, vehicle.environment.cruise_speed)
+    ranges, owner = flown.command_ranges, flown.scenarios.owner
+    np.testing.assert_array_equal(ranges[owner == 0, 0], [[0.0, 127.0]] * int((owner == 0).sum()))
+    np.testing.assert_allclose(ranges[owner == 1, 0], [[-trim, 127.0 - trim]] * int((owner == 1).sum()),
+                               rtol=0, atol=1e-12)
+    roll = flown.singles[1].loop
+    np.testing.assert_array_equal(ranges[:, 1], [[roll.u_min, roll.u_max]] * len(owner))
+    assert roll.u_min == -roll.u_max
+    np.testing.assert_array_equal(idealised.command_ranges[:, 0], [[-127.0, 127.0]] * len(owner))
+
+
+def test_the_joint_figures_draw_each_scenarios_range(run_cli, tmp_path, monkeypatch):
+    """response_u.png's limits are each scenario's own velocity range as flown (not the
+    paper's +-127 N), response_phi.png's roll's on every scenario."""
+    import auvtune.plots
+
+    seen, draw = [], auvtune.plots.response_png
+
+    def response_png(frame, path, *args, limits=None, **kwargs):
+        seen.append((path.name, limits))
+        draw(frame, path, *args, limits=limits, **kwargs)
+
+    monkeypatch.setattr(auvtune.plots, "response_png", response_png)
+    out = tmp_path / "joint"
+    code, _, err = run_cli("joint", "velocity,roll", "--current", "0.5-3", "--current-levels",
+                           "2", "--current-time", "10", "--horizon", "20", "--population", "4",
+                           "--generations", "1", "--checks", "none", "--out", str(out))
+    assert code == 0, err
+    limits = dict(seen)
+    velocity, roll = limits["response_u.png"], limits["response_phi.png"]
+    currents = [name for name in velocity if name.startswith("velocity:")]
+    waves = [name for name in velocity if name.startswith("roll:")]
+    assert currents and waves
+    assert all(velocity[name] == (0.0, 127.0) for name in currents)
+    assert all(velocity[name][0] == pytest.approx(-33.197, abs=1e-3)
+               and velocity[name][1] - velocity[name][0] == pytest.approx(127.0) for name in waves)
+    assert len(set(roll.values())) == 1 and roll[waves[0]][0] == -roll[waves[0]][1]

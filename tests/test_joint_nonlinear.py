@@ -267,6 +267,19 @@ def test_validate_replays_a_joint_run_with_both_loops_closed(vehicle, tmp_path, 
     assert (code, err) == (1, f"error: run record {run / 'run.json'}: key "
                               "'settings.roll.scenario.dt': Input should be a valid number\n")
     assert not (tmp_path / "v4").exists()
+    # another loop's settings where velocity's belong: named before its options are checked
+    record["settings"]["roll"]["scenario"]["dt"] = 0.05
+    record["settings"]["velocity"]["loop"] = "pitch"
+    (run / "run.json").write_text(json.dumps(record))
+    code, _, err = run_cli("validate", str(run), "--out", str(tmp_path / "v5"))
+    assert (code, err) == (1, f"error: run record {run / 'run.json'}: key "
+                              "'settings.velocity.loop': got 'pitch', expected 'velocity'\n")
+    # not a JSON object at all
+    (run / "run.json").write_text("[1, 2]")
+    code, _, err = run_cli("validate", str(run), "--out", str(tmp_path / "v5"))
+    assert (code, err) == (1, f"error: run record {run / 'run.json'}: got [1, 2], expected a "
+                              "JSON object with the run's 'settings'\n")
+    assert not (tmp_path / "v5").exists()
 
 
 def test_a_row_diverges_when_either_loop_leaves_its_bound(vehicle, setup):

@@ -16,7 +16,8 @@ NAN_METRICS = ("overshoot_pct", "rise_time_s", "settling_time_s")
 
 
 def _metrics(output, reference=1.0, window_end=None):
-    return step_metrics(TIME, output, np.zeros_like(output), reference, 1.0, window_end)
+    return step_metrics(TIME, output, np.zeros_like(output), reference, (-1.0, 1.0),
+                        window_end)
 
 
 def test_first_order_step():
@@ -71,3 +72,15 @@ def test_worst_over_scenarios_is_nan_if_one_scenario_never_settles():
     faster = _metrics(1 - np.exp(-TIME / 1.0))
     both = worst_metrics([faster, settled])
     assert both["settling_time_s"] == settled["settling_time_s"]
+
+
+def test_saturation_counts_either_end_of_an_asymmetric_range():
+    """A fin that cannot reverse ([0, 127] N): the samples at 0 N are at its limit as much as
+    those at 127 N; a command inside the range (or at -127 N's magnitude) is not. Counted by
+    hand: 3 samples at 127 N, 4 at 0 N, of dt."""
+    control = np.full(TIME.size, 50.0)
+    control[:3], control[10:14], control[20] = 127.0, 0.0, 1e-3
+    metrics = step_metrics(TIME, np.ones_like(TIME), control, 1.0, (0.0, 127.0))
+    assert metrics["saturation_time_s"] == pytest.approx(7 * DT, rel=1e-12)
+    symmetric = step_metrics(TIME, np.ones_like(TIME), control, 1.0, (-127.0, 127.0))
+    assert symmetric["saturation_time_s"] == pytest.approx(3 * DT, rel=1e-12)

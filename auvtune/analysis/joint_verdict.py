@@ -33,7 +33,7 @@ __all__ = ["joint_verdict"]
 def _joint_saturation(problem, result, limited: set[str]) -> np.ndarray:
     """``(P, 2)``: each loop's largest share of a holdable own scenario's horizon with its
     command at either end of its range, both loops closed (noise and all); NaN without one."""
-    from auvtune.tuning.joint_report import at_limit
+    from auvtune.sim.metrics import at_limit
 
     shares = np.full((result.controls.shape[0], 2), np.nan)
     for i, single in enumerate(problem.singles):

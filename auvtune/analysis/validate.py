@@ -78,11 +78,11 @@ def _recovery_time(time, output, reference, start) -> float:
     return recovery_time(time, output, reference, start)
 
 
-def _metrics(time, output, control, reference, limit, current_time) -> dict[str, float]:
+def _metrics(time, output, control, reference, limits, current_time) -> dict[str, float]:
     if np.any(~np.isfinite(output)):
         nan = float("nan")
         return {name: nan for name in _METRICS}
-    step = step_metrics(time, output, control, reference, limit, current_time)
+    step = step_metrics(time, output, control, reference, limits, current_time)
     return {
         "itae": float(integral_costs(reference - output, time)["itae"]),
         "overshoot_pct": step["overshoot_pct"],
@@ -229,8 +229,9 @@ def replay_row(loop, source: str, scenario: str, gains: PIDGains, time: np.ndarr
     (y_lin, u_lin, linear_diverged), (y_nl, u_nl, diverged) = linear, nonlinear
     demand, moment_demand, roll, pitch = fin
     dt = float(time[1] - time[0])
-    lin = _metrics(time, y_lin, u_lin, reference, loop.limit, current_time)
-    nl = _metrics(time, y_nl, u_nl, reference, loop.limit, current_time)
+    limits = (loop.u_min, loop.u_max)  # a loop's rows are on its own scenarios: its range
+    lin = _metrics(time, y_lin, u_lin, reference, limits, current_time)
+    nl = _metrics(time, y_nl, u_nl, reference, limits, current_time)
     low, high = model.fin_limits[:2]
     finite = np.isfinite(demand)
     moment = np.abs(moment_demand[finite])

@@ -36,6 +36,7 @@ from auvtune.model import inner_feedback
 from auvtune.model.nonlinear import nonlinear_model
 from auvtune.model.perturbation import draw_factors
 from auvtune.model.vehicle import Vehicle
+from auvtune.sim.metrics import at_limit
 from auvtune.tuning.problem import run_model
 
 __all__ = ["Verdict", "actuator_range", "latency_samples", "physical_limits",
@@ -112,11 +113,10 @@ def physical_limits(result, vehicle: Vehicle, share: float) -> list[dict]:
 def _saturation(result, holdable: list[str]) -> dict[str, tuple[float, str]]:
     """Per source: the largest share of a holdable scenario's horizon with the command at
     the linear loop's limit, and that scenario."""
-    low, high = actuator_range(result.loop)
-    tolerance = 1e-9 * max(abs(low), abs(high))
     frame = result.response[result.response["scenario"].isin(holdable)]
-    at_limit = (frame["control"] >= high - tolerance) | (frame["control"] <= low + tolerance)
-    shares = at_limit.groupby([frame["source"], frame["scenario"]], sort=False).mean()
+    saturated = pd.Series(at_limit(frame["control"].to_numpy(), actuator_range(result.loop)),
+                          index=frame.index)
+    shares = saturated.groupby([frame["source"], frame["scenario"]], sort=False).mean()
     worst = {}
     for (source, scenario), value in shares.items():
         if source not in worst or value > worst[source][0]:

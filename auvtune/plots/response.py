@@ -3,6 +3,7 @@ underneath, and the first seconds after each step zoomed beside them."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -115,18 +116,20 @@ def _time_labels(axes) -> None:
 @plain_text
 def response_png(response: pd.DataFrame, path: Path, title: str, output_label: str, *,
                  command_label: str | None = None,
-                 limits: tuple[float, float] | None = None, zoom_s: float = ZOOM_S,
+                 limits: tuple[float, float] | Mapping[str, tuple[float, float]] | None = None,
+                 zoom_s: float = ZOOM_S,
                  start_step: bool | None = None) -> None:
     """Time responses, one row of panels per scenario, one colour per gain source.
 
-    Per scenario: the output against the reference over the whole horizon, and below it
-    the actuator command with its limits ``(u_min, u_max)`` (when ``response`` has a
-    ``control`` column); beside them, the ``zoom_s`` seconds after each step (the start,
-    a current step; ``start_step``: whether the start is a step, by default if the
-    reference is not zero). Long traces are drawn from their :func:`envelope` at the figure's
-    resolution (the CSV keeps every sample). The paper's gains and the open loop are drawn
-    underneath; if their swing is far larger than the tuned gains' they are clipped (and
-    the panel says so), so that an unstable limit cycle does not hide the others.
+    Per scenario: the output against the reference over the whole horizon, and below it the
+    actuator command with its limits ``(u_min, u_max)`` (when ``response`` has a ``control``
+    column; ``limits`` may map each scenario to its own); beside them, the ``zoom_s``
+    seconds after each step (the start, a current step; ``start_step``: whether the start is
+    a step, by default if the reference is not zero). Long traces are drawn from their
+    :func:`envelope` at the figure's resolution (the CSV keeps every sample). The paper's
+    gains and the open loop are drawn underneath; if their swing is far larger than the
+    tuned gains' they are clipped (and the panel says so), so that an unstable limit cycle
+    does not hide the others.
     """
     time = response["time_s"].to_numpy()
     with_command = "control" in response
@@ -185,8 +188,8 @@ def response_png(response: pd.DataFrame, path: Path, title: str, output_label: s
                 commands = {name: data["control"][r][mask] for name, r in lines.items()
                             if name != "open_loop"}
                 if commands:
-                    notes.update(_panel(bottom, t[mask], commands, limits=limits,
-                                        bins=bins))
+                    own = limits.get(scenario) if isinstance(limits, Mapping) else limits
+                    notes.update(_panel(bottom, t[mask], commands, limits=own, bins=bins))
             if col == 0:
                 top.set_title(scenario, fontsize=9, loc="left", y=1.0)
                 top.set_ylabel(output_label, fontsize=8)

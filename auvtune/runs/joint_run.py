@@ -95,18 +95,20 @@ def _write(folder: Path, tuning: JointTuning, report: JointReport, *,
     if plots:
         from auvtune.plots import convergence_png, response_png
 
-        for output, unit, command, limit in (
-                ("u", "m/s", "F_a_cmd", tuning.problem.singles[0].loop.limit),
-                ("phi", "rad", "tau_a_cmd", tuning.problem.singles[1].loop.limit)):
+        names = tuning.problem.scenarios.names
+        ranges = tuning.problem.command_ranges  # (S, 2, 2): the range as flown per scenario
+        for index, (output, unit, command, unit_of) in enumerate((
+                ("u", "m/s", "F_a_cmd", "N"), ("phi", "rad", "tau_a_cmd", "N*m"))):
             # the speed reference and the current step move both outputs
             frame = report.response.rename(columns={output: "output", command: "control",
                                                     f"reference_{output}": "reference",
                                                     "u_c": "disturbance"})
-            unit_of = "N" if command == "F_a_cmd" else "N*m"
+            limits = ({name: tuple(ranges[s, index]) for s, name in enumerate(names)}
+                      if settings.velocity.saturate else None)
             response_png(frame, folder / f"response_{output}.png",
                          f"joint velocity-roll: {output} response, both loops closed",
                          f"{output} [{unit}]", command_label=f"{command} [{unit_of}]",
-                         limits=(-limit, limit), start_step=True)
+                         limits=limits, start_step=True)
         log = report.ga_log[report.ga_log["stage"] == "joint"]
         convergence_png(log, folder / "convergence.png", "joint GA convergence",
                         f"{settings.velocity.cost.upper()} ({settings.combine} of both loops)")

@@ -146,6 +146,9 @@ def _read(path: str | Path, schema: type[BaseModel], what: str,
     """``data`` (read from ``path`` unless given) validated by ``schema``."""
     where = f"{what} {path}"
     data = read_json(path, what) if data is None else data
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: got {_shown(data)}, expected a JSON object with the "
+                          "run's 'settings'")
     if isinstance(data, dict) and "options" in data and "settings" not in data:
         raise ConfigError(f"{where}: written by auvtune 0.1 (flat 'options', before the "
                           "settings schema): run it again with this release")
@@ -220,8 +223,14 @@ def read_joint_run_record(path: str | Path, data: Any = None
         For an unreadable record, or one whose ``settings.velocity`` or ``settings.roll``
         does not match what a run writes (the message names the key).
     """
-    data, record = _read(path, _JointRunRecord, "run record",
-                         read_json(path, "run record") if data is None else data)
+    data = read_json(path, "run record") if data is None else data
+    settings = data.get("settings") if isinstance(data, dict) else None
+    for name in ("velocity", "roll") if isinstance(settings, dict) else ():
+        loop = settings[name].get("loop") if isinstance(settings.get(name), dict) else name
+        if loop != name:  # before validation: another loop's settings fail on its options
+            raise ConfigError(f"run record {path}: key 'settings.{name}.loop': got "
+                              f"{_shown(loop)}, expected '{name}'")
+    data, record = _read(path, _JointRunRecord, "run record", data)
     return data, record.settings.velocity, record.settings.roll
 
 

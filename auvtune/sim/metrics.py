@@ -8,7 +8,10 @@
   settling time). Rise time is NaN if 90 % is never reached (overshoot is then 0); settling
   time is NaN if the output is still outside the band at the end of the window.
 - steady_state_error: mean error over the last 10 % of the window [output unit].
-- peak_control: largest |u| [actuator unit]; saturation_time_s: time spent at the limit.
+- peak_control: largest |u| [actuator unit]; saturation_time_s: time spent at either end
+  of the command's range (within 1e-9 of the larger of its ends), over the whole
+  trajectory, the disturbance's response included (a fin idling at 0 N thrust after a
+  current step it cannot hold counts).
 - recovery_time_s (:func:`recovery_time`): from the disturbance (current) step until |e|
   stays within 2 % of |r|: the last sample outside that band, plus one sample, minus the
   step time (0 if it never leaves the band, NaN if still outside at the end).
@@ -23,7 +26,8 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-__all__ = ["RECOVERY_BAND", "SETTLING_BAND", "recovery_time", "step_metrics", "worst_metrics"]
+__all__ = ["RECOVERY_BAND", "SETTLING_BAND", "at_limit", "recovery_time", "step_metrics",
+           "worst_metrics"]
 
 RECOVERY_BAND = 0.02  # of |r|, as the kernel's (auvtune.sim.simulate)
 SETTLING_BAND = 0.02  # of the step
@@ -35,10 +39,14 @@ def step_metrics(
     output: np.ndarray,
     control: np.ndarray,
     reference: float,
-    limit: float,
+    limits: tuple[float, float],
     window_end: float | None = None,
 ) -> dict[str, float]:
-    """Metrics of one trajectory; see the module docstring for the definitions."""
+    """Metrics of one trajectory; see the module docstring for the definitions.
+
+    ``limits`` is the command's range ``(u_min, u_max)`` [actuator unit]: the time at
+    either end counts as saturated (a fin idling at 0 N thrust is at its limit too).
+    """
     end = time.size if window_end is None else int(np.searchsorted(time, window_end))
     t, y = time[:end], output[:end]
     dt = float(time[1] - time[0])
@@ -47,7 +55,7 @@ def step_metrics(
     metrics = {
         "steady_state_error": float(np.mean(reference - y[-tail:])),
         "peak_control": float(np.max(np.abs(control))),
-        "saturation_time_s": float(np.count_nonzero(np.abs(control) >= limit * (1 - 1e-9)) * dt),
+        "saturation_time_s": float(np.count_nonzero(at_limit(control, limits)) * dt),
         "overshoot_pct": nan,
         "rise_time_s": nan,
         "settling_time_s": nan,
@@ -64,6 +72,14 @@ def step_metrics(
     metrics["rise_time_s"] = float(info["RiseTime"])
     metrics["settling_time_s"] = float(info["SettlingTime"])
     return metrics
+
+
+def at_limit(control: np.ndarray, limits: tuple[float, float]) -> np.ndarray:
+    """Where the commands are at either end of their range ``limits`` ``(u_min, u_max)``
+    (to 1e-9 of its larger end; NaN after divergence is not)."""
+    low, high = limits
+    tolerance = 1e-9 * max(abs(low), abs(high))
+    return (control >= high - tolerance) | (control <= low + tolerance)
 
 
 def worst_metrics(per_scenario: list[dict[str, float]]) -> dict[str, float]:

@@ -32,10 +32,11 @@ from auvtune.loop.mimo import COMMANDS, DISTURBANCES, OUTPUTS, relative_gain_arr
 from auvtune.loop.sampled import constraint_metrics, plant_on_grid
 from auvtune.loop.sampled_pid import run_pid
 from auvtune.sim.cost import combine_costs
+from auvtune.sim.metrics import at_limit
 from auvtune.tuning.joint_search import JointTuning, combine_loops
 
 __all__ = ["JOINT_GAINS_COLUMNS", "COUPLING_COLUMNS", "RGA_COLUMNS", "JOINT_RESPONSE_COLUMNS",
-           "JOINT_LOG_COLUMNS", "JointReport", "at_limit", "joint_report"]
+           "JOINT_LOG_COLUMNS", "JointReport", "joint_report"]
 
 JOINT_GAINS_COLUMNS = [
     "loop", "source", "kp", "ki", "kd", "cost_name", "cost", "cost_alone", "degradation_pct",
@@ -65,14 +66,6 @@ class JointReport:
     response: pd.DataFrame
     ga_log: pd.DataFrame
     summary: dict
-
-
-def at_limit(controls: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
-    """Where the commands are at either end of their range ``bounds`` (to 1e-9 of its
-    larger end; NaN after divergence is not)."""
-    low, high = bounds
-    tolerance = 1e-9 * max(abs(low), abs(high))
-    return (controls >= high - tolerance) | (controls <= low + tolerance)
 
 
 def _crossover(loop_gain: np.ndarray, omega: np.ndarray) -> float:

@@ -154,7 +154,10 @@ class JointProblem:
     ``fitness(gains) -> (P, 2)`` rows ``[violation, cost]``; ``metrics(gains)`` the MIMO
     spectral radius and each loop's peaks with the other closed. ``singles`` are the two
     loops' own problems (the other loop open), for the sequential tuning and the figures
-    with one loop alone; ``constraints`` each loop's, as the joint GA holds them.
+    with one loop alone; ``constraints`` each loop's, as the joint GA holds them;
+    ``command_ranges`` ``(S, 2, 2)`` each scenario's ``(u_min, u_max)`` of each loop's
+    command as the linear joint loop saturates it (the velocity command's about the cruise
+    trim on the wave scenarios, as flown) [N, N*m].
     """
 
     settings: JointSettings
@@ -168,6 +171,7 @@ class JointProblem:
     fitness: Callable[[np.ndarray], np.ndarray]
     metrics: Callable[[np.ndarray], dict[str, np.ndarray]]
     constraints: tuple[Constraints, Constraints]
+    command_ranges: np.ndarray
 
     def gene_fitness(self, genes: np.ndarray) -> np.ndarray:
         return self.fitness(self.gene_map.gains(genes))
@@ -321,7 +325,7 @@ def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
     return JointProblem(settings=settings, joint=joint, model=model, grid=grid,
                         scenarios=scenarios, singles=singles, gene_map=gene_map,
                         evaluate=evaluate, fitness=fitness, metrics=metrics,
-                        constraints=constraints)
+                        constraints=constraints, command_ranges=bounds)
 
 
 @dataclass

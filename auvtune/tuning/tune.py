@@ -245,8 +245,8 @@ def _simulated_figures(problem: TuningProblem, settings: RunSettings, result,
     window = scenario.current_time if scenario.currents else None
     runs = range(len(scenarios.names))
     per_scenario = [step_metrics(scenarios.time, result.outputs[index, s],
-                                 result.controls[index, s], reference, problem.loop.limit,
-                                 window) for s in runs]
+                                 result.controls[index, s], reference,
+                                 (problem.loop.u_min, problem.loop.u_max), window) for s in runs]
     recovery = [recovery_time(scenarios.time, result.outputs[index, s], reference,
                               scenario.current_time) for s in runs] if scenario.currents else []
     return {**{name: float(result.costs[name][index].mean()) for name in (*COSTS, "control_tv")},
