@@ -25,7 +25,8 @@ limit.
 Their results are committed in ``tests/golden/LOOP/`` (idealised) and
 ``tests/golden/flown/LOOP/``: ``gains.csv``, ``ga_log.csv`` (and ``checks.csv``, flown) as
 the run wrote them, and ``response.csv`` with every ``RESPONSE_EVERY``-th sample of each
-trace (the first included).
+trace (the first included); flown, also ``validate.csv``, ``auvtune validate`` of the run
+(its gain sets replayed on the nonlinear 6-DOF model).
 
 Why numbers and not bytes: numpy's OpenBLAS picks a kernel for the CPU, and the kernels
 round differently (the order of a dot product's sums). Measured on an AMD EPYC (AVX2),
@@ -267,6 +268,63 @@ def test_golden_run_keeps_its_responses(golden_run, variant, loop):
     _compare(actual, golden, f"{variant.name}/{loop}/response.csv", tolerance)
 
 
+# validate.csv of each flown golden run (``auvtune validate RUN``: every gain set replayed
+# on the nonlinear 6-DOF model, the compiled kernel of auvtune.sim.nonlinear): measured
+# between the four kernels, its discrete columns (causes, divergence) are equal; its figures
+# within 2.9e-12 relative (roll's min_thrust_demand), or 5e-16 absolute (pitch's roll, a
+# rounding residue); its differences of nearly equal numbers (diff_*, max_output_diff, the
+# overshoots) within 6.9e-10 of the row's largest of the difference and the two values it
+# is the difference of (roll's max_output_diff, for the unstable baseline's limit cycle;
+# velocity's within 5.9e-11)
+VALIDATE_RTOL = 1e-10
+VALIDATE_CANCELLING_RTOL = 2e-8
+
+
+def _validate_tolerance(golden: pd.DataFrame, column: str, values: np.ndarray) -> np.ndarray:
+    if "diff" not in column and "overshoot" not in column:
+        return VALIDATE_RTOL * np.abs(values) + FLOOR
+    base = column.removeprefix("diff_")
+    related = golden[[c for c in (column, f"linear_{base}", f"nonlinear_{base}")
+                      if c in golden]].to_numpy(dtype=float)
+    scale = np.max(np.where(np.isfinite(related), np.abs(related), 0.0), axis=1)
+    return VALIDATE_CANCELLING_RTOL * scale + FLOOR
+
+
+@pytest.fixture(scope="module")
+def validated(golden_run, tmp_path_factory, request):
+    """``validated(loop)``: validate.csv of the flown golden run of ``loop``, replayed once
+    per module through the command line; ``--regenerate-golden`` commits it."""
+    from auvtune.cli.main import main
+
+    tables: dict[str, pd.DataFrame] = {}
+
+    def run(loop: str) -> pd.DataFrame:
+        if loop not in tables:
+            out = tmp_path_factory.mktemp("golden-validate") / loop
+            with pytest.raises(SystemExit) as info:
+                main(["validate", str(golden_run(FLOWN, loop)), "--out", str(out)])
+            assert info.value.code == 0
+            if request.config.getoption("--regenerate-golden"):
+                partial = FLOWN.folder / loop / f".validate.csv.{os.getpid()}.tmp"
+                _read(out, "validate.csv").to_csv(partial, index=False)
+                partial.replace(FLOWN.folder / loop / "validate.csv")
+            tables[loop] = _read(out, "validate.csv")
+        return tables[loop]
+
+    return run
+
+
+@pytest.mark.parametrize("loop", LOOPS)
+def test_flown_golden_run_keeps_its_nonlinear_replay(validated, loop):
+    """The nonlinear kernel's results on the golden gains: each cause and flag exactly, the
+    figures within the kernels' spread."""
+    actual = validated(loop)
+    golden = _read(FLOWN.folder / loop, "validate.csv")
+    assert len(golden) >= 3 * (5 if loop == "velocity" else 1)  # every source x scenario
+    _compare(actual, golden, f"flown/{loop}/validate.csv",
+             functools.partial(_validate_tolerance, golden))
+
+
 def test_golden_tolerance_catches_a_change():
     """The comparison fails for a change far below any printed digit of a cost but far
     above the kernels' spread (1e-5 relative idealised, 1e-9 as flown), and for a flipped
@@ -292,6 +350,13 @@ def test_golden_tolerance_catches_a_change():
     warned.loc[warned["status"] == "WARN", "status"] = "PASS"
     with pytest.raises(AssertionError, match="status"):
         _compare(warned, checks, "velocity/checks.csv", tolerance)
+    replay = _read(FLOWN.folder / "velocity", "validate.csv")
+    tolerance = functools.partial(_validate_tolerance, replay)
+    for column, change in (("nonlinear_itae", 1e-9), ("diff_itae", 1e-4)):
+        moved = replay.copy()  # the GA's diff_itae at 0.1 m/s: -0.044 of ITAE 48
+        moved.loc[0, column] *= 1 + change
+        with pytest.raises(AssertionError, match=f"{column} differs"):
+            _compare(moved, replay, "velocity/validate.csv", tolerance)
 
 
 @pytest.mark.parametrize(("variant", "loop"), RUNS)
