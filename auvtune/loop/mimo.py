@@ -41,7 +41,8 @@ from auvtune.model.vehicle import Vehicle
 __all__ = ["JOINT_LOOPS", "JointPlant", "DiscreteJoint", "build_joint_plant", "cruise_command",
            "discretise_joint",
            "joint_closed_loop_matrices", "joint_noise_rms", "joint_spectral_radius", "JointOnGrid",
-           "joint_on_grid", "loop_at_a_time", "relative_gain_array", "seen_plant"]
+           "joint_on_grid", "loop_at_a_time", "relative_gain_array", "scenario_ranges",
+           "seen_plant"]
 
 # a peak on the grid is refined by _ZOOM_ROUNDS rounds of _ZOOM_POINTS points between its
 # neighbours (the single-loop screening refines by golden section instead)
@@ -125,6 +126,18 @@ def cruise_command(model: DiscreteJoint, speed: float) -> float:
     n = model.ad.shape[0]
     steady = model.c @ np.linalg.solve(np.eye(n) - model.ad, model.bu)
     return float(np.linalg.solve(steady, [speed, 0.0])[0])
+
+
+def scenario_ranges(model: DiscreteJoint, bounds, owner: np.ndarray,
+                    trim_speed: float | None = None) -> np.ndarray:
+    """Each scenario's ``(u_min, u_max)`` of both commands, ``(S, 2, 2)`` [N, N*m]: the loops'
+    own ``bounds`` ``(2, 2)``; with ``trim_speed`` [m/s] (as flown: a range of the thrust
+    itself) the velocity command's less the cruise trim on the roll loop's scenarios
+    (``owner`` 1), which hold the speed and the thrust as deviations from cruise."""
+    ranges = np.repeat(np.asarray(bounds, dtype=float)[None], len(owner), axis=0)
+    if trim_speed is not None:
+        ranges[np.asarray(owner) == 1, 0] -= cruise_command(model, trim_speed)
+    return ranges
 
 
 def _split(gains: np.ndarray) -> np.ndarray:

@@ -40,12 +40,12 @@ from auvtune.loop.mimo import (
     JointOnGrid,
     JointPlant,
     build_joint_plant,
-    cruise_command,
     discretise_joint,
     joint_noise_rms,
     joint_on_grid,
     joint_spectral_radius,
     loop_at_a_time,
+    scenario_ranges,
 )
 from auvtune.loop.mimo_margins import loop_delay_margins
 from auvtune.loop.sampled_pid import run_pid
@@ -155,9 +155,8 @@ class JointProblem:
     spectral radius and each loop's peaks with the other closed. ``singles`` are the two
     loops' own problems (the other loop open), for the sequential tuning and the figures
     with one loop alone; ``constraints`` each loop's, as the joint GA holds them;
-    ``command_ranges`` ``(S, 2, 2)`` each scenario's ``(u_min, u_max)`` of each loop's
-    command as the linear joint loop saturates it (the velocity command's about the cruise
-    trim on the wave scenarios, as flown) [N, N*m].
+    ``command_ranges`` each scenario's range of both commands as the linear joint loop
+    saturates them (:func:`auvtune.loop.mimo.scenario_ranges`).
     """
 
     settings: JointSettings
@@ -264,11 +263,9 @@ def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
     grid = joint_on_grid(model)
     scenarios = joint_scenarios(singles[0].scenarios, singles[1].scenarios,
                                 noise_stream(settings.seed))
-    bounds = np.repeat(np.array([s.model.bounds for s in singles], dtype=float)[None],
-                       len(scenarios.names), axis=0)  # (S, 2, 2)
-    if singles[0].loop.lower is not None:  # as flown: a range of the thrust itself, which
-        # the wave scenarios hold as a deviation from cruise (as they hold the speed)
-        bounds[scenarios.owner == 1, 0] -= cruise_command(model, vehicle.environment.cruise_speed)
+    bounds = scenario_ranges(model, [s.model.bounds for s in singles], scenarios.owner,
+                             None if singles[0].loop.lower is None  # idealised: +-limit
+                             else vehicle.environment.cruise_speed)
     base = settings.velocity
     gene_map = GeneMap(np.vstack([s.gene_map.bounds for s in singles]))
 
@@ -286,9 +283,8 @@ def joint_problem(vehicle: Vehicle, settings: JointSettings) -> JointProblem:
         peaks = loop_at_a_time(grid, gains, pid)
         return {"spectral_radius": joint_spectral_radius(model, gains, pid), **peaks}
 
-    # each loop's constraints as its single run's, the delay margin and the noise RMS
-    # included as flown (none under --idealised), without the verdict's Mt/PM levels
-    # (verdict_margins): the joint screening has no loop-at-a-time PM; the verdict judges both
+    # each loop's single-run constraints (delay margin, noise RMS as flown), not the verdict's
+    # Mt/PM levels: the screening has no loop-at-a-time PM, the joint verdict judges both
     constraints = tuple(constraints_of(s.constraints, p.model, p.scenarios.noise_std,
                                        None if s.idealised else s.loop)
                         for s, p in zip((settings.velocity, settings.roll), singles, strict=True))
