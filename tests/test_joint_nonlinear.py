@@ -274,6 +274,12 @@ def test_validate_replays_a_joint_run_with_both_loops_closed(vehicle, tmp_path, 
     code, _, err = run_cli("validate", str(run), "--out", str(tmp_path / "v5"))
     assert (code, err) == (1, f"error: run record {run / 'run.json'}: key "
                               "'settings.velocity.loop': got 'pitch', expected 'velocity'\n")
+    # a loop's settings missing
+    record["settings"]["velocity"] = "x"
+    (run / "run.json").write_text(json.dumps(record))
+    code, _, err = run_cli("validate", str(run), "--out", str(tmp_path / "v5"))
+    assert (code, err) == (1, f"error: run record {run / 'run.json'}: key 'settings': "
+                              "expected the velocity and roll loops' settings\n")
     # not a JSON object at all
     (run / "run.json").write_text("[1, 2]")
     code, _, err = run_cli("validate", str(run), "--out", str(tmp_path / "v5"))

@@ -26,6 +26,7 @@ from auvtune.loop.sampled_pid import run_pid
 from auvtune.model import inner_feedback
 from auvtune.model.perturbation import draw_factors
 from auvtune.model.vehicle import Vehicle
+from auvtune.sim.metrics import at_limit
 
 __all__ = ["joint_verdict"]
 
@@ -33,8 +34,6 @@ __all__ = ["joint_verdict"]
 def _joint_saturation(problem, result, limited: set[str]) -> np.ndarray:
     """``(P, 2)``: each loop's largest share of a holdable own scenario's horizon with its
     command at either end of its range, both loops closed (noise and all); NaN without one."""
-    from auvtune.sim.metrics import at_limit
-
     shares = np.full((result.controls.shape[0], 2), np.nan)
     for i, single in enumerate(problem.singles):
         own = [s for s, name in enumerate(problem.scenarios.names)

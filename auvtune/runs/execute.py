@@ -64,17 +64,17 @@ def run_inputs(run_dir: Path) -> list[tuple[str, Path | str | None]]:
     """What a command analysing the finished run ``run_dir`` reads: the folder and the
     vehicle file its ``run.json`` records (if it can be read; a bad one is refused later)."""
     from auvtune.files import read_json
-    from auvtune.settings.records import read_run_record
+    from auvtune.settings.records import read_joint_run_record, read_run_record
 
     read = [("run folder", Path(run_dir))]
     record = Path(run_dir) / "run.json"
     try:
         data = read_json(record, "run record")
         if isinstance(data, dict) and data.get("kind") == "joint":  # both loops' one file
-            read.append(("vehicle file", data["settings"]["velocity"].get("vehicle")))
+            read.append(("vehicle file", read_joint_run_record(record, data)[1].vehicle))
         else:
             read.append(("vehicle file", read_run_record(record)[1].vehicle))
-    except (AuvtuneError, OSError, KeyError, TypeError, AttributeError):
+    except (AuvtuneError, OSError):
         pass
     return read
 

@@ -119,11 +119,6 @@ def read_finished_run(run_dir: str | Path) -> FinishedRun:
     data = read_json(folder / "run.json", "run record")
     if isinstance(data, dict) and data.get("kind") == "joint":
         kind = "joint"
-        recorded = data.get("settings")
-        if not isinstance(recorded, dict) or not all(
-                isinstance(recorded.get(k), dict) for k in ("velocity", "roll")):
-            raise ConfigError(f"run record {folder / 'run.json'}: key 'settings': expected "
-                              "the velocity and roll loops' settings")
         data, velocity, roll = read_joint_run_record(folder / "run.json", data)
         settings = {"velocity": velocity, "roll": roll}
         table = _joint_gains(folder / "gains.csv")

@@ -149,22 +149,19 @@ def _read(path: str | Path, schema: type[BaseModel], what: str,
     if not isinstance(data, dict):
         raise ConfigError(f"{where}: got {_shown(data)}, expected a JSON object with the "
                           "run's 'settings'")
-    if isinstance(data, dict) and "options" in data and "settings" not in data:
+    if "options" in data and "settings" not in data:
         raise ConfigError(f"{where}: written by auvtune 0.1 (flat 'options', before the "
                           "settings schema): run it again with this release")
-    settings = data.get("settings") if isinstance(data, dict) else None
-    if isinstance(settings, dict) and "loop" in settings and "idealised" not in settings:
-        # a run recorded before the loop as flown became the default: the paper's loop (a
-        # joint run's settings hold both loops', each with the key)
-        data = {**data, "settings": {**settings, "idealised": True}}
-    settings = data.get("settings") if isinstance(data, dict) else None
-    controller = settings.get("controller") if isinstance(settings, dict) else None
-    if isinstance(controller, dict) and "discretisation" not in controller:
-        # recorded before the derivative filter's discretisation was a choice: step-invariant
-        data = {**data, "settings": {**settings, "controller": {
-            **controller, "discretisation": "step-invariant"}}}
-    settings = data.get("settings") if isinstance(data, dict) else None
+    settings = data.get("settings")
     if isinstance(settings, dict):
+        if "loop" in settings and "idealised" not in settings:
+            # a run recorded before the loop as flown became the default: the paper's loop
+            settings = {**settings, "idealised": True}
+        controller = settings.get("controller")
+        if isinstance(controller, dict) and "discretisation" not in controller:
+            # recorded before the derivative filter's discretisation was a choice
+            settings = {**settings, "controller": {**controller,
+                                                   "discretisation": "step-invariant"}}
         data = {**data, "settings": _before_surge_drag(settings)}
     try:
         return data, schema.model_validate(data)
@@ -225,8 +222,12 @@ def read_joint_run_record(path: str | Path, data: Any = None
     """
     data = read_json(path, "run record") if data is None else data
     settings = data.get("settings") if isinstance(data, dict) else None
+    if isinstance(data, dict) and not (isinstance(settings, dict) and all(
+            isinstance(settings.get(name), dict) for name in ("velocity", "roll"))):
+        raise ConfigError(f"run record {path}: key 'settings': expected the velocity and "
+                          "roll loops' settings")
     for name in ("velocity", "roll") if isinstance(settings, dict) else ():
-        loop = settings[name].get("loop") if isinstance(settings.get(name), dict) else name
+        loop = settings[name].get("loop")
         if loop != name:  # before validation: another loop's settings fail on its options
             raise ConfigError(f"run record {path}: key 'settings.{name}.loop': got "
                               f"{_shown(loop)}, expected '{name}'")

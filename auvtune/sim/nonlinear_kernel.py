@@ -81,15 +81,15 @@ def _step_block(x0, held, command_index, output_index, wave_index, bias, operati
             s = scenario[lane]
             tracking = step_index[s] >= 0 and k >= step_index[s]
             gone = dead[lane]
+            left = False
             for j in range(loops):
                 errors[j] = reference[s, j, k] - x[output_index[j] * lanes + lane]
                 if not gone and not (abs(errors[j]) <= bound[j]):  # also NaN and inf
                     diverged[first_row + lane, j] = True
-            if not gone:
-                for j in range(loops):
-                    gone = gone | (not (abs(errors[j]) <= bound[j]))
-                if gone:
-                    dead_at[lane] = k
+                    left = True
+            if left:
+                dead_at[lane] = k
+                gone = True
             dead[lane] = gone
             for j in range(loops):
                 y = x[output_index[j] * lanes + lane]
